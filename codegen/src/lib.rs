@@ -1,0 +1,1 @@
+//! linkgen-codegen: runs the derivation and emits Rust.

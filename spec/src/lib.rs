@@ -1,0 +1,339 @@
+//! The linkgen linkage spec (TOML, schema 1) as serde types.
+//!
+//! The same schema is read by `codegen/spec.py` (tomllib) for the symbolic
+//! derivation; this crate is what the runtime (reference simulator, CLI) reads.
+//! The schema is documented field by field in `docs/spec-schema.md`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// A whole linkage spec file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spec {
+    /// Schema version; only 1 exists.
+    pub schema: u32,
+    /// Linkage name: a valid Rust identifier, used as the generated module's name.
+    pub name: String,
+    #[serde(default)]
+    pub title: String,
+    /// Optional gravity override (m/s^2); 9.81 when absent.
+    #[serde(default)]
+    pub gravity: Option<f64>,
+    #[serde(rename = "body")]
+    pub bodies: Vec<Body>,
+    #[serde(rename = "point")]
+    pub points: Vec<Point>,
+    #[serde(rename = "joint")]
+    pub joints: Vec<Joint>,
+    #[serde(rename = "cylinder")]
+    pub cylinders: Vec<Cylinder>,
+    pub markers: Markers,
+    pub coordinates: Coordinates,
+    #[serde(default)]
+    pub trajectory: Option<TrajectorySpec>,
+    #[serde(default)]
+    pub load: Option<LoadSpec>,
+    #[serde(rename = "variant", default)]
+    pub variants: Vec<Variant>,
+}
+
+/// A rigid body (paper: body i with m_i, M_i, ^M I_i, Eqs. 20-21).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    pub name: String,
+    #[serde(default)]
+    pub paper_body: Option<u32>,
+    /// Mass in kg (> 0).
+    pub mass: f64,
+    /// Centre of mass in ground coordinates at the reference configuration, m.
+    pub com: [f64; 2],
+    /// Planar moment of inertia about the centre of mass, kg m^2.
+    pub izz: f64,
+    /// Optional full inertia tensor about the centre of mass (only Izz enters
+    /// a planar model; the tensor is kept for documentation and checks).
+    #[serde(default)]
+    pub inertia: Option<[[f64; 3]; 3]>,
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A named point in ground coordinates at the reference configuration.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Point {
+    pub name: String,
+    pub at: [f64; 2],
+    /// The body carrying the point, unless a revolute joint sits at it.
+    #[serde(default)]
+    pub on: Option<String>,
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A joint: a revolute pin between two bodies, or the vehicle's prismatic travel.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// Revolute: the point where the pin sits.
+    #[serde(default)]
+    pub at: Option<String>,
+    /// Revolute: the two bodies it joins.
+    #[serde(default)]
+    pub bodies: Vec<String>,
+    /// Prismatic: the body that travels along the ground.
+    #[serde(default)]
+    pub body: Option<String>,
+    /// Prismatic: the travel direction in ground coordinates (unit vector).
+    #[serde(default)]
+    pub axis: Option<[f64; 2]>,
+    #[serde(default)]
+    pub note: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+}
+
+/// A hydraulic cylinder: a massless two-force member between two pins.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cylinder {
+    pub name: String,
+    /// Base pin point.
+    pub from: String,
+    /// Rod-end pin point.
+    pub to: String,
+    /// Pin-to-pin length range [min, max], m.
+    pub stroke: [f64; 2],
+    /// Bore (piston) diameter, m.
+    pub bore: f64,
+    /// Rod diameter, m.
+    pub rod: f64,
+    /// Number of identical cylinders acting as one in the plane.
+    pub count: u32,
+    #[serde(default)]
+    pub note: String,
+}
+
+impl Cylinder {
+    /// Head-side piston area of all `count` cylinders, m^2.
+    pub fn head_area(&self) -> f64 {
+        self.count as f64 * std::f64::consts::PI * self.bore * self.bore / 4.0
+    }
+    /// Rod-side annulus area of all `count` cylinders, m^2.
+    pub fn rod_area(&self) -> f64 {
+        self.count as f64 * std::f64::consts::PI * (self.bore * self.bore - self.rod * self.rod) / 4.0
+    }
+}
+
+/// Named points with a role in the validation and the estimate.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Markers {
+    /// The bucket tip P_tip.
+    pub tip: String,
+    /// A point on the bucket bottom: the attitude is the angle of bottom->tip.
+    pub bottom: String,
+    /// Default action point R of F_buck.
+    #[serde(default)]
+    pub load: Option<String>,
+}
+
+/// Drive space and joint space (Sections 2 and 3.1).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coordinates {
+    /// Drive space: the prismatic joint, then the lift and the tilt cylinder.
+    pub drive: Vec<String>,
+    /// Joint space: s_v, then two body-line angles.
+    pub joint: Vec<JointCoordinate>,
+}
+
+/// One joint-space coordinate: the prismatic travel, or the angle of a body line.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointCoordinate {
+    pub name: String,
+    #[serde(default)]
+    pub joint: Option<String>,
+    #[serde(default)]
+    pub body: Option<String>,
+    #[serde(default)]
+    pub from: Option<String>,
+    #[serde(default)]
+    pub to: Option<String>,
+    #[serde(default)]
+    pub relative_to: Option<String>,
+}
+
+/// The planned tip path of Section 5.1 (Eqs. 43-44).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    pub zeta: f64,
+    pub t_max: f64,
+    pub attitude_peak: f64,
+}
+
+/// The added bucket force of Section 5.2.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    pub xi: f64,
+    pub profile: String,
+    pub phi_r: f64,
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A model variant: named modelling assumptions (Section 5.2).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    pub name: String,
+    #[serde(default)]
+    pub title: String,
+    /// Bodies whose kinetic energy enters, and how.
+    pub kinetic: BTreeMap<String, Kinetic>,
+    /// Joint coordinates whose velocity and acceleration terms are kept.
+    pub inertia_coordinates: Vec<String>,
+    /// Cylinders that enter the joint torques tau2, tau3.
+    pub cylinders: Vec<String>,
+}
+
+/// How a body's kinetic energy enters a variant.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Kinetic {
+    /// `"full"`: translation and rotation.
+    Full(String),
+    /// `{ point_mass = "P" }`: the body's mass moves with point P (a plane translation).
+    PointMass { point_mass: String },
+}
+
+/// Reading a spec failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Parse { path: PathBuf, source: toml::de::Error },
+    #[error("{path}: {entry}: {reason}")]
+    Invalid { path: PathBuf, entry: String, reason: String },
+}
+
+impl Spec {
+    /// Reads and parses a spec file.
+    pub fn from_path(path: &Path) -> Result<Spec, SpecError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| SpecError::Io { path: path.to_owned(), source })?;
+        let spec: Spec =
+            toml::from_str(&text).map_err(|source| SpecError::Parse { path: path.to_owned(), source })?;
+        spec.check().map_err(|(entry, reason)| SpecError::Invalid { path: path.to_owned(), entry, reason })?;
+        Ok(spec)
+    }
+
+    /// Minimal consistency checks the runtime relies on (names resolve).
+    /// The full validation lives in `codegen/spec.py`, which gates generation.
+    fn check(&self) -> Result<(), (String, String)> {
+        if self.schema != 1 {
+            return Err(("schema".into(), format!("unsupported schema {}", self.schema)));
+        }
+        for p in &self.points {
+            if let Some(b) = &p.on {
+                if self.body(b).is_none() {
+                    return Err((format!("point.{}", p.name), format!("unknown body '{b}'")));
+                }
+            }
+        }
+        for c in &self.cylinders {
+            for end in [&c.from, &c.to] {
+                if self.point(end).is_none() {
+                    return Err((format!("cylinder.{}", c.name), format!("unknown point '{end}'")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn body(&self, name: &str) -> Option<&Body> {
+        self.bodies.iter().find(|b| b.name == name)
+    }
+    pub fn point(&self, name: &str) -> Option<&Point> {
+        self.points.iter().find(|p| p.name == name)
+    }
+    pub fn cylinder(&self, name: &str) -> Option<&Cylinder> {
+        self.cylinders.iter().find(|c| c.name == name)
+    }
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// The prismatic joint (the vehicle's travel).
+    pub fn prismatic(&self) -> Option<&Joint> {
+        self.joints.iter().find(|j| j.kind == JointKind::Prismatic)
+    }
+
+    /// Bodies carrying point `name`: its `on` body and the bodies of a revolute at it.
+    pub fn bodies_of_point(&self, name: &str) -> Vec<&str> {
+        let mut out: Vec<&str> = Vec::new();
+        if let Some(p) = self.point(name) {
+            if let Some(b) = &p.on {
+                out.push(b);
+            }
+        }
+        for j in &self.joints {
+            if j.kind == JointKind::Revolute && j.at.as_deref() == Some(name) {
+                for b in &j.bodies {
+                    if !out.contains(&b.as_str()) {
+                        out.push(b);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Drive cylinders in drive-space order (the entries after the prismatic joint).
+    pub fn drive_cylinders(&self) -> Vec<&Cylinder> {
+        self.coordinates.drive.iter().filter_map(|n| self.cylinder(n)).collect()
+    }
+
+    pub fn gravity(&self) -> f64 {
+        self.gravity.unwrap_or(9.81)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_spec_parses_and_resolves_names() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/reverse_six_bar.toml");
+        let spec = Spec::from_path(&path).unwrap();
+        assert_eq!(spec.bodies.len(), 5);
+        assert_eq!(spec.bodies_of_point("O6"), vec!["link", "bucket"]);
+        assert_eq!(spec.drive_cylinders().len(), 2);
+        assert_eq!(spec.variants.len(), 5);
+    }
+
+    #[test]
+    fn unknown_body_is_named() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/reverse_six_bar.toml");
+        let text = std::fs::read_to_string(&path).unwrap().replace("on = \"rocker\"", "on = \"rockr\"");
+        let spec: Spec = toml::from_str(&text).unwrap();
+        let (entry, reason) = spec.check().unwrap_err();
+        assert_eq!(entry, "point.B1");
+        assert!(reason.contains("rockr"));
+    }
+}

@@ -1,0 +1,2 @@
+//! The linkgen command line.
+fn main() {}
