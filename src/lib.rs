@@ -1,5 +1,14 @@
 //! linkgen: generated dynamics of wheel-loader working mechanisms.
 //!
-//! The runtime library: generated estimators, the reference simulator, the validation.
+//! After Liang et al., *Machines* 2023, 11, 9. The runtime library: the
+//! generated kinematics and estimators ([`generated`], through the traits of
+//! [`runtime`]), the independent reference simulator ([`reference`]), the
+//! paper's validation run ([`trajectory`], [`validation`]) and its [`report`].
 
 pub use linkgen_spec as spec;
+
+pub mod generated;
+pub mod reference;
+pub mod report;
+pub mod runtime;
+pub mod trajectory;

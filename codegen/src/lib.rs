@@ -1,1 +1,167 @@
-//! linkgen-codegen: runs the derivation and emits Rust.
+//! linkgen-codegen: runs the SymPy derivation and emits Rust from its IR.
+//!
+//! The pipeline is spec -> `derive.py` (Python, SymPy) -> IR (JSON) ->
+//! [`emit::module`] (syn, quote, prettyplease) -> one Rust module per linkage.
+//! [`generate`] does the pure work and writes nothing but its scratch IR;
+//! `build.rs` and the freshness test decide where the text goes.
+
+pub mod emit;
+pub mod expr;
+pub mod ir;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use sha2::{Digest, Sha256};
+
+pub use expr::OpCounts;
+
+/// The generator's version, written into every generated header.
+pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Generation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EmitError {
+    /// The spec is bad: derive.py's message names the file, the entry and the reason.
+    #[error("{0}")]
+    Spec(String),
+    /// Python or SymPy is missing and the committed output is stale.
+    #[error("{0}")]
+    NoPython(String),
+    /// The IR is malformed (a generator bug).
+    #[error("bad IR: {0}")]
+    Ir(String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> EmitError + '_ {
+    move |source| EmitError::Io { path: path.to_owned(), source }
+}
+
+/// Everything the generator is made of, relative to the workspace root:
+/// a change to any of them changes the input hash.
+pub fn generator_files(root: &Path) -> Result<Vec<PathBuf>, EmitError> {
+    let mut out = vec![root.join("codegen/derive.py"), root.join("codegen/requirements.txt"), root.join("codegen/Cargo.toml")];
+    for dir in ["codegen/derive", "codegen/src"] {
+        let d = root.join(dir);
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&d)
+            .map_err(io(&d))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("py" | "rs")))
+            .collect();
+        files.sort();
+        out.extend(files);
+    }
+    Ok(out)
+}
+
+/// The input hash: SHA-256 over the spec and every generator file, each with
+/// its workspace-relative name and length, in sorted order. Line endings are
+/// normalised so a checkout with CRLF hashes the same.
+pub fn input_hash(root: &Path, spec: &Path) -> Result<String, EmitError> {
+    let mut h = Sha256::new();
+    h.update(b"linkgen-input-v1\n");
+    let mut files = vec![spec.to_owned()];
+    files.extend(generator_files(root)?);
+    for f in files {
+        let bytes = std::fs::read(&f).map_err(io(&f))?;
+        let bytes: Vec<u8> = String::from_utf8_lossy(&bytes).replace("\r\n", "\n").into_bytes();
+        let name = f.strip_prefix(root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
+        let name = if f == spec { "spec".to_string() } else { name };
+        h.update(format!("{name}\n{}\n", bytes.len()).as_bytes());
+        h.update(&bytes);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// The input hash recorded in a generated file's header, if any.
+pub fn header_hash(text: &str) -> Option<&str> {
+    text.lines().take(8).find_map(|l| l.strip_prefix("// linkgen-input-hash: ")).map(str::trim)
+}
+
+/// The output of one linkage's generation.
+pub struct Generated {
+    pub name: String,
+    pub code: String,
+    pub ir: String,
+    pub hash: String,
+    pub ops: Vec<(String, OpCounts)>,
+}
+
+/// The Python interpreter: `LINKGEN_PYTHON`, else `python3`.
+pub fn python() -> String {
+    std::env::var("LINKGEN_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+const INSTALL: &str = "install Python 3.11+ and SymPy: `pip install -r codegen/requirements.txt` \
+(or set LINKGEN_PYTHON to an interpreter that has it)";
+
+/// Runs `derive.py` on a spec, writing the IR to `ir_path`.
+pub fn run_derive(root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Path) -> Result<(), EmitError> {
+    let script = root.join("codegen/derive.py");
+    let out = Command::new(python())
+        .arg(&script)
+        .arg(spec)
+        .arg("--out")
+        .arg(ir_path)
+        .arg("--hash")
+        .arg(hash)
+        .arg("--name")
+        .arg(name)
+        // Deterministic hashing in Python, and no __pycache__ in the source tree.
+        .env("PYTHONHASHSEED", "0")
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .map_err(|e| EmitError::NoPython(format!("cannot run `{}` ({e}): {INSTALL}", python())))?;
+    if out.status.success() {
+        return Ok(());
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if stderr.contains("No module named 'sympy'") || stderr.contains("No module named 'tomllib'") {
+        return Err(EmitError::NoPython(format!("`{}` lacks SymPy or tomllib: {INSTALL}", python())));
+    }
+    if out.status.code() == Some(2) {
+        let msg: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
+        if !msg.is_empty() {
+            return Err(EmitError::Spec(msg.join("\n").trim_start_matches("error: ").to_string()));
+        }
+    }
+    Err(EmitError::Spec(format!("derive.py failed on {}:\n{stderr}", spec.display())))
+}
+
+/// Generates one linkage: derivation, IR, emitted module. `scratch` receives the IR file.
+pub fn generate(root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, EmitError> {
+    let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
+    let hash = input_hash(root, spec)?;
+    std::fs::create_dir_all(scratch).map_err(io(scratch))?;
+    let ir_path = scratch.join(format!("{name}.ir.json"));
+    run_derive(root, spec, &name, &hash, &ir_path)?;
+    let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
+    let ir: ir::Ir = serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
+    let rel = spec.strip_prefix(root).unwrap_or(spec).to_string_lossy().replace('\\', "/");
+    let em = emit::module(&ir, &rel, &hash)?;
+    Ok(Generated { name, code: em.code, ir: ir_text, hash, ops: em.ops })
+}
+
+/// The review summary snapshotted by insta: the header (operation counts),
+/// the parameter defaults and every function signature.
+pub fn review_summary(code: &str) -> String {
+    let mut out = String::new();
+    let mut in_params = false;
+    for line in code.lines() {
+        let t = line.trim_start();
+        if t.starts_with("pub const DEFAULT: Params") {
+            in_params = true;
+        } else if in_params && t.starts_with('}') {
+            in_params = false;
+        }
+        let header = line.starts_with("//") && !line.starts_with("// linkgen-input-hash");
+        let signature = t.starts_with("pub fn ") || t.starts_with("pub mod ");
+        if header || signature || in_params {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}

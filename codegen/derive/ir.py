@@ -1,0 +1,206 @@
+"""The intermediate representation (IR) that crosses from Python to Rust.
+
+Owns the IR's shape (documented in docs/ir.md, version IR_VERSION): per
+function, its arguments, the bindings of input symbols to argument fields,
+a straight-line list of assignments after SymPy CSE (stable names, tape
+order), run-time checks, and a typed return value. Expressions are trees of
+plain operators; the Rust emitter walks them (SymPy's own printers are not used).
+"""
+
+import sys
+
+import sympy as sp
+
+sys.setrecursionlimit(100000)
+
+IR_VERSION = 1
+
+
+def num(v):
+    v = float(v)
+    if v != v or v in (float("inf"), float("-inf")):
+        raise ValueError(f"non-finite constant {v}")
+    return ["num", repr(abs(v))] if v >= 0 else ["neg", ["num", repr(-v)]]
+
+
+def tree(e):
+    """A SymPy expression as an IR expression tree."""
+    if e.is_Symbol:
+        return ["var", e.name]
+    if e.is_Number:
+        return num(e)
+    if isinstance(e, sp.Add):
+        return ["add"] + [tree(a) for a in ordered_args(e)]
+    if isinstance(e, sp.Mul):
+        return mul_tree(e)
+    if isinstance(e, sp.Pow):
+        return pow_tree(e.base, e.exp)
+    for cls, name in ((sp.sin, "sin"), (sp.cos, "cos"), (sp.atan2, "atan2"), (sp.acos, "acos"),
+                      (sp.asin, "asin"), (sp.Abs, "abs")):
+        if isinstance(e, cls):
+            return [name] + [tree(a) for a in e.args]
+    raise ValueError(f"unsupported expression node {type(e).__name__}: {e}")
+
+
+def ordered_args(e):
+    # SymPy's canonical argument order is deterministic; keep it, but put
+    # positive terms first so that sums read as a + b - c.
+    args = list(e.args)
+    pos = [a for a in args if not a.could_extract_minus_sign()]
+    neg = [a for a in args if a.could_extract_minus_sign()]
+    return pos + neg
+
+
+def mul_tree(e):
+    coeff, factors = e.as_coeff_mul()
+    sign = coeff < 0
+    coeff = abs(coeff)
+    numer, denom = [], []
+    if coeff.is_Rational and not coeff.is_Integer:
+        if coeff.p != 1:
+            numer.append(num(coeff.p))
+        denom.append(num(coeff.q))
+    elif coeff != 1:
+        numer.append(num(coeff))
+    for f in factors:
+        if isinstance(f, sp.Pow) and f.exp.is_number and f.exp < 0:
+            denom.append(pow_tree(f.base, -f.exp))
+        else:
+            numer.append(tree(f))
+    if not numer:
+        numer = [num(1)]
+    top = numer[0] if len(numer) == 1 else ["mul"] + numer
+    if denom:
+        top = ["div", top, denom[0] if len(denom) == 1 else ["mul"] + denom]
+    return ["neg", top] if sign else top
+
+
+def pow_tree(base, exp):
+    b = tree(base)
+    if exp.is_Integer:
+        n = int(exp)
+        if n > 0:
+            return b if n == 1 else ["powi", b, n]
+        return ["div", num(1), pow_tree(base, -exp)]
+    if exp == sp.Rational(1, 2):
+        return ["sqrt", b]
+    if exp == sp.Rational(-1, 2):
+        return ["div", num(1), ["sqrt", b]]
+    if exp.is_Rational and exp.q == 2 and exp > 0:
+        return ["mul", pow_tree(base, sp.Integer(exp.p // 2)), ["sqrt", b]]
+    raise ValueError(f"unsupported power {base}**{exp}")
+
+
+class Function:
+    """One generated function: straight-line code from the tape."""
+
+    def __init__(self, tape, name, doc, args, ret, fallible=True):
+        self.tape, self.name, self.doc = tape, name, doc
+        self.args, self.ret, self.fallible = args, ret, fallible
+        self.binds = []  # (Symbol, path)
+        self.aliases = []  # (Symbol, expr)
+        self.value = None
+
+    def bind(self, sym, *path):
+        self.binds.append((sym, list(path)))
+
+    def alias(self, sym, expr):
+        self.aliases.append((sym, sp.sympify(expr)))
+
+    def build(self, use_cse=True):
+        tape = self.tape
+        outs = []
+        collect(self.value, outs)
+        defs = dict(tape.defs)
+        alias_of = {s: e for s, e in self.aliases}
+        defs.update(alias_of)
+        # Closure over definitions and aliases (an alias stands for a joint input).
+        need, stack = set(), [s for e in outs for s in e.free_symbols]
+        while stack:
+            s = stack.pop()
+            if s in need or s not in defs:
+                continue
+            need.add(s)
+            stack.extend(defs[s].free_symbols)
+        rank = {s: i for i, s in enumerate(tape.order)}
+        hint = lambda s: (rank.get(s, len(rank)), s.name)
+        body = sorted(need, key=hint)
+        rhs = [defs[s] for s in body]
+        out_exprs = [e for e in outs if not (e.is_Symbol or e.is_Number)]
+        if use_cse and rhs:
+            repl, reduced = sp.cse(rhs + out_exprs, symbols=sp.numbered_symbols("cse"), order="none")
+        else:
+            repl, reduced = [], rhs + out_exprs
+        final = dict(zip(body, reduced[:len(body)]))
+        out_map = dict(zip(out_exprs, reduced[len(body):]))
+        final.update(repl)
+        # Emit in tape order, each assignment after the ones it reads
+        # (post-order walk): deterministic, and valid whatever the tape order.
+        emitted, done = [], set()
+
+        def visit(s):
+            if s in done or s not in final:
+                return
+            done.add(s)
+            for d in sorted(final[s].free_symbols, key=hint):
+                visit(d)
+            emitted.append(s)
+
+        for s in body:
+            visit(s)
+        for e in out_map.values():
+            for d in sorted(e.free_symbols, key=hint):
+                visit(d)
+        stmts = []
+        for s in emitted:
+            stmts.append({"let": s.name, "expr": tree(final[s])})
+            if s in tape.checks:
+                label, strict, kind = tape.checks[s]
+                stmts.append({"check": s.name, "strict": strict, "kind": kind, "label": label})
+        used = set()
+        for s in emitted:
+            used |= final[s].free_symbols
+        for e in out_map.values():
+            used |= e.free_symbols
+        used |= {e for e in outs if e.is_Symbol}
+        binds = [{"var": s.name, "path": p} for s, p in self.binds if s in used]
+        return {
+            "name": self.name,
+            "doc": self.doc,
+            "args": self.args,
+            "ret": self.ret,
+            "fallible": self.fallible,
+            "binds": binds,
+            "body": stmts,
+            "value": value_ir(self.value, out_map),
+        }
+
+
+def collect(v, acc):
+    kind = v[0]
+    if kind == "struct":
+        for _, fv in v[2]:
+            collect(fv, acc)
+    elif kind in ("vec", "mat"):
+        acc.extend(sp.sympify(e) for e in v[-1])
+    elif kind == "f64":
+        acc.append(sp.sympify(v[1]))
+    else:
+        raise ValueError(kind)
+
+
+def value_ir(v, out_map):
+    def ex(e):
+        e = sp.sympify(e)
+        return tree(out_map.get(e, e))
+
+    kind = v[0]
+    if kind == "struct":
+        return ["struct", v[1], [[f, value_ir(fv, out_map)] for f, fv in v[2]]]
+    if kind == "vec":
+        return ["vec", [ex(e) for e in v[1]]]
+    if kind == "mat":
+        return ["mat", v[1], v[2], [ex(e) for e in v[3]]]
+    if kind == "f64":
+        return ["f64", ex(v[1])]
+    raise ValueError(kind)

@@ -1,0 +1,208 @@
+"""Executes a solution order on the tape: poses of every body, positions of every point.
+
+Owns the kinematics of Sections 3.1-3.2. Each body carries a pose
+X = R(c, s) X0 + t (X0: the point at the reference configuration, R the
+Rodrigues rotation of Eq. 2 about e = z, written with its cosine and sine so
+that no inverse trigonometry is needed). Positions are in the vehicle frame
+O1; ground-frame positions add the travel s_v along x0 (Eq. 6, i = 1).
+Velocities and accelerations (Eqs. 4-7) come from the tape's chain rule along
+the time direction: the recursion over the kinematic chain is exactly the
+staging of each body's pose on its parent's.
+"""
+
+import math
+
+import sympy as sp
+
+from spec import SpecError
+from topology import Dyad, PlaceByAngle, PlaceByPoints
+
+F = sp.Float
+
+
+def rodrigues_z(c, s):
+    """Eq. 2 for e = (0, 0, 1): R = I + (1 - cos) e~^2 + sin e~, its planar block."""
+    e = sp.Matrix([[0, -1, 0], [1, 0, 0], [0, 0, 0]])
+    R = sp.eye(3) + (1 - c) * e * e + s * e
+    return R[:2, :2]
+
+
+class Pose:
+    def __init__(self, c, s, tx, ty):
+        self.c, self.s, self.tx, self.ty = c, s, tx, ty
+
+    def apply(self, x0, y0):
+        R = rodrigues_z(self.c, self.s)
+        return (R[0, 0] * F(x0) + R[0, 1] * F(y0) + self.tx, R[1, 0] * F(x0) + R[1, 1] * F(y0) + self.ty)
+
+
+def lower(name):
+    return name.lower()
+
+
+class Kinematics:
+    """Symbolic poses and point positions from one solution order."""
+
+    def __init__(self, tape, spec, steps, s_v, inputs):
+        self.tape, self.spec = tape, spec
+        self.s_v = s_v
+        self.pos = {}  # point -> (x, y) in the vehicle frame
+        self.poses = {}
+        self.closures = []  # (point, body, (x, y) as carried by that body)
+        self.dyads = []
+        veh = spec.vehicle
+        self.poses[veh] = Pose(sp.Integer(1), sp.Integer(0), sp.Integer(0), sp.Integer(0))
+        for p in spec.body(veh).points:
+            self.pos[p] = (F(spec.points[p][0]), F(spec.points[p][1]))
+        for step in steps:
+            if isinstance(step, Dyad):
+                self._dyad(step, inputs)
+            elif isinstance(step, PlaceByPoints):
+                self._place_points(step)
+            elif isinstance(step, PlaceByAngle):
+                self._place_angle(step, inputs)
+
+    # --------------------------------------------------------------- steps
+    def _side_length2(self, side, known, joint):
+        kind, name = side
+        if kind == "cylinder":
+            l = self.inputs_cyl[name]
+            return l * l
+        P, J = self.spec.points[known], self.spec.points[joint]
+        return F((J[0] - P[0]) ** 2 + (J[1] - P[1]) ** 2)
+
+    def _dyad(self, d, inputs):
+        """Law of cosines on triangle P-J-K (Eqs. 9-13 in general form):
+        J = P + alpha e + sigma beta R90 e, e = K - P,
+        alpha = (a^2 + |e|^2 - b^2) / (2 |e|^2), beta = sqrt(a^2/|e|^2 - alpha^2).
+        One division and one square root, no inverse trigonometry."""
+        t = self.tape
+        self.inputs_cyl = inputs
+        a2 = self._side_length2(d.side_a, d.p, d.joint)
+        b2 = self._side_length2(d.side_b, d.k, d.joint)
+        (px, py), (kx, ky) = self.pos[d.p], self.pos[d.k]
+        h = f"{lower(d.joint)}"
+        ex = t.let(f"ex_{h}", kx - px)
+        ey = t.let(f"ey_{h}", ky - py)
+        e2 = t.let(f"e2_{h}", ex * ex + ey * ey)
+        inv_e2 = t.let(f"inv_e2_{h}", 1 / e2)
+        alpha = t.let(f"alpha_{h}", (a2 + e2 - b2) * inv_e2 / 2)
+        disc = t.let(f"disc_{h}", a2 * inv_e2 - alpha * alpha)
+        t.check(disc, d.label, strict=True)
+        beta = t.let(f"beta_{h}", sp.sqrt(disc))
+        sb = beta if d.sigma > 0 else -beta
+        jx = t.let(f"{h}_x", px + alpha * ex - sb * ey)
+        jy = t.let(f"{h}_y", py + alpha * ey + sb * ex)
+        self.pos[d.joint] = (jx, jy)
+        self.dyads.append(d)
+
+    def _finish_body(self, body, pose, closures):
+        t = self.tape
+        self.poses[body] = pose
+        for q in self.spec.body(body).points:
+            x0, y0 = self.spec.points[q]
+            x, y = pose.apply(x0, y0)
+            if q in self.pos:
+                if q in closures:
+                    self.closures.append((q, body, (x, y)))
+                continue
+            self.pos[q] = (t.let(f"{lower(q)}_x", x), t.let(f"{lower(q)}_y", y))
+
+    def _place_points(self, st):
+        """A body from two known points P, J: cos and sin of its rotation from
+        r = J - P against r0 at the reference (|r| = |r0|)."""
+        t = self.tape
+        P0, J0 = self.spec.points[st.p], self.spec.points[st.j]
+        r0x, r0y = J0[0] - P0[0], J0[1] - P0[1]
+        L2 = r0x * r0x + r0y * r0y
+        (px, py), (jx, jy) = self.pos[st.p], self.pos[st.j]
+        h = lower(st.body)
+        rx = t.let(f"rx_{h}", jx - px)
+        ry = t.let(f"ry_{h}", jy - py)
+        c = t.let(f"c_{h}", (rx * F(r0x) + ry * F(r0y)) / F(L2))
+        s = t.let(f"s_{h}", (F(r0x) * ry - F(r0y) * rx) / F(L2))
+        tx = t.let(f"tx_{h}", px - (c * F(P0[0]) - s * F(P0[1])))
+        ty = t.let(f"ty_{h}", py - (s * F(P0[0]) + c * F(P0[1])))
+        self._finish_body(st.body, Pose(c, s, tx, ty), st.closures)
+
+    def _place_angle(self, st, inputs):
+        """A body from a joint-space angle: the absolute angle of its line from->to."""
+        t = self.tape
+        jc = next(c for c in self.spec.joint_coords if c.name == st.coord)
+        theta = inputs[jc.name]
+        if jc.relative_to:
+            theta = theta + inputs[jc.relative_to]
+        psi0 = line_angle(self.spec, jc.base, jc.end)
+        h = lower(st.body)
+        c, s = t.sincos(h, theta - F(psi0))
+        P0 = self.spec.points[jc.base]
+        px, py = self.pos[jc.base]
+        tx = t.let(f"tx_{h}", px - (c * F(P0[0]) - s * F(P0[1])))
+        ty = t.let(f"ty_{h}", py - (s * F(P0[0]) + c * F(P0[1])))
+        self._finish_body(st.body, Pose(c, s, tx, ty), st.closures)
+
+    # --------------------------------------------------------------- outputs
+    def ground(self, point):
+        """Ground-frame position of a point (Eq. 6: the travel adds along x0)."""
+        x, y = self.pos[point]
+        return (x + self.s_v, y)
+
+    def body_rotation(self, body):
+        p = self.poses[body]
+        return p.c, p.s
+
+    def joint_angles(self):
+        """theta_i of the joint space from the body rotations: the reference
+        angle of each coordinate's line plus the rotation since the reference,
+        atan2(s, c), continuous about the dig pose."""
+        t = self.tape
+        out = {}
+        for jc in self.spec.joint_coords:
+            if jc.kind != "angle":
+                continue
+            c, s = self.body_rotation(jc.body)
+            psi0 = line_angle(self.spec, jc.base, jc.end)
+            if jc.relative_to:
+                base = next(x for x in self.spec.joint_coords if x.name == jc.relative_to)
+                cb, sb = self.body_rotation(base.body)
+                psib = line_angle(self.spec, base.base, base.end)
+                rel = t.let(f"rot_{lower(jc.name)}", sp.atan2(s * cb - c * sb, c * cb + s * sb))
+                out[jc.name] = t.let(lower(jc.name), F(psi0 - psib) + rel)
+            else:
+                out[jc.name] = t.let(lower(jc.name), F(psi0) + t.let(f"rot_{lower(jc.name)}", sp.atan2(s, c)))
+        return out
+
+
+def line_angle(spec, a, b):
+    (x0, y0), (x1, y1) = spec.points[a], spec.points[b]
+    return math.atan2(y1 - y0, x1 - x0)
+
+
+def evaluate(tape, exprs, subs):
+    """Numeric values of `exprs` for numeric input values `subs` (Symbol -> float)."""
+    vals = dict(subs)
+    for s in tape.closure(exprs):
+        vals[s] = float(tape.defs[s].xreplace({k: sp.Float(v) for k, v in vals.items() if k in tape.defs[s].free_symbols}))
+    return [float(sp.sympify(e).xreplace({k: sp.Float(v) for k, v in vals.items()})) for e in exprs]
+
+
+def closure_residuals(kin, subs_list):
+    """Largest mismatch (m) over the unenforced loop closures, per point."""
+    worst = {}
+    for q, body, (x, y) in kin.closures:
+        for subs in subs_list:
+            try:
+                v = evaluate(kin.tape, [x, y, kin.pos[q][0], kin.pos[q][1]], subs)
+            except (TypeError, ValueError):
+                continue  # does not assemble there: not a closure question
+            r = math.hypot(v[0] - v[2], v[1] - v[3])
+            worst[(q, body)] = max(worst.get((q, body), 0.0), r)
+    return worst
+
+
+def require_closed(spec, kin, subs_list):
+    for (q, body), r in sorted(closure_residuals(kin, subs_list).items()):
+        if not r <= 1e-9:
+            raise SpecError(spec.path, f"point.{q}",
+                            f"loop cannot close: the point as carried by body '{body}' misses its solved "
+                            f"position by {r:.3g} m when the drives move (over-constrained loop)")

@@ -1,0 +1,151 @@
+"""Finds the closed-loop solution order from the spec's topology alone.
+
+Owns the plan of Section 3.2 (Eqs. 9-13) in general form: starting from the
+vehicle body, repeatedly (a) place a body from two of its known points,
+(b) place a body from a joint-space angle coordinate, or (c) solve an RRR
+dyad, the law-of-cosines triangle P-J-K that locates an unknown pin J from
+two known points P, K at known distances (a rigid body or a cylinder of given
+length on each side). The assembly branch of every triangle is read off the
+reference configuration. No linkage is named here: a new linkage works from
+its spec alone, and one that does not decompose into triangles fails with the
+bodies that remain unsolved.
+"""
+
+import math
+from dataclasses import dataclass
+
+from spec import SpecError
+
+
+@dataclass
+class Dyad:
+    joint: str  # the unknown point J
+    p: str  # known point on side a
+    side_a: tuple  # ("body", name) or ("cylinder", name)
+    k: str  # known point on side b
+    side_b: tuple
+    sigma: int  # +1 / -1: J lies left / right of P->K at the reference
+    label: str  # "P-J-K", names the triangle in run-time errors
+
+
+@dataclass
+class PlaceByPoints:
+    body: str
+    p: str
+    j: str
+    closures: list  # points of the body known before it was placed: loops to check
+
+
+@dataclass
+class PlaceByAngle:
+    body: str
+    coord: str  # joint coordinate name
+    closures: list
+
+
+def dist(a, b):
+    return math.hypot(b[0] - a[0], b[1] - a[1])
+
+
+def plan(spec, mode):
+    """Solution order. mode "drive": inputs s_v and the cylinder lengths
+    (Phi_k2). mode "joint": inputs s_v and the joint-space angles."""
+    pts = spec.points
+    known = set(spec.body(spec.vehicle).points)
+    placed = {spec.vehicle}
+    steps = []
+    used_cyl = set()
+    drive_cyls = spec.drive[1:] if mode == "drive" else []
+    angle_coords = [c for c in spec.joint_coords if c.kind == "angle"] if mode == "joint" else []
+    coord_body = {c.name: c.body for c in angle_coords}
+
+    def place_ready():
+        for b in spec.bodies:
+            if b.name in placed:
+                continue
+            kp = [p for p in b.points if p in known]
+            for i, p in enumerate(kp):
+                for j in kp[i + 1:]:
+                    if dist(pts[p], pts[j]) > 1e-9:
+                        extra = [q for q in kp if q not in (p, j)]
+                        steps.append(PlaceByPoints(b.name, p, j, extra))
+                        placed.add(b.name)
+                        known.update(b.points)
+                        return True
+        return False
+
+    def angle_ready():
+        for c in angle_coords:
+            if c.body in placed or c.base not in known:
+                continue
+            if c.relative_to and coord_body[c.relative_to] not in placed:
+                continue
+            extra = [q for q in spec.body(c.body).points if q in known and q != c.base]
+            steps.append(PlaceByAngle(c.body, c.name, extra))
+            placed.add(c.body)
+            known.update(spec.body(c.body).points)
+            return True
+        return False
+
+    def dyad_ready():
+        for j in pts:
+            if j in known:
+                continue
+            sides = []
+            for b in spec.bodies:
+                if b.name in placed or j not in b.points:
+                    continue
+                for p in b.points:
+                    if p in known:
+                        sides.append((p, ("body", b.name)))
+            for cn in drive_cyls:
+                c = spec.cylinder(cn)
+                if cn in used_cyl:
+                    continue
+                if c.end == j and c.base in known:
+                    sides.append((c.base, ("cylinder", cn)))
+                elif c.base == j and c.end in known:
+                    sides.append((c.end, ("cylinder", cn)))
+            for i, (p, sa) in enumerate(sides):
+                for k, sb in sides[i + 1:]:
+                    if sa == sb or p == k or dist(pts[p], pts[k]) < 1e-9:
+                        continue
+                    steps.append(make_dyad(spec, j, p, sa, k, sb))
+                    for s in (sa, sb):
+                        if s[0] == "cylinder":
+                            used_cyl.add(s[1])
+                    known.add(j)
+                    return True
+        return False
+
+    while len(placed) < len(spec.bodies):
+        if not (place_ready() or angle_ready() or dyad_ready()):
+            left = [b.name for b in spec.bodies if b.name not in placed]
+            why = []
+            for b in left:
+                kp = [p for p in spec.body(b).points if p in known]
+                why.append(f"{b} (known points: {', '.join(kp) if kp else 'none'})")
+            raise SpecError(spec.path, "topology",
+                            f"the linkage does not decompose into solvable triangles ({mode} space): "
+                            f"bodies {', '.join(left)} remain unsolved; no body has two known points and no "
+                            f"unknown pin has two known neighbours at known distances. Unsolved: {'; '.join(why)}")
+    for cn in drive_cyls:
+        if cn not in used_cyl:
+            raise SpecError(spec.path, f"cylinder.{cn}",
+                            "the drive cylinder determines no body: the mechanism is over-constrained "
+                            "(its loop cannot close when the cylinder moves)")
+    return steps
+
+
+def make_dyad(spec, j, p, sa, k, sb):
+    pts = spec.points
+    P, J, K = pts[p], pts[j], pts[k]
+    ex, ey = K[0] - P[0], K[1] - P[1]
+    cross = ex * (J[1] - P[1]) - ey * (J[0] - P[0])
+    label = f"{p}-{j}-{k}"
+    a, b, d = dist(P, J), dist(J, K), dist(P, K)
+    if abs(cross) <= 1e-9 * max(1.0, d * d):
+        raise SpecError(spec.path, f"point.{j}",
+                        f"triangle {label} is flat at the reference configuration "
+                        f"(|{p}{j}| = {a:.6g}, |{j}{k}| = {b:.6g}, |{p}{k}| = {d:.6g}): the assembly branch is ambiguous")
+    return Dyad(j, p, sa, k, sb, 1 if cross > 0 else -1, label)

@@ -1,0 +1,86 @@
+//! Snapshot review of the generator: `generated/` must be what the current specs produce.
+//!
+//! In the style of rust-analyzer's `ensure_file_contents`: each spec in
+//! `model/` is derived afresh (Python + SymPy) and compared with the committed
+//! `generated/<name>.rs` and `generated/<name>.ir.json`. A stale file is
+//! rewritten (never on CI) and the test fails, so the change shows as a diff;
+//! `cargo insta test --accept` accepts it in one step (cargo-insta sets
+//! INSTA_FORCE_PASS while it runs). An insta snapshot of each module's review
+//! summary (header with op counts, parameters, signatures) sits beside it.
+
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn specs() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("model"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Compares `fresh` with the file on disk; rewrites it when stale (not on CI).
+fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
+    if std::fs::read_to_string(path).ok().as_deref() == Some(fresh) {
+        return true;
+    }
+    let on_ci = std::env::var_os("CI").is_some();
+    if !on_ci {
+        std::fs::write(path, fresh).unwrap();
+    }
+    eprintln!(
+        "\n{} was stale{}. Review `git diff generated/` and accept with `cargo insta test --accept`.\n",
+        path.display(),
+        if on_ci { " (CI: not rewritten)" } else { " and has been rewritten" }
+    );
+    false
+}
+
+#[test]
+fn generated_code_matches_the_specs() {
+    let scratch = tempfile::tempdir().unwrap();
+    let mut stale = Vec::new();
+    for spec in specs() {
+        let g = linkgen_codegen::generate(&root(), &spec, scratch.path())
+            .unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
+        let dir = root().join("generated");
+        std::fs::create_dir_all(&dir).unwrap();
+        let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
+        let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);
+        if !(ok_rs && ok_ir) {
+            stale.push(g.name.clone());
+        }
+        insta::assert_snapshot!(format!("{}_review", g.name), linkgen_codegen::review_summary(&g.code));
+    }
+    let forced = std::env::var_os("INSTA_FORCE_PASS").is_some();
+    assert!(stale.is_empty() || forced, "generated/ was stale for {stale:?}");
+}
+
+#[test]
+fn generation_is_deterministic() {
+    // Two runs in separate scratch folders give byte-identical output.
+    let spec = root().join("model/reverse_six_bar.toml");
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let ga = linkgen_codegen::generate(&root(), &spec, a.path()).unwrap();
+    let gb = linkgen_codegen::generate(&root(), &spec, b.path()).unwrap();
+    assert!(ga.code == gb.code, "emitted Rust differs between two runs");
+    assert!(ga.ir == gb.ir, "IR differs between two runs");
+}
+
+#[test]
+fn compiled_code_is_the_committed_code() {
+    // build.rs reuses generated/ when its hash matches; the compiled module's
+    // hash must then be the committed header's.
+    for l in linkgen::generated::LINKAGES.iter() {
+        let text = std::fs::read_to_string(root().join(format!("generated/{}.rs", l.name()))).unwrap();
+        assert_eq!(linkgen_codegen::header_hash(&text), Some(l.input_hash()), "{}", l.name());
+        let fresh = linkgen_codegen::input_hash(&root(), &root().join(format!("model/{}.toml", l.name()))).unwrap();
+        assert_eq!(fresh, l.input_hash(), "{}: the compiled module is not from the current spec", l.name());
+    }
+}
