@@ -1,1 +1,48 @@
-fn main() {}
+//! Criterion benchmarks: ns per evaluation of every generated function that
+//! an estimator calls, for every variant of every linkage (kinematics included).
+//!
+//! Run with `cargo bench --bench estimators`; the per-function operation
+//! counts are in each generated file's header.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use linkgen::generated::LINKAGES;
+use linkgen::runtime::DriveMotion;
+use nalgebra::{Vector2, Vector3};
+
+/// The drive motion at the dig pose (the spec's reference lengths, inside the
+/// strokes by validation) with some rates: a fair sample.
+fn sample(l: &dyn linkgen::runtime::Linkage) -> DriveMotion {
+    let q = reference_drive(l).expect("the spec of a compiled linkage reads");
+    DriveMotion { q, qd: Vector3::new(0.4, 0.05, -0.03), qdd: Vector3::new(0.3, 0.02, 0.01) }
+}
+
+fn reference_drive(l: &dyn linkgen::runtime::Linkage) -> Option<Vector3<f64>> {
+    let spec_path = format!("{}/model/{}.toml", env!("CARGO_MANIFEST_DIR"), l.name());
+    let spec = linkgen::spec::Spec::from_path(std::path::Path::new(&spec_path)).ok()?;
+    let mut d = Vector3::zeros();
+    for (i, c) in spec.drive_cylinders().iter().enumerate() {
+        let a = spec.point(&c.from)?.at;
+        let b = spec.point(&c.to)?.at;
+        d[i + 1] = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    }
+    Some(d)
+}
+
+fn bench(c: &mut Criterion) {
+    for l in LINKAGES.iter() {
+        let m = sample(*l);
+        let j = l.phi_k2(&m).expect("the sample assembles");
+        c.bench_function(&format!("{}/phi_k2", l.name()), |b| b.iter(|| l.phi_k2(black_box(&m))));
+        c.bench_function(&format!("{}/tip", l.name()), |b| b.iter(|| l.tip(black_box(&j))));
+        let f = Vector2::new(2.0e5, 4.0e4);
+        let phi_r = 4.0 * std::f64::consts::PI / 3.0;
+        for v in l.variants() {
+            c.bench_function(&format!("{}/{}/phi_d2", l.name(), v.name()), |b| {
+                b.iter(|| v.phi_d2(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
+            });
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

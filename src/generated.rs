@@ -9,3 +9,5 @@ include!(concat!(env!("OUT_DIR"), "/linkages.rs"));
 pub fn linkage(name: &str) -> Option<&'static dyn crate::runtime::Linkage> {
     LINKAGES.iter().copied().find(|l| l.name() == name)
 }
+
+include!(concat!(env!("OUT_DIR"), "/default_linkage.rs"));

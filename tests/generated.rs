@@ -14,13 +14,15 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn specs() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("model"))
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("toml"))
-        .collect();
-    v.sort();
+/// Every spec with the folder its generated code is committed to:
+/// `model/` -> `generated/`, `tests/fixtures/` -> `generated/fixtures/`.
+fn specs() -> Vec<(PathBuf, PathBuf)> {
+    let mut v = Vec::new();
+    for (specs, out) in [("model", "generated"), ("tests/fixtures", "generated/fixtures")] {
+        for s in linkgen_codegen::build::specs_in(&root().join(specs)).unwrap() {
+            v.push((s, root().join(out)));
+        }
+    }
     v
 }
 
@@ -45,11 +47,18 @@ fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
 fn generated_code_matches_the_specs() {
     let scratch = tempfile::tempdir().unwrap();
     let mut stale = Vec::new();
-    for spec in specs() {
-        let g = linkgen_codegen::generate(&root(), &spec, scratch.path())
-            .unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
-        let dir = root().join("generated");
-        std::fs::create_dir_all(&dir).unwrap();
+    let specs = specs();
+    // Derive every spec concurrently (one Python process each).
+    let generated: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = specs
+            .iter()
+            .map(|(spec, _)| s.spawn(|| linkgen_codegen::generate(&root(), spec, scratch.path())))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for ((spec, dir), g) in specs.iter().zip(generated) {
+        let g = g.unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
+        std::fs::create_dir_all(dir).unwrap();
         let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
         let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);
         if !(ok_rs && ok_ir) {

@@ -5,6 +5,7 @@
 //! [`generate`] does the pure work and writes nothing but its scratch IR;
 //! `build.rs` and the freshness test decide where the text goes.
 
+pub mod build;
 pub mod emit;
 pub mod expr;
 pub mod ir;
