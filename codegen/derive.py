@@ -226,6 +226,30 @@ class Derivation:
         fns.append(f)
         return fns
 
+    def input_directions(self):
+        """One direction per measured input of Phi_d2, through Phi_k2: the
+        joint inputs are seeded with the derivatives of their drive-space
+        definitions, so the chain rule runs through the composition."""
+        if hasattr(self, "_dirs"):
+            return self._dirs
+        t = self.tape
+        inputs = self.drive + self.drive_d + self.drive_dd + self.forces + [self.phi0]
+        drive_side = set(self.drive + self.drive_d + self.drive_dd)
+        dirs = []
+        for x in inputs:
+            seed = {x: 1}
+            if x in drive_side:
+                base = Direction(f"b_{x.name}", {x: 1})
+                for k, (c, th) in enumerate(zip(self.spec.joint_coords[1:], self.th)):
+                    a = self.k2_angles[c.name]
+                    ad = self.d(a)
+                    seed[th] = t.d(a, base)
+                    seed[self.qd[k + 1]] = t.d(ad, base)
+                    seed[self.qdd[k + 1]] = t.d(self.d(ad), base)
+            dirs.append(Direction(f"j_{x.name}", seed))
+        self._dirs = dirs
+        return dirs
+
     def body_state(self, kin, body):
         c, s = kin.body_rotation(body)
         t = self.tape
@@ -314,6 +338,27 @@ class Derivation:
         self.alias_joint_from_drive(f)
         f.value = ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
                                           ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]
+        out.append(f)
+
+        # The estimate's Jacobian w.r.t. its measured inputs, by forward-mode
+        # chain rule over the same stages (for uncertainty propagation).
+        f = ir.Function(t, "phi_d2_jacobian", "Phi_d2 (Eq. 42) and its Jacobian d(F_vehicle, F_buck,x0, F_buck,y0, "
+                        "3M_buck)/d(s_v, l_lift, l_tilt, their rates, their accelerations, F_lift, F_tilt, phi0), "
+                        "4 x 12, derived symbolically by the chain rule.",
+                        [p, ["m", dm], ["f", ref(V2)], ["phi_r", ["f64"]], ["phi0", ["f64"]]], named("EstimateJacobian"))
+        self.bind_params(f)
+        self.bind_drive(f, "m")
+        for i, s in enumerate(self.forces):
+            f.bind(s, "f", i)
+        f.bind(self.phi0, "phi0")
+        f.bind(self.phi_r, "phi_r")
+        self.alias_joint_from_drive(f)
+        dirs = self.input_directions()
+        jac = [t.d(e, dx) for e in est for dx in dirs]
+        f.value = ["struct", "EstimateJacobian", [
+            ["estimate", ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
+                                                 ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]],
+            ["jacobian", ["mat", 4, len(dirs), jac]]]]
         out.append(f)
 
         f = ir.Function(t, "energy", "The variant's kinetic energy (Eq. 23) and potential energy (Eq. 24) at the "

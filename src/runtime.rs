@@ -90,6 +90,15 @@ pub struct Estimate {
     pub m_buck3: f64,
 }
 
+/// Phi_d2 with its Jacobian: rows (F_vehicle, F_buck,x0, F_buck,y0,
+/// 3M_buck), columns (s_v, l_lift, l_tilt, their three rates, their three
+/// accelerations, F_lift, F_tilt, phi0), for first-order uncertainty propagation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateJacobian {
+    pub estimate: Estimate,
+    pub jacobian: SMatrix<f64, 4, 12>,
+}
+
 /// A variant's kinetic (Eq. 23) and potential (Eq. 24) energy, J.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Energy {
@@ -119,6 +128,8 @@ pub trait Variant: Sync {
     /// Phi_d2 (Eq. 42) from the motion, the cylinder forces f = (F_lift, F_tilt)
     /// (N, positive extends), the load direction phi_R and the pitch phi0.
     fn phi_d2(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<Estimate, EvalError>;
+    /// Phi_d2 and its Jacobian w.r.t. the 12 measured inputs (see [`EstimateJacobian`]).
+    fn phi_d2_jacobian(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<EstimateJacobian, EvalError>;
     /// The variant's energies (Eqs. 23-24).
     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError>;
     /// 1D of Eq. 28 at joint position q.

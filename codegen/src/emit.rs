@@ -286,7 +286,7 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, Emit
     let mut variant_mods = TokenStream::new();
     let mut statics = Vec::new();
     for v in &ir.variants {
-        for name in ["d_matrices", "phi_d1", "phi_d1_joint", "phi_d2", "energy"] {
+        for name in ["d_matrices", "phi_d1", "phi_d1_joint", "phi_d2", "phi_d2_jacobian", "energy"] {
             find(&v.functions, name)?;
         }
         let m = ident(&v.name)?;
@@ -315,6 +315,7 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, Emit
                     fn phi_d1(&self, m: &DriveMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> { phi_d1(&self.params, m, phi0) }
                     fn phi_d1_joint(&self, j: &JointMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> { phi_d1_joint(&self.params, j, phi0) }
                     fn phi_d2(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<Estimate, EvalError> { phi_d2(&self.params, m, f, phi_r, phi0) }
+                    fn phi_d2_jacobian(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<EstimateJacobian, EvalError> { phi_d2_jacobian(&self.params, m, f, phi_r, phi0) }
                     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError> { energy(&self.params, j, phi0) }
                     fn d1(&self, q: &Vector3<f64>, phi0: f64) -> Result<Matrix3<f64>, EvalError> { d_matrices(&self.params, q, phi0).map(|d| d.d1) }
                 }
@@ -324,7 +325,7 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, Emit
     }
     let nv = Literal::usize_unsuffixed(statics.len());
     let tokens = quote! {
-        use crate::runtime::{BodyState, DriveMotion, Energy, Estimate, EvalError, JointMotion, Linkage, PointState, Pose, TipState, Variant};
+        use crate::runtime::{BodyState, DriveMotion, Energy, Estimate, EstimateJacobian, EvalError, JointMotion, Linkage, PointState, Pose, TipState, Variant};
         use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
 
         /// The linkage's name in its spec.
