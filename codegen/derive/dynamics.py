@@ -174,13 +174,17 @@ class Variant:
         jox, joy = js.point_jac(origin)
         jphi = js.rot_jac(bucket)
         a = [[t.let(f"a{i}0_est", ux * jox[i] + uy * joy[i]), t.let(f"a{i}1_est", jphi[i])] for i in range(3)]
-        det = t.let(f"det_{vn}", a[1][0] * a[2][1] - a[1][1] * a[2][0])
-        n1 = a[1][0] * a[1][0] + a[2][0] * a[2][0]
-        n2 = a[1][1] * a[1][1] + a[2][1] * a[2][1]
-        # |sin| of the angle between the columns > 1e-6, or the load is singular.
-        sing = t.let(f"sing_{vn}", det * det - F(1e-12) * n1 * n2)
+        det = t.let("load_det", a[1][0] * a[2][1] - a[1][1] * a[2][0])
+        # Scale of det without the direction u: |dr_O/dq2| |dphi/dq3| and
+        # |dphi/dq2| |dr_O/dq3|. For the Z-bar det / scale = sin(phi_R - theta2),
+        # so the check below is |sin(phi_R - theta2)| > 1e-6 (Eq. 40's premise).
+        r2 = jox[1] * jox[1] + joy[1] * joy[1]
+        r3 = jox[2] * jox[2] + joy[2] * joy[2]
+        scale2 = r2 * a[2][1] * a[2][1] + a[1][1] * a[1][1] * r3
+        sing = t.let("load_singular", det * det - F(1e-12) * scale2)
         t.check(sing, "bucket force direction phi_R parallel to the boom line", strict=True, kind="singular")
-        inv = t.let(f"inv_det_{vn}", 1 / det)
+        inv = t.let("inv_load_det", 1 / det)
+        t.guard(inv, sing)
         f_mag = t.let(f"f_buck_{vn}", (resid[1] * a[2][1] - resid[2] * a[1][1]) * inv)
         m_o = t.let(f"m_buck3_{vn}", (a[1][0] * resid[2] - a[2][0] * resid[1]) * inv)
         fx = t.let(f"f_buck_x0_{vn}", f_mag * ux)

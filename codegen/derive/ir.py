@@ -122,6 +122,7 @@ class Function:
                 continue
             need.add(s)
             stack.extend(defs[s].free_symbols)
+            stack.extend(tape.guards.get(s, ()))
         rank = {s: i for i, s in enumerate(tape.order)}
         hint = lambda s: (rank.get(s, len(rank)), s.name)
         body = sorted(need, key=hint)
@@ -144,6 +145,8 @@ class Function:
             done.add(s)
             for d in sorted(final[s].free_symbols, key=hint):
                 visit(d)
+            for g in tape.guards.get(s, ()):
+                visit(g)  # the guarding check comes first
             emitted.append(s)
 
         for s in body:

@@ -33,7 +33,8 @@ class Tape:
         self._memo = {}  # (Symbol, key) -> expr
         self._hashcons = {}  # expr -> Symbol
         self._functions = {}  # sin(u)/cos(u)/atan2 expr -> Symbol
-        self.checks = {}  # Symbol -> (label, strict)
+        self.checks = {}  # Symbol -> (label, strict, kind)
+        self.guards = {}  # Symbol -> [check Symbols that must pass before it is used]
 
     # ------------------------------------------------------------ definitions
     def input(self, name):
@@ -69,6 +70,11 @@ class Tape:
         if isinstance(expr, (sp.sin, sp.cos, sp.atan2)):
             self._functions[expr] = s
         return s
+
+    def guard(self, sym, check_sym):
+        """`sym` may only be used after `check_sym`'s check passed (e.g. a
+        division by a determinant that the check keeps away from zero)."""
+        self.guards.setdefault(sym, []).append(check_sym)
 
     def check(self, sym, label, strict, kind="triangle"):
         """Marks `sym` as a discriminant that must be >= 0 (or > 0 if strict) at

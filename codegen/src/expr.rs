@@ -61,7 +61,9 @@ pub fn literal(text: &str) -> Result<Literal, EmitError> {
     if !v.is_finite() || v < 0.0 {
         return Err(EmitError::Ir(format!("number '{text}' must be finite and non-negative")));
     }
-    Ok(Literal::f64_unsuffixed(v))
+    // Shortest round-trip text (`{:?}`: 0.1, 12000.0, 2e-12): always a valid
+    // float literal, and the same on every machine.
+    format!("{v:?}").parse::<Literal>().map_err(|_| EmitError::Ir(format!("bad number '{text}'")))
 }
 
 fn wrap(e: (TokenStream, Prec), need: Prec) -> TokenStream {
