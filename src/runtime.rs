@@ -112,6 +112,9 @@ pub enum EvalError {
     /// The triangle (its three points, P-J-K) cannot close at these inputs.
     #[error("the linkage cannot assemble: triangle {triangle} does not close")]
     NoAssembly { triangle: &'static str },
+    /// An input is NaN or infinite.
+    #[error("input {input} is not finite")]
+    NonFinite { input: &'static str },
     /// The estimate is singular here.
     #[error("singular: {condition}")]
     Singular { condition: &'static str },

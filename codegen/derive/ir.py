@@ -167,6 +167,11 @@ class Function:
             used |= e.free_symbols
         used |= {e for e in outs if e.is_Symbol}
         binds = [{"var": s.name, "path": p} for s, p in self.binds if s in used]
+        # Checks on inputs themselves (e.g. a cylinder length > 0) come first.
+        for s, _ in self.binds:
+            if s in used and s in tape.checks:
+                label, strict, kind = tape.checks[s]
+                stmts.insert(0, {"check": s.name, "strict": strict, "kind": kind, "label": label})
         return {
             "name": self.name,
             "doc": self.doc,

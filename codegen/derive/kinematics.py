@@ -67,6 +67,8 @@ class Kinematics:
         kind, name = side
         if kind == "cylinder":
             l = self.inputs_cyl[name]
+            # Only l^2 enters the triangle: a negative length must not assemble.
+            self.tape.check(l, self._label, strict=True)
             return l * l
         P, J = self.spec.points[known], self.spec.points[joint]
         return F((J[0] - P[0]) ** 2 + (J[1] - P[1]) ** 2)
@@ -78,6 +80,7 @@ class Kinematics:
         One division and one square root, no inverse trigonometry."""
         t = self.tape
         self.inputs_cyl = inputs
+        self._label = d.label
         a2 = self._side_length2(d.side_a, d.p, d.joint)
         b2 = self._side_length2(d.side_b, d.k, d.joint)
         (px, py), (kx, ky) = self.pos[d.p], self.pos[d.k]
@@ -104,7 +107,8 @@ class Kinematics:
             x, y = pose.apply(x0, y0)
             if q in self.pos:
                 if q in closures:
-                    self.closures.append((q, body, (x, y)))
+                    px, py = self.pos[q]
+                    self.closures.append((q, body, [x - px, y - py]))
                 continue
             self.pos[q] = (t.let(f"{lower(q)}_x", x), t.let(f"{lower(q)}_y", y))
 
@@ -119,6 +123,9 @@ class Kinematics:
         h = lower(st.body)
         rx = t.let(f"rx_{h}", jx - px)
         ry = t.let(f"ry_{h}", jy - py)
+        if st.check_distance:
+            # Both points came from elsewhere: the body's length |PJ| is a loop closure.
+            self.closures.append((st.j, st.body, [sp.sqrt(rx * rx + ry * ry) - F(math.sqrt(L2))]))
         c = t.let(f"c_{h}", (rx * F(r0x) + ry * F(r0y)) / F(L2))
         s = t.let(f"s_{h}", (F(r0x) * ry - F(r0y) * rx) / F(L2))
         tx = t.let(f"tx_{h}", px - (c * F(P0[0]) - s * F(P0[1])))
@@ -189,13 +196,13 @@ def evaluate(tape, exprs, subs):
 def closure_residuals(kin, subs_list):
     """Largest mismatch (m) over the unenforced loop closures, per point."""
     worst = {}
-    for q, body, (x, y) in kin.closures:
+    for q, body, residual in kin.closures:
         for subs in subs_list:
             try:
-                v = evaluate(kin.tape, [x, y, kin.pos[q][0], kin.pos[q][1]], subs)
+                v = evaluate(kin.tape, residual, subs)
             except (TypeError, ValueError):
                 continue  # does not assemble there: not a closure question
-            r = math.hypot(v[0] - v[2], v[1] - v[3])
+            r = math.sqrt(sum(x * x for x in v))
             worst[(q, body)] = max(worst.get((q, body), 0.0), r)
     return worst
 

@@ -110,7 +110,9 @@ def rust_ident(path, entry, name, what="name"):
 
 
 def number(path, entry, value, what, positive=False, nonneg=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool):
+        raise SpecError(path, entry, f"{what} must be a number (got {str(value).lower()})")
+    if not isinstance(value, (int, float)):
         raise SpecError(path, entry, f"{what} must be a number (got {value!r})")
     value = float(value)
     if not math.isfinite(value):

@@ -34,6 +34,7 @@ class PlaceByPoints:
     p: str
     j: str
     closures: list  # points of the body known before it was placed: loops to check
+    check_distance: bool = False  # p, j known from elsewhere: |pj| must stay rigid
 
 
 @dataclass
@@ -55,6 +56,7 @@ def plan(spec, mode):
     placed = {spec.vehicle}
     steps = []
     used_cyl = set()
+    dyad_pairs = set()  # (body, known point, solved pin): distances a dyad enforces
     drive_cyls = spec.drive[1:] if mode == "drive" else []
     angle_coords = [c for c in spec.joint_coords if c.kind == "angle"] if mode == "joint" else []
     coord_body = {c.name: c.body for c in angle_coords}
@@ -64,14 +66,19 @@ def plan(spec, mode):
             if b.name in placed:
                 continue
             kp = [p for p in b.points if p in known]
-            for i, p in enumerate(kp):
-                for j in kp[i + 1:]:
-                    if dist(pts[p], pts[j]) > 1e-9:
-                        extra = [q for q in kp if q not in (p, j)]
-                        steps.append(PlaceByPoints(b.name, p, j, extra))
-                        placed.add(b.name)
-                        known.update(b.points)
-                        return True
+            pairs = [(p, j) for i, p in enumerate(kp) for j in kp[i + 1:] if dist(pts[p], pts[j]) > 1e-9]
+            # Prefer the pair a dyad solved with this body as a side: its
+            # distance holds by construction. Any other pair's distance is a
+            # loop closure the solution order does not enforce.
+            pairs.sort(key=lambda pj: (b.name, pj[0], pj[1]) not in dyad_pairs and (b.name, pj[1], pj[0]) not in dyad_pairs)
+            if pairs:
+                p, j = pairs[0]
+                enforced = (b.name, p, j) in dyad_pairs or (b.name, j, p) in dyad_pairs
+                extra = [q for q in kp if q not in (p, j)]
+                steps.append(PlaceByPoints(b.name, p, j, extra, check_distance=not enforced))
+                placed.add(b.name)
+                known.update(b.points)
+                return True
         return False
 
     def angle_ready():
@@ -111,9 +118,11 @@ def plan(spec, mode):
                     if sa == sb or p == k or dist(pts[p], pts[k]) < 1e-9:
                         continue
                     steps.append(make_dyad(spec, j, p, sa, k, sb))
-                    for s in (sa, sb):
+                    for s, known_pt in ((sa, p), (sb, k)):
                         if s[0] == "cylinder":
                             used_cyl.add(s[1])
+                        else:
+                            dyad_pairs.add((s[1], known_pt, j))
                     known.add(j)
                     return True
         return False

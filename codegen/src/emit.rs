@@ -123,6 +123,11 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
         let id = ident(&b.var).map_err(ctx)?;
         let p = path(&b.path).map_err(ctx)?;
         stmts.push(quote!(let #id = #p;));
+        // Measured inputs must be finite (parameters are the caller's own).
+        if f.fallible && b.path.first().and_then(Value::as_str) != Some("p") {
+            let name = b.var.as_str();
+            stmts.push(quote!(if !#id.is_finite() { return Err(EvalError::NonFinite { input: #name }); }));
+        }
     }
     for s in &f.body {
         match s {
