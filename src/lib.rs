@@ -12,3 +12,4 @@ pub mod reference;
 pub mod report;
 pub mod runtime;
 pub mod trajectory;
+pub mod validation;
