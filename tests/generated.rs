@@ -93,3 +93,16 @@ fn compiled_code_is_the_committed_code() {
         assert_eq!(fresh, l.input_hash(), "{}: the compiled module is not from the current spec", l.name());
     }
 }
+
+#[test]
+fn a_missing_python_is_reported_with_what_to_install() {
+    let spec = root().join("model/reverse_six_bar.toml");
+    let scratch = tempfile::tempdir().unwrap();
+    match linkgen_codegen::generate_with("/nonexistent/python3", &root(), &spec, scratch.path()) {
+        Err(linkgen_codegen::EmitError::NoPython(msg)) => {
+            assert!(msg.contains("pip install -r codegen/requirements.txt"), "{msg}");
+        }
+        Err(e) => panic!("expected NoPython, got {e}"),
+        Ok(_) => panic!("a missing interpreter cannot generate"),
+    }
+}

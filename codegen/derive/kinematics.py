@@ -97,7 +97,8 @@ class Kinematics:
         jx = t.let(f"{h}_x", px + alpha * ex - sb * ey)
         jy = t.let(f"{h}_y", py + alpha * ey + sb * ex)
         self.pos[d.joint] = (jx, jy)
-        self.dyads.append(d)
+        # The transfer angle at P (Eqs. 9-13's gamma): from P->K to P->J, signed.
+        self.dyads.append((d, sp.atan2(sb, alpha)))
 
     def _finish_body(self, body, pose, closures):
         t = self.tape

@@ -162,6 +162,18 @@ class Derivation:
         f.value = ["struct", "BodyStates", [[b.name.lower(), self.body_state(self.k2, b.name)] for b in spec.bodies]]
         fns.append(f)
 
+        # Transfer angles (Eqs. 9-13): every triangle's angle at its known pivot.
+        f = ir.Function(t, "transfer_angles", "The transfer angle of every triangle of Phi_k2 (Eqs. 9-13): the signed "
+                        "angle at its pivot P from P->K to P->J, as (angle, rate, acceleration), from the drive motion.",
+                        [["m", dm]], named("TransferAngles"))
+        self.bind_drive(f, "m")
+        vals = []
+        for d, g in self.k2.dyads:
+            gd = self.d(g)
+            vals.append([transfer_name(d), ["vec", [g, gd, self.d(gd)]]])
+        f.value = ["struct", "TransferAngles", vals]
+        fns.append(f)
+
         # Point positions from drive positions (loop closure, plots).
         f = ir.Function(t, "points", "Every named point in the ground frame O0 at drive position (s_v, l_lift, l_tilt).",
                         [["drive", ref(V3)]], named("Points"))
@@ -357,7 +369,11 @@ class Derivation:
         return out
 
 
-def structs(spec):
+def transfer_name(d):
+    return "gamma_" + d.label.replace("-", "_").lower()
+
+
+def structs(spec, k2):
     # Spec notes are free text and stay in the spec: docs name identifiers only.
     pts = [{"name": p.lower(), "ty": V2, "doc": f"point {p}"} for p in spec.points]
     bodies_state = [{"name": b.name.lower(), "ty": named("BodyState"), "doc": f"body {b.name}"} for b in spec.bodies]
@@ -368,6 +384,9 @@ def structs(spec):
         {"name": "Poses", "doc": "Every body's pose.", "fields": bodies_pose},
         {"name": "BodyStates", "doc": "Every body's state.", "fields": bodies_state},
         {"name": "PointStates", "doc": "Every named point's position, velocity, acceleration.", "fields": pstates},
+        {"name": "TransferAngles", "doc": "Transfer angles of Phi_k2's triangles (angle rad, rate rad/s, "
+                                          "acceleration rad/s^2); the name lists the triangle P_J_K.",
+         "fields": [{"name": transfer_name(d), "ty": V3, "doc": f"triangle {d.label}, angle at {d.p}"} for d, _ in k2.dyads]},
         {"name": "Kinematics", "doc": "Joint-space kinematics of every body and point (Eqs. 4-7).",
          "fields": [{"name": "bodies", "ty": named("BodyStates"), "doc": "bodies"},
                     {"name": "points", "ty": named("PointStates"), "doc": "points"}]},
@@ -391,7 +410,7 @@ def derive(spec, spec_hash, use_cse=True):
         "joint_coordinates": [c.name for c in spec.joint_coords],
         "drive_coordinates": spec.drive,
         "params": [{"name": n, "value": ir.num(v), "doc": doc} for n, v, doc in d.param_list],
-        "structs": structs(spec),
+        "structs": structs(spec, d.k2),
         "functions": [f.build(use_cse) for f in linkage_fns],
         "variants": [{"name": v["name"], "title": v["title"], "functions": [f.build(use_cse) for f in v["functions"]]}
                      for v in variants],

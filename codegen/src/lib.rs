@@ -98,10 +98,10 @@ pub fn python() -> String {
 const INSTALL: &str = "install Python 3.11+ and SymPy: `pip install -r codegen/requirements.txt` \
 (or set LINKGEN_PYTHON to an interpreter that has it)";
 
-/// Runs `derive.py` on a spec, writing the IR to `ir_path`.
-pub fn run_derive(root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Path) -> Result<(), EmitError> {
+/// Runs `derive.py` on a spec with the interpreter `python`, writing the IR to `ir_path`.
+pub fn run_derive(python: &str, root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Path) -> Result<(), EmitError> {
     let script = root.join("codegen/derive.py");
-    let out = Command::new(python())
+    let out = Command::new(python)
         .arg(&script)
         .arg(spec)
         .arg("--out")
@@ -114,13 +114,13 @@ pub fn run_derive(root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Pa
         .env("PYTHONHASHSEED", "0")
         .env("PYTHONDONTWRITEBYTECODE", "1")
         .output()
-        .map_err(|e| EmitError::NoPython(format!("cannot run `{}` ({e}): {INSTALL}", python())))?;
+        .map_err(|e| EmitError::NoPython(format!("cannot run `{python}` ({e}): {INSTALL}")))?;
     if out.status.success() {
         return Ok(());
     }
     let stderr = String::from_utf8_lossy(&out.stderr);
     if stderr.contains("No module named 'sympy'") || stderr.contains("No module named 'tomllib'") {
-        return Err(EmitError::NoPython(format!("`{}` lacks SymPy or tomllib: {INSTALL}", python())));
+        return Err(EmitError::NoPython(format!("`{python}` lacks SymPy or tomllib: {INSTALL}")));
     }
     if out.status.code() == Some(2) {
         let msg: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
@@ -133,11 +133,16 @@ pub fn run_derive(root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Pa
 
 /// Generates one linkage: derivation, IR, emitted module. `scratch` receives the IR file.
 pub fn generate(root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, EmitError> {
+    generate_with(&python(), root, spec, scratch)
+}
+
+/// [`generate`] with a given Python interpreter.
+pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, EmitError> {
     let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
     let hash = input_hash(root, spec)?;
     std::fs::create_dir_all(scratch).map_err(io(scratch))?;
     let ir_path = scratch.join(format!("{name}.ir.json"));
-    run_derive(root, spec, &name, &hash, &ir_path)?;
+    run_derive(python, root, spec, &name, &hash, &ir_path)?;
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
     let ir: ir::Ir = serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
     let rel = spec.strip_prefix(root).unwrap_or(spec).to_string_lossy().replace('\\', "/");
