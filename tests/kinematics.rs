@@ -961,3 +961,52 @@ fn non_finite_inputs_are_errors_never_nan_outputs() {
     assert!(leaks.is_empty(), "{} non-finite leaks:\n{}", leaks.len(), leaks.join("\n"));
 }
 
+
+/// Transfer angles (Eqs. 9-13) against the angle at P between P->K and P->J
+/// measured on the generated points, and their rates against central differences.
+#[test]
+fn transfer_angles_match_the_triangles_and_their_rates() {
+    use linkgen::generated::reverse_six_bar as zbar;
+    let triangles = [("O2", "A1", "A0"), ("O4", "B1", "B0"), ("O3", "O6", "O5")];
+    let motion = |t: f64| {
+        let (a, b) = (1.6 + 0.3 * (0.8 * t).sin(), 2.02 + 0.15 * (1.3 * t).cos());
+        let (ad, bd) = (0.24 * (0.8 * t).cos(), -0.195 * (1.3 * t).sin());
+        let (add, bdd) = (-0.192 * (0.8 * t).sin(), -0.2535 * (1.3 * t).cos());
+        DriveMotion {
+            q: Vector3::new(0.2, a, b),
+            qd: Vector3::new(0.0, ad, bd),
+            qdd: Vector3::new(0.0, add, bdd),
+        }
+    };
+    let angle = |m: &DriveMotion, (p, j, k): (&str, &str, &str)| {
+        let pts = zbar::points(&m.q).unwrap();
+        let (p, j, k) = (pts.get(p).unwrap(), pts.get(j).unwrap(), pts.get(k).unwrap());
+        let (u, v) = (k - p, j - p);
+        (u.x * v.y - u.y * v.x).atan2(u.dot(&v))
+    };
+    let h = 1e-5;
+    let mut worst = [0.0f64; 3];
+    for i in 0..40 {
+        let t = i as f64 * 0.25;
+        let m = motion(t);
+        let g = zbar::transfer_angles(&m).unwrap();
+        let gen = [g.gamma_o2_a1_a0, g.gamma_o4_b1_b0, g.gamma_o3_o6_o5];
+        for (tri, gv) in triangles.iter().zip(gen) {
+            let fd_rate = (angle(&motion(t + h), *tri) - angle(&motion(t - h), *tri)) / (2.0 * h);
+            let g_plus = zbar::transfer_angles(&motion(t + h)).unwrap();
+            let g_minus = zbar::transfer_angles(&motion(t - h)).unwrap();
+            let pick = |g: &zbar::TransferAngles| match tri.0 {
+                "O2" => g.gamma_o2_a1_a0,
+                "O4" => g.gamma_o4_b1_b0,
+                _ => g.gamma_o3_o6_o5,
+            };
+            let fd_acc = (pick(&g_plus)[1] - pick(&g_minus)[1]) / (2.0 * h);
+            worst[0] = worst[0].max((gv[0] - angle(&m, *tri)).abs());
+            worst[1] = worst[1].max((gv[1] - fd_rate).abs());
+            worst[2] = worst[2].max((gv[2] - fd_acc).abs());
+        }
+    }
+    eprintln!("transfer angles: angle {:.2e} rad, rate {:.2e} rad/s, acc {:.2e} rad/s^2", worst[0], worst[1], worst[2]);
+    // Central differences with h = 1e-5 s: truncation ~h^2 |g'''| ~ 1e-10, rounding ~ eps/h ~ 1e-11.
+    assert!(worst[0] <= 1e-12 && worst[1] <= 1e-8 && worst[2] <= 1e-8, "{worst:?}");
+}
