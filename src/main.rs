@@ -51,8 +51,7 @@ enum Command {
 #[derive(Debug, Clone, Default, Args)]
 struct ValidateArgs {
     /// Linkage spec file. Its file stem names the compiled linkage (model/<stem>.toml is
-    /// compiled in at build time). Default: model/<model/DEFAULT>.toml, i.e.
-    /// model/reverse_six_bar.toml.
+    /// compiled in at build time). Default: the linkage named in model/DEFAULT.
     #[arg(long, value_name = "PATH")]
     spec: Option<PathBuf>,
 

@@ -64,8 +64,8 @@ pub enum IkError {
     /// The tip Jacobian is singular (or not finite).
     #[error("t = {t:.4} s: the tip Jacobian d(x, y, attitude)/d(s_v, theta2, theta3) is singular")]
     Singular { t: f64 },
-    /// A generated kinematics function has no value (e.g. the rocker/link loop cannot
-    /// close at the joint position the path needs).
+    /// A generated kinematics function has no value (e.g. a triangle of the
+    /// linkage cannot close at the joint position the path needs).
     #[error("t = {t:.4} s: {source}")]
     Eval {
         t: f64,
