@@ -6,7 +6,7 @@
 
 use linkgen::generated::reverse_six_bar as zbar;
 use linkgen::reference::{DriveSample, ReferenceModel};
-use linkgen::runtime::{DriveMotion, Linkage, Variant};
+use linkgen::runtime::{DriveMotion, Variant};
 use nalgebra::{Vector2, Vector3};
 
 fn spec() -> linkgen::spec::Spec {
