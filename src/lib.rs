@@ -7,6 +7,7 @@
 
 pub use linkgen_spec as spec;
 
+pub mod estimate;
 pub mod generated;
 pub mod reference;
 pub mod report;

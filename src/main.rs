@@ -45,7 +45,11 @@ enum Command {
     /// every variant (Table 1, Figs. 13-16) and the paper's accuracy claim; writes
     /// report.md, CSV files, summary.json and figures.
     Validate(ValidateArgs),
-    // Issue 6 adds `estimate` and `weigh` here.
+    /// Estimate loads from a logged CSV (streaming): F_vehicle, F_buck, 3M_buck per row with
+    /// a status and optional 1-sigma columns (docs/estimate.md).
+    Estimate(linkgen::estimate::EstimateArgs),
+    /// Weigh the payload of every lift phase in a logged CSV, with its 1-sigma (docs/estimate.md).
+    Weigh(linkgen::estimate::WeighArgs),
 }
 
 #[derive(Debug, Clone, Default, Args)]
@@ -150,6 +154,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => validate(&cli.validate),
         Some(Command::Validate(args)) => validate(&args),
+        Some(Command::Estimate(args)) => {
+            linkgen::estimate::run_estimate(&args).map(|summary| println!("{summary}")).map_err(AnyError::from)
+        }
+        Some(Command::Weigh(args)) => {
+            linkgen::estimate::run_weigh(&args).map(|summary| println!("{summary}")).map_err(AnyError::from)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,854 @@
+//! From sensors to loads (issue 6): the `estimate` and `weigh` commands and a
+//! real-time [`StreamingEstimator`].
+//!
+//! A log of cylinder lengths, travel and cylinder forces (or chamber pressures)
+//! goes through a Savitzky–Golay differentiator (unless the derivatives are
+//! logged) and the generated Phi_d2 (Eq. 42) of one variant, row by row. The
+//! column set, units, the filter, the edge rule, the uncertainty model and the
+//! weighing rule are documented in `docs/estimate.md`.
+//!
+//! - [`EstimateArgs`] / [`run_estimate`]: `linkgen estimate`, CSV in, CSV out, streaming.
+//! - [`WeighArgs`] / [`run_weigh`]: `linkgen weigh`, payload per lift phase.
+//! - [`StreamingEstimator`]: one sample at a time, causal, allocation-free per sample.
+//! - [`savgol`]: the filter coefficients and their noise covariance.
+
+// Numeric kernels index several arrays by one loop variable, and `!(x > y)`
+// comparisons are deliberate: they are true for NaN.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, clippy::manual_is_multiple_of)]
+
+pub mod eval;
+pub mod input;
+pub mod pipeline;
+pub mod savgol;
+pub mod streaming;
+pub mod weigh;
+
+use std::fmt;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use csv::ByteRecord;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::runtime::{Linkage, Variant};
+
+pub use eval::{InputCovariance, Status, Strokes};
+pub use input::Areas;
+pub use pipeline::NoiseSd;
+pub use streaming::{Output, Sample, StreamingConfig, StreamingEstimator};
+pub use weigh::{run_weigh, Cycle, WeighArgs, WeighSummary};
+
+use input::{CellError, Layout, RowDefaults, Travel};
+use pipeline::{Engine, FilterConfig, Item, Sink};
+
+/// Why `estimate` or `weigh` failed. Every message names the file and, for bad
+/// input, the line (1-based, the header is line 1) and the column.
+#[derive(Debug, thiserror::Error)]
+pub enum EstimateError {
+    #[error(transparent)]
+    Spec(#[from] linkgen_spec::SpecError),
+    #[error("no compiled linkage is named `{stem}` (the spec file's stem, from `{}`); compiled: {available}", path.display())]
+    LinkageNotCompiled { stem: String, path: PathBuf, available: String },
+    #[error("linkage `{linkage}` has no variant `{name}`; variants: {available}")]
+    UnknownVariant { linkage: String, name: String, available: String },
+    #[error("{0}")]
+    Args(String),
+    #[error("{action} `{}`: {source}", path.display())]
+    Io { action: &'static str, path: PathBuf, #[source] source: std::io::Error },
+    #[error("`{}`: {source}", path.display())]
+    Csv { path: PathBuf, #[source] source: csv::Error },
+    #[error("`{}` is empty: expected a header line naming the columns (t, s_v or v_vehicle, l_lift, l_tilt, f_lift and f_tilt or the four pressures; see docs/estimate.md)", path.display())]
+    Empty { path: PathBuf },
+    #[error("`{}` has a header but no data rows", path.display())]
+    NoRows { path: PathBuf },
+    #[error("`{}`: missing column(s): {}{}; columns present: {}", path.display(), missing.join(", "), detail.as_deref().map(|d| format!(" ({d})")).unwrap_or_default(), present.join(", "))]
+    MissingColumns { path: PathBuf, missing: Vec<String>, present: Vec<String>, detail: Option<String> },
+    #[error("`{}` line {line}, column `{column}`: `{value}` is not a finite number", path.display())]
+    BadCell { path: PathBuf, line: u64, column: String, value: String },
+    #[error("`{}` line {line}: time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}", path.display())]
+    TimeBackwards { path: PathBuf, line: u64, t: f64, prev_t: f64, prev_line: u64 },
+    #[error("`{}` line {line}: {found} fields, but the header has {expected}", path.display())]
+    FieldCount { path: PathBuf, line: u64, found: usize, expected: usize },
+}
+
+/// Parses an angle: rad (`4.18879`), multiples of pi (`4pi/3`, `-pi/2`) or degrees (`240deg`).
+pub fn parse_angle(s: &str) -> Result<f64, String> {
+    let t = s.trim().to_ascii_lowercase().replace(' ', "");
+    let bad = || format!("`{s}` is not an angle (examples: 4.18879, 4pi/3, 3*pi/2, 240deg)");
+    let v = if let Some(deg) = t.strip_suffix("deg") {
+        deg.parse::<f64>().map_err(|_| bad())?.to_radians()
+    } else if let Some(i) = t.find("pi") {
+        let (k, rest) = t.split_at(i);
+        let k = k.strip_suffix('*').unwrap_or(k);
+        let k = match k {
+            "" | "+" => 1.0,
+            "-" => -1.0,
+            k => k.parse::<f64>().map_err(|_| bad())?,
+        };
+        let d = match &rest[2..] {
+            "" => 1.0,
+            r => r.strip_prefix('/').ok_or_else(bad)?.parse::<f64>().map_err(|_| bad())?,
+        };
+        k * std::f64::consts::PI / d
+    } else {
+        t.parse::<f64>().map_err(|_| bad())?
+    };
+    v.is_finite().then_some(v).ok_or_else(bad)
+}
+
+fn parse_sigma(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a finite 1σ >= 0")),
+    }
+}
+
+/// The log-reading flags shared by `estimate` and `weigh`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LogArgs {
+    /// Linkage spec file; its file stem names the compiled linkage. Default:
+    /// model/<model/DEFAULT>.toml.
+    #[arg(long, value_name = "FILE")]
+    pub spec: Option<PathBuf>,
+
+    /// Model variant whose Phi_d2 is evaluated (model_1, model_2, model_3, model_n, model_f).
+    #[arg(long, value_name = "NAME", default_value = "model_f")]
+    pub variant: String,
+
+    /// The sensor log (CSV with a header; columns in docs/estimate.md).
+    #[arg(long, value_name = "LOG.csv")]
+    pub input: PathBuf,
+
+    /// Pressure columns (and --sigma-pressure) are in bar instead of Pa.
+    #[arg(long)]
+    pub bar: bool,
+
+    /// Ground pitch φ0, rad (e.g. 0.05, 3deg), for a log without a `phi0` column. Default 0.
+    #[arg(long, value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub phi0: Option<f64>,
+
+    /// Load direction φ_R in O0, rad (e.g. 4pi/3), for a log without a `phi_r` column.
+    /// Default: the spec's [load].phi_r. (`weigh` always uses the direction of gravity.)
+    #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub phi_r: Option<f64>,
+
+    /// Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3).
+    #[arg(long, value_name = "N", default_value_t = 21)]
+    pub window: usize,
+
+    /// Savitzky–Golay polynomial order, 2 or 3.
+    #[arg(long, value_name = "P", default_value_t = 3)]
+    pub order: usize,
+
+    /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
+    #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma)]
+    pub sigma_length: Option<f64>,
+
+    /// 1σ white noise of each pressure sensor, Pa (bar with --bar).
+    #[arg(long = "sigma-pressure", value_name = "P", value_parser = parse_sigma)]
+    pub sigma_pressure: Option<f64>,
+
+    /// 1σ white noise of the force columns f_lift, f_tilt, N.
+    #[arg(long = "sigma-force", value_name = "N", value_parser = parse_sigma)]
+    pub sigma_force: Option<f64>,
+
+    /// 1σ white noise of s_v (m), or of v_vehicle (m/s) when the travel is logged as a speed.
+    #[arg(long = "sigma-sv", value_name = "M", value_parser = parse_sigma)]
+    pub sigma_sv: Option<f64>,
+
+    /// 1σ of φ0, rad: per row for a `phi0` column, one common error for a constant φ0.
+    #[arg(long = "sigma-phi0", value_name = "RAD", value_parser = parse_sigma)]
+    pub sigma_phi0: Option<f64>,
+
+    /// Keep going past bad lines: write the good rows and list every rejected line
+    /// (line number, reason) in <output>.rejects.csv.
+    #[arg(long = "keep-going")]
+    pub keep_going: bool,
+}
+
+/// `linkgen estimate`: loads from a sensor log.
+#[derive(Debug, Clone, clap::Args)]
+pub struct EstimateArgs {
+    #[command(flatten)]
+    pub log: LogArgs,
+
+    /// Output CSV: t, f_vehicle, f_buck_x0, f_buck_y0, m_buck3, status [, sd_*].
+    #[arg(long, value_name = "LOADS.csv")]
+    pub output: PathBuf,
+}
+
+/// What was resolved from the spec and the flags.
+pub(crate) struct Session {
+    pub variant: &'static dyn Variant,
+    pub linkage: &'static dyn Linkage,
+    pub spec_path: PathBuf,
+    pub strokes: Strokes,
+    pub areas: Areas,
+    pub phi_r_default: Option<f64>,
+    pub gravity: f64,
+}
+
+pub(crate) fn default_spec_path() -> PathBuf {
+    let rel = PathBuf::from(format!("model/{}.toml", crate::generated::DEFAULT_LINKAGE));
+    if rel.is_file() {
+        rel
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+}
+
+impl Session {
+    pub fn new(args: &LogArgs) -> Result<Self, EstimateError> {
+        let spec_path = args.spec.clone().unwrap_or_else(default_spec_path);
+        let spec = linkgen_spec::Spec::from_path(&spec_path)?;
+        let stem = spec_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let linkage = crate::generated::linkage(&stem).ok_or_else(|| EstimateError::LinkageNotCompiled {
+            stem: stem.clone(),
+            path: spec_path.clone(),
+            available: crate::generated::LINKAGES.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
+        })?;
+        let variant = linkage.variants().iter().copied().find(|v| v.name() == args.variant).ok_or_else(|| {
+            EstimateError::UnknownVariant {
+                linkage: linkage.name().into(),
+                name: args.variant.clone(),
+                available: linkage.variants().iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
+            }
+        })?;
+        let bad_spec = || EstimateError::Args(format!("`{}`: the drive needs exactly two cylinders", spec_path.display()));
+        let strokes = Strokes::from_spec(&spec).ok_or_else(bad_spec)?;
+        let areas = Areas::from_spec(&spec).ok_or_else(bad_spec)?;
+        if args.order != 2 && args.order != 3 {
+            return Err(EstimateError::Args(format!("--order must be 2 or 3, got {}", args.order)));
+        }
+        if args.window % 2 == 0 || args.window < args.order + 1 || args.window > 2001 {
+            return Err(EstimateError::Args(format!(
+                "--window must be odd, at least {} for order {} and at most 2001; got {}",
+                if args.order == 2 { 3 } else { 5 },
+                args.order,
+                args.window
+            )));
+        }
+        Ok(Session {
+            variant,
+            linkage,
+            spec_path,
+            strokes,
+            areas,
+            phi_r_default: spec.load.as_ref().map(|l| l.phi_r),
+            gravity: spec.gravity(),
+        })
+    }
+}
+
+/// Rejected lines, streamed to `<output>.rejects.csv` (its temporary file).
+pub(crate) struct Rejects {
+    wtr: csv::Writer<BufWriter<File>>,
+    pub count: u64,
+}
+
+impl Rejects {
+    fn create(tmp: &Path) -> Result<Self, EstimateError> {
+        let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
+        let mut wtr = csv::Writer::from_writer(BufWriter::new(f));
+        wtr.write_record(["line", "reason"]).map_err(|source| EstimateError::Csv { path: tmp.into(), source })?;
+        Ok(Rejects { wtr, count: 0 })
+    }
+    fn push(&mut self, line: u64, reason: &str) -> Result<(), csv::Error> {
+        self.count += 1;
+        self.wtr.write_record([line.to_string().as_str(), reason])
+    }
+    fn finish(self, tmp: &Path) -> Result<(), EstimateError> {
+        let mut w = self.wtr.into_inner().map_err(|e| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        w.flush().map_err(|source| EstimateError::Io { action: "writing", path: tmp.into(), source })
+    }
+}
+
+/// What reading a log found.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadStats {
+    /// Data lines read (excluding the header).
+    pub lines: u64,
+    /// Lines rejected (only with --keep-going).
+    pub rejected: u64,
+    /// Rows whose fit window was unevenly sampled (fit in actual times).
+    pub uneven_windows: u64,
+    /// Derivative channels estimated by the filter (names), and the rest given.
+    pub filtered: Vec<&'static str>,
+    pub notes: Vec<String>,
+    pub bytes: u64,
+}
+
+/// Reads a log row by row into `sink`. The one reader for both commands.
+pub(crate) fn process(
+    s: &Session,
+    args: &LogArgs,
+    weigh_mode: bool,
+    sink: &mut dyn Sink,
+    mut rejects: Option<&mut Rejects>,
+) -> Result<ReadStats, EstimateError> {
+    let path = &args.input;
+    let file = File::open(path).map_err(|source| EstimateError::Io { action: "opening", path: path.clone(), source })?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    if size == 0 {
+        return Err(EstimateError::Empty { path: path.clone() });
+    }
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .buffer_capacity(1 << 16)
+        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let csv_err = |source| EstimateError::Csv { path: path.clone(), source };
+    let headers = rdr.headers().map_err(csv_err)?.clone();
+    if headers.iter().all(|h| h.trim().is_empty()) {
+        return Err(EstimateError::Empty { path: path.clone() });
+    }
+    let layout = Layout::from_headers(&headers).map_err(|e| EstimateError::MissingColumns {
+        path: path.clone(),
+        missing: e.missing,
+        present: e.present,
+        detail: e.detail,
+    })?;
+    let mut notes = layout.notes.clone();
+    let pressures = matches!(layout.forces, input::Forces::Pressures(_));
+    let pressure_scale = if args.bar { 1e5 } else { 1.0 };
+    if args.sigma_force.is_some() && pressures {
+        return Err(EstimateError::Args("--sigma-force applies to force columns; this log has pressures: use --sigma-pressure".into()));
+    }
+    if args.sigma_pressure.is_some() && !pressures {
+        return Err(EstimateError::Args("--sigma-pressure applies to pressure columns; this log has forces: use --sigma-force".into()));
+    }
+    let phi_r = match (layout.phi_r, args.phi_r, s.phi_r_default) {
+        _ if weigh_mode => 0.0, // replaced per row by the direction of gravity
+        (Some(_), Some(_), _) => {
+            notes.push("--phi-r ignored: the log has a `phi_r` column".into());
+            0.0
+        }
+        (Some(_), None, _) => 0.0,
+        (None, Some(v), _) | (None, None, Some(v)) => v,
+        (None, None, None) => {
+            return Err(EstimateError::Args(format!(
+                "no load direction: the log has no `phi_r` column, --phi-r is not given and `{}` has no [load].phi_r",
+                s.spec_path.display()
+            )))
+        }
+    };
+    if weigh_mode && (layout.phi_r.is_some() || args.phi_r.is_some()) {
+        notes.push("phi_r ignored: `weigh` takes the load along gravity".into());
+    }
+    if layout.phi0.is_some() && args.phi0.is_some() {
+        notes.push("--phi0 ignored: the log has a `phi0` column".into());
+    }
+    let defaults = RowDefaults { phi0: args.phi0.unwrap_or(0.0), phi_r, pressure_scale };
+    let any_noise = [args.sigma_length, args.sigma_pressure, args.sigma_force, args.sigma_sv, args.sigma_phi0]
+        .iter()
+        .any(|x| x.is_some());
+    let noise = any_noise.then(|| {
+        let sl = args.sigma_length.unwrap_or(0.0);
+        let force = match args.sigma_pressure {
+            Some(sp) => [s.areas.force_sd(0, sp * pressure_scale), s.areas.force_sd(1, sp * pressure_scale)],
+            None => [args.sigma_force.unwrap_or(0.0); 2],
+        };
+        NoiseSd {
+            channel: [args.sigma_sv.unwrap_or(0.0), sl, sl],
+            force,
+            phi0: args.sigma_phi0.unwrap_or(0.0),
+            phi0_constant: layout.phi0.is_none(),
+        }
+    });
+    let cfg = FilterConfig {
+        window: args.window,
+        order: args.order,
+        given: [layout.given[0].is_some(), layout.given[1].is_some(), layout.given[2].is_some()],
+        travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
+        noise,
+    };
+    let filtered: Vec<&'static str> =
+        ["s_v", "l_lift", "l_tilt"].iter().zip(cfg.given).filter(|(_, g)| !g).map(|(n, _)| *n).collect();
+    let mut engine = Engine::new(s.variant, s.strokes.clone(), cfg)?;
+
+    let mut rdr = rdr;
+    let pb = if std::io::stderr().is_terminal() {
+        let pb = ProgressBar::with_draw_target(Some(size), ProgressDrawTarget::stderr());
+        pb.set_style(
+            ProgressStyle::with_template("{spinner} {bytes}/{total_bytes} [{bar:40}] {bytes_per_sec} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        Some(pb)
+    } else {
+        None
+    };
+
+    // The reader thread parses and checks lines into batches; this thread runs
+    // the filter, Phi_d2 and the sink. Memory: a few batches in flight.
+    let keep_going = rejects.is_some();
+    let ctx = ReadCtx { path, layout: &layout, areas: &s.areas, defaults, keep_going, weigh_mode };
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
+    let pb_ref = pb.as_ref();
+    let lines = std::thread::scope(|scope| -> Result<u64, EstimateError> {
+        let reader = scope.spawn(move || read_lines(&mut rdr, &ctx, pb_ref, &tx));
+        let consumed = (|| -> Result<(), EstimateError> {
+            for batch in rx.iter() {
+                for p in batch? {
+                    match p {
+                        Parsed::Good(row) => engine.push_good(row, sink)?,
+                        Parsed::Reject { line, reason } => {
+                            if let Some(r) = rejects.as_deref_mut() {
+                                r.push(line, &reason).map_err(csv_err)?;
+                            }
+                        }
+                        Parsed::BadCell { line, t, column, value } => {
+                            if let Some(r) = rejects.as_deref_mut() {
+                                r.push(line, &format!("column `{column}`: `{value}` is not a finite number")).map_err(csv_err)?;
+                            }
+                            engine.push_bad(line, t, Status::BadInput(column), sink)?;
+                        }
+                    }
+                }
+            }
+            Ok(())
+        })();
+        // On an early stop the receiver is dropped here, so the reader stops too.
+        drop(rx);
+        let lines = reader.join().map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
+        consumed?;
+        Ok(lines)
+    })?;
+    if let Some(pb) = pb {
+        pb.finish_and_clear();
+    }
+    engine.finish(sink)?;
+    if lines == 0 {
+        return Err(EstimateError::NoRows { path: path.clone() });
+    }
+    Ok(ReadStats {
+        lines,
+        rejected: rejects.map_or(0, |r| r.count),
+        uneven_windows: engine.uneven_windows,
+        filtered,
+        notes,
+        bytes: size,
+    })
+}
+
+/// One checked line from the reader thread.
+enum Parsed {
+    Good(input::Row),
+    /// A usable time but an unusable cell (--keep-going): a `bad_input` row.
+    BadCell { line: u64, t: f64, column: &'static str, value: String },
+    /// A line without a usable time (--keep-going): only in the rejects file.
+    Reject { line: u64, reason: String },
+}
+
+struct ReadCtx<'a> {
+    path: &'a Path,
+    layout: &'a Layout,
+    areas: &'a Areas,
+    defaults: RowDefaults,
+    keep_going: bool,
+    weigh_mode: bool,
+}
+
+const BATCH: usize = 4096;
+
+/// Reads every line, checks fields, numbers and time order, and sends batches.
+/// Returns the number of data lines read (0 after a fatal error, which is sent).
+fn read_lines<R: std::io::Read>(
+    rdr: &mut csv::Reader<R>,
+    c: &ReadCtx<'_>,
+    pb: Option<&ProgressBar>,
+    tx: &std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>,
+) -> u64 {
+    let path = c.path;
+    let n_fields = c.layout.headers.len();
+    let mut rec = ByteRecord::new();
+    let mut lines = 0u64;
+    let mut last_t: Option<(f64, u64)> = None;
+    let mut batch = Vec::with_capacity(BATCH);
+    let fail = |e: EstimateError| {
+        let _ = tx.send(Err(e));
+        0
+    };
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                // An I/O or quoting problem: reject the record or stop.
+                match e.position() {
+                    Some(p) if c.keep_going => {
+                        lines += 1;
+                        batch.push(Parsed::Reject { line: p.line(), reason: format!("unreadable record: {e}") });
+                        continue;
+                    }
+                    _ => return fail(EstimateError::Csv { path: path.into(), source: e }),
+                }
+            }
+        }
+        lines += 1;
+        let line = rec.position().map(|p| p.line()).unwrap_or(lines + 1);
+        if rec.len() != n_fields {
+            if c.keep_going {
+                batch.push(Parsed::Reject { line, reason: format!("{} fields, the header has {n_fields}", rec.len()) });
+            } else {
+                return fail(EstimateError::FieldCount { path: path.into(), line, found: rec.len(), expected: n_fields });
+            }
+        } else {
+            match c.layout.time(&rec) {
+                Err(e) => {
+                    if c.keep_going {
+                        batch.push(Parsed::Reject { line, reason: format!("column `t`: `{}` is not a finite number", e.value) });
+                    } else {
+                        return fail(bad_cell(path, line, &e));
+                    }
+                }
+                Ok(t) => match last_t {
+                    Some((prev_t, prev_line)) if !(t > prev_t) => {
+                        if c.keep_going {
+                            batch.push(Parsed::Reject {
+                                line,
+                                reason: format!("time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}"),
+                            });
+                        } else {
+                            return fail(EstimateError::TimeBackwards { path: path.into(), line, t, prev_t, prev_line });
+                        }
+                    }
+                    _ => {
+                        last_t = Some((t, line));
+                        match c.layout.values(&rec, t, line, c.areas, &c.defaults) {
+                            Ok(mut row) => {
+                                if c.weigh_mode {
+                                    row.phi_r = weigh::gravity_direction(row.phi0);
+                                }
+                                batch.push(Parsed::Good(row));
+                            }
+                            Err(e) if c.keep_going => {
+                                batch.push(Parsed::BadCell { line, t, column: e.column, value: e.value })
+                            }
+                            Err(e) => return fail(bad_cell(path, line, &e)),
+                        }
+                    }
+                },
+            }
+        }
+        if batch.len() == BATCH {
+            if let Some(pb) = pb {
+                pb.set_position(rdr.position().byte());
+            }
+            if tx.send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)))).is_err() {
+                return lines; // the consumer stopped
+            }
+        }
+    }
+    if !batch.is_empty() {
+        let _ = tx.send(Ok(batch));
+    }
+    lines
+}
+
+fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {
+    EstimateError::BadCell { path: path.into(), line, column: e.column.to_string(), value: e.value.clone() }
+}
+
+/// A unique hidden sibling of `path` for writing before the rename.
+pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
+}
+
+/// `<output>.rejects.csv`.
+pub fn rejects_path(output: &Path) -> PathBuf {
+    let mut s = output.as_os_str().to_owned();
+    s.push(".rejects.csv");
+    PathBuf::from(s)
+}
+
+/// Creates `path`'s temporary sibling and runs `body` on it; renames into place
+/// only on success (with the rejects file, when `keep_going`), else removes both.
+pub(crate) fn with_outputs<T>(
+    output: &Path,
+    keep_going: bool,
+    body: impl FnOnce(&Path, Option<&mut Rejects>) -> Result<T, EstimateError>,
+) -> Result<T, EstimateError> {
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| EstimateError::Io { action: "creating folder", path: dir.into(), source })?;
+    }
+    let tmp = temp_sibling(output);
+    let rpath = rejects_path(output);
+    let rtmp = temp_sibling(&rpath);
+    let cleanup = || {
+        let _ = std::fs::remove_file(&tmp);
+        let _ = std::fs::remove_file(&rtmp);
+    };
+    let result = (|| {
+        let mut rejects = if keep_going { Some(Rejects::create(&rtmp)?) } else { None };
+        let v = body(&tmp, rejects.as_mut())?;
+        if let Some(r) = rejects {
+            r.finish(&rtmp)?;
+            std::fs::rename(&rtmp, &rpath).map_err(|source| EstimateError::Io { action: "renaming into", path: rpath.clone(), source })?;
+        }
+        std::fs::rename(&tmp, output).map_err(|source| EstimateError::Io { action: "renaming into", path: output.into(), source })?;
+        Ok(v)
+    })();
+    if result.is_err() {
+        cleanup();
+    }
+    result
+}
+
+/// Counts of output statuses.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StatusCounts {
+    pub ok: u64,
+    pub out_of_stroke: u64,
+    pub no_assembly: u64,
+    pub singular: u64,
+    pub bad_input: u64,
+}
+
+impl StatusCounts {
+    pub fn add(&mut self, s: &Status) {
+        match s {
+            Status::Ok => self.ok += 1,
+            Status::OutOfStroke(_) => self.out_of_stroke += 1,
+            Status::NoAssembly(_) => self.no_assembly += 1,
+            Status::Singular => self.singular += 1,
+            Status::BadInput(_) => self.bad_input += 1,
+        }
+    }
+    pub fn total(&self) -> u64 {
+        self.ok + self.out_of_stroke + self.no_assembly + self.singular + self.bad_input
+    }
+}
+
+/// The outcome of `linkgen estimate` (printable).
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub input: PathBuf,
+    pub output: PathBuf,
+    pub rejects: Option<PathBuf>,
+    pub linkage: String,
+    pub variant: String,
+    pub read: ReadStats,
+    pub rows_written: u64,
+    pub status: StatusCounts,
+    pub with_sd: bool,
+    pub window: usize,
+    pub order: usize,
+    pub seconds: f64,
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "estimate: {} / {} on `{}`", self.linkage, self.variant, self.input.display())?;
+        writeln!(
+            f,
+            "  {} lines read, {} rows written to `{}`{}",
+            self.read.lines,
+            self.rows_written,
+            self.output.display(),
+            if self.with_sd { " (with 1σ columns)" } else { "" }
+        )?;
+        let s = &self.status;
+        writeln!(
+            f,
+            "  status: ok {}, out_of_stroke {}, no_assembly {}, singular {}, bad_input {}",
+            s.ok, s.out_of_stroke, s.no_assembly, s.singular, s.bad_input
+        )?;
+        if self.read.filtered.is_empty() {
+            writeln!(f, "  derivatives: all logged")?;
+        } else {
+            writeln!(
+                f,
+                "  derivatives of {}: Savitzky–Golay, window {}, order {} (central; one-sided in the first/last {} rows){}",
+                self.read.filtered.join(", "),
+                self.window,
+                self.order,
+                self.window / 2,
+                if self.read.uneven_windows > 0 {
+                    format!("; {} rows fitted in actual times (uneven sampling, gaps or a short log)", self.read.uneven_windows)
+                } else {
+                    String::new()
+                }
+            )?;
+        }
+        if let Some(r) = &self.rejects {
+            writeln!(f, "  {} lines rejected, listed in `{}`", self.read.rejected, r.display())?;
+        }
+        for n in &self.read.notes {
+            writeln!(f, "  note: {n}")?;
+        }
+        let rate = if self.seconds > 0.0 { self.read.lines as f64 / self.seconds } else { 0.0 };
+        write!(f, "  {:.2} s ({:.0} rows/s)", self.seconds, rate)
+    }
+}
+
+/// Shortest round-trip decimal of a finite f64.
+fn push_f64(rec: &mut ByteRecord, buf: &mut ryu::Buffer, x: f64) {
+    rec.push_field(buf.format_finite(x).as_bytes());
+}
+
+/// The `estimate` sink: one CSV row per input row.
+struct CsvSink<W: Write> {
+    wtr: csv::Writer<W>,
+    rec: ByteRecord,
+    buf: ryu::Buffer,
+    with_sd: bool,
+    counts: StatusCounts,
+    rows: u64,
+    status_buf: String,
+}
+
+impl<W: Write> CsvSink<W> {
+    fn new(w: W, with_sd: bool) -> Result<Self, csv::Error> {
+        let mut wtr = csv::WriterBuilder::new().buffer_capacity(1 << 16).from_writer(w);
+        let mut h = vec!["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"];
+        if with_sd {
+            h.extend(["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+        }
+        wtr.write_record(&h)?;
+        Ok(CsvSink { wtr, rec: ByteRecord::new(), buf: ryu::Buffer::new(), with_sd, counts: StatusCounts::default(), rows: 0, status_buf: String::new() })
+    }
+
+    fn write(&mut self, t: f64, status: &Status, est: Option<[f64; 4]>, sd: Option<[f64; 4]>) -> Result<(), csv::Error> {
+        use std::fmt::Write as _;
+        self.rec.clear();
+        push_f64(&mut self.rec, &mut self.buf, t);
+        match est {
+            Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
+            None => (0..4).for_each(|_| self.rec.push_field(b"")),
+        }
+        if status.is_ok() {
+            self.rec.push_field(b"ok");
+        } else {
+            self.status_buf.clear();
+            let _ = write!(self.status_buf, "{status}");
+            self.rec.push_field(self.status_buf.as_bytes());
+        }
+        if self.with_sd {
+            match sd {
+                Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
+                None => (0..4).for_each(|_| self.rec.push_field(b"")),
+            }
+        }
+        self.counts.add(status);
+        self.rows += 1;
+        self.wtr.write_byte_record(&self.rec)
+    }
+}
+
+/// One output row, handed to the writer thread.
+#[derive(Debug, Clone, Copy)]
+struct OutRec {
+    t: f64,
+    status: Status,
+    est: Option<[f64; 4]>,
+    sd: Option<[f64; 4]>,
+}
+
+/// The engine's sink for `estimate`: batches rows for the writer thread.
+struct ChannelSink {
+    batch: Vec<OutRec>,
+    tx: std::sync::mpsc::SyncSender<Vec<OutRec>>,
+}
+
+impl ChannelSink {
+    fn send(&mut self) -> Result<(), EstimateError> {
+        let b = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        // A closed channel means the writer failed; its error is reported instead.
+        self.tx.send(b).map_err(|_| EstimateError::Args("the output writer stopped".into()))
+    }
+}
+
+impl Sink for ChannelSink {
+    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
+        let r = match item {
+            Item::Good(e) => OutRec {
+                t: e.row.t,
+                status: e.eval.status,
+                est: e.eval.estimate.map(|x| [x.f_vehicle, x.f_buck_x0, x.f_buck_y0, x.m_buck3]),
+                sd: e.eval.sd,
+            },
+            Item::Bad { t, status, .. } => OutRec { t, status, est: None, sd: None },
+        };
+        self.batch.push(r);
+        if self.batch.len() == BATCH {
+            self.send()?;
+        }
+        Ok(())
+    }
+}
+
+/// The writer thread: formats and writes every row, then flushes and syncs.
+fn write_output(tmp: &Path, with_sd: bool, rx: std::sync::mpsc::Receiver<Vec<OutRec>>) -> Result<(u64, StatusCounts), EstimateError> {
+    let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
+    let csv_err = |source| EstimateError::Csv { path: tmp.into(), source };
+    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 16, f), with_sd).map_err(csv_err)?;
+    for batch in rx {
+        for r in batch {
+            sink.write(r.t, &r.status, r.est, r.sd).map_err(csv_err)?;
+        }
+    }
+    let CsvSink { wtr, rows, counts, .. } = sink;
+    let w = wtr.into_inner().map_err(|e| EstimateError::Io {
+        action: "writing",
+        path: tmp.into(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let f = w.into_inner().map_err(|e| EstimateError::Io { action: "writing", path: tmp.into(), source: e.into_error() })?;
+    f.sync_all().map_err(|source| EstimateError::Io { action: "syncing", path: tmp.into(), source })?;
+    Ok((rows, counts))
+}
+
+/// `linkgen estimate`: reads `--input` row by row, writes `--output` (via a
+/// temporary file renamed on success), and with `--keep-going` the rejects file.
+/// Three threads: reading and parsing, filter and Phi_d2, formatting and writing.
+pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
+    let start = Instant::now();
+    let s = Session::new(&args.log)?;
+    let log = &args.log;
+    let with_sd = [log.sigma_length, log.sigma_pressure, log.sigma_force, log.sigma_sv, log.sigma_phi0]
+        .iter()
+        .any(|x| x.is_some());
+    let (read, rows, status) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
+        std::thread::scope(|scope| {
+            let writer = scope.spawn(move || write_output(tmp, with_sd, rx));
+            let mut sink = ChannelSink { batch: Vec::with_capacity(BATCH), tx };
+            let read = process(&s, log, false, &mut sink, rejects).and_then(|r| {
+                sink.send()?;
+                Ok(r)
+            });
+            drop(sink);
+            let written = writer.join().map_err(|_| EstimateError::Args("the writer thread panicked".into()))?;
+            match (read, written) {
+                (_, Err(e)) => Err(e),
+                (Err(e), _) => Err(e),
+                (Ok(read), Ok((rows, counts))) => Ok((read, rows, counts)),
+            }
+        })
+    })?;
+    Ok(Summary {
+        input: log.input.clone(),
+        output: args.output.clone(),
+        rejects: log.keep_going.then(|| rejects_path(&args.output)),
+        linkage: s.linkage.name().into(),
+        variant: s.variant.name().into(),
+        read,
+        rows_written: rows,
+        status,
+        with_sd,
+        window: log.window,
+        order: log.order,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,462 @@
+//! `linkgen weigh`: payload mass per lift phase, with an honest 1σ.
+//!
+//! Rule (docs/estimate.md): a lift phase is a maximal run of consecutive good rows
+//! (status ok) whose estimated lift rate l̇_lift is ≥ `--min-rate`; it counts when it
+//! lasts ≥ `--min-duration`. The payload is averaged over the phase without its first
+//! and last `--trim` seconds (the start and stop transients); a phase whose payload
+//! is below `--min-payload` is an empty lift and is not reported as a cycle.
+//!
+//! Per row, with the load taken along gravity (φ_R = 3π/2 − φ0, the payload's weight),
+//! m_k = F_buck,k · ĝ / g (= −F_buck,y0 / g on level ground). The cycle's payload is
+//! the mean m̄ = (1/K) Σ m_k.
+//!
+//! Its σ is the exact first-order propagation of the sensor noise to m̄ including
+//! every correlation between samples: m̄ is linear in the raw noise of every sample,
+//! m̄ − m̄_true = (1/K) Σ_j Σ_c a_{j,c} ε_{j,c}, with a_{j,c} = Σ_k Σ_d ∂m_k/∂(q_c^(d)) C_k[d, j]
+//! collecting, for raw sample j of channel c, its weight through every window k that
+//! contains it (C_k the Savitzky–Golay coefficients of row k). So var m̄ = (1/K²) Σ_{j,c}
+//! σ_c² a_{j,c}² + the per-row white force terms + the φ0 term, which is common to
+//! all rows (fully correlated) when φ0 is one constant and independent per row when
+//! logged. The a_{j,c} are accumulated in a window-long buffer and flushed as soon as
+//! no later row can reach them, so memory stays O(window + trim).
+//!
+//! Not in σ: model error of the variant, derivative bias of the filter, a load that
+//! is not vertical, the payload's own inertia and a bias common to a sensor.
+
+use std::collections::VecDeque;
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+use nalgebra::Vector2;
+
+use super::eval::Status;
+use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
+use super::{process, rejects_path, with_outputs, EstimateError, LogArgs, ReadStats, Session};
+use crate::runtime::Variant;
+
+/// The load direction of a payload's weight in O0 at pitch φ0: gravity is
+/// (−g sin φ0, −g cos φ0), i.e. at angle 3π/2 − φ0.
+pub fn gravity_direction(phi0: f64) -> f64 {
+    1.5 * std::f64::consts::PI - phi0
+}
+
+/// `linkgen weigh`: payload per lift phase.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WeighArgs {
+    #[command(flatten)]
+    pub log: LogArgs,
+
+    /// Output CSV, one row per cycle.
+    #[arg(long, value_name = "CYCLES.csv")]
+    pub output: PathBuf,
+
+    /// Least lift rate l̇_lift of a lift phase, m/s.
+    #[arg(long = "min-rate", value_name = "M/S", default_value_t = 0.02)]
+    pub min_rate: f64,
+
+    /// Least duration of a lift phase, s.
+    #[arg(long = "min-duration", value_name = "S", default_value_t = 1.0)]
+    pub min_duration: f64,
+
+    /// Seconds left out at each end of a phase before averaging.
+    #[arg(long, value_name = "S", default_value_t = 0.25)]
+    pub trim: f64,
+
+    /// Least payload of a loaded lift, kg; lighter phases are empty lifts.
+    #[arg(long = "min-payload", value_name = "KG", default_value_t = 100.0)]
+    pub min_payload: f64,
+}
+
+/// One weighed lift.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cycle {
+    pub index: usize,
+    /// The detected phase, s.
+    pub t_start: f64,
+    pub t_end: f64,
+    /// The averaged span (the phase less the trims), s.
+    pub t_avg_start: f64,
+    pub t_avg_end: f64,
+    pub samples: u64,
+    pub payload_kg: f64,
+    /// 1σ from the sensor noise (None without noise flags).
+    pub sd_kg: Option<f64>,
+    pub mean_lift_rate: f64,
+}
+
+/// The outcome of `linkgen weigh` (its Display is the summary table).
+#[derive(Debug, Clone)]
+pub struct WeighSummary {
+    pub input: PathBuf,
+    pub output: PathBuf,
+    pub rejects: Option<PathBuf>,
+    pub linkage: String,
+    pub variant: String,
+    pub cycles: Vec<Cycle>,
+    /// Lift phases below --min-payload.
+    pub empty_lifts: u64,
+    /// Lift-rate runs shorter than --min-duration.
+    pub short_runs: u64,
+    pub read: ReadStats,
+}
+
+impl fmt::Display for WeighSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "weigh: {} / {} on `{}`", self.linkage, self.variant, self.input.display())?;
+        writeln!(f, "{:>5}  {:>10}  {:>10}  {:>7}  {:>12}  {:>9}", "cycle", "t_start/s", "t_end/s", "rows", "payload/kg", "1σ/kg")?;
+        for c in &self.cycles {
+            let sd = c.sd_kg.map_or("-".to_string(), |s| format!("{s:.1}"));
+            writeln!(f, "{:>5}  {:>10.3}  {:>10.3}  {:>7}  {:>12.1}  {:>9}", c.index, c.t_start, c.t_end, c.samples, c.payload_kg, sd)?;
+        }
+        let total: f64 = self.cycles.iter().map(|c| c.payload_kg).sum();
+        let sd_total = self.cycles.iter().map(|c| c.sd_kg.map(|s| s * s)).sum::<Option<f64>>().map(f64::sqrt);
+        writeln!(
+            f,
+            "{} cycles, total {:.1} kg{}; {} empty lifts, {} short lift runs skipped",
+            self.cycles.len(),
+            total,
+            sd_total.map_or(String::new(), |s| format!(" ± {s:.1} kg (1σ, sensor noise; cycles independent)")),
+            self.empty_lifts,
+            self.short_runs
+        )?;
+        if self.cycles.iter().any(|c| c.sd_kg.is_none()) {
+            writeln!(f, "no noise flags: no 1σ (give --sigma-length, --sigma-pressure or --sigma-force)")?;
+        }
+        for n in &self.read.notes {
+            writeln!(f, "note: {n}")?;
+        }
+        write!(f, "cycles written to `{}`", self.output.display())?;
+        if let Some(r) = &self.rejects {
+            write!(f, "; {} rejected lines in `{}`", self.read.rejected, r.display())?;
+        }
+        Ok(())
+    }
+}
+
+/// A row waiting `trim` seconds before it may join the average.
+struct Pending {
+    t: f64,
+    m: f64,
+    rate: f64,
+    /// Good-row index of its first coefficient, and the effective coefficients
+    /// e_c[j] = Σ_d ∂m/∂q_c^(d) C[d, j] per channel (3 × len, row-major by channel).
+    start: u64,
+    len: usize,
+    e: Vec<f64>,
+    g_force: [f64; 2],
+    g_phi0: f64,
+}
+
+#[derive(Default)]
+struct Accum {
+    k: u64,
+    sum_m: f64,
+    sum_rate: f64,
+    t_lo: f64,
+    t_hi: f64,
+    a_base: u64,
+    a: VecDeque<[f64; 3]>,
+    var: f64,
+    g_phi0_sum: f64,
+}
+
+struct Phase {
+    t_first: f64,
+    t_last: f64,
+    delay: VecDeque<Pending>,
+    acc: Accum,
+}
+
+pub(crate) struct WeighSink<'a> {
+    variant: &'a dyn Variant,
+    g: f64,
+    noise: Option<NoiseSd>,
+    min_rate: f64,
+    min_duration: f64,
+    trim: f64,
+    min_payload: f64,
+    phase: Option<Phase>,
+    pub cycles: Vec<Cycle>,
+    pub empty_lifts: u64,
+    pub short_runs: u64,
+    pool: Vec<Vec<f64>>,
+}
+
+impl<'a> WeighSink<'a> {
+    pub fn new(variant: &'a dyn Variant, g: f64, args: &WeighArgs) -> Self {
+        WeighSink {
+            variant,
+            g,
+            noise: None,
+            min_rate: args.min_rate,
+            min_duration: args.min_duration,
+            trim: args.trim,
+            min_payload: args.min_payload,
+            phase: None,
+            cycles: Vec::new(),
+            empty_lifts: 0,
+            short_runs: 0,
+            pool: Vec::new(),
+        }
+    }
+
+    /// f̃ = F_buck · u(φ_R): the signed load magnitude along φ_R.
+    fn along(&self, e: &Evaluated<'_>, phi_r: f64) -> Option<f64> {
+        let est = self.variant.phi_d2(&e.motion, &Vector2::new(e.row.f[0], e.row.f[1]), phi_r, e.row.phi0).ok()?;
+        let v = est.f_buck_x0 * phi_r.cos() + est.f_buck_y0 * phi_r.sin();
+        v.is_finite().then_some(v)
+    }
+
+    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
+        let est = e.eval.estimate?;
+        let phi_r = e.row.phi_r;
+        let (ux, uy) = (phi_r.cos(), phi_r.sin());
+        let m = (est.f_buck_x0 * ux + est.f_buck_y0 * uy) / self.g;
+        let mut p = Pending {
+            t: e.row.t,
+            m,
+            rate: e.motion.qd[1],
+            start: e.window_start,
+            len: 0,
+            e: Vec::new(),
+            g_force: [0.0; 2],
+            g_phi0: 0.0,
+        };
+        let cfg = e.config;
+        let (Some(noise), Some(j)) = (cfg.noise, e.eval.jacobian) else { return Some(p) };
+        // ∂m/∂input with φ_R held fixed; the φ0 column then also moves φ_R = 3π/2 − φ0.
+        let grad: [f64; 12] = std::array::from_fn(|c| (ux * j[(1, c)] + uy * j[(2, c)]) / self.g);
+        let mut g_phi0 = grad[11];
+        if noise.phi0 > 0.0 {
+            let h = 1e-6;
+            if let (Some(a), Some(b)) = (self.along(e, phi_r + h), self.along(e, phi_r - h)) {
+                g_phi0 -= (a - b) / (2.0 * h) / self.g;
+            }
+        }
+        p.g_force = [grad[9], grad[10]];
+        p.g_phi0 = g_phi0;
+        // Coefficients over the fit window; a log without a filter has a window of one row.
+        let filter = e.window_len > 0;
+        let len = if filter { e.window_len } else { 1 };
+        if !filter {
+            p.start = e.index;
+        }
+        let i = (e.index - p.start) as usize;
+        let mut ev = self.pool.pop().unwrap_or_default();
+        ev.clear();
+        ev.resize(3 * len, 0.0);
+        let [c0, c1, c2] = e.coeffs;
+        for c in 0..3 {
+            let g = [grad[c], grad[3 + c], grad[6 + c]];
+            let out = &mut ev[c * len..(c + 1) * len];
+            if cfg.given[c] {
+                // The position as logged; logged derivatives carry no noise model.
+                out[i] += g[0];
+            } else if c == 0 && cfg.travel_velocity {
+                // The filtered samples are speeds: q̇ = c_0·v, q̈ = c_1·v (s_v itself: see docs).
+                for jx in 0..len {
+                    out[jx] = g[1] * c0[jx] + g[2] * c1[jx];
+                }
+            } else {
+                for jx in 0..len {
+                    out[jx] = g[0] * c0[jx] + g[1] * c1[jx] + g[2] * c2[jx];
+                }
+            }
+        }
+        p.len = len;
+        p.e = ev;
+        Some(p)
+    }
+
+    fn commit(&mut self, p: Pending) {
+        let noise = self.noise.unwrap_or_default();
+        let Some(ph) = self.phase.as_mut() else { return };
+        let acc = &mut ph.acc;
+        if acc.k == 0 {
+            acc.t_lo = p.t;
+            acc.a_base = p.start;
+            acc.a.clear();
+        }
+        acc.k += 1;
+        acc.sum_m += p.m;
+        acc.sum_rate += p.rate;
+        acc.t_hi = p.t;
+        if !p.e.is_empty() {
+            // Flush raw samples no later row can reach (windows only move forward).
+            while acc.a_base < p.start {
+                if let Some(a) = acc.a.pop_front() {
+                    acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
+                }
+                acc.a_base += 1;
+            }
+            let off = (p.start - acc.a_base) as usize;
+            while acc.a.len() < off + p.len {
+                acc.a.push_back([0.0; 3]);
+            }
+            for c in 0..3 {
+                for j in 0..p.len {
+                    acc.a[off + j][c] += p.e[c * p.len + j];
+                }
+            }
+            acc.var += (0..2).map(|i| (p.g_force[i] * noise.force[i]).powi(2)).sum::<f64>();
+            if noise.phi0_constant {
+                acc.g_phi0_sum += p.g_phi0;
+            } else {
+                acc.var += (p.g_phi0 * noise.phi0).powi(2);
+            }
+        }
+        self.pool.push(p.e);
+    }
+
+    fn row(&mut self, e: &Evaluated<'_>) {
+        self.noise = e.config.noise;
+        let in_phase = e.eval.status == Status::Ok && e.motion.qd[1] >= self.min_rate;
+        if !in_phase {
+            self.end_phase();
+            return;
+        }
+        let Some(p) = self.pending_of(e) else {
+            self.end_phase();
+            return;
+        };
+        let t = p.t;
+        let ph = self.phase.get_or_insert_with(|| Phase { t_first: t, t_last: t, delay: VecDeque::new(), acc: Accum::default() });
+        ph.t_last = t;
+        ph.delay.push_back(p);
+        while let Some(ph) = self.phase.as_mut() {
+            if !ph.delay.front().is_some_and(|q| q.t <= t - self.trim) {
+                break;
+            }
+            let Some(q) = ph.delay.pop_front() else { break };
+            if q.t >= ph.t_first + self.trim {
+                self.commit(q);
+            } else {
+                self.pool.push(q.e);
+            }
+        }
+    }
+
+    fn end_phase(&mut self) {
+        let Some(mut ph) = self.phase.take() else { return };
+        for q in ph.delay.drain(..) {
+            self.pool.push(q.e);
+        }
+        let duration = ph.t_last - ph.t_first;
+        let acc = &mut ph.acc;
+        if duration < self.min_duration || acc.k == 0 {
+            self.short_runs += 1;
+            return;
+        }
+        let noise = self.noise.unwrap_or_default();
+        for a in acc.a.drain(..) {
+            acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
+        }
+        if noise.phi0_constant {
+            acc.var += (acc.g_phi0_sum * noise.phi0).powi(2);
+        }
+        let k = acc.k as f64;
+        let payload = acc.sum_m / k;
+        if payload < self.min_payload {
+            self.empty_lifts += 1;
+            return;
+        }
+        self.cycles.push(Cycle {
+            index: self.cycles.len() + 1,
+            t_start: ph.t_first,
+            t_end: ph.t_last,
+            t_avg_start: acc.t_lo,
+            t_avg_end: acc.t_hi,
+            samples: acc.k,
+            payload_kg: payload,
+            sd_kg: self.noise.map(|_| acc.var.max(0.0).sqrt() / k),
+            mean_lift_rate: acc.sum_rate / k,
+        });
+    }
+
+    pub fn finish(&mut self) {
+        self.end_phase();
+    }
+}
+
+impl Sink for WeighSink<'_> {
+    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
+        match item {
+            Item::Good(e) => self.row(&e),
+            Item::Bad { .. } => self.end_phase(),
+        }
+        Ok(())
+    }
+}
+
+/// `linkgen weigh`: reads `--input`, writes one CSV row per weighed lift to
+/// `--output` (temporary file renamed on success) and returns the table.
+pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
+    for (name, v) in [("--min-rate", args.min_rate), ("--min-duration", args.min_duration), ("--trim", args.trim)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(EstimateError::Args(format!("{name} must be finite and >= 0, got {v}")));
+        }
+    }
+    if !args.min_payload.is_finite() {
+        return Err(EstimateError::Args(format!("--min-payload must be finite, got {}", args.min_payload)));
+    }
+    if args.min_duration <= 2.0 * args.trim {
+        return Err(EstimateError::Args(format!(
+            "--min-duration ({} s) must exceed twice --trim ({} s), or nothing is left to average",
+            args.min_duration, args.trim
+        )));
+    }
+    let s = Session::new(&args.log)?;
+    let log = &args.log;
+    let (read, sink_out) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+        let mut sink = WeighSink::new(s.variant, s.gravity, args);
+        let read = process(&s, log, true, &mut sink, rejects)?;
+        sink.finish();
+        let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
+        write_cycles(BufWriter::new(f), &sink.cycles, s.variant.name())
+            .map_err(|source| EstimateError::Io { action: "writing", path: tmp.into(), source })?;
+        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs)))
+    })?;
+    let (cycles, empty_lifts, short_runs) = sink_out;
+    Ok(WeighSummary {
+        input: log.input.clone(),
+        output: args.output.clone(),
+        rejects: log.keep_going.then(|| rejects_path(&args.output)),
+        linkage: s.linkage.name().into(),
+        variant: s.variant.name().into(),
+        cycles,
+        empty_lifts,
+        short_runs,
+        read,
+    })
+}
+
+fn write_cycles(w: impl Write, cycles: &[Cycle], variant: &str) -> std::io::Result<()> {
+    let mut wtr = csv::Writer::from_writer(w);
+    let io = |e: csv::Error| std::io::Error::other(e.to_string());
+    wtr.write_record([
+        "cycle", "t_start", "t_end", "duration", "t_avg_start", "t_avg_end", "samples", "payload_kg", "sd_payload_kg",
+        "mean_lift_rate", "variant",
+    ])
+    .map_err(io)?;
+    for c in cycles {
+        let sd = c.sd_kg.map_or(String::new(), |s| s.to_string());
+        wtr.write_record([
+            c.index.to_string(),
+            c.t_start.to_string(),
+            c.t_end.to_string(),
+            (c.t_end - c.t_start).to_string(),
+            c.t_avg_start.to_string(),
+            c.t_avg_end.to_string(),
+            c.samples.to_string(),
+            c.payload_kg.to_string(),
+            sd,
+            c.mean_lift_rate.to_string(),
+            variant.to_string(),
+        ])
+        .map_err(io)?;
+    }
+    let mut w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
+    w.flush()
+}

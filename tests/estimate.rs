@@ -1,0 +1,738 @@
+//! `linkgen estimate` / `weigh` and the streaming estimator, against logs made
+//! by the independent reference simulator (src/reference).
+//!
+//! Runtime: about 15 s in debug (10 s of it `weigh_coverage_200_cycles`: 200 noisy
+//! cycles, ~120k rows through the Jacobian; 1.3 s in release). Nothing is ignored.
+//! `cargo test --test estimate -- --nocapture` prints the measured numbers.
+
+use std::cell::Cell;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use linkgen::estimate::savgol::{error_bound_factor, UniformTable};
+use linkgen::estimate::{
+    run_estimate, run_weigh, EstimateArgs, EstimateError, NoiseSd, Sample, Status, StreamingConfig, StreamingEstimator,
+    Strokes, WeighArgs,
+};
+use linkgen::reference::{DriveSample, ReferenceModel};
+use linkgen::runtime::{DriveMotion, Variant};
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+
+// ------------------------------------------------------------------ allocation counter
+// Counts allocations per thread, to show that StreamingEstimator::push does not allocate.
+struct Counting;
+thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        std::alloc::System.alloc(l)
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        std::alloc::System.dealloc(p, l)
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+// ------------------------------------------------------------------ helpers
+
+fn spec_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
+}
+
+fn spec() -> linkgen::spec::Spec {
+    linkgen::spec::Spec::from_path(&spec_path()).unwrap()
+}
+
+fn model_f() -> &'static dyn Variant {
+    let l = linkgen::generated::linkage("reverse_six_bar").unwrap();
+    l.variants().iter().copied().find(|v| v.name() == "model_f").unwrap()
+}
+
+#[derive(Parser)]
+struct EstCli {
+    #[command(flatten)]
+    a: EstimateArgs,
+}
+
+#[derive(Parser)]
+struct WeighCli {
+    #[command(flatten)]
+    a: WeighArgs,
+}
+
+fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
+    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
+    v.extend(["--input".into(), input.display().to_string(), "--output".into(), output.display().to_string()]);
+    v.extend(extra.iter().map(|s| s.to_string()));
+    EstCli::parse_from(v).a
+}
+
+fn weigh_args(input: &Path, output: &Path, extra: &[&str]) -> WeighArgs {
+    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
+    v.extend(["--input".into(), input.display().to_string(), "--output".into(), output.display().to_string()]);
+    v.extend(extra.iter().map(|s| s.to_string()));
+    WeighCli::parse_from(v).a
+}
+
+/// The smooth motion of tests/dynamics_reference.rs: sinusoids inside the strokes.
+const W: [f64; 3] = [0.7, 1.1, 1.7];
+const C: [f64; 3] = [0.3, 1.6, 2.0];
+const A: [f64; 3] = [0.4, 0.3, 0.18];
+
+fn motion(t: f64) -> DriveSample {
+    let mut d = DriveSample::default();
+    for i in 0..3 {
+        d.q[i] = C[i] + A[i] * (W[i] * t).sin();
+        d.qd[i] = A[i] * W[i] * (W[i] * t).cos();
+        d.qdd[i] = -A[i] * W[i] * W[i] * (W[i] * t).sin();
+    }
+    d
+}
+
+/// Truth at one instant: the reference's cylinder and vehicle forces for the
+/// motion and a load F at R, and the loads (F_vehicle, F_buck, 3M_buck about O3).
+struct Truth {
+    t: f64,
+    d: DriveSample,
+    f_cyl: [f64; 2],
+    loads: [f64; 4],
+}
+
+fn simulate(rm: &ReferenceModel, ts: &[f64], drive: impl Fn(f64) -> DriveSample, load: impl Fn(f64) -> Vector2<f64>, phi0: f64) -> Vec<Truth> {
+    let mut guess = None;
+    ts.iter()
+        .map(|&t| {
+            let d = drive(t);
+            let force = load(t);
+            let s = rm.solve(t, &d, &rm.load_at("R", force).unwrap(), phi0, guess.as_ref()).unwrap();
+            let r = rm.point_position(&s.config, "R").unwrap();
+            let o3 = rm.point_position(&s.config, "O3").unwrap();
+            let arm = r - o3;
+            let m3 = arm.x * force.y - arm.y * force.x;
+            guess = Some(s.config.clone());
+            Truth { t, d, f_cyl: s.f_cyl, loads: [s.f_vehicle, force.x, force.y, m3] }
+        })
+        .collect()
+}
+
+fn fmt(x: f64) -> String {
+    format!("{x:e}")
+}
+
+fn read_output(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r.records().map(|x| x.unwrap().iter().map(String::from).collect()).collect();
+    (h, rows)
+}
+
+fn no_temp_files(dir: &Path) -> bool {
+    std::fs::read_dir(dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp"))
+}
+
+const PHI_R: f64 = 4.0 * PI / 3.0;
+
+// ------------------------------------------------------------------ done-when 1
+
+#[test]
+fn exact_derivatives_give_model_f_loads() {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let phi0 = 0.08;
+    let ts: Vec<f64> = (0..400).map(|k| k as f64 * 0.025).collect();
+    let load = |t: f64| 50e3 * (PI * t).sin() * Vector2::new(PHI_R.cos(), PHI_R.sin());
+    let truth = simulate(&rm, &ts, motion, load, phi0);
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("log.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt,phi0\n");
+    for x in &truth {
+        let d = &x.d;
+        let cells = [x.t, d.q[0], d.q[1], d.q[2], d.qd[0], d.qdd[0], d.qd[1], d.qdd[1], d.qd[2], d.qdd[2], x.f_cyl[0], x.f_cyl[1], phi0];
+        writeln!(s, "{}", cells.map(fmt).join(",")).unwrap();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("out/loads.csv");
+    let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
+    eprintln!("{sum}");
+    let (h, rows) = read_output(&output);
+    assert_eq!(h, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"]);
+    assert_eq!(rows.len(), truth.len());
+    let peak = truth.iter().flat_map(|x| x.loads).fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut worst = [0.0f64; 4];
+    for (r, x) in rows.iter().zip(&truth) {
+        assert_eq!(r[5], "ok");
+        for i in 0..4 {
+            let v: f64 = r[1 + i].parse().unwrap();
+            worst[i] = worst[i].max((v - x.loads[i]).abs());
+        }
+    }
+    eprintln!("exact derivatives: worst |error| (F_vehicle, F_buck,x0, F_buck,y0, 3M_buck) = {:?}, peak {peak:.1}", worst.map(|w| format!("{w:.3e}")));
+    for w in worst {
+        assert!(w <= 1e-6 * peak, "error {w} exceeds 1e-6 x peak {peak}");
+    }
+    assert!(no_temp_files(&dir.path().join("out")));
+}
+
+// ------------------------------------------------------------------ done-when 2
+
+/// Positions only at 100 Hz, derivatives by the default filter (window 21, order 3).
+/// The bound is derived, not tuned: a cubic fit reproduces cubics, so the error
+/// of derivative d of channel c is at most max|y_c''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!
+/// (savgol::error_bound_factor), with max|y''''| = a_c ω_c⁴ for the sinusoids;
+/// to first order the load error is then at most Σ_{c,d} |∂F/∂q_c^(d)| times that.
+/// Forces are exact samples, so that is the only error source. The 5 % margin is
+/// for the neglected second-order terms (derivative errors are ~1e-3 relative).
+#[test]
+fn sampled_positions_at_100_hz() {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let (dt, n) = (0.01, 1001);
+    let ts: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+    let load = |t: f64| 50e3 * (PI * t).sin() * Vector2::new(PHI_R.cos(), PHI_R.sin());
+    let truth = simulate(&rm, &ts, motion, load, 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("log.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in &truth {
+        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("loads.csv");
+    run_estimate(&est_args(&input, &output, &[])).unwrap();
+    let (_, rows) = read_output(&output);
+    let (win, order) = (21usize, 3usize);
+    let h = win / 2;
+    let table = UniformTable::new(win, order).unwrap();
+    let m4: [f64; 3] = std::array::from_fn(|c| A[c] * W[c].powi(4));
+    let v = model_f();
+    let peak = truth.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let (mut worst_all, mut worst_mid, mut worst_ratio, mut bound_mid) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (k, (r, x)) in rows.iter().zip(&truth).enumerate() {
+        assert_eq!(r[5], "ok", "row {k}");
+        let est = [r[2].parse::<f64>().unwrap(), r[3].parse::<f64>().unwrap()];
+        let err = (est[0] - x.loads[1]).hypot(est[1] - x.loads[2]);
+        // The filter the command used for row k: central, one-sided in the first/last h rows.
+        let start = k.saturating_sub(h).min(n - win);
+        let i = k - start;
+        let tau: Vec<f64> = (0..win).map(|j| (j as f64 - i as f64) * dt).collect();
+        let (u0, u1, u2) = table.rows(i);
+        let scaled = [u0.to_vec(), u1.iter().map(|c| c / dt).collect(), u2.iter().map(|c| c / (dt * dt)).collect::<Vec<_>>()];
+        let m = DriveMotion { q: Vector3::from(x.d.q), qd: Vector3::from(x.d.qd), qdd: Vector3::from(x.d.qdd) };
+        let j = v.phi_d2_jacobian(&m, &Vector2::new(x.f_cyl[0], x.f_cyl[1]), PHI_R, 0.0).unwrap().jacobian;
+        let mut bound = [0.0f64; 2];
+        for c in 0..3 {
+            for d in 0..3 {
+                let e = m4[c] * error_bound_factor(&tau, &scaled[d], order);
+                for (b, row) in bound.iter_mut().zip([1, 2]) {
+                    *b += j[(row, 3 * d + c)].abs() * e;
+                }
+            }
+        }
+        let bound = bound[0].hypot(bound[1]);
+        worst_ratio = worst_ratio.max(err / bound);
+        worst_all = worst_all.max(err);
+        if k >= h && k + h < n {
+            worst_mid = worst_mid.max(err);
+            bound_mid = bound_mid.max(bound);
+        }
+        assert!(err <= 1.05 * bound + 1e-9 * peak, "row {k}: |F_buck error| {err} N above the derived bound {bound} N");
+    }
+    eprintln!(
+        "100 Hz, SG window {win} order {order}: |F_buck error| / peak = {:.2e} (central rows), {:.2e} (all rows, incl. one-sided ends); \
+         worst error / derived bound = {worst_ratio:.3} (largest central bound {:.2e} of peak); peak |F_buck| {peak:.0} N",
+        worst_mid / peak,
+        worst_all / peak,
+        bound_mid / peak
+    );
+}
+
+// ------------------------------------------------------------------ done-when 3: weigh
+
+/// A loading cycle: the bucket at the dig pose's height, curled back (l_tilt
+/// fixed), lifts at a steady rate for a few seconds with the payload, holds,
+/// dumps, lowers empty. Smooth (C2) ramps; s_v creeps sinusoidally.
+struct CycleShape {
+    t_hold: f64,
+    t_ramp: f64,
+    t_lift: f64,
+    l0: f64,
+    rate: f64,
+}
+
+impl CycleShape {
+    fn duration(&self) -> f64 {
+        2.0 * (2.0 * self.t_hold + 2.0 * self.t_ramp + self.t_lift)
+    }
+    /// Lift length and its two derivatives at time τ into the cycle.
+    fn lift(&self, tau: f64) -> [f64; 3] {
+        let half = self.duration() / 2.0;
+        let (sgn, tt, base) = if tau < half { (1.0, tau, self.l0) } else { (-1.0, tau - half, self.l0 + self.stroke()) };
+        let [x, v, a] = self.profile(tt);
+        [base + sgn * x, sgn * v, sgn * a]
+    }
+    fn stroke(&self) -> f64 {
+        self.rate * (self.t_lift + self.t_ramp)
+    }
+    /// Displacement, rate and acceleration of hold - ramp up - steady - ramp down - hold.
+    fn profile(&self, t: f64) -> [f64; 3] {
+        let (th, tr, tl, v) = (self.t_hold, self.t_ramp, self.t_lift, self.rate);
+        // Ramp speed v·s(u), s(u) = u − sin(2πu)/(2π) (C1 speed, zero acceleration at both ends).
+        let ramp = |u: f64| -> [f64; 3] {
+            let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
+            let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
+            let a = v / tr * (1.0 - (2.0 * PI * u).cos());
+            [x, s, a]
+        };
+        let x_ramp = v * tr / 2.0;
+        if t < th {
+            [0.0, 0.0, 0.0]
+        } else if t < th + tr {
+            ramp((t - th) / tr)
+        } else if t < th + tr + tl {
+            [x_ramp + v * (t - th - tr), v, 0.0]
+        } else if t < th + 2.0 * tr + tl {
+            let u = (t - th - tr - tl) / tr;
+            let [x, s, a] = ramp(1.0 - u);
+            [x_ramp + v * tl + (x_ramp - x), s, -a]
+        } else {
+            [2.0 * x_ramp + v * tl, 0.0, 0.0]
+        }
+    }
+    fn loaded(&self, tau: f64) -> bool {
+        tau < self.duration() / 2.0 + self.t_hold * 0.5
+    }
+}
+
+fn cycle_drive(shape: &CycleShape, t0: f64) -> impl Fn(f64) -> DriveSample + '_ {
+    move |t: f64| {
+        let tau = t - t0;
+        let [l, ld, ldd] = shape.lift(tau);
+        let w = 0.3;
+        DriveSample {
+            q: [0.5 * (w * t).sin(), l, 2.05],
+            qd: [0.5 * w * (w * t).cos(), ld, 0.0],
+            qdd: [-0.5 * w * w * (w * t).sin(), ldd, 0.0],
+        }
+    }
+}
+
+/// Noisy log rows (pressures in bar) for one cycle with `payload` kg, from the
+/// zero-load and unit-load reference runs (cylinder forces are linear in the load
+/// at a fixed motion).
+#[allow(clippy::too_many_arguments)]
+fn noisy_cycle_rows(
+    out: &mut String,
+    zero: &[Truth],
+    unit: &[Truth],
+    payload: f64,
+    shape: &CycleShape,
+    t_offset: f64,
+    areas: &linkgen::estimate::Areas,
+    rng: &mut impl Rng,
+    sigma_l: f64,
+    sigma_bar: f64,
+) {
+    let g = 9.81;
+    let normal = |rng: &mut dyn rand::RngCore| -> f64 {
+        // Box–Muller.
+        let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+        let u2: f64 = rng.gen();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    };
+    for (z, u) in zero.iter().zip(unit) {
+        let tau = z.t - zero[0].t;
+        let w = if shape.loaded(tau) { payload * g } else { 0.0 };
+        let f = [z.f_cyl[0] + w * (u.f_cyl[0] - z.f_cyl[0]), z.f_cyl[1] + w * (u.f_cyl[1] - z.f_cyl[1])];
+        let mut cells = vec![t_offset + z.t, z.d.q[0], z.d.q[1] + sigma_l * normal(rng), z.d.q[2] + sigma_l * normal(rng)];
+        for (k, fk) in f.iter().enumerate() {
+            // A rod-side back pressure of 8 bar; the head side carries the rest.
+            let p_rod = 8e5;
+            let p_head = (fk + p_rod * areas.a[k][1]) / areas.a[k][0];
+            cells.push(p_head / 1e5 + sigma_bar * normal(rng));
+            cells.push(p_rod / 1e5 + sigma_bar * normal(rng));
+        }
+        let line: Vec<String> = cells.iter().map(|x| format!("{x:.9}")).collect();
+        writeln!(out, "{}", line.join(",")).unwrap();
+    }
+}
+
+struct CycleRuns {
+    shape: CycleShape,
+    zero: Vec<Truth>,
+    unit: Vec<Truth>,
+}
+
+fn cycle_runs(rm: &ReferenceModel, rate: f64, dt: f64) -> CycleRuns {
+    let shape = CycleShape { t_hold: 0.6, t_ramp: 0.4, t_lift: 3.0, l0: 1.30, rate };
+    let n = (shape.duration() / dt).round() as usize;
+    let ts: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+    let (zero, unit) = {
+        let drive = cycle_drive(&shape, 0.0);
+        let zero = simulate(rm, &ts, &drive, |_| Vector2::zeros(), 0.0);
+        // A unit weight (1 N down) at R.
+        let unit = simulate(rm, &ts, &drive, |_| Vector2::new(0.0, -1.0), 0.0);
+        (zero, unit)
+    };
+    CycleRuns { shape, zero, unit }
+}
+
+fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen::estimate::WeighSummary) {
+    let sp = spec();
+    let areas = linkgen::estimate::Areas::from_spec(&sp).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("log.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
+    let mut truths = Vec::new();
+    let mut t0 = 0.0;
+    for c in 0..cycles {
+        let r = &runs[c % runs.len()];
+        let payload = rng.gen_range(1000.0..6000.0);
+        truths.push(payload);
+        noisy_cycle_rows(&mut s, &r.zero, &r.unit, payload, &r.shape, t0, &areas, &mut rng, 1e-4, 0.5);
+        t0 += r.shape.duration();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("cycles.csv");
+    let sum = run_weigh(&weigh_args(&input, &output, &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"])).unwrap();
+    let (h, rows) = read_output(&output);
+    assert_eq!(h[7], "payload_kg");
+    assert_eq!(rows.len(), sum.cycles.len());
+    (truths, sum)
+}
+
+fn coverage(truths: &[f64], sum: &linkgen::estimate::WeighSummary) -> (usize, f64, f64) {
+    assert_eq!(sum.cycles.len(), truths.len(), "one weighed cycle per simulated lift:\n{sum}");
+    let z: Vec<f64> = sum.cycles.iter().zip(truths).map(|(c, m)| (c.payload_kg - m) / c.sd_kg.unwrap()).collect();
+    let inside = z.iter().filter(|z| z.abs() <= 2.0).count();
+    let mean = z.iter().sum::<f64>() / z.len() as f64;
+    let sd = (z.iter().map(|z| (z - mean).powi(2)).sum::<f64>() / (z.len() as f64 - 1.0)).sqrt();
+    (inside, mean, sd)
+}
+
+/// Done-when: with 0.1 mm on the lengths and 0.5 bar on the pressures, the payload
+/// lies within its reported 2σ in ≥ 95 % of 200 cycles. The seed is fixed (2023)
+/// and was not chosen: for an exactly calibrated σ, 2σ covers 95.45 % and the
+/// chance of ≥ 190/200 is about 2/3, so the z-score spread (≈ 1 when calibrated)
+/// is printed and checked too.
+#[test]
+fn weigh_coverage_200_cycles() {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let runs = vec![cycle_runs(&rm, 0.06, 0.01), cycle_runs(&rm, 0.08, 0.01), cycle_runs(&rm, 0.1, 0.01)];
+    let (truths, sum) = weigh_run(200, 2023, &runs);
+    eprintln!("{}", sum.to_string().lines().take(4).collect::<Vec<_>>().join("\n"));
+    let (inside, mean, sd) = coverage(&truths, &sum);
+    let worst = sum.cycles.iter().zip(&truths).map(|(c, m)| (c.payload_kg - m).abs()).fold(0.0, f64::max);
+    eprintln!("worst |payload error| {worst:.2} kg");
+    let sds: Vec<f64> = sum.cycles.iter().map(|c| c.sd_kg.unwrap()).collect();
+    eprintln!(
+        "200 cycles: {inside}/200 within 2σ ({:.1} %); z mean {mean:.3}, z sd {sd:.3}; reported σ {:.1}..{:.1} kg",
+        inside as f64 / 2.0,
+        sds.iter().cloned().fold(f64::INFINITY, f64::min),
+        sds.iter().cloned().fold(0.0, f64::max)
+    );
+    assert!((0.8..1.25).contains(&sd), "z spread {sd}: σ is not calibrated");
+    assert!(inside >= 190, "{inside}/200 within 2σ");
+}
+
+// ------------------------------------------------------------------ uncertainty
+
+/// The propagated 1σ agrees with the spread of the estimate over noise
+/// realisations (Monte Carlo), for filtered derivatives.
+#[test]
+fn propagated_sigma_matches_monte_carlo() {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let dt = 0.01;
+    let ts: Vec<f64> = (0..61).map(|k| 2.0 + k as f64 * dt).collect();
+    let load = |_t: f64| Vector2::new(0.0, -30e3);
+    let truth = simulate(&rm, &ts, motion, load, 0.0);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let (sl, sf) = (1e-4, 2000.0);
+    let dir = tempfile::tempdir().unwrap();
+    let k_mid = 30;
+    let runs = 150;
+    let mut vals = Vec::new();
+    let mut sd_rep = [0.0; 4];
+    for run in 0..runs {
+        let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+        for x in &truth {
+            let n = |rng: &mut rand::rngs::StdRng| -> f64 {
+                let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+                (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
+            };
+            let cells = [x.t, x.d.q[0], x.d.q[1] + sl * n(&mut rng), x.d.q[2] + sl * n(&mut rng), x.f_cyl[0] + sf * n(&mut rng), x.f_cyl[1] + sf * n(&mut rng)];
+            writeln!(s, "{}", cells.map(fmt).join(",")).unwrap();
+        }
+        let input = dir.path().join("mc.csv");
+        std::fs::write(&input, s).unwrap();
+        let output = dir.path().join("mc_out.csv");
+        run_estimate(&est_args(&input, &output, &["--phi-r", "3pi/2", "--sigma-length", "1e-4", "--sigma-force", "2000"])).unwrap();
+        let (h, rows) = read_output(&output);
+        assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+        let r = &rows[k_mid];
+        vals.push([1, 2, 3, 4].map(|i| r[i].parse::<f64>().unwrap()));
+        if run == 0 {
+            sd_rep = [6, 7, 8, 9].map(|i| r[i].parse::<f64>().unwrap());
+        }
+    }
+    for i in [0usize, 2, 3] {
+        let mean = vals.iter().map(|v| v[i]).sum::<f64>() / runs as f64;
+        let sd = (vals.iter().map(|v| (v[i] - mean).powi(2)).sum::<f64>() / (runs as f64 - 1.0)).sqrt();
+        eprintln!("output {i}: Monte Carlo sd {sd:.1}, propagated {:.1}", sd_rep[i]);
+        // 150 runs: the sample sd is within ±20 % of the true one with > 99 % probability.
+        assert!((sd / sd_rep[i] - 1.0).abs() < 0.2, "output {i}: MC {sd} vs propagated {}", sd_rep[i]);
+    }
+}
+
+#[test]
+fn travel_position_does_not_enter_any_estimate() {
+    // Why the integrated s_v's random walk is not propagated (docs/estimate.md).
+    for l in linkgen::generated::LINKAGES {
+        for v in l.variants() {
+            let m = DriveMotion { q: Vector3::new(0.3, 1.6, 2.0), qd: Vector3::new(0.4, 0.05, -0.03), qdd: Vector3::new(0.3, 0.02, 0.01) };
+            let Ok(j) = v.phi_d2_jacobian(&m, &Vector2::new(2e5, 4e4), PHI_R, 0.05) else { continue };
+            for r in 0..4 {
+                assert_eq!(j.jacobian[(r, 0)], 0.0, "{}/{}: d(out {r})/d s_v", l.name(), v.name());
+            }
+        }
+    }
+}
+
+// ------------------------------------------------------------------ streaming
+
+fn streaming_log() -> (Vec<Truth>, f64) {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let dt = 0.01;
+    let ts: Vec<f64> = (0..200).map(|k| 1.0 + k as f64 * dt).collect();
+    let load = |t: f64| 40e3 * (PI * t).sin() * Vector2::new(PHI_R.cos(), PHI_R.sin());
+    (simulate(&rm, &ts, motion, load, 0.0), dt)
+}
+
+#[test]
+fn streaming_central_matches_offline_and_does_not_allocate() {
+    let (truth, _) = streaming_log();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("s.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in &truth {
+        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("o.csv");
+    run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3", "--sigma-length", "1e-4", "--sigma-force", "100"])).unwrap();
+    let (_, rows) = read_output(&output);
+
+    let strokes = Strokes::from_spec(&spec()).unwrap();
+    let noise = NoiseSd { channel: [0.0, 1e-4, 1e-4], force: [100.0; 2], phi0: 0.0, phi0_constant: true };
+    let mut est = StreamingEstimator::<21>::new(model_f(), strokes, StreamingConfig { order: 3, delay: 10, noise: Some(noise) }).unwrap();
+    let samples: Vec<Sample> = truth
+        .iter()
+        .map(|x| Sample { t: x.t, s_v: x.d.q[0], l_lift: x.d.q[1], l_tilt: x.d.q[2], f_lift: x.f_cyl[0], f_tilt: x.f_cyl[1], phi0: 0.0, phi_r: PHI_R })
+        .collect();
+    let before = ALLOCS.with(|c| c.get());
+    let outs: Vec<Option<linkgen::estimate::Output>> = {
+        let mut v = Vec::with_capacity(samples.len());
+        let b = ALLOCS.with(|c| c.get());
+        for s in &samples {
+            v.push(est.push(s));
+        }
+        assert_eq!(ALLOCS.with(|c| c.get()), b, "push allocated");
+        v
+    };
+    let _ = before;
+    assert!(outs[..20].iter().all(|o| o.is_none()), "warmup");
+    for (k, o) in outs.iter().enumerate().skip(20) {
+        let o = o.unwrap();
+        let row = &rows[k - 10];
+        assert_eq!(o.t, truth[k - 10].t, "delay of 10 samples");
+        assert_eq!(o.status, Status::Ok);
+        let e = o.estimate.unwrap();
+        let got = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+        let sd = o.sd.unwrap();
+        for i in 0..4 {
+            let off: f64 = row[1 + i].parse().unwrap();
+            let off_sd: f64 = row[6 + i].parse().unwrap();
+            assert!((got[i] - off).abs() <= 1e-9 * off.abs().max(1.0), "k {k} out {i}: {} vs {off}", got[i]);
+            assert!((sd[i] - off_sd).abs() <= 1e-9 * off_sd.max(1.0));
+        }
+    }
+}
+
+#[test]
+fn streaming_end_point_has_no_delay_and_is_close() {
+    let (truth, _) = streaming_log();
+    let strokes = Strokes::from_spec(&spec()).unwrap();
+    let mut est = StreamingEstimator::<15>::new(model_f(), strokes, StreamingConfig { order: 2, delay: 0, noise: None }).unwrap();
+    let mut worst: f64 = 0.0;
+    for x in &truth {
+        let s = Sample { t: x.t, s_v: x.d.q[0], l_lift: x.d.q[1], l_tilt: x.d.q[2], f_lift: x.f_cyl[0], f_tilt: x.f_cyl[1], phi0: 0.0, phi_r: PHI_R };
+        if let Some(o) = est.push(&s) {
+            assert_eq!(o.t, x.t);
+            let e = o.estimate.unwrap();
+            worst = worst.max((e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]));
+        }
+    }
+    eprintln!("end-point fit (N = 15, order 2, no delay): worst |F_buck error| {worst:.1} N of ~40 kN");
+    assert!(worst < 0.05 * 40e3);
+    // A repeated time is refused without disturbing the window.
+    let s = Sample { t: truth.last().unwrap().t, ..Sample::default() };
+    assert_eq!(est.push(&s).unwrap().status, Status::BadInput("t"));
+}
+
+// ------------------------------------------------------------------ bad input, nothing lost
+
+fn small_log(dir: &Path, body: &str) -> PathBuf {
+    let p = dir.join("in.csv");
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+const GOOD_HEAD: &str = "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n";
+
+fn good_rows(n: usize) -> String {
+    (0..n).map(|k| format!("{},0,{},2.0,2e5,4e4\n", k as f64 * 0.01, 1.6 + 0.001 * k as f64)).collect()
+}
+
+#[test]
+fn missing_columns_are_listed_with_the_present_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = small_log(dir.path(), "t,s_v,l_tilt,p_lift_head,f_tilt\n0,0,2,1,1\n");
+    let out = dir.path().join("o.csv");
+    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(err, EstimateError::MissingColumns { .. }));
+    for m in ["l_lift", "p_lift_rod", "p_tilt_head", "p_tilt_rod"] {
+        assert!(msg.contains(m), "{msg}");
+    }
+    assert!(msg.contains("columns present: t, s_v, l_tilt, p_lift_head, f_tilt"), "{msg}");
+    assert!(!out.exists());
+    assert!(no_temp_files(dir.path()));
+}
+
+#[test]
+fn non_numeric_cell_names_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut body = String::from(GOOD_HEAD);
+    body += &good_rows(30);
+    body += "0.30,0,1.63,abc,2e5,4e4\n";
+    body += "0.31,0,1.63,2.0,2e5,4e4\n";
+    let input = small_log(dir.path(), &body);
+    let out = dir.path().join("o.csv");
+    let err = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap_err();
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(msg.contains("line 32") && msg.contains("`l_tilt`") && msg.contains("`abc`"), "{msg}");
+    assert!(!out.exists(), "no output on failure");
+    assert!(no_temp_files(dir.path()));
+}
+
+#[test]
+fn time_going_backwards_is_rejected_with_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut body = String::from(GOOD_HEAD);
+    body += &good_rows(5);
+    body += "0.02,0,1.6,2.0,2e5,4e4\n";
+    let input = small_log(dir.path(), &body);
+    let out = dir.path().join("o.csv");
+    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(err, EstimateError::TimeBackwards { line: 7, prev_line: 6, .. }), "{msg}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn empty_file_and_header_only_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.csv");
+    let input = small_log(dir.path(), "");
+    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
+    eprintln!("{msg}");
+    assert!(msg.contains("is empty") && msg.contains("header"), "{msg}");
+    let input = small_log(dir.path(), GOOD_HEAD);
+    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
+    eprintln!("{msg}");
+    assert!(msg.contains("no data rows"), "{msg}");
+    assert!(!out.exists());
+    assert!(no_temp_files(dir.path()));
+}
+
+#[test]
+fn keep_going_writes_good_rows_and_lists_rejects() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut body = String::from(GOOD_HEAD);
+    let rows: Vec<String> = good_rows(40).lines().map(String::from).collect();
+    for (k, r) in rows.iter().enumerate() {
+        match k {
+            10 => body += "0.10,0,1.61,oops,2e5,4e4\n", // line 12: bad cell, time kept
+            20 => body += "0.05,0,1.6,2.0,2e5,4e4\n",   // line 22: time backwards
+            25 => body += "zz,0,1.6,2.0,2e5,4e4\n",     // line 27: bad time
+            30 => body += "0.30,0,1.6\n",               // line 32: short row
+            _ => {
+                body += r;
+                body += "\n";
+            }
+        }
+    }
+    let input = small_log(dir.path(), &body);
+    let out = dir.path().join("o.csv");
+    let sum = run_estimate(&est_args(&input, &out, &["--keep-going"])).unwrap();
+    eprintln!("{sum}");
+    let (_, out_rows) = read_output(&out);
+    assert_eq!(out_rows.len(), 37, "40 lines less 3 without a usable time");
+    let bad = out_rows.iter().find(|r| r[0] == "0.1").unwrap();
+    assert_eq!(bad[5], "bad_input:l_tilt");
+    assert!(bad[1..5].iter().all(|c| c.is_empty()), "empty cells, no NaN");
+    assert!(out_rows.iter().filter(|r| r[0] != "0.1").all(|r| r[5] == "ok"), "the filter skips the bad row");
+    let (h, rej) = read_output(&dir.path().join("o.csv.rejects.csv"));
+    assert_eq!(h, ["line", "reason"]);
+    let lines: Vec<&str> = rej.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(lines, ["12", "22", "27", "32"]);
+    assert!(rej[1][1].contains("backwards"));
+    assert!(no_temp_files(dir.path()));
+}
+
+#[test]
+fn out_of_stroke_rows_keep_their_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut body = String::from("t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n");
+    body += "0,0,1.6,2.0,0,0,0,0,0,0,2e5,4e4\n";
+    body += "0.01,0,2.5,2.0,0,0,0,0,0,0,2e5,4e4\n";
+    let input = small_log(dir.path(), &body);
+    let out = dir.path().join("o.csv");
+    run_estimate(&est_args(&input, &out, &["--sigma-length", "1e-4"])).unwrap();
+    let (_, rows) = read_output(&out);
+    assert_eq!(rows[0][5], "ok");
+    assert_eq!(rows[1][5], "out_of_stroke:lift");
+    assert!(rows[1][1..5].iter().chain(&rows[1][6..]).all(|c| c.is_empty()));
+}
+
+#[test]
+fn uneven_sampling_is_fitted_in_actual_time() {
+    // Jittered times: the fit in actual t still recovers the exact loads closely.
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let ts: Vec<f64> = (0..300).map(|k| 1.0 + k as f64 * 0.01 + rng.gen_range(-0.003..0.003)).collect();
+    let load = |t: f64| 40e3 * (PI * t).sin() * Vector2::new(PHI_R.cos(), PHI_R.sin());
+    let truth = simulate(&rm, &ts, motion, load, 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = String::from("t,v_vehicle,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in &truth {
+        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.qd[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+    }
+    let input = small_log(dir.path(), &s);
+    let out = dir.path().join("o.csv");
+    let sum = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap();
+    assert_eq!(sum.read.uneven_windows, 300);
+    let (_, rows) = read_output(&out);
+    let mut worst: f64 = 0.0;
+    for (r, x) in rows.iter().zip(&truth).skip(10).take(280) {
+        let e = (r[2].parse::<f64>().unwrap() - x.loads[1]).hypot(r[3].parse::<f64>().unwrap() - x.loads[2]);
+        worst = worst.max(e);
+    }
+    eprintln!("uneven sampling (±3 ms jitter at 100 Hz), travel as v_vehicle: worst |F_buck error| {worst:.2} N");
+    assert!(worst < 1e-3 * 40e3);
+}
