@@ -40,6 +40,9 @@ fn bench(c: &mut Criterion) {
             c.bench_function(&format!("{}/{}/phi_d2", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
             });
+            c.bench_function(&format!("{}/{}/phi_d2_jacobian", l.name(), v.name()), |b| {
+                b.iter(|| v.phi_d2_jacobian(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
+            });
         }
     }
 }
