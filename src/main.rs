@@ -79,7 +79,7 @@ struct ValidateArgs {
 
     /// θ_tip1, the bucket attitude at t_max/2 (Eq. 44), rad (accepts e.g. 0.6, pi/5,
     /// 30deg). Default: [trajectory].attitude_peak, else 0.6 rad.
-    #[arg(long, value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    #[arg(long, value_name = "RAD", value_parser = linkgen::trajectory::parse_angle, allow_hyphen_values = true)]
     attitude_peak: Option<f64>,
 
     /// ξ, the added bucket force's characteristic coefficient, N. Default: [load].xi,
@@ -96,13 +96,13 @@ struct ValidateArgs {
     /// Load direction(s) φ_R from +x0, rad, comma-separated (accepts 4.18879, 4pi/3,
     /// 4*pi/3, 240deg); one dynamic run each, the first is the main run. The printed
     /// 3π/2 is always run as well. Default: [load].phi_r, else 4π/3.
-    #[arg(long = "phi-r", value_name = "RAD,...", value_delimiter = ',', value_parser = parse_angle,
+    #[arg(long = "phi-r", value_name = "RAD,...", value_delimiter = ',', value_parser = linkgen::trajectory::parse_angle,
           allow_hyphen_values = true)]
     phi_r: Vec<f64>,
 
     /// Ground pitch φ0, rad (> 0: travel in +x is uphill; accepts e.g. 0.05, -2deg).
     /// Default: 0.
-    #[arg(long, value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    #[arg(long, value_name = "RAD", value_parser = linkgen::trajectory::parse_angle, allow_hyphen_values = true)]
     phi0: Option<f64>,
 
     /// Samples over [0, t_max], both ends included (at least 2). Default: 1001.
@@ -112,41 +112,6 @@ struct ValidateArgs {
     /// Skip the figures (report.md, CSV and summary.json are still written).
     #[arg(long)]
     no_plots: bool,
-}
-
-/// An angle in rad: a number, `[k][*]pi[/d]` (e.g. `4pi/3`, `-pi/2`, `3*pi/2`) or
-/// `<number>deg`.
-fn parse_angle(s: &str) -> Result<f64, String> {
-    let t = s.trim().to_ascii_lowercase().replace(' ', "");
-    let bad = || format!("`{s}` is not an angle (examples: 4.18879, 4pi/3, 3*pi/2, 240deg)");
-    let v = if let Some(deg) = t.strip_suffix("deg") {
-        deg.parse::<f64>().map_err(|_| bad())?.to_radians()
-    } else if let Some(i) = t.find("pi") {
-        let (k, rest) = t.split_at(i);
-        let k = k.strip_suffix('*').unwrap_or(k);
-        let k = match k {
-            "" | "+" => 1.0,
-            "-" => -1.0,
-            k => k.parse::<f64>().map_err(|_| bad())?,
-        };
-        let rest = &rest[2..];
-        let d = match rest {
-            "" => 1.0,
-            r => r
-                .strip_prefix('/')
-                .ok_or_else(bad)?
-                .parse::<f64>()
-                .map_err(|_| bad())?,
-        };
-        k * std::f64::consts::PI / d
-    } else {
-        t.parse::<f64>().map_err(|_| bad())?
-    };
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(bad())
-    }
 }
 
 fn main() -> ExitCode {
@@ -344,24 +309,5 @@ fn print_summary(v: &Validation) {
                 );
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::parse_angle;
-    use std::f64::consts::PI;
-
-    #[test]
-    fn angles_parse() {
-        assert_eq!(parse_angle("0.6").unwrap(), 0.6);
-        assert!((parse_angle("4pi/3").unwrap() - 4.0 * PI / 3.0).abs() < 1e-15);
-        assert!((parse_angle("3*pi/2").unwrap() - 1.5 * PI).abs() < 1e-15);
-        assert!((parse_angle("-pi/2").unwrap() + 0.5 * PI).abs() < 1e-15);
-        assert!((parse_angle("pi").unwrap() - PI).abs() < 1e-15);
-        assert!((parse_angle("240deg").unwrap() - 4.0 * PI / 3.0).abs() < 1e-12);
-        assert!(parse_angle("four").is_err());
-        assert!(parse_angle("pi/x").is_err());
-        assert!(parse_angle("inf").is_err());
     }
 }

@@ -361,8 +361,47 @@ pub fn load_force(p: &LoadParams, t: f64, t_max: f64) -> [f64; 2] {
     [f * c, f * s]
 }
 
+/// Parses an angle given on a command line or in a spec: rad (`4.18879`), multiples of pi (`4pi/3`, `-pi/2`) or degrees (`240deg`).
+pub fn parse_angle(s: &str) -> Result<f64, String> {
+    let t = s.trim().to_ascii_lowercase().replace(' ', "");
+    let bad = || format!("`{s}` is not an angle (examples: 4.18879, 4pi/3, 3*pi/2, 240deg)");
+    let v = if let Some(deg) = t.strip_suffix("deg") {
+        deg.parse::<f64>().map_err(|_| bad())?.to_radians()
+    } else if let Some(i) = t.find("pi") {
+        let (k, rest) = t.split_at(i);
+        let k = k.strip_suffix('*').unwrap_or(k);
+        let k = match k {
+            "" | "+" => 1.0,
+            "-" => -1.0,
+            k => k.parse::<f64>().map_err(|_| bad())?,
+        };
+        let d = match &rest[2..] {
+            "" => 1.0,
+            r => r.strip_prefix('/').ok_or_else(bad)?.parse::<f64>().map_err(|_| bad())?,
+        };
+        k * std::f64::consts::PI / d
+    } else {
+        t.parse::<f64>().map_err(|_| bad())?
+    };
+    v.is_finite().then_some(v).ok_or_else(bad)
+}
+
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn angles_parse() {
+        use std::f64::consts::PI;
+        assert_eq!(parse_angle("0.6").unwrap(), 0.6);
+        assert!((parse_angle("4pi/3").unwrap() - 4.0 * PI / 3.0).abs() < 1e-15);
+        assert!((parse_angle("3*pi/2").unwrap() - 1.5 * PI).abs() < 1e-15);
+        assert!((parse_angle("-pi/2").unwrap() + 0.5 * PI).abs() < 1e-15);
+        assert!((parse_angle("pi").unwrap() - PI).abs() < 1e-15);
+        assert!((parse_angle("240deg").unwrap() - 4.0 * PI / 3.0).abs() < 1e-12);
+        assert!(parse_angle("four").is_err());
+        assert!(parse_angle("pi/x").is_err());
+        assert!(parse_angle("inf").is_err());
+    }
     use super::*;
 
     fn params() -> TrajectoryParams {

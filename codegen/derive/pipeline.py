@@ -224,6 +224,20 @@ class Derivation:
         fns.append(f)
         return fns
 
+    def estimator_function(self, name, doc, ret):
+        """A function of Phi_d2's arguments: params, drive motion, cylinder forces, phi_R, phi0."""
+        dm = ref(named("DriveMotion"))
+        f = ir.Function(self.tape, name, doc, [["p", ref(named("Params"))], ["m", dm], ["f", ref(V2)],
+                                               ["phi_r", ["f64"]], ["phi0", ["f64"]]], named(ret))
+        self.bind_params(f)
+        self.bind_drive(f, "m")
+        for i, s in enumerate(self.forces):
+            f.bind(s, "f", i)
+        f.bind(self.phi0, "phi0")
+        f.bind(self.phi_r, "phi_r")
+        self.alias_joint_from_drive(f)
+        return f
+
     def input_directions(self):
         """One direction per measured input of Phi_d2, through Phi_k2: the
         joint inputs are seeded with the derivatives of their drive-space
@@ -323,40 +337,24 @@ class Derivation:
 
         lens = js.cylinder_lengths()
         est = var.estimate(qf, lens, self.forces, self.phi_r)
-        f = ir.Function(t, "phi_d2", "Phi_d2 (Eq. 42): F_vehicle, F_buck (x0, y0) and the bucket moment 3M_buck about "
-                        "the bucket pin, from the drive-space motion, the cylinder forces (F_lift, F_tilt; positive "
-                        "extends), the load direction phi_R and the ground pitch phi0.",
-                        [p, ["m", dm], ["f", ref(V2)], ["phi_r", ["f64"]], ["phi0", ["f64"]]], named("Estimate"))
-        self.bind_params(f)
-        self.bind_drive(f, "m")
-        for i, s in enumerate(self.forces):
-            f.bind(s, "f", i)
-        f.bind(self.phi0, "phi0")
-        f.bind(self.phi_r, "phi_r")
-        self.alias_joint_from_drive(f)
-        f.value = ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
-                                          ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]
+        estimate = ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
+                                           ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]
+        f = self.estimator_function(
+            "phi_d2", "Phi_d2 (Eq. 42): F_vehicle, F_buck (x0, y0) and the bucket moment 3M_buck about the bucket "
+            "pin, from the drive-space motion, the cylinder forces (F_lift, F_tilt; positive extends), the load "
+            "direction phi_R and the ground pitch phi0.", "Estimate")
+        f.value = estimate
         out.append(f)
 
         # The estimate's Jacobian w.r.t. its measured inputs, by forward-mode
         # chain rule over the same stages (for uncertainty propagation).
-        f = ir.Function(t, "phi_d2_jacobian", "Phi_d2 (Eq. 42) and its Jacobian d(F_vehicle, F_buck,x0, F_buck,y0, "
-                        "3M_buck)/d(s_v, l_lift, l_tilt, their rates, their accelerations, F_lift, F_tilt, phi0), "
-                        "4 x 12, derived symbolically by the chain rule.",
-                        [p, ["m", dm], ["f", ref(V2)], ["phi_r", ["f64"]], ["phi0", ["f64"]]], named("EstimateJacobian"))
-        self.bind_params(f)
-        self.bind_drive(f, "m")
-        for i, s in enumerate(self.forces):
-            f.bind(s, "f", i)
-        f.bind(self.phi0, "phi0")
-        f.bind(self.phi_r, "phi_r")
-        self.alias_joint_from_drive(f)
+        f = self.estimator_function(
+            "phi_d2_jacobian", "Phi_d2 (Eq. 42) and its Jacobian d(F_vehicle, F_buck,x0, F_buck,y0, 3M_buck)/d(s_v, "
+            "l_lift, l_tilt, their rates, their accelerations, F_lift, F_tilt, phi0), 4 x 12, derived symbolically "
+            "by the chain rule.", "EstimateJacobian")
         dirs = self.input_directions()
         jac = [t.d(e, dx) for e in est for dx in dirs]
-        f.value = ["struct", "EstimateJacobian", [
-            ["estimate", ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
-                                                 ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]],
-            ["jacobian", ["mat", 4, len(dirs), jac]]]]
+        f.value = ["struct", "EstimateJacobian", [["estimate", estimate], ["jacobian", ["mat", 4, len(dirs), jac]]]]
         out.append(f)
 
         f = ir.Function(t, "energy", "The variant's kinetic energy (Eq. 23) and potential energy (Eq. 24) at the "

@@ -73,30 +73,7 @@ pub enum EstimateError {
     FieldCount { path: PathBuf, line: u64, found: usize, expected: usize },
 }
 
-/// Parses an angle: rad (`4.18879`), multiples of pi (`4pi/3`, `-pi/2`) or degrees (`240deg`).
-pub fn parse_angle(s: &str) -> Result<f64, String> {
-    let t = s.trim().to_ascii_lowercase().replace(' ', "");
-    let bad = || format!("`{s}` is not an angle (examples: 4.18879, 4pi/3, 3*pi/2, 240deg)");
-    let v = if let Some(deg) = t.strip_suffix("deg") {
-        deg.parse::<f64>().map_err(|_| bad())?.to_radians()
-    } else if let Some(i) = t.find("pi") {
-        let (k, rest) = t.split_at(i);
-        let k = k.strip_suffix('*').unwrap_or(k);
-        let k = match k {
-            "" | "+" => 1.0,
-            "-" => -1.0,
-            k => k.parse::<f64>().map_err(|_| bad())?,
-        };
-        let d = match &rest[2..] {
-            "" => 1.0,
-            r => r.strip_prefix('/').ok_or_else(bad)?.parse::<f64>().map_err(|_| bad())?,
-        };
-        k * std::f64::consts::PI / d
-    } else {
-        t.parse::<f64>().map_err(|_| bad())?
-    };
-    v.is_finite().then_some(v).ok_or_else(bad)
-}
+pub use crate::trajectory::parse_angle;
 
 fn parse_sigma(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
