@@ -37,8 +37,13 @@ def main(argv=None):
             raise specmod.SpecError(a.spec, "name", f"the linkage name '{spec.name}' must equal the file name "
                                                     f"'{a.name}' (it names the generated module)")
         import pipeline  # SymPy is imported only for a valid spec
+        from tape import NameClash
 
-        out = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
+        try:
+            out = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
+        except NameClash as clash:
+            raise specmod.SpecError(a.spec, "names", f"two spec names give the same generated name '{clash}' "
+                                                     "(e.g. a cylinder 'lift' and one 'lift_d'); rename one") from None
     except specmod.SpecError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

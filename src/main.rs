@@ -70,11 +70,11 @@ struct ValidateArgs {
 
     /// ζ, the cardioid's characteristic coefficient (Eq. 43), m. Default: the spec's
     /// [trajectory].zeta, else the paper's 1 m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     zeta: Option<f64>,
 
     /// t_max, the duration of the cycle, s. Default: [trajectory].t_max, else 10 s.
-    #[arg(long = "t-max", value_name = "S")]
+    #[arg(long = "t-max", value_name = "S", allow_negative_numbers = true)]
     t_max: Option<f64>,
 
     /// θ_tip1, the bucket attitude at t_max/2 (Eq. 44), rad (accepts e.g. 0.6, pi/5,

@@ -144,6 +144,8 @@ pub trait Linkage: Sync {
     fn name(&self) -> &'static str;
     /// The input hash the generated module came from.
     fn input_hash(&self) -> &'static str;
+    /// The hash of the spec file the module was generated from (`linkgen_spec::spec_hash`).
+    fn spec_hash(&self) -> &'static str;
     fn body_names(&self) -> &'static [&'static str];
     fn point_names(&self) -> &'static [&'static str];
     fn variants(&self) -> &'static [&'static dyn Variant];

@@ -337,3 +337,29 @@ fn missing_file() {
         other => panic!("expected an error naming the missing file, got {:?}", other.map(|g| g.name)),
     }
 }
+
+#[test]
+fn a_misspelt_key_is_rejected_not_ignored() {
+    // `relativ_to` would silently make theta3 an absolute angle if ignored.
+    let t = edit(&default_spec(), "relative_to = \"theta2\"", "relativ_to = \"theta2\"");
+    expect_error(&t, "coordinates.joint.theta3", &["unknown key relativ_to", "allowed:"]);
+    let t = edit(&default_spec(), "mass = 2100.0", "mass = 2100.0\nmasss = 3.0");
+    expect_error(&t, "body.boom", &["unknown key masss"]);
+}
+
+#[test]
+fn a_coordinate_may_not_take_a_name_the_generated_code_uses() {
+    let t = default_spec().replace("\"theta2\"", "\"motion\"").replace("name = \"theta2\"", "name = \"motion\"");
+    expect_error(&t, "coordinates.joint.motion", &["reserved in generated code"]);
+}
+
+#[test]
+fn two_names_that_generate_the_same_identifier_are_rejected() {
+    // Cylinders `lift` and `lift_d`: the rate of l_lift and the length of lift_d
+    // would both be `l_lift_d` in generated code.
+    let t = default_spec()
+        .replace("name = \"tilt\"", "name = \"lift_d\"")
+        .replace("drive = [\"travel\", \"lift\", \"tilt\"]", "drive = [\"travel\", \"lift\", \"lift_d\"]")
+        .replace("cylinders = [\"lift\", \"tilt\"]", "cylinders = [\"lift\", \"lift_d\"]");
+    expect_error(&t, "names", &["same generated name 'l_lift_d'"]);
+}

@@ -736,3 +736,21 @@ fn uneven_sampling_is_fitted_in_actual_time() {
     eprintln!("uneven sampling (±3 ms jitter at 100 Hz), travel as v_vehicle: worst |F_buck error| {worst:.2} N");
     assert!(worst < 1e-3 * 40e3);
 }
+
+/// `estimate` refuses a spec file that differs from the compiled linkage's.
+#[test]
+fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(spec_path()).unwrap().replacen("bore = 0.160", "bore = 0.180", 1);
+    let spec = dir.path().join("reverse_six_bar.toml");
+    std::fs::write(&spec, text).unwrap();
+    let input = dir.path().join("log.csv");
+    std::fs::write(&input, "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.3,2.0,1e5,1e4\n").unwrap();
+    let out = dir.path().join("loads.csv");
+    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec.display().to_string()];
+    v.extend(["--input".into(), input.display().to_string(), "--output".into(), out.display().to_string()]);
+    let args = EstCli::parse_from(v).a;
+    let err = linkgen::estimate::run_estimate(&args).err().expect("a changed spec must be refused");
+    assert!(err.to_string().contains("differs from the spec the compiled linkage"), "{err}");
+    assert!(!out.exists(), "no output is written");
+}

@@ -80,6 +80,20 @@ fn generation_is_deterministic() {
     let gb = linkgen_codegen::generate(&root(), &spec, b.path()).unwrap();
     assert!(ga.code == gb.code, "emitted Rust differs between two runs");
     assert!(ga.ir == gb.ir, "IR differs between two runs");
+    // Python's hash seed must not matter either (generate() pins it to 0).
+    for seed in ["1", "4242"] {
+        let out = a.path().join(format!("seed{seed}.ir.json"));
+        let status = std::process::Command::new(linkgen_codegen::python())
+            .arg(root().join("codegen/derive.py"))
+            .arg(&spec)
+            .args(["--out", out.to_str().unwrap(), "--hash", &ga.hash, "--name", "reverse_six_bar"])
+            .env("PYTHONHASHSEED", seed)
+            .env("PYTHONDONTWRITEBYTECODE", "1")
+            .status()
+            .unwrap();
+        assert!(status.success());
+        assert!(std::fs::read_to_string(&out).unwrap() == ga.ir, "IR depends on PYTHONHASHSEED={seed}");
+    }
 }
 
 #[test]

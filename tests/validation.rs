@@ -408,3 +408,19 @@ fn cli_errors_are_clear_and_non_zero() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("north"), "{err}");
 }
+
+/// A spec file that differs from the one the code was generated from (here a
+/// heavier bucket) is refused: the compiled numbers would silently be wrong.
+#[test]
+fn a_spec_that_differs_from_the_compiled_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(spec_path()).unwrap().replacen("mass = 1600.0", "mass = 1900.0", 1);
+    let path = dir.path().join("reverse_six_bar.toml");
+    std::fs::write(&path, text).unwrap();
+    let err = Setup::load(&path).err().expect("a changed spec must not load");
+    let msg = err.to_string();
+    assert!(msg.contains("differs from the one the compiled code was generated from"), "{msg}");
+    // The unchanged file, copied elsewhere, still loads.
+    std::fs::copy(spec_path(), &path).unwrap();
+    assert!(Setup::load(&path).is_ok());
+}

@@ -38,6 +38,7 @@ class Derivation:
     def __init__(self, spec):
         self.spec = spec
         t = self.tape = Tape()
+        t.reserve(["motion", "joint", "params", "forces", "q_joint", "drive_q"])
         # Drive space (Eq. 1) inputs and their time derivatives.
         self.s_v = t.input("s_v")
         cyl = spec.drive[1:]
@@ -121,7 +122,7 @@ class Derivation:
 
     def bind_params(self, f):
         for key, sym in self.params.items():
-            f.bind(sym, "p", key.lower())
+            f.bind(sym, "params", key.lower())
 
     def alias_joint_from_drive(self, f, with_rates=True):
         """Joint inputs defined by Phi_k2 of the drive inputs (composition)."""
@@ -144,8 +145,8 @@ class Derivation:
         # Phi_k2 (Eq. 14): joint motion from drive motion, chain rule over the stages.
         f = ir.Function(t, "phi_k2", "Phi_k2 (Eqs. 9-14): joint-space motion (s_v, theta2, theta3) with first "
                         "and second time derivatives from the drive-space motion (s_v, l_lift, l_tilt).",
-                        [["m", dm]], named("JointMotion"))
-        self.bind_drive(f, "m")
+                        [["motion", dm]], named("JointMotion"))
+        self.bind_drive(f, "motion")
         ang = [self.k2_angles[n] for n in th_names[1:]]
         angd = [self.d(a) for a in ang]
         angdd = [self.d(a) for a in angd]
@@ -157,16 +158,16 @@ class Derivation:
         # Body states from the drive motion: every body's rotation, rate, acceleration.
         f = ir.Function(t, "phi_k2_bodies", "Every body's pose, absolute rotation from the reference "
                         "configuration, angular velocity and acceleration (Eqs. 4-5), from the drive-space motion.",
-                        [["m", dm]], named("BodyStates"))
-        self.bind_drive(f, "m")
+                        [["motion", dm]], named("BodyStates"))
+        self.bind_drive(f, "motion")
         f.value = ["struct", "BodyStates", [[b.name.lower(), self.body_state(self.k2, b.name)] for b in spec.bodies]]
         fns.append(f)
 
         # Transfer angles (Eqs. 9-13): every triangle's angle at its known pivot.
         f = ir.Function(t, "transfer_angles", "The transfer angle of every triangle of Phi_k2 (Eqs. 9-13): the signed "
                         "angle at its pivot P from P->K to P->J, as (angle, rate, acceleration), from the drive motion.",
-                        [["m", dm]], named("TransferAngles"))
-        self.bind_drive(f, "m")
+                        [["motion", dm]], named("TransferAngles"))
+        self.bind_drive(f, "motion")
         vals = []
         for d, g in self.k2.dyads:
             gd = self.d(g)
@@ -176,22 +177,22 @@ class Derivation:
 
         # Point positions from drive positions (loop closure, plots).
         f = ir.Function(t, "points", "Every named point in the ground frame O0 at drive position (s_v, l_lift, l_tilt).",
-                        [["drive", ref(V3)]], named("Points"))
-        self.bind_drive_pos(f, "drive")
+                        [["drive_q", ref(V3)]], named("Points"))
+        self.bind_drive_pos(f, "drive_q")
         f.value = ["struct", "Points", [[p.lower(), ["vec", list(self.k2.ground(p))]] for p in spec.points]]
         fns.append(f)
 
         f = ir.Function(t, "poses", "Every body's pose X = R X0 + t at drive position (s_v, l_lift, l_tilt); "
-                        "X0 are the spec's reference coordinates.", [["drive", ref(V3)]], named("Poses"))
-        self.bind_drive_pos(f, "drive")
+                        "X0 are the spec's reference coordinates.", [["drive_q", ref(V3)]], named("Poses"))
+        self.bind_drive_pos(f, "drive_q")
         f.value = ["struct", "Poses", [[b.name.lower(), pose_value(self.k2, b.name)] for b in spec.bodies]]
         fns.append(f)
 
         # Joint-space kinematics (Eqs. 4-7): every point's position, velocity, acceleration.
         f = ir.Function(t, "joint_kinematics", "Joint-space kinematics (Eqs. 4-7, Phi_k1): every body's state and "
                         "every named point's position, velocity and acceleration from (s_v, theta2, theta3) and rates.",
-                        [["j", jm]], named("Kinematics"))
-        self.bind_joint(f, "j")
+                        [["joint", jm]], named("Kinematics"))
+        self.bind_joint(f, "joint")
         pts = []
         for p in spec.points:
             x, y = self.kj.ground(p)
@@ -206,16 +207,16 @@ class Derivation:
         # Bucket tip pose with its Jacobian, for inverse kinematics (Section 5.1).
         f = ir.Function(t, "tip", "Bucket-tip pose (x, y, attitude) in O0 with rates, accelerations, the Jacobian "
                         "d(x, y, attitude)/d(s_v, theta2, theta3) and the bias J' q' (so acc = J q'' + bias).",
-                        [["j", jm]], named("TipState"))
-        self.bind_joint(f, "j")
+                        [["joint", jm]], named("TipState"))
+        self.bind_joint(f, "joint")
         f.value = self.tip_value()
         fns.append(f)
 
         # Drive motion from joint motion (the inverse map, for planning).
         f = ir.Function(t, "drive_from_joint", "Drive-space motion (s_v, l_lift, l_tilt) and rates from the joint "
                         "motion: the cylinder pin-to-pin lengths and their exact derivatives.",
-                        [["j", jm]], named("DriveMotion"))
-        self.bind_joint(f, "j")
+                        [["joint", jm]], named("DriveMotion"))
+        self.bind_joint(f, "joint")
         js = self.joint_space()
         lens = js.cylinder_lengths()
         ld = [self.d(x) for x in lens]
@@ -227,12 +228,12 @@ class Derivation:
     def estimator_function(self, name, doc, ret):
         """A function of Phi_d2's arguments: params, drive motion, cylinder forces, phi_R, phi0."""
         dm = ref(named("DriveMotion"))
-        f = ir.Function(self.tape, name, doc, [["p", ref(named("Params"))], ["m", dm], ["f", ref(V2)],
+        f = ir.Function(self.tape, name, doc, [["params", ref(named("Params"))], ["motion", dm], ["forces", ref(V2)],
                                                ["phi_r", ["f64"]], ["phi0", ["f64"]]], named(ret))
         self.bind_params(f)
-        self.bind_drive(f, "m")
+        self.bind_drive(f, "motion")
         for i, s in enumerate(self.forces):
-            f.bind(s, "f", i)
+            f.bind(s, "forces", i)
         f.bind(self.phi0, "phi0")
         f.bind(self.phi_r, "phi_r")
         self.alias_joint_from_drive(f)
@@ -301,15 +302,15 @@ class Derivation:
         var = dynamics.Variant(js, v)
         nb = len(spec.bodies)
         jm, dm = ref(named("JointMotion")), ref(named("DriveMotion"))
-        p = ["p", ref(named("Params"))]
+        p = ["params", ref(named("Params"))]
         out = []
 
         f = ir.Function(t, "d_matrices", "The matrices 1D, 2D, 3D (3x3) and 4D (3 x bodies) of Eq. 28 at joint "
                         "position q = (s_v, theta2, theta3) on ground pitch phi0.",
-                        [p, ["q", ref(V3)], ["phi0", ["f64"]]], named("DMatrices"))
+                        [p, ["q_joint", ref(V3)], ["phi0", ["f64"]]], named("DMatrices"))
         self.bind_params(f)
         for i, x in enumerate(self.q):
-            f.bind(x, "q", i)
+            f.bind(x, "q_joint", i)
         f.bind(self.phi0, "phi0")
         flat = lambda m: [m[i][j] for i in range(len(m)) for j in range(len(m[0]))]
         f.value = ["struct", "DMatrices", [["d1", ["mat", 3, 3, flat(var.d1)]], ["d2", ["mat", 3, 3, flat(var.d2)]],
@@ -319,17 +320,17 @@ class Derivation:
 
         qf = var.q_expr()
         f = ir.Function(t, "phi_d1_joint", "Q = (F1, tau2, tau3) of Eq. 28 from the joint-space motion.",
-                        [p, ["j", jm], ["phi0", ["f64"]]], V3)
+                        [p, ["joint", jm], ["phi0", ["f64"]]], V3)
         self.bind_params(f)
-        self.bind_joint(f, "j")
+        self.bind_joint(f, "joint")
         f.bind(self.phi0, "phi0")
         f.value = ["vec", qf]
         out.append(f)
 
         f = ir.Function(t, "phi_d1", "Phi_d1 (Eq. 33): Q = (F1, tau2, tau3) from the drive-space motion.",
-                        [p, ["m", dm], ["phi0", ["f64"]]], V3)
+                        [p, ["motion", dm], ["phi0", ["f64"]]], V3)
         self.bind_params(f)
-        self.bind_drive(f, "m")
+        self.bind_drive(f, "motion")
         f.bind(self.phi0, "phi0")
         self.alias_joint_from_drive(f)
         f.value = ["vec", qf]
@@ -358,9 +359,9 @@ class Derivation:
         out.append(f)
 
         f = ir.Function(t, "energy", "The variant's kinetic energy (Eq. 23) and potential energy (Eq. 24) at the "
-                        "joint-space motion.", [p, ["j", jm], ["phi0", ["f64"]]], named("Energy"))
+                        "joint-space motion.", [p, ["joint", jm], ["phi0", ["f64"]]], named("Energy"))
         self.bind_params(f)
-        self.bind_joint(f, "j")
+        self.bind_joint(f, "joint")
         f.bind(self.phi0, "phi0")
         f.value = ["struct", "Energy", [["kinetic", ["f64", var.ek_expr]], ["potential", ["f64", var.ep_expr]]]]
         out.append(f)

@@ -146,6 +146,37 @@ def unique(path, kind, names):
         seen[low] = n
 
 
+# Every table's allowed keys (schema 1, docs/spec-schema.md): a typo such as
+# `relativ_to` must fail, not silently change the model.
+KEYS = {
+    "top": {"schema", "name", "title", "gravity", "body", "point", "joint", "cylinder", "markers",
+            "coordinates", "trajectory", "load", "variant"},
+    "body": {"name", "paper_body", "mass", "com", "izz", "inertia", "note"},
+    "point": {"name", "at", "on", "note"},
+    "joint": {"name", "kind", "at", "bodies", "body", "axis", "note"},
+    "cylinder": {"name", "from", "to", "stroke", "bore", "rod", "count", "note"},
+    "markers": {"tip", "bottom", "load"},
+    "coordinates": {"drive", "joint"},
+    "coordinates.joint": {"name", "joint", "body", "from", "to", "relative_to"},
+    "trajectory": {"zeta", "t_max", "attitude_peak"},
+    "load": {"xi", "profile", "phi_r", "note"},
+    "variant": {"name", "title", "kinetic", "potential", "inertia_coordinates", "cylinders"},
+}
+
+# Names the generated functions use for their own arguments and inputs: a
+# joint coordinate may not take them (it becomes an input of the same name).
+RESERVED = {"motion", "joint", "params", "forces", "q_joint", "drive_q", "phi0", "phi_r", "g"}
+
+
+def known_keys(path, entry, table, kind):
+    if not isinstance(table, dict):
+        raise SpecError(path, entry, f"expected a table, got {table!r}")
+    unknown = sorted(set(table) - KEYS[kind])
+    if unknown:
+        raise SpecError(path, entry, f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} "
+                                     f"(allowed: {', '.join(sorted(KEYS[kind]))})")
+
+
 def load(path):
     """Parses and validates the spec at `path`; raises SpecError."""
     try:
@@ -159,8 +190,13 @@ def load(path):
 
 
 def validate(path, raw):
+    known_keys(path, "file", raw, "top")
     if raw.get("schema") != 1:
         raise SpecError(path, "schema", f"unsupported schema {raw.get('schema')!r} (expected 1)")
+    for key, kind in (("trajectory", "trajectory"), ("load", "load"), ("markers", "markers"),
+                      ("coordinates", "coordinates")):
+        if key in raw:
+            known_keys(path, key, raw[key], kind)
     name = rust_ident(path, "name", require(path, "name", raw, "name"))
     g = number(path, "gravity", raw.get("gravity", 9.81), "gravity", positive=True)
 
@@ -169,6 +205,7 @@ def validate(path, raw):
         entry = f"body[{i}]"
         bname = rust_ident(path, entry, require(path, entry, b, "name"))
         entry = f"body.{bname}"
+        known_keys(path, entry, b, "body")
         if "mass" not in b:
             raise SpecError(path, entry, "missing 'mass'")
         mass = number(path, entry, b["mass"], "mass", positive=True)
@@ -200,6 +237,7 @@ def validate(path, raw):
         entry = f"point[{i}]"
         pname = rust_ident(path, entry, require(path, entry, p, "name"))
         entry = f"point.{pname}"
+        known_keys(path, entry, p, "point")
         points[pname] = vec2(path, entry, require(path, entry, p, "at"), "at")
         notes[pname] = p.get("note", "")
         if "on" in p:
@@ -218,6 +256,7 @@ def validate(path, raw):
         jname = rust_ident(path, entry, require(path, entry, j, "name"))
         jnames.append(jname)
         entry = f"joint.{jname}"
+        known_keys(path, entry, j, "joint")
         kind = require(path, entry, j, "kind")
         if kind == "revolute":
             at = known_point(entry, require(path, entry, j, "at"))
@@ -256,6 +295,7 @@ def validate(path, raw):
         entry = f"cylinder[{i}]"
         cname = rust_ident(path, entry, require(path, entry, c, "name"))
         entry = f"cylinder.{cname}"
+        known_keys(path, entry, c, "cylinder")
         base = known_point(entry, require(path, entry, c, "from"))
         end = known_point(entry, require(path, entry, c, "to"))
         if base == end:
@@ -304,6 +344,10 @@ def validate(path, raw):
         entry = f"coordinates.joint[{i}]"
         jn = rust_ident(path, entry, require(path, entry, jc, "name"))
         entry = f"coordinates.joint.{jn}"
+        known_keys(path, entry, jc, "coordinates.joint")
+        if jn in RESERVED or (i > 0 and (jn == "s_v" or jn.startswith(("l_", "f_", "p_")))):
+            raise SpecError(path, entry, f"the name '{jn}' is reserved in generated code (arguments "
+                                         f"{', '.join(sorted(RESERVED))}, s_v, and the prefixes l_, f_, p_)")
         if i == 0:
             if jc.get("joint") != travel:
                 raise SpecError(path, entry, f"the first joint coordinate must be the travel joint '{travel}'")
@@ -327,6 +371,7 @@ def validate(path, raw):
         entry = f"variant[{i}]"
         vn = rust_ident(path, entry, require(path, entry, v, "name"))
         entry = f"variant.{vn}"
+        known_keys(path, entry, v, "variant")
         kin = {}
         for bn, how in sorted(require(path, entry, v, "kinetic").items()):
             known_body(f"{entry}.kinetic", bn)

@@ -24,6 +24,10 @@ class Direction:
         self.seed = seed  # input Symbol -> expression
 
 
+class NameClash(ValueError):
+    """Two spec-derived inputs would get the same name in generated code."""
+
+
 class Tape:
     def __init__(self):
         self.order = []  # [Symbol] in definition order
@@ -40,10 +44,14 @@ class Tape:
     def input(self, name):
         s = sp.Symbol(name, real=True)
         if name in self.names:
-            raise ValueError(f"duplicate tape name {name}")
+            raise NameClash(name)
         self.names.add(name)
         self.inputs.add(s)
         return s
+
+    def reserve(self, names):
+        """Names the generated code uses otherwise (function arguments)."""
+        self.names.update(names)
 
     def fresh(self, hint):
         name, k = hint, 1

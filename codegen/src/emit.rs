@@ -124,7 +124,7 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
         let p = path(&b.path).map_err(ctx)?;
         stmts.push(quote!(let #id = #p;));
         // Measured inputs must be finite (parameters are the caller's own).
-        if f.fallible && b.path.first().and_then(Value::as_str) != Some("p") {
+        if f.fallible && b.path.first().and_then(Value::as_str) != Some("params") {
             let name = b.var.as_str();
             stmts.push(quote!(if !#id.is_finite() { return Err(EvalError::NonFinite { input: #name }); }));
         }
@@ -269,7 +269,10 @@ fn find<'a>(fs: &'a [Function], name: &str) -> Result<&'a Function, EmitError> {
 }
 
 /// The whole module text for one linkage.
-pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, EmitError> {
+pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Result<Emitted, EmitError> {
+    if !(spec_hash.len() == 64 && spec_hash.chars().all(|c| c.is_ascii_hexdigit())) {
+        return Err(EmitError::Ir(format!("bad spec hash '{spec_hash}'")));
+    }
     if ir.ir_version != IR_VERSION {
         return Err(EmitError::Ir(format!("IR version {} (this emitter reads {IR_VERSION})", ir.ir_version)));
     }
@@ -335,8 +338,10 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, Emit
 
         /// The linkage's name in its spec.
         pub const LINKAGE: &str = #linkage;
-        /// The input hash this module was generated from.
+        /// The input hash this module was generated from (spec and generator).
         pub const INPUT_HASH: &str = #input_hash;
+        /// The hash of the spec file alone (`linkgen_spec::spec_hash`).
+        pub const SPEC_HASH: &str = #spec_hash;
         /// Body names, in spec order (the columns of 4D).
         pub const BODY_NAMES: [&str; #nb] = [#(#bodies),*];
         /// Point names, in spec order.
@@ -361,6 +366,7 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str) -> Result<Emitted, Emit
         impl Linkage for Kinematic {
             fn name(&self) -> &'static str { LINKAGE }
             fn input_hash(&self) -> &'static str { INPUT_HASH }
+            fn spec_hash(&self) -> &'static str { SPEC_HASH }
             fn body_names(&self) -> &'static [&'static str] { &BODY_NAMES }
             fn point_names(&self) -> &'static [&'static str] { &POINT_NAMES }
             fn variants(&self) -> &'static [&'static dyn Variant] { &VARIANTS }

@@ -43,7 +43,12 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> EmitError + '_ {
 /// Everything the generator is made of, relative to the workspace root:
 /// a change to any of them changes the input hash.
 pub fn generator_files(root: &Path) -> Result<Vec<PathBuf>, EmitError> {
-    let mut out = vec![root.join("codegen/derive.py"), root.join("codegen/requirements.txt"), root.join("codegen/Cargo.toml")];
+    let mut out = vec![
+        root.join("codegen/derive.py"),
+        root.join("codegen/requirements.txt"),
+        root.join("codegen/Cargo.toml"),
+        root.join("spec/src/lib.rs"),
+    ];
     for dir in ["codegen/derive", "codegen/src"] {
         let d = root.join(dir);
         let mut files: Vec<PathBuf> = std::fs::read_dir(&d)
@@ -146,7 +151,8 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
     let ir: ir::Ir = serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
     let rel = spec.strip_prefix(root).unwrap_or(spec).to_string_lossy().replace('\\', "/");
-    let em = emit::module(&ir, &rel, &hash)?;
+    let spec_text = std::fs::read_to_string(spec).map_err(io(spec))?;
+    let em = emit::module(&ir, &rel, &hash, &linkgen_spec::spec_hash(&spec_text))?;
     Ok(Generated { name, code: em.code, ir: ir_text, hash, ops: em.ops })
 }
 

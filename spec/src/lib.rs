@@ -38,6 +38,18 @@ pub struct Spec {
     pub load: Option<LoadSpec>,
     #[serde(rename = "variant", default)]
     pub variants: Vec<Variant>,
+    /// [`spec_hash`] of the file this spec was read from (empty when parsed from a string).
+    #[serde(skip)]
+    pub source_hash: String,
+}
+
+/// SHA-256 of a spec's text, line endings normalised: generated code records
+/// it (`SPEC_HASH`), so the runtime can refuse a spec file that differs from
+/// the one the code was generated from.
+pub fn spec_hash(text: &str) -> String {
+    use sha2::{Digest, Sha256};
+    let digest = Sha256::digest(text.replace("\r\n", "\n").as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A rigid body (paper: body i with m_i, M_i, ^M I_i, Eqs. 20-21).
@@ -236,8 +248,9 @@ impl Spec {
     pub fn from_path(path: &Path) -> Result<Spec, SpecError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| SpecError::Io { path: path.to_owned(), source })?;
-        let spec: Spec =
+        let mut spec: Spec =
             toml::from_str(&text).map_err(|source| SpecError::Parse { path: path.to_owned(), source })?;
+        spec.source_hash = spec_hash(&text);
         spec.check().map_err(|(entry, reason)| SpecError::Invalid { path: path.to_owned(), entry, reason })?;
         Ok(spec)
     }

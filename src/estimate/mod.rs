@@ -186,6 +186,14 @@ impl Session {
             path: spec_path.clone(),
             available: crate::generated::LINKAGES.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
         })?;
+        if spec.source_hash != linkage.spec_hash() {
+            return Err(EstimateError::Args(format!(
+                "`{}` differs from the spec the compiled linkage `{}` was generated from; put it in model/ and \
+                 run `cargo build` to regenerate",
+                spec_path.display(),
+                linkage.name()
+            )));
+        }
         let variant = linkage.variants().iter().copied().find(|v| v.name() == args.variant).ok_or_else(|| {
             EstimateError::UnknownVariant {
                 linkage: linkage.name().into(),

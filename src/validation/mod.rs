@@ -185,6 +185,15 @@ impl Setup {
             linkage: self.linkage.name().to_string(),
             detail,
         };
+        // The spec file must be the one the module was generated from: any edit
+        // (a mass, a stroke, a variant) changes the numbers the code computes.
+        if self.spec.source_hash != self.linkage.spec_hash() {
+            return Err(mismatch(
+                "the spec file differs from the one the compiled code was generated from; put it in model/ and run \
+                 `cargo build` to regenerate"
+                    .to_string(),
+            ));
+        }
         let drive = ik::reference_drive(&self.spec)?;
         for p in &self.spec.points {
             let got = self
