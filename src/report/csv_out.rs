@@ -40,7 +40,7 @@ fn write_rows(
                 header.len()
             )));
         }
-        w.write_record(row.iter().map(|v| v.to_string()))
+        w.write_record(row.iter().map(|v| number_text(*v)))
             .map_err(csv_err)?;
     }
     w.flush().map_err(|source| ReportError::Io {
@@ -48,6 +48,17 @@ fn write_rows(
         path: tmp.to_path_buf(),
         source,
     })
+}
+
+/// Shortest round-trip text of a number, in exponent form when very small or
+/// very large (`-8.326672684688674e-16`, not thirty zeros); exact either way.
+fn number_text(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e15).contains(&a) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
 }
 
 /// Reads a file written by [`write_csv`]: the header and the rows of numbers.
