@@ -18,12 +18,17 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let default = std::fs::read_to_string(root.join("model/DEFAULT")).unwrap_or_default().trim().to_string();
+    let default = std::fs::read_to_string(root.join("model/DEFAULT"))
+        .unwrap_or_default()
+        .trim()
+        .to_string();
     if !names.contains(&default) {
         eprintln!("error: model/DEFAULT names '{default}', which is not a spec in model/ ({names:?})");
         std::process::exit(1);
     }
-    let text = format!("/// The linkage the CLI runs by default (`model/DEFAULT`).\npub const DEFAULT_LINKAGE: &str = {default:?};\n");
+    let text = format!(
+        "/// The linkage the CLI runs by default (`model/DEFAULT`).\npub const DEFAULT_LINKAGE: &str = {default:?};\n"
+    );
     if let Err(e) = std::fs::write(out.join("default_linkage.rs"), text) {
         eprintln!("error: {e}");
         std::process::exit(1);

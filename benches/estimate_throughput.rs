@@ -25,7 +25,11 @@ struct Cli {
 fn write_log(path: &Path, derivatives: bool) {
     let mut w = BufWriter::new(std::fs::File::create(path).unwrap());
     if derivatives {
-        writeln!(w, "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt").unwrap();
+        writeln!(
+            w,
+            "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt"
+        )
+        .unwrap();
     } else {
         writeln!(w, "t,s_v,l_lift,l_tilt,f_lift,f_tilt").unwrap();
     }
@@ -52,7 +56,13 @@ fn write_log(path: &Path, derivatives: bool) {
 
 fn args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
     let spec = format!("{}/model/reverse_six_bar.toml", env!("CARGO_MANIFEST_DIR"));
-    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec, "--input".into(), input.display().to_string()];
+    let mut v: Vec<String> = vec![
+        "x".into(),
+        "--spec".into(),
+        spec,
+        "--input".into(),
+        input.display().to_string(),
+    ];
     v.extend(["--output".into(), output.display().to_string()]);
     v.extend(extra.iter().map(|s| s.to_string()));
     Cli::parse_from(v).a

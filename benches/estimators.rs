@@ -13,7 +13,11 @@ use nalgebra::{Vector2, Vector3};
 /// strokes by validation) with some rates: a fair sample.
 fn sample(l: &dyn linkgen::runtime::Linkage) -> DriveMotion {
     let q = reference_drive(l).expect("the spec of a compiled linkage reads");
-    DriveMotion { q, qd: Vector3::new(0.4, 0.05, -0.03), qdd: Vector3::new(0.3, 0.02, 0.01) }
+    DriveMotion {
+        q,
+        qd: Vector3::new(0.4, 0.05, -0.03),
+        qdd: Vector3::new(0.3, 0.02, 0.01),
+    }
 }
 
 fn reference_drive(l: &dyn linkgen::runtime::Linkage) -> Option<Vector3<f64>> {

@@ -17,8 +17,7 @@ use linkgen::validation::{self, default_spec_path, OutputOptions, Setup, Validat
 fn bench(c: &mut Criterion) {
     let path = default_spec_path();
     let setup = Setup::load(&path).expect("the default spec loads");
-    let config = ValidationConfig::from_spec(&setup.spec)
-        .expect("the default spec's [trajectory]/[load] read");
+    let config = ValidationConfig::from_spec(&setup.spec).expect("the default spec's [trajectory]/[load] read");
     assert_eq!(config.samples, validation::DEFAULT_SAMPLES);
     assert_eq!(config.phi_r.len(), 2);
     let out = tempfile::tempdir().expect("a temporary folder");
@@ -26,17 +25,14 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("main_job");
     g.sample_size(10);
     g.measurement_time(std::time::Duration::from_secs(10));
-    g.bench_function("setup", |b| {
-        b.iter(|| Setup::load(black_box(&path)).unwrap())
-    });
+    g.bench_function("setup", |b| b.iter(|| Setup::load(black_box(&path)).unwrap()));
     g.bench_function("compute", |b| {
         b.iter(|| validation::compute(black_box(&setup), black_box(&config), &mut |_| {}).unwrap())
     });
     g.bench_function("full_run", |b| {
         b.iter(|| {
             let v = validation::compute(&setup, &config, &mut |_| {}).unwrap();
-            validation::write_outputs(&v, out.path(), OutputOptions::default(), &mut |_| {})
-                .unwrap()
+            validation::write_outputs(&v, out.path(), OutputOptions::default(), &mut |_| {}).unwrap()
         })
     });
     g.finish();

@@ -15,8 +15,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use linkgen::report::{table1_text, PAPER_TABLE1};
 use linkgen::trajectory::LoadProfile;
 use linkgen::validation::{
-    self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig,
-    PRINTED_PHI_R,
+    self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig, PRINTED_PHI_R,
 };
 
 #[derive(Debug, Parser)]
@@ -119,12 +118,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => validate(&cli.validate),
         Some(Command::Validate(args)) => validate(&args),
-        Some(Command::Estimate(args)) => {
-            linkgen::estimate::run_estimate(&args).map(|summary| println!("{summary}")).map_err(AnyError::from)
-        }
-        Some(Command::Weigh(args)) => {
-            linkgen::estimate::run_weigh(&args).map(|summary| println!("{summary}")).map_err(AnyError::from)
-        }
+        Some(Command::Estimate(args)) => linkgen::estimate::run_estimate(&args)
+            .map(|summary| println!("{summary}"))
+            .map_err(AnyError::from),
+        Some(Command::Weigh(args)) => linkgen::estimate::run_weigh(&args)
+            .map(|summary| println!("{summary}"))
+            .map_err(AnyError::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -182,10 +181,9 @@ fn progress_bar() -> ProgressBar {
     let pb = ProgressBar::new(0);
     if std::io::stderr().is_terminal() {
         pb.set_draw_target(ProgressDrawTarget::stderr());
-        let style =
-            ProgressStyle::with_template("{spinner} {msg:<38} [{bar:40}] {pos}/{len} {elapsed}")
-                .map(|s| s.progress_chars("=> "))
-                .unwrap_or_else(|_| ProgressStyle::default_bar());
+        let style = ProgressStyle::with_template("{spinner} {msg:<38} [{bar:40}] {pos}/{len} {elapsed}")
+            .map(|s| s.progress_chars("=> "))
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
         pb.set_style(style);
     } else {
         pb.set_draw_target(ProgressDrawTarget::hidden());
@@ -216,14 +214,7 @@ fn validate(args: &ValidateArgs) -> Result<(), AnyError> {
         }
     };
     let computed = start.elapsed();
-    let files = validation::write_outputs(
-        &v,
-        &args.out,
-        OutputOptions {
-            plots: !args.no_plots,
-        },
-        &mut on_progress,
-    );
+    let files = validation::write_outputs(&v, &args.out, OutputOptions { plots: !args.no_plots }, &mut on_progress);
     pb.finish_and_clear();
     let files = files?;
     print_summary(&v);

@@ -132,7 +132,13 @@ pub trait Variant: Sync {
     /// (N, positive extends), the load direction phi_R and the pitch phi0.
     fn phi_d2(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<Estimate, EvalError>;
     /// Phi_d2 and its Jacobian w.r.t. the 12 measured inputs (see [`EstimateJacobian`]).
-    fn phi_d2_jacobian(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<EstimateJacobian, EvalError>;
+    fn phi_d2_jacobian(
+        &self,
+        m: &DriveMotion,
+        f: &Vector2<f64>,
+        phi_r: f64,
+        phi0: f64,
+    ) -> Result<EstimateJacobian, EvalError>;
     /// The variant's energies (Eqs. 23-24).
     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError>;
     /// 1D of Eq. 28 at joint position q.

@@ -233,13 +233,7 @@ pub fn sample_times(t_max: f64, n: usize) -> Vec<f64> {
         _ => {
             let last = (n - 1) as f64;
             (0..n)
-                .map(|i| {
-                    if i == n - 1 {
-                        t_max
-                    } else {
-                        t_max * i as f64 / last
-                    }
-                })
+                .map(|i| if i == n - 1 { t_max } else { t_max * i as f64 / last })
                 .collect()
         }
     }
@@ -440,11 +434,7 @@ mod tests {
             let minus = tip_target(&p, t - h);
             for k in 0..2 {
                 let fd = (plus.pos[k] - minus.pos[k]) / (2.0 * h);
-                assert!(
-                    close(a.vel[k], fd, 1e-7),
-                    "t={t} k={k}: {} vs {fd}",
-                    a.vel[k]
-                );
+                assert!(close(a.vel[k], fd, 1e-7), "t={t} k={k}: {} vs {fd}", a.vel[k]);
             }
             let fd = (plus.attitude - minus.attitude) / (2.0 * h);
             assert!(close(a.attitude_rate, fd, 1e-7), "t={t}: attitude rate");
@@ -466,11 +456,7 @@ mod tests {
             let minus = tip_target(&p, t - h);
             for k in 0..2 {
                 let fd = (plus.pos[k] - 2.0 * a.pos[k] + minus.pos[k]) / (h * h);
-                assert!(
-                    close(a.acc[k], fd, 1e-6),
-                    "t={t} k={k}: {} vs {fd}",
-                    a.acc[k]
-                );
+                assert!(close(a.acc[k], fd, 1e-6), "t={t} k={k}: {} vs {fd}", a.acc[k]);
             }
             let fd = (plus.attitude - 2.0 * a.attitude + minus.attitude) / (h * h);
             assert!(close(a.attitude_acc, fd, 1e-6), "t={t}: attitude acc");

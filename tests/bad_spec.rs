@@ -22,7 +22,10 @@ fn default_spec() -> String {
 /// `text` with `from` replaced by `to`; `from` must occur exactly `n` times.
 fn edit_n(text: &str, from: &str, to: &str, n: usize) -> String {
     let found = text.matches(from).count();
-    assert_eq!(found, n, "the default spec should contain {from:?} {n} time(s), found {found}");
+    assert_eq!(
+        found, n,
+        "the default spec should contain {from:?} {n} time(s), found {found}"
+    );
     text.replace(from, to)
 }
 
@@ -37,7 +40,8 @@ fn rename(text: &str, old: &str, new: &str) -> String {
     let out = text.replace(&q, &format!("\"{new}\""));
     // inline-table keys such as `kinetic = { boom = "full" }`, quoted so that
     // any new name stays valid TOML
-    out.replace(&format!("{{ {old} ="), &format!("{{ \"{new}\" =")).replace(&format!(", {old} ="), &format!(", \"{new}\" ="))
+    out.replace(&format!("{{ {old} ="), &format!("{{ \"{new}\" ="))
+        .replace(&format!(", {old} ="), &format!(", \"{new}\" ="))
 }
 
 /// Extra entries placed before the cylinders section.
@@ -50,7 +54,10 @@ fn insert(text: &str, extra: &str) -> String {
 }
 
 fn body(name: &str, com: [f64; 2]) -> String {
-    format!("\n[[body]]\nname = \"{name}\"\nmass = 50.0\ncom = [{}, {}]\nizz = 2.0\n", com[0], com[1])
+    format!(
+        "\n[[body]]\nname = \"{name}\"\nmass = 50.0\ncom = [{}, {}]\nizz = 2.0\n",
+        com[0], com[1]
+    )
 }
 
 fn point(name: &str, at: [f64; 2]) -> String {
@@ -62,7 +69,14 @@ fn pin(name: &str, a: &str, b: &str) -> String {
 }
 
 /// Writes `text` as `dir/file_name` and generates it.
-fn generate(text: &str, file_name: &str) -> (tempfile::TempDir, PathBuf, Result<linkgen_codegen::Generated, EmitError>) {
+fn generate(
+    text: &str,
+    file_name: &str,
+) -> (
+    tempfile::TempDir,
+    PathBuf,
+    Result<linkgen_codegen::Generated, EmitError>,
+) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join(file_name);
     std::fs::write(&path, text).unwrap();
@@ -80,7 +94,10 @@ fn expect_error_in(text: &str, file_name: &str, entries: &[&str], reasons: &[&st
         Err(e) => panic!("expected EmitError::Spec naming {entries:?}, got another error: {e:?}"),
         Ok(_) => panic!("expected EmitError::Spec naming {entries:?} ({reasons:?}), but generation succeeded"),
     };
-    assert!(!msg.contains("Traceback") && !msg.contains('\n'), "not a clean one-line spec error:\n{msg}");
+    assert!(
+        !msg.contains("Traceback") && !msg.contains('\n'),
+        "not a clean one-line spec error:\n{msg}"
+    );
     let prefix = format!("{}: ", path.display());
     let rest = msg
         .strip_prefix(&prefix)
@@ -121,13 +138,21 @@ fn unknown_body_in_a_point() {
 
 #[test]
 fn unknown_body_in_a_joint() {
-    let t = edit(&default_spec(), "bodies = [\"boom\", \"bucket\"]", "bodies = [\"boom\", \"buckt\"]");
+    let t = edit(
+        &default_spec(),
+        "bodies = [\"boom\", \"bucket\"]",
+        "bodies = [\"boom\", \"buckt\"]",
+    );
     expect_error(&t, "joint.O3", &["unknown body 'buckt'"]);
 }
 
 #[test]
 fn unknown_body_in_a_variant() {
-    let t = edit(&default_spec(), "kinetic = { boom = \"full\", bucket = \"full\" }", "kinetic = { boom = \"full\", bukket = \"full\" }");
+    let t = edit(
+        &default_spec(),
+        "kinetic = { boom = \"full\", bucket = \"full\" }",
+        "kinetic = { boom = \"full\", bukket = \"full\" }",
+    );
     expect_error(&t, "variant.model_1.kinetic", &["unknown body 'bukket'"]);
 }
 
@@ -167,7 +192,11 @@ fn negative_or_zero_mass() {
 
 #[test]
 fn non_numeric_mass() {
-    for (m, why) in [("\"heavy\"", "mass must be a number"), ("true", "mass must be a number"), ("nan", "mass must be finite")] {
+    for (m, why) in [
+        ("\"heavy\"", "mass must be a number"),
+        ("true", "mass must be a number"),
+        ("nan", "mass must be finite"),
+    ] {
         let t = edit(&default_spec(), "mass = 2100.0", &format!("mass = {m}"));
         expect_error(&t, "body.boom", &[why]);
     }
@@ -177,7 +206,11 @@ fn non_numeric_mass() {
 
 #[test]
 fn joint_that_references_itself() {
-    let t = edit(&default_spec(), "bodies = [\"boom\", \"bucket\"]", "bodies = [\"boom\", \"boom\"]");
+    let t = edit(
+        &default_spec(),
+        "bodies = [\"boom\", \"bucket\"]",
+        "bodies = [\"boom\", \"boom\"]",
+    );
     expect_error(&t, "joint.O3", &["references itself", "boom"]);
 }
 
@@ -204,7 +237,10 @@ fn over_constrained_loop_caught_at_a_closure_point() {
 fn over_constrained_loop_caught_as_an_idle_cylinder() {
     // A second pin S between boom and bucket welds the bucket to the boom: the
     // rocker follows from the link, and the tilt cylinder has nothing to move.
-    let t = insert(&default_spec(), &[point("S", [2.6, 0.9]), pin("S", "boom", "bucket")].concat());
+    let t = insert(
+        &default_spec(),
+        &[point("S", [2.6, 0.9]), pin("S", "boom", "bucket")].concat(),
+    );
     expect_error(&t, "cylinder.tilt", &["over-constrained", "loop cannot close"]);
 }
 
@@ -246,17 +282,42 @@ fn over_constrained_loop_pin_between_rocker_and_bucket() {
     // The pin makes rocker, link and bucket one rigid triangle: any pin of that
     // loop (S, O5, O6) is a correct place to report it; the solution order
     // meets the contradiction at O6.
-    let t = insert(&default_spec(), &[point("S", [2.5, 1.2]), pin("S", "rocker", "bucket")].concat());
-    expect_error_in(&t, "reverse_six_bar.toml", &["point.S", "joint.S", "point.O5", "point.O6", "topology"], &["loop cannot close"]);
+    let t = insert(
+        &default_spec(),
+        &[point("S", [2.5, 1.2]), pin("S", "rocker", "bucket")].concat(),
+    );
+    expect_error_in(
+        &t,
+        "reverse_six_bar.toml",
+        &["point.S", "joint.S", "point.O5", "point.O6", "topology"],
+        &["loop cannot close"],
+    );
 }
 
 #[test]
 fn floating_bodies_do_not_decompose() {
     // Without the pin O6 (O6 now only on the bucket) the link hangs from the
     // rocker alone and the bucket from the boom alone.
-    let t = edit(&default_spec(), "[[joint]]\nname = \"O6\"\nkind = \"revolute\"\nat = \"O6\"\nbodies = [\"link\", \"bucket\"]\n", "");
-    let t = edit(&t, "name = \"O6\"\nat = [2.65, 1.079]", "name = \"O6\"\nat = [2.65, 1.079]\non = \"bucket\"");
-    expect_error(&t, "topology", &["does not decompose into solvable triangles", "bodies bucket, link remain unsolved", "bucket (known points: O3)", "link (known points: O5)"]);
+    let t = edit(
+        &default_spec(),
+        "[[joint]]\nname = \"O6\"\nkind = \"revolute\"\nat = \"O6\"\nbodies = [\"link\", \"bucket\"]\n",
+        "",
+    );
+    let t = edit(
+        &t,
+        "name = \"O6\"\nat = [2.65, 1.079]",
+        "name = \"O6\"\nat = [2.65, 1.079]\non = \"bucket\"",
+    );
+    expect_error(
+        &t,
+        "topology",
+        &[
+            "does not decompose into solvable triangles",
+            "bodies bucket, link remain unsolved",
+            "bucket (known points: O3)",
+            "link (known points: O5)",
+        ],
+    );
 }
 
 #[test]
@@ -265,7 +326,14 @@ fn triad_without_an_applicable_dyad_does_not_decompose() {
     // bucket form a triad (one loop, three unknown angles, the cylinder length
     // the third equation); no triangle has two known sides.
     let t = edit(&default_spec(), "on = \"rocker\"", "on = \"link\"");
-    expect_error(&t, "topology", &["does not decompose into solvable triangles", "bodies bucket, rocker, link remain unsolved"]);
+    expect_error(
+        &t,
+        "topology",
+        &[
+            "does not decompose into solvable triangles",
+            "bodies bucket, rocker, link remain unsolved",
+        ],
+    );
 }
 
 #[test]
@@ -281,7 +349,15 @@ fn flat_triangle_at_the_reference() {
 fn stroke_that_cannot_assemble_at_the_reference() {
     // |B0 B1| = 1.99104 m at the reference configuration.
     let t = edit(&default_spec(), "stroke = [1.80, 2.25]", "stroke = [2.30, 2.60]");
-    expect_error(&t, "cylinder.tilt", &["cannot assemble at the reference configuration", "1.99104", "[2.3, 2.6]"]);
+    expect_error(
+        &t,
+        "cylinder.tilt",
+        &[
+            "cannot assemble at the reference configuration",
+            "1.99104",
+            "[2.3, 2.6]",
+        ],
+    );
     let t = edit(&default_spec(), "stroke = [1.225, 1.994]", "stroke = [0.9, 1.2]");
     expect_error(&t, "cylinder.lift", &["cannot assemble at the reference configuration"]);
 }
@@ -300,7 +376,12 @@ fn name_that_is_not_a_rust_identifier() {
 
 #[test]
 fn name_that_is_a_rust_keyword() {
-    for (old, kw, entry) in [("boom", "fn", "body[1]"), ("bucket", "type", "body[2]"), ("R", "self", "point[11]"), ("tilt", "move", "cylinder[1]")] {
+    for (old, kw, entry) in [
+        ("boom", "fn", "body[1]"),
+        ("bucket", "type", "body[2]"),
+        ("R", "self", "point[11]"),
+        ("tilt", "move", "cylinder[1]"),
+    ] {
         let t = rename(&default_spec(), old, kw);
         expect_error(&t, entry, &["is a Rust keyword", kw]);
     }
@@ -308,13 +389,22 @@ fn name_that_is_a_rust_keyword() {
 
 #[test]
 fn linkage_name_that_is_not_an_identifier() {
-    let t = edit(&default_spec(), "name = \"reverse_six_bar\"", "name = \"reverse-six-bar\"");
+    let t = edit(
+        &default_spec(),
+        "name = \"reverse_six_bar\"",
+        "name = \"reverse-six-bar\"",
+    );
     expect_error_in(&t, "reverse-six-bar.toml", &["name"], &["is not a valid identifier"]);
 }
 
 #[test]
 fn linkage_name_that_differs_from_the_file_name() {
-    expect_error_in(&default_spec(), "zbar.toml", &["name"], &["must equal the file name", "zbar", "reverse_six_bar"]);
+    expect_error_in(
+        &default_spec(),
+        "zbar.toml",
+        &["name"],
+        &["must equal the file name", "zbar", "reverse_six_bar"],
+    );
 }
 
 // ------------------------------------------------------------------ TOML
@@ -333,8 +423,14 @@ fn missing_file() {
     let path: &Path = &dir.path().join("reverse_six_bar.toml");
     match linkgen_codegen::generate(&root(), path, &dir.path().join("scratch")) {
         Err(EmitError::Io { path: p, .. }) => assert_eq!(p, path),
-        Err(EmitError::Spec(msg)) => assert!(msg.starts_with(&format!("{}: file: cannot read", path.display())), "{msg}"),
-        other => panic!("expected an error naming the missing file, got {:?}", other.map(|g| g.name)),
+        Err(EmitError::Spec(msg)) => assert!(
+            msg.starts_with(&format!("{}: file: cannot read", path.display())),
+            "{msg}"
+        ),
+        other => panic!(
+            "expected an error naming the missing file, got {:?}",
+            other.map(|g| g.name)
+        ),
     }
 }
 
@@ -349,7 +445,9 @@ fn a_misspelt_key_is_rejected_not_ignored() {
 
 #[test]
 fn a_coordinate_may_not_take_a_name_the_generated_code_uses() {
-    let t = default_spec().replace("\"theta2\"", "\"motion\"").replace("name = \"theta2\"", "name = \"motion\"");
+    let t = default_spec()
+        .replace("\"theta2\"", "\"motion\"")
+        .replace("name = \"theta2\"", "name = \"motion\"");
     expect_error(&t, "coordinates.joint.motion", &["reserved in generated code"]);
 }
 
@@ -359,7 +457,10 @@ fn two_names_that_generate_the_same_identifier_are_rejected() {
     // would both be `l_lift_d` in generated code.
     let t = default_spec()
         .replace("name = \"tilt\"", "name = \"lift_d\"")
-        .replace("drive = [\"travel\", \"lift\", \"tilt\"]", "drive = [\"travel\", \"lift\", \"lift_d\"]")
+        .replace(
+            "drive = [\"travel\", \"lift\", \"tilt\"]",
+            "drive = [\"travel\", \"lift\", \"lift_d\"]",
+        )
         .replace("cylinders = [\"lift\", \"tilt\"]", "cylinders = [\"lift\", \"lift_d\"]");
     expect_error(&t, "names", &["same generated name 'l_lift_d'"]);
 }

@@ -74,6 +74,8 @@
 // `!(x <= tol)` on purpose: a NaN must fail the comparison.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod common;
+use common::{pt, spec};
 use linkgen::generated::reverse_six_bar as zbar;
 use linkgen::runtime::DriveMotion;
 use linkgen::spec::Spec;
@@ -86,16 +88,6 @@ type M35 = SMatrix<f64, 3, 5>;
 
 const TOL: f64 = 1e-9;
 const BODIES: [&str; 5] = ["vehicle", "boom", "bucket", "rocker", "link"];
-
-fn spec() -> Spec {
-    Spec::from_path(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/model/reverse_six_bar.toml")))
-        .expect("spec parses")
-}
-
-fn pt(spec: &Spec, name: &str) -> V2 {
-    let p = spec.point(name).unwrap_or_else(|| panic!("point {name} in spec"));
-    V2::new(p.at[0], p.at[1])
-}
 
 fn ang(v: V2) -> f64 {
     v.y.atan2(v.x)
@@ -121,7 +113,12 @@ struct Bodies {
 
 impl Bodies {
     fn from_spec(spec: &Spec) -> Bodies {
-        let mut b = Bodies { m: [0.0; 5], izz: [0.0; 5], com: [V2::zeros(); 5], g: spec.gravity() };
+        let mut b = Bodies {
+            m: [0.0; 5],
+            izz: [0.0; 5],
+            com: [V2::zeros(); 5],
+            g: spec.gravity(),
+        };
         for (i, n) in BODIES.iter().enumerate() {
             let body = spec.body(n).unwrap_or_else(|| panic!("body {n} in spec"));
             b.m[i] = body.mass;
@@ -201,8 +198,14 @@ struct Geo {
 
 impl Geo {
     fn new(spec: &Spec, b: &Bodies) -> Geo {
-        let (o2, o3, o4, o5, o6, tip) =
-            (pt(spec, "O2"), pt(spec, "O3"), pt(spec, "O4"), pt(spec, "O5"), pt(spec, "O6"), pt(spec, "tip"));
+        let (o2, o3, o4, o5, o6, tip) = (
+            pt(spec, "O2"),
+            pt(spec, "O3"),
+            pt(spec, "O4"),
+            pt(spec, "O5"),
+            pt(spec, "O6"),
+            pt(spec, "tip"),
+        );
         let [_, m2, m3, m4, m5] = b.com;
         let th2_ref = ang(o3 - o2);
         let th3_ref = ang(tip - o3) - th2_ref;
@@ -317,7 +320,7 @@ fn paper(model: Model, g: &Geo, b: &Bodies, th2: f64, th3: f64, phi0: f64) -> Pa
     let e13 = -(m3 * d3 * c233);
     let e23 = -(m3 * l2 * d3 * s33); // re-derived sign: minus in row 2
     let e32 = m3 * l2 * d3 * s33; // and plus in row 3
-    // ---- Eq. 31 (Model N), columns (s' th2', s' th3', th2' th3')
+                                  // ---- Eq. 31 (Model N), columns (s' th2', s' th3', th2' th3')
     let f13 = -2.0 * m3 * d3 * c233;
     let f23 = -2.0 * m3 * l2 * d3 * s33;
     // ---- Eq. 32: complete in every model
@@ -404,8 +407,15 @@ fn random_states(spec: &Spec, count: usize, seed: u64) -> Vec<(Vector3<f64>, f64
     let mut rng = StdRng::seed_from_u64(seed);
     (0..count)
         .map(|_| {
-            let drive = Vector3::new(rng.gen_range(-3.0..3.0), rng.gen_range(lift[0]..=lift[1]), rng.gen_range(tilt[0]..=tilt[1]));
-            let m = DriveMotion { q: drive, ..Default::default() };
+            let drive = Vector3::new(
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(lift[0]..=lift[1]),
+                rng.gen_range(tilt[0]..=tilt[1]),
+            );
+            let m = DriveMotion {
+                q: drive,
+                ..Default::default()
+            };
             let j = zbar::phi_k2(&m).unwrap_or_else(|e| panic!("phi_k2 at drive {drive:?}: {e}"));
             (j.q, rng.gen_range(-0.25..0.25))
         })

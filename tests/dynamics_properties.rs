@@ -18,6 +18,8 @@
 //! * Error contract: a load parallel to the boom line is Err(Singular), an
 //!   out-of-reach drive length is Err(NoAssembly{triangle}), never NaN.
 
+mod common;
+use common::{pt, spec};
 use linkgen::generated::reverse_six_bar as zbar;
 use linkgen::runtime::{DriveMotion, EvalError, JointMotion};
 use linkgen::spec::Spec;
@@ -27,16 +29,6 @@ use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 
 type V2 = Vector2<f64>;
-
-fn spec() -> Spec {
-    Spec::from_path(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/model/reverse_six_bar.toml")))
-        .expect("spec parses")
-}
-
-fn pt(spec: &Spec, name: &str) -> V2 {
-    let p = spec.point(name).unwrap_or_else(|| panic!("point {name} in spec"));
-    V2::new(p.at[0], p.at[1])
-}
 
 fn com(spec: &Spec, body: &str) -> V2 {
     let b = spec.body(body).unwrap_or_else(|| panic!("body {body} in spec"));
@@ -68,15 +60,23 @@ fn stroke_grid(spec: &Spec, n: usize) -> Vec<Vector3<f64>> {
             let l = lift[0] + (lift[1] - lift[0]) * i as f64 / (n - 1) as f64;
             let t = tilt[0] + (tilt[1] - tilt[0]) * k as f64 / (n - 1) as f64;
             let s_v = 1.7 * (i as f64 - k as f64) / n as f64;
-            let m = DriveMotion { q: Vector3::new(s_v, l, t), ..Default::default() };
-            out.push(zbar::phi_k2(&m).unwrap_or_else(|e| panic!("phi_k2 at lift {l}, tilt {t}: {e}")).q);
+            let m = DriveMotion {
+                q: Vector3::new(s_v, l, t),
+                ..Default::default()
+            };
+            out.push(
+                zbar::phi_k2(&m)
+                    .unwrap_or_else(|e| panic!("phi_k2 at lift {l}, tilt {t}: {e}"))
+                    .q,
+            );
         }
     }
     out
 }
 
 fn all_dm(q: &Vector3<f64>, phi0: f64) -> [(&'static str, zbar::DMatrices); 5] {
-    let u = |r: Result<zbar::DMatrices, EvalError>, n: &str| r.unwrap_or_else(|e| panic!("{n} d_matrices at {q:?}: {e}"));
+    let u =
+        |r: Result<zbar::DMatrices, EvalError>, n: &str| r.unwrap_or_else(|e| panic!("{n} d_matrices at {q:?}: {e}"));
     [
         ("model_1", u(zbar::model_1::d_matrices(&P, q, phi0), "model_1")),
         ("model_2", u(zbar::model_2::d_matrices(&P, q, phi0), "model_2")),
@@ -154,13 +154,29 @@ fn reduced_variants_keep_exactly_their_columns() {
             zero(col(&m1.d3, 0), s3, "model_1 3D column s'th2'");
             zero(col(&m1.d3, 1), s3, "model_1 3D column s'th3'");
             let b = Matrix2::new(m1.d1[(1, 1)], m1.d1[(1, 2)], m1.d1[(2, 1)], m1.d1[(2, 2)]);
-            assert!((b - b.transpose()).amax() <= 1e-12 * b.amax(), "model_1 block not symmetric {b}");
-            assert!(b.cholesky().is_some(), "model_1 (theta2, theta3) block not positive definite {b}");
+            assert!(
+                (b - b.transpose()).amax() <= 1e-12 * b.amax(),
+                "model_1 block not symmetric {b}"
+            );
+            assert!(
+                b.cholesky().is_some(),
+                "model_1 (theta2, theta3) block not positive definite {b}"
+            );
             // Model 2
-            same(col(&m2.d1, 1), col(&mn.d1, 1), s1, "model_2 1D column theta2 vs model_n");
+            same(
+                col(&m2.d1, 1),
+                col(&mn.d1, 1),
+                s1,
+                "model_2 1D column theta2 vs model_n",
+            );
             zero(col(&m2.d1, 0), s1, "model_2 1D column s_v");
             zero(col(&m2.d1, 2), s1, "model_2 1D column theta3");
-            same(col(&m2.d2, 1), col(&mn.d2, 1), s2, "model_2 2D column th2'^2 vs model_n");
+            same(
+                col(&m2.d2, 1),
+                col(&mn.d2, 1),
+                s2,
+                "model_2 2D column th2'^2 vs model_n",
+            );
             zero(col(&m2.d2, 0), s2, "model_2 2D column s'^2");
             zero(col(&m2.d2, 2), s2, "model_2 2D column th3'^2");
             assert!(m2.d3.amax() <= 1e-12 * s3, "model_2 3D should be zero: {}", m2.d3);
@@ -199,7 +215,10 @@ fn energy(name: &str, j: &JointMotion, phi0: f64) -> f64 {
 }
 
 fn potential(name: &str, q: &Vector3<f64>, phi0: f64) -> f64 {
-    let j = JointMotion { q: *q, ..Default::default() };
+    let j = JointMotion {
+        q: *q,
+        ..Default::default()
+    };
     energy(name, &j, phi0) // kinetic is zero at rest
 }
 
@@ -225,8 +244,16 @@ fn energies_agree_with_d1_and_d4() {
     let mut worst = (0.0f64, 0.0f64);
     for q in stroke_grid(&spec, 6) {
         let phi0 = rng.gen_range(-0.2..0.2);
-        let qd = Vector3::new(rng.gen_range(-1.5..1.5), rng.gen_range(-0.6..0.6), rng.gen_range(-0.9..0.9));
-        let j = JointMotion { q, qd, qdd: Vector3::zeros() };
+        let qd = Vector3::new(
+            rng.gen_range(-1.5..1.5),
+            rng.gen_range(-0.6..0.6),
+            rng.gen_range(-0.9..0.9),
+        );
+        let j = JointMotion {
+            q,
+            qd,
+            qdd: Vector3::zeros(),
+        };
         let dms = all_dm(&q, phi0);
         for (name, dm) in &dms {
             if *name == "model_n" || *name == "model_f" {
@@ -255,7 +282,10 @@ fn energies_agree_with_d1_and_d4() {
             worst.1 = worst.1.max(r);
         }
     }
-    eprintln!("energies: kinetic vs 1/2 q'1Dq' worst {:.2e}; dEp/dq vs 4D m g worst {:.2e}", worst.0, worst.1);
+    eprintln!(
+        "energies: kinetic vs 1/2 q'1Dq' worst {:.2e}; dEp/dq vs 4D m g worst {:.2e}",
+        worst.0, worst.1
+    );
 }
 
 /// A smooth joint-space motion around a mid-stroke pose with exact q', q''.
@@ -280,7 +310,12 @@ fn joint_path(center: Vector3<f64>) -> impl Fn(f64) -> JointMotion {
 /// relative error). Tolerance 1e-9.
 #[test]
 fn generalized_power_equals_energy_rate() {
-    let centre = zbar::phi_k2(&DriveMotion { q: Vector3::new(0.4, 1.6, 2.02), ..Default::default() }).unwrap().q;
+    let centre = zbar::phi_k2(&DriveMotion {
+        q: Vector3::new(0.4, 1.6, 2.02),
+        ..Default::default()
+    })
+    .unwrap()
+    .q;
     let path = joint_path(centre);
     for name in ["model_f", "model_n"] {
         let mut worst = 0.0f64;
@@ -298,7 +333,10 @@ fn generalized_power_equals_energy_rate() {
                 let e_of_t = |s: f64| energy(name, &path(s), phi0);
                 let rate = richardson(&e_of_t, t, 0.01);
                 let r = (power - rate).abs() / scale;
-                assert!(r <= 1e-9, "{name}, phi0 {phi0}, t {t}: Q.q' = {power} W, dE/dt = {rate} W (rel {r:e})");
+                assert!(
+                    r <= 1e-9,
+                    "{name}, phi0 {phi0}, t {t}: Q.q' = {power} W, dE/dt = {rate} W (rel {r:e})"
+                );
                 worst = worst.max(r);
             }
         }
@@ -408,7 +446,10 @@ fn forward(spec: &Spec, s_v: f64, lift: f64, tilt: f64) -> Pose {
 fn hold_by_hand(spec: &Spec, x: &Pose, load: V2, phi0: f64) -> (f64, f64) {
     let g = spec.gravity();
     let gv = g * V2::new(-phi0.sin(), -phi0.cos());
-    let w: Vec<V2> = ["vehicle", "boom", "bucket", "rocker", "link"].iter().map(|n| spec.body(n).unwrap().mass * gv).collect();
+    let w: Vec<V2> = ["vehicle", "boom", "bucket", "rocker", "link"]
+        .iter()
+        .map(|n| spec.body(n).unwrap().mass * gv)
+        .collect();
     let l56 = (x.o6 - x.o5).norm();
     let e = (x.o6 - x.o5) / l56;
     let n = V2::new(-e.y, e.x);
@@ -441,23 +482,42 @@ fn hold_by_hand(spec: &Spec, x: &Pose, load: V2, phi0: f64) -> (f64, f64) {
 fn static_hold_solved_by_hand_model_f() {
     let spec = spec();
     let total_weight: f64 = spec.bodies.iter().map(|b| b.mass).sum::<f64>() * spec.gravity();
-    let poses = [(0.0, 1.30, 2.10), (1.2, 1.60, 1.95), (-0.8, 1.90, 2.20), (0.3, 1.45, 1.85)];
+    let poses = [
+        (0.0, 1.30, 2.10),
+        (1.2, 1.60, 1.95),
+        (-0.8, 1.90, 2.20),
+        (0.3, 1.45, 1.85),
+    ];
     let mut worst = [0.0f64; 4];
     for &(s_v, lift, tilt) in &poses {
         let x = forward(&spec, s_v, lift, tilt);
         // our geometry against the generated point positions (a diagnostic of
         // the hand model's input; the balance below uses only `x`)
         let pts = zbar::points(&Vector3::new(s_v, lift, tilt)).unwrap();
-        for (name, mine) in [("O3", x.o3), ("O4", x.o4), ("O5", x.o5), ("O6", x.o6), ("B1", x.b1), ("R", x.r), ("tip", x.tip)] {
+        for (name, mine) in [
+            ("O3", x.o3),
+            ("O4", x.o4),
+            ("O5", x.o5),
+            ("O6", x.o6),
+            ("B1", x.b1),
+            ("R", x.r),
+            ("tip", x.tip),
+        ] {
             let theirs = pts.get(name).unwrap();
-            assert!((mine - theirs).norm() < 1e-9, "{name}: hand FK {mine:?} vs generated {theirs:?}");
+            assert!(
+                (mine - theirs).norm() < 1e-9,
+                "{name}: hand FK {mine:?} vs generated {theirs:?}"
+            );
         }
         assert!(((x.a1 - x.a0).norm() - lift).abs() < 1e-12 && ((x.b1 - x.b0).norm() - tilt).abs() < 1e-12);
         for phi0 in [0.0, 0.11, -0.09] {
             for (fmag, phi_r) in [(30e3, 1.5 * PI - phi0), (45e3, 4.0 * PI / 3.0)] {
                 let load = fmag * V2::new(phi_r.cos(), phi_r.sin());
                 let (f_lift, f_tilt) = hold_by_hand(&spec, &x, load, phi0);
-                let m = DriveMotion { q: Vector3::new(s_v, lift, tilt), ..Default::default() };
+                let m = DriveMotion {
+                    q: Vector3::new(s_v, lift, tilt),
+                    ..Default::default()
+                };
                 let est = zbar::model_f::phi_d2(&P, &m, &Vector2::new(f_lift, f_tilt), phi_r, phi0)
                     .unwrap_or_else(|e| panic!("phi_d2: {e}"));
                 let want_vehicle = total_weight * phi0.sin() - load.x;
@@ -502,18 +562,50 @@ fn drive_space_phi_d1_equals_joint_space_at_phi_k2() {
     let mut worst = 0.0f64;
     for _ in 0..60 {
         let m = DriveMotion {
-            q: Vector3::new(rng.gen_range(-2.0..2.0), rng.gen_range(lift[0]..lift[1]), rng.gen_range(tilt[0]..tilt[1])),
-            qd: Vector3::new(rng.gen_range(-2.0..2.0), rng.gen_range(-0.15..0.15), rng.gen_range(-0.15..0.15)),
-            qdd: Vector3::new(rng.gen_range(-2.0..2.0), rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3)),
+            q: Vector3::new(
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(lift[0]..lift[1]),
+                rng.gen_range(tilt[0]..tilt[1]),
+            ),
+            qd: Vector3::new(
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-0.15..0.15),
+                rng.gen_range(-0.15..0.15),
+            ),
+            qdd: Vector3::new(
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-0.3..0.3),
+                rng.gen_range(-0.3..0.3),
+            ),
         };
         let phi0 = rng.gen_range(-0.2..0.2);
         let j = zbar::phi_k2(&m).unwrap();
         let pairs = [
-            ("model_1", zbar::model_1::phi_d1(&P, &m, phi0), zbar::model_1::phi_d1_joint(&P, &j, phi0)),
-            ("model_2", zbar::model_2::phi_d1(&P, &m, phi0), zbar::model_2::phi_d1_joint(&P, &j, phi0)),
-            ("model_3", zbar::model_3::phi_d1(&P, &m, phi0), zbar::model_3::phi_d1_joint(&P, &j, phi0)),
-            ("model_n", zbar::model_n::phi_d1(&P, &m, phi0), zbar::model_n::phi_d1_joint(&P, &j, phi0)),
-            ("model_f", zbar::model_f::phi_d1(&P, &m, phi0), zbar::model_f::phi_d1_joint(&P, &j, phi0)),
+            (
+                "model_1",
+                zbar::model_1::phi_d1(&P, &m, phi0),
+                zbar::model_1::phi_d1_joint(&P, &j, phi0),
+            ),
+            (
+                "model_2",
+                zbar::model_2::phi_d1(&P, &m, phi0),
+                zbar::model_2::phi_d1_joint(&P, &j, phi0),
+            ),
+            (
+                "model_3",
+                zbar::model_3::phi_d1(&P, &m, phi0),
+                zbar::model_3::phi_d1_joint(&P, &j, phi0),
+            ),
+            (
+                "model_n",
+                zbar::model_n::phi_d1(&P, &m, phi0),
+                zbar::model_n::phi_d1_joint(&P, &j, phi0),
+            ),
+            (
+                "model_f",
+                zbar::model_f::phi_d1(&P, &m, phi0),
+                zbar::model_f::phi_d1_joint(&P, &j, phi0),
+            ),
         ];
         for (name, a, b) in pairs {
             let (a, b) = (a.unwrap(), b.unwrap());
@@ -532,8 +624,15 @@ fn drive_space_phi_d1_equals_joint_space_at_phi_k2() {
 fn load_parallel_to_boom_is_singular() {
     let spec = spec();
     let mut failures = Vec::new();
-    for drive in [Vector3::new(0.0, 1.6, 2.0), Vector3::new(0.5, 1.3, 1.9), Vector3::new(-1.0, 1.95, 2.2)] {
-        let m = DriveMotion { q: drive, ..Default::default() };
+    for drive in [
+        Vector3::new(0.0, 1.6, 2.0),
+        Vector3::new(0.5, 1.3, 1.9),
+        Vector3::new(-1.0, 1.95, 2.2),
+    ] {
+        let m = DriveMotion {
+            q: drive,
+            ..Default::default()
+        };
         // theta2 by our own geometry (angle of O2->O3), and phi_k2's value
         let x = forward(&spec, drive[0], drive[1], drive[2]);
         let th2 = (x.o3 - x.o2).y.atan2((x.o3 - x.o2).x);
@@ -555,7 +654,11 @@ fn load_parallel_to_boom_is_singular() {
             }
         }
     }
-    assert!(failures.is_empty(), "expected Err(Singular) for a load along O2->O3:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "expected Err(Singular) for a load along O2->O3:\n{}",
+        failures.join("\n")
+    );
 }
 
 /// Out-of-reach drive lengths: Err(NoAssembly{triangle}) naming a triangle of
@@ -569,8 +672,14 @@ fn out_of_reach_is_no_assembly_naming_a_triangle() {
         Err(EvalError::NoAssembly { triangle }) => {
             let parts: Vec<&str> = triangle.split('-').collect();
             assert_eq!(parts.len(), 3, "{what}: triangle '{triangle}'");
-            assert!(parts.iter().all(|p| names.contains(p)), "{what}: '{triangle}' names unknown points");
-            assert!(pins.iter().all(|p| parts.contains(p)), "{what}: '{triangle}' does not contain {pins:?}");
+            assert!(
+                parts.iter().all(|p| names.contains(p)),
+                "{what}: '{triangle}' names unknown points"
+            );
+            assert!(
+                pins.iter().all(|p| parts.contains(p)),
+                "{what}: '{triangle}' does not contain {pins:?}"
+            );
         }
         other => panic!("{what}: expected Err(NoAssembly), got {other:?}"),
     };
@@ -581,27 +690,81 @@ fn out_of_reach_is_no_assembly_naming_a_triangle() {
         (Vector3::new(0.0, 1.6, 4.5), ["B0", "B1"]),
         (Vector3::new(0.0, 1.6, 0.2), ["B0", "B1"]),
     ] {
-        let m = DriveMotion { q: drive, qd: Vector3::new(0.1, 0.1, 0.1), qdd: Vector3::zeros() };
+        let m = DriveMotion {
+            q: drive,
+            qd: Vector3::new(0.1, 0.1, 0.1),
+            qdd: Vector3::zeros(),
+        };
         check(zbar::phi_k2(&m).map(|_| ()), pins, &format!("phi_k2 at {drive:?}"));
-        check(zbar::model_f::phi_d1(&P, &m, 0.1).map(|_| ()), pins, &format!("model_f phi_d1 at {drive:?}"));
-        check(zbar::model_f::phi_d2(&P, &m, &f, 4.0, 0.1).map(|_| ()), pins, &format!("model_f phi_d2 at {drive:?}"));
-        check(zbar::model_n::phi_d2(&P, &m, &f, 4.0, 0.1).map(|_| ()), pins, &format!("model_n phi_d2 at {drive:?}"));
-        check(zbar::model_1::phi_d1(&P, &m, 0.1).map(|_| ()), pins, &format!("model_1 phi_d1 at {drive:?}"));
+        check(
+            zbar::model_f::phi_d1(&P, &m, 0.1).map(|_| ()),
+            pins,
+            &format!("model_f phi_d1 at {drive:?}"),
+        );
+        check(
+            zbar::model_f::phi_d2(&P, &m, &f, 4.0, 0.1).map(|_| ()),
+            pins,
+            &format!("model_f phi_d2 at {drive:?}"),
+        );
+        check(
+            zbar::model_n::phi_d2(&P, &m, &f, 4.0, 0.1).map(|_| ()),
+            pins,
+            &format!("model_n phi_d2 at {drive:?}"),
+        );
+        check(
+            zbar::model_1::phi_d1(&P, &m, 0.1).map(|_| ()),
+            pins,
+            &format!("model_1 phi_d1 at {drive:?}"),
+        );
     }
     // joint space: the bucket turned by pi from its reference angle relative
     // to the boom; the link O5-O6 cannot close (checked by our own distance
     // bound on the four-bar O4-O5-O6-O3 first)
-    let (o2, o3, o4, o5, o6, tip) = (pt(&spec, "O2"), pt(&spec, "O3"), pt(&spec, "O4"), pt(&spec, "O5"), pt(&spec, "O6"), pt(&spec, "tip"));
+    let (o2, o3, o4, o5, o6, tip) = (
+        pt(&spec, "O2"),
+        pt(&spec, "O3"),
+        pt(&spec, "O4"),
+        pt(&spec, "O5"),
+        pt(&spec, "O6"),
+        pt(&spec, "tip"),
+    );
     let ang = |v: V2| v.y.atan2(v.x);
     let th3_ref = ang(tip - o3) - ang(o3 - o2);
-    let mid = zbar::phi_k2(&DriveMotion { q: Vector3::new(0.0, 1.6, 2.0), ..Default::default() }).unwrap().q;
+    let mid = zbar::phi_k2(&DriveMotion {
+        q: Vector3::new(0.0, 1.6, 2.0),
+        ..Default::default()
+    })
+    .unwrap()
+    .q;
     let q = Vector3::new(mid[0], mid[1], th3_ref + PI);
     let o6_rot = o3 + rot(o6 - o3, PI);
     let (l45, l56) = ((o5 - o4).norm(), (o6 - o5).norm());
-    assert!((o6_rot - o4).norm() > l45 + l56 || (o6_rot - o4).norm() < (l45 - l56).abs(), "four-bar closes at +pi");
-    let j = JointMotion { q, ..Default::default() };
-    check(zbar::model_f::d_matrices(&P, &q, 0.0).map(|_| ()), ["O5", "O6"], "model_f d_matrices, bucket +pi");
-    check(zbar::model_n::d_matrices(&P, &q, 0.0).map(|_| ()), ["O5", "O6"], "model_n d_matrices, bucket +pi");
-    check(zbar::model_f::energy(&P, &j, 0.0).map(|_| ()), ["O5", "O6"], "model_f energy, bucket +pi");
-    check(zbar::model_f::phi_d1_joint(&P, &j, 0.0).map(|_| ()), ["O5", "O6"], "model_f phi_d1_joint, bucket +pi");
+    assert!(
+        (o6_rot - o4).norm() > l45 + l56 || (o6_rot - o4).norm() < (l45 - l56).abs(),
+        "four-bar closes at +pi"
+    );
+    let j = JointMotion {
+        q,
+        ..Default::default()
+    };
+    check(
+        zbar::model_f::d_matrices(&P, &q, 0.0).map(|_| ()),
+        ["O5", "O6"],
+        "model_f d_matrices, bucket +pi",
+    );
+    check(
+        zbar::model_n::d_matrices(&P, &q, 0.0).map(|_| ()),
+        ["O5", "O6"],
+        "model_n d_matrices, bucket +pi",
+    );
+    check(
+        zbar::model_f::energy(&P, &j, 0.0).map(|_| ()),
+        ["O5", "O6"],
+        "model_f energy, bucket +pi",
+    );
+    check(
+        zbar::model_f::phi_d1_joint(&P, &j, 0.0).map(|_| ()),
+        ["O5", "O6"],
+        "model_f phi_d1_joint, bucket +pi",
+    );
 }

@@ -10,7 +10,11 @@ use linkgen::runtime::{DriveMotion, Variant};
 use nalgebra::{Vector2, Vector3};
 
 fn spec() -> linkgen::spec::Spec {
-    linkgen::spec::Spec::from_path(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/model/reverse_six_bar.toml"))).unwrap()
+    linkgen::spec::Spec::from_path(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/model/reverse_six_bar.toml"
+    )))
+    .unwrap()
 }
 
 /// A smooth drive motion over the strokes, with exact derivatives.
@@ -43,9 +47,19 @@ fn model_f_recovers_the_reference_loads() {
         let d = motion(t);
         let s = rm.solve(t, &d, &load, phi0, guess.as_ref()).unwrap();
         guess = Some(s.config.clone());
-        let m = DriveMotion { q: Vector3::from(d.q), qd: Vector3::from(d.qd), qdd: Vector3::from(d.qdd) };
-        let est = zbar::model_f::MODEL.phi_d2(&m, &Vector2::new(s.f_cyl[0], s.f_cyl[1]), phi_r, phi0).unwrap();
-        let e = [est.f_vehicle - s.f_vehicle, est.f_buck_x0 - force.x, est.f_buck_y0 - force.y];
+        let m = DriveMotion {
+            q: Vector3::from(d.q),
+            qd: Vector3::from(d.qd),
+            qdd: Vector3::from(d.qdd),
+        };
+        let est = zbar::model_f::MODEL
+            .phi_d2(&m, &Vector2::new(s.f_cyl[0], s.f_cyl[1]), phi_r, phi0)
+            .unwrap();
+        let e = [
+            est.f_vehicle - s.f_vehicle,
+            est.f_buck_x0 - force.x,
+            est.f_buck_y0 - force.y,
+        ];
         for i in 0..3 {
             worst[i] = worst[i].max(e[i].abs());
         }

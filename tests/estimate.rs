@@ -66,14 +66,24 @@ struct WeighCli {
 
 fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
     let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend(["--input".into(), input.display().to_string(), "--output".into(), output.display().to_string()]);
+    v.extend([
+        "--input".into(),
+        input.display().to_string(),
+        "--output".into(),
+        output.display().to_string(),
+    ]);
     v.extend(extra.iter().map(|s| s.to_string()));
     EstCli::parse_from(v).a
 }
 
 fn weigh_args(input: &Path, output: &Path, extra: &[&str]) -> WeighArgs {
     let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend(["--input".into(), input.display().to_string(), "--output".into(), output.display().to_string()]);
+    v.extend([
+        "--input".into(),
+        input.display().to_string(),
+        "--output".into(),
+        output.display().to_string(),
+    ]);
     v.extend(extra.iter().map(|s| s.to_string()));
     WeighCli::parse_from(v).a
 }
@@ -102,19 +112,32 @@ struct Truth {
     loads: [f64; 4],
 }
 
-fn simulate(rm: &ReferenceModel, ts: &[f64], drive: impl Fn(f64) -> DriveSample, load: impl Fn(f64) -> Vector2<f64>, phi0: f64) -> Vec<Truth> {
+fn simulate(
+    rm: &ReferenceModel,
+    ts: &[f64],
+    drive: impl Fn(f64) -> DriveSample,
+    load: impl Fn(f64) -> Vector2<f64>,
+    phi0: f64,
+) -> Vec<Truth> {
     let mut guess = None;
     ts.iter()
         .map(|&t| {
             let d = drive(t);
             let force = load(t);
-            let s = rm.solve(t, &d, &rm.load_at("R", force).unwrap(), phi0, guess.as_ref()).unwrap();
+            let s = rm
+                .solve(t, &d, &rm.load_at("R", force).unwrap(), phi0, guess.as_ref())
+                .unwrap();
             let r = rm.point_position(&s.config, "R").unwrap();
             let o3 = rm.point_position(&s.config, "O3").unwrap();
             let arm = r - o3;
             let m3 = arm.x * force.y - arm.y * force.x;
             guess = Some(s.config.clone());
-            Truth { t, d, f_cyl: s.f_cyl, loads: [s.f_vehicle, force.x, force.y, m3] }
+            Truth {
+                t,
+                d,
+                f_cyl: s.f_cyl,
+                loads: [s.f_vehicle, force.x, force.y, m3],
+            }
         })
         .collect()
 }
@@ -126,12 +149,17 @@ fn fmt(x: f64) -> String {
 fn read_output(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let mut r = csv::Reader::from_path(path).unwrap();
     let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r.records().map(|x| x.unwrap().iter().map(String::from).collect()).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
     (h, rows)
 }
 
 fn no_temp_files(dir: &Path) -> bool {
-    std::fs::read_dir(dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp"))
+    std::fs::read_dir(dir)
+        .unwrap()
+        .all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp"))
 }
 
 const PHI_R: f64 = 4.0 * PI / 3.0;
@@ -147,10 +175,15 @@ fn exact_derivatives_give_model_f_loads() {
     let truth = simulate(&rm, &ts, motion, load, phi0);
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("log.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt,phi0\n");
+    let mut s = String::from(
+        "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt,phi0\n",
+    );
     for x in &truth {
         let d = &x.d;
-        let cells = [x.t, d.q[0], d.q[1], d.q[2], d.qd[0], d.qdd[0], d.qd[1], d.qdd[1], d.qd[2], d.qdd[2], x.f_cyl[0], x.f_cyl[1], phi0];
+        let cells = [
+            x.t, d.q[0], d.q[1], d.q[2], d.qd[0], d.qdd[0], d.qd[1], d.qdd[1], d.qd[2], d.qdd[2], x.f_cyl[0],
+            x.f_cyl[1], phi0,
+        ];
         writeln!(s, "{}", cells.map(fmt).join(",")).unwrap();
     }
     std::fs::write(&input, s).unwrap();
@@ -169,7 +202,10 @@ fn exact_derivatives_give_model_f_loads() {
             worst[i] = worst[i].max((v - x.loads[i]).abs());
         }
     }
-    eprintln!("exact derivatives: worst |error| (F_vehicle, F_buck,x0, F_buck,y0, 3M_buck) = {:?}, peak {peak:.1}", worst.map(|w| format!("{w:.3e}")));
+    eprintln!(
+        "exact derivatives: worst |error| (F_vehicle, F_buck,x0, F_buck,y0, 3M_buck) = {:?}, peak {peak:.1}",
+        worst.map(|w| format!("{w:.3e}"))
+    );
     for w in worst {
         assert!(w <= 1e-6 * peak, "error {w} exceeds 1e-6 x peak {peak}");
     }
@@ -196,7 +232,12 @@ fn sampled_positions_at_100_hz() {
     let input = dir.path().join("log.csv");
     let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
     for x in &truth {
-        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
     }
     std::fs::write(&input, s).unwrap();
     let output = dir.path().join("loads.csv");
@@ -218,9 +259,20 @@ fn sampled_positions_at_100_hz() {
         let i = k - start;
         let tau: Vec<f64> = (0..win).map(|j| (j as f64 - i as f64) * dt).collect();
         let (u0, u1, u2) = table.rows(i);
-        let scaled = [u0.to_vec(), u1.iter().map(|c| c / dt).collect(), u2.iter().map(|c| c / (dt * dt)).collect::<Vec<_>>()];
-        let m = DriveMotion { q: Vector3::from(x.d.q), qd: Vector3::from(x.d.qd), qdd: Vector3::from(x.d.qdd) };
-        let j = v.phi_d2_jacobian(&m, &Vector2::new(x.f_cyl[0], x.f_cyl[1]), PHI_R, 0.0).unwrap().jacobian;
+        let scaled = [
+            u0.to_vec(),
+            u1.iter().map(|c| c / dt).collect(),
+            u2.iter().map(|c| c / (dt * dt)).collect::<Vec<_>>(),
+        ];
+        let m = DriveMotion {
+            q: Vector3::from(x.d.q),
+            qd: Vector3::from(x.d.qd),
+            qdd: Vector3::from(x.d.qdd),
+        };
+        let j = v
+            .phi_d2_jacobian(&m, &Vector2::new(x.f_cyl[0], x.f_cyl[1]), PHI_R, 0.0)
+            .unwrap()
+            .jacobian;
         let mut bound = [0.0f64; 2];
         for c in 0..3 {
             for d in 0..3 {
@@ -237,7 +289,10 @@ fn sampled_positions_at_100_hz() {
             worst_mid = worst_mid.max(err);
             bound_mid = bound_mid.max(bound);
         }
-        assert!(err <= 1.05 * bound + 1e-9 * peak, "row {k}: |F_buck error| {err} N above the derived bound {bound} N");
+        assert!(
+            err <= 1.05 * bound + 1e-9 * peak,
+            "row {k}: |F_buck error| {err} N above the derived bound {bound} N"
+        );
     }
     eprintln!(
         "100 Hz, SG window {win} order {order}: |F_buck error| / peak = {:.2e} (central rows), {:.2e} (all rows, incl. one-sided ends); \
@@ -268,7 +323,11 @@ impl CycleShape {
     /// Lift length and its two derivatives at time τ into the cycle.
     fn lift(&self, tau: f64) -> [f64; 3] {
         let half = self.duration() / 2.0;
-        let (sgn, tt, base) = if tau < half { (1.0, tau, self.l0) } else { (-1.0, tau - half, self.l0 + self.stroke()) };
+        let (sgn, tt, base) = if tau < half {
+            (1.0, tau, self.l0)
+        } else {
+            (-1.0, tau - half, self.l0 + self.stroke())
+        };
         let [x, v, a] = self.profile(tt);
         [base + sgn * x, sgn * v, sgn * a]
     }
@@ -344,8 +403,16 @@ fn noisy_cycle_rows(
     for (z, u) in zero.iter().zip(unit) {
         let tau = z.t - zero[0].t;
         let w = if shape.loaded(tau) { payload * g } else { 0.0 };
-        let f = [z.f_cyl[0] + w * (u.f_cyl[0] - z.f_cyl[0]), z.f_cyl[1] + w * (u.f_cyl[1] - z.f_cyl[1])];
-        let mut cells = vec![t_offset + z.t, z.d.q[0], z.d.q[1] + sigma_l * normal(rng), z.d.q[2] + sigma_l * normal(rng)];
+        let f = [
+            z.f_cyl[0] + w * (u.f_cyl[0] - z.f_cyl[0]),
+            z.f_cyl[1] + w * (u.f_cyl[1] - z.f_cyl[1]),
+        ];
+        let mut cells = vec![
+            t_offset + z.t,
+            z.d.q[0],
+            z.d.q[1] + sigma_l * normal(rng),
+            z.d.q[2] + sigma_l * normal(rng),
+        ];
         for (k, fk) in f.iter().enumerate() {
             // A rod-side back pressure of 8 bar; the head side carries the rest.
             let p_rod = 8e5;
@@ -365,7 +432,13 @@ struct CycleRuns {
 }
 
 fn cycle_runs(rm: &ReferenceModel, rate: f64, dt: f64) -> CycleRuns {
-    let shape = CycleShape { t_hold: 0.6, t_ramp: 0.4, t_lift: 3.0, l0: 1.30, rate };
+    let shape = CycleShape {
+        t_hold: 0.6,
+        t_ramp: 0.4,
+        t_lift: 3.0,
+        l0: 1.30,
+        rate,
+    };
     let n = (shape.duration() / dt).round() as usize;
     let ts: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
     let (zero, unit) = {
@@ -391,12 +464,19 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
         let r = &runs[c % runs.len()];
         let payload = rng.gen_range(1000.0..6000.0);
         truths.push(payload);
-        noisy_cycle_rows(&mut s, &r.zero, &r.unit, payload, &r.shape, t0, &areas, &mut rng, 1e-4, 0.5);
+        noisy_cycle_rows(
+            &mut s, &r.zero, &r.unit, payload, &r.shape, t0, &areas, &mut rng, 1e-4, 0.5,
+        );
         t0 += r.shape.duration();
     }
     std::fs::write(&input, s).unwrap();
     let output = dir.path().join("cycles.csv");
-    let sum = run_weigh(&weigh_args(&input, &output, &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"])).unwrap();
+    let sum = run_weigh(&weigh_args(
+        &input,
+        &output,
+        &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"],
+    ))
+    .unwrap();
     let (h, rows) = read_output(&output);
     assert_eq!(h[7], "payload_kg");
     assert_eq!(rows.len(), sum.cycles.len());
@@ -404,8 +484,17 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
 }
 
 fn coverage(truths: &[f64], sum: &linkgen::estimate::WeighSummary) -> (usize, f64, f64) {
-    assert_eq!(sum.cycles.len(), truths.len(), "one weighed cycle per simulated lift:\n{sum}");
-    let z: Vec<f64> = sum.cycles.iter().zip(truths).map(|(c, m)| (c.payload_kg - m) / c.sd_kg.unwrap()).collect();
+    assert_eq!(
+        sum.cycles.len(),
+        truths.len(),
+        "one weighed cycle per simulated lift:\n{sum}"
+    );
+    let z: Vec<f64> = sum
+        .cycles
+        .iter()
+        .zip(truths)
+        .map(|(c, m)| (c.payload_kg - m) / c.sd_kg.unwrap())
+        .collect();
     let inside = z.iter().filter(|z| z.abs() <= 2.0).count();
     let mean = z.iter().sum::<f64>() / z.len() as f64;
     let sd = (z.iter().map(|z| (z - mean).powi(2)).sum::<f64>() / (z.len() as f64 - 1.0)).sqrt();
@@ -420,11 +509,20 @@ fn coverage(truths: &[f64], sum: &linkgen::estimate::WeighSummary) -> (usize, f6
 #[test]
 fn weigh_coverage_200_cycles() {
     let rm = ReferenceModel::new(&spec()).unwrap();
-    let runs = vec![cycle_runs(&rm, 0.06, 0.01), cycle_runs(&rm, 0.08, 0.01), cycle_runs(&rm, 0.1, 0.01)];
+    let runs = vec![
+        cycle_runs(&rm, 0.06, 0.01),
+        cycle_runs(&rm, 0.08, 0.01),
+        cycle_runs(&rm, 0.1, 0.01),
+    ];
     let (truths, sum) = weigh_run(200, 2023, &runs);
     eprintln!("{}", sum.to_string().lines().take(4).collect::<Vec<_>>().join("\n"));
     let (inside, mean, sd) = coverage(&truths, &sum);
-    let worst = sum.cycles.iter().zip(&truths).map(|(c, m)| (c.payload_kg - m).abs()).fold(0.0, f64::max);
+    let worst = sum
+        .cycles
+        .iter()
+        .zip(&truths)
+        .map(|(c, m)| (c.payload_kg - m).abs())
+        .fold(0.0, f64::max);
     eprintln!("worst |payload error| {worst:.2} kg");
     let sds: Vec<f64> = sum.cycles.iter().map(|c| c.sd_kg.unwrap()).collect();
     eprintln!(
@@ -462,13 +560,25 @@ fn propagated_sigma_matches_monte_carlo() {
                 let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
                 (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
             };
-            let cells = [x.t, x.d.q[0], x.d.q[1] + sl * n(&mut rng), x.d.q[2] + sl * n(&mut rng), x.f_cyl[0] + sf * n(&mut rng), x.f_cyl[1] + sf * n(&mut rng)];
+            let cells = [
+                x.t,
+                x.d.q[0],
+                x.d.q[1] + sl * n(&mut rng),
+                x.d.q[2] + sl * n(&mut rng),
+                x.f_cyl[0] + sf * n(&mut rng),
+                x.f_cyl[1] + sf * n(&mut rng),
+            ];
             writeln!(s, "{}", cells.map(fmt).join(",")).unwrap();
         }
         let input = dir.path().join("mc.csv");
         std::fs::write(&input, s).unwrap();
         let output = dir.path().join("mc_out.csv");
-        run_estimate(&est_args(&input, &output, &["--phi-r", "3pi/2", "--sigma-length", "1e-4", "--sigma-force", "2000"])).unwrap();
+        run_estimate(&est_args(
+            &input,
+            &output,
+            &["--phi-r", "3pi/2", "--sigma-length", "1e-4", "--sigma-force", "2000"],
+        ))
+        .unwrap();
         let (h, rows) = read_output(&output);
         assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
         let r = &rows[k_mid];
@@ -482,7 +592,11 @@ fn propagated_sigma_matches_monte_carlo() {
         let sd = (vals.iter().map(|v| (v[i] - mean).powi(2)).sum::<f64>() / (runs as f64 - 1.0)).sqrt();
         eprintln!("output {i}: Monte Carlo sd {sd:.1}, propagated {:.1}", sd_rep[i]);
         // 150 runs: the sample sd is within ±20 % of the true one with > 99 % probability.
-        assert!((sd / sd_rep[i] - 1.0).abs() < 0.2, "output {i}: MC {sd} vs propagated {}", sd_rep[i]);
+        assert!(
+            (sd / sd_rep[i] - 1.0).abs() < 0.2,
+            "output {i}: MC {sd} vs propagated {}",
+            sd_rep[i]
+        );
     }
 }
 
@@ -491,8 +605,14 @@ fn travel_position_does_not_enter_any_estimate() {
     // Why the integrated s_v's random walk is not propagated (docs/estimate.md).
     for l in linkgen::generated::LINKAGES {
         for v in l.variants() {
-            let m = DriveMotion { q: Vector3::new(0.3, 1.6, 2.0), qd: Vector3::new(0.4, 0.05, -0.03), qdd: Vector3::new(0.3, 0.02, 0.01) };
-            let Ok(j) = v.phi_d2_jacobian(&m, &Vector2::new(2e5, 4e4), PHI_R, 0.05) else { continue };
+            let m = DriveMotion {
+                q: Vector3::new(0.3, 1.6, 2.0),
+                qd: Vector3::new(0.4, 0.05, -0.03),
+                qdd: Vector3::new(0.3, 0.02, 0.01),
+            };
+            let Ok(j) = v.phi_d2_jacobian(&m, &Vector2::new(2e5, 4e4), PHI_R, 0.05) else {
+                continue;
+            };
             for r in 0..4 {
                 assert_eq!(j.jacobian[(r, 0)], 0.0, "{}/{}: d(out {r})/d s_v", l.name(), v.name());
             }
@@ -517,19 +637,52 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
     let input = dir.path().join("s.csv");
     let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
     for x in &truth {
-        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
     }
     std::fs::write(&input, s).unwrap();
     let output = dir.path().join("o.csv");
-    run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3", "--sigma-length", "1e-4", "--sigma-force", "100"])).unwrap();
+    run_estimate(&est_args(
+        &input,
+        &output,
+        &["--phi-r", "4pi/3", "--sigma-length", "1e-4", "--sigma-force", "100"],
+    ))
+    .unwrap();
     let (_, rows) = read_output(&output);
 
     let strokes = Strokes::from_spec(&spec()).unwrap();
-    let noise = NoiseSd { channel: [0.0, 1e-4, 1e-4], force: [100.0; 2], phi0: 0.0, phi0_constant: true };
-    let mut est = StreamingEstimator::<21>::new(model_f(), strokes, StreamingConfig { order: 3, delay: 10, noise: Some(noise) }).unwrap();
+    let noise = NoiseSd {
+        channel: [0.0, 1e-4, 1e-4],
+        force: [100.0; 2],
+        phi0: 0.0,
+        phi0_constant: true,
+    };
+    let mut est = StreamingEstimator::<21>::new(
+        model_f(),
+        strokes,
+        StreamingConfig {
+            order: 3,
+            delay: 10,
+            noise: Some(noise),
+        },
+    )
+    .unwrap();
     let samples: Vec<Sample> = truth
         .iter()
-        .map(|x| Sample { t: x.t, s_v: x.d.q[0], l_lift: x.d.q[1], l_tilt: x.d.q[2], f_lift: x.f_cyl[0], f_tilt: x.f_cyl[1], phi0: 0.0, phi_r: PHI_R })
+        .map(|x| Sample {
+            t: x.t,
+            s_v: x.d.q[0],
+            l_lift: x.d.q[1],
+            l_tilt: x.d.q[2],
+            f_lift: x.f_cyl[0],
+            f_tilt: x.f_cyl[1],
+            phi0: 0.0,
+            phi_r: PHI_R,
+        })
         .collect();
     let before = ALLOCS.with(|c| c.get());
     let outs: Vec<Option<linkgen::estimate::Output>> = {
@@ -554,7 +707,11 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         for i in 0..4 {
             let off: f64 = row[1 + i].parse().unwrap();
             let off_sd: f64 = row[6 + i].parse().unwrap();
-            assert!((got[i] - off).abs() <= 1e-9 * off.abs().max(1.0), "k {k} out {i}: {} vs {off}", got[i]);
+            assert!(
+                (got[i] - off).abs() <= 1e-9 * off.abs().max(1.0),
+                "k {k} out {i}: {} vs {off}",
+                got[i]
+            );
             assert!((sd[i] - off_sd).abs() <= 1e-9 * off_sd.max(1.0));
         }
     }
@@ -564,10 +721,28 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
 fn streaming_end_point_has_no_delay_and_is_close() {
     let (truth, _) = streaming_log();
     let strokes = Strokes::from_spec(&spec()).unwrap();
-    let mut est = StreamingEstimator::<15>::new(model_f(), strokes, StreamingConfig { order: 2, delay: 0, noise: None }).unwrap();
+    let mut est = StreamingEstimator::<15>::new(
+        model_f(),
+        strokes,
+        StreamingConfig {
+            order: 2,
+            delay: 0,
+            noise: None,
+        },
+    )
+    .unwrap();
     let mut worst: f64 = 0.0;
     for x in &truth {
-        let s = Sample { t: x.t, s_v: x.d.q[0], l_lift: x.d.q[1], l_tilt: x.d.q[2], f_lift: x.f_cyl[0], f_tilt: x.f_cyl[1], phi0: 0.0, phi_r: PHI_R };
+        let s = Sample {
+            t: x.t,
+            s_v: x.d.q[0],
+            l_lift: x.d.q[1],
+            l_tilt: x.d.q[2],
+            f_lift: x.f_cyl[0],
+            f_tilt: x.f_cyl[1],
+            phi0: 0.0,
+            phi_r: PHI_R,
+        };
         if let Some(o) = est.push(&s) {
             assert_eq!(o.t, x.t);
             let e = o.estimate.unwrap();
@@ -577,7 +752,10 @@ fn streaming_end_point_has_no_delay_and_is_close() {
     eprintln!("end-point fit (N = 15, order 2, no delay): worst |F_buck error| {worst:.1} N of ~40 kN");
     assert!(worst < 0.05 * 40e3);
     // A repeated time is refused without disturbing the window.
-    let s = Sample { t: truth.last().unwrap().t, ..Sample::default() };
+    let s = Sample {
+        t: truth.last().unwrap().t,
+        ..Sample::default()
+    };
     assert_eq!(est.push(&s).unwrap().status, Status::BadInput("t"));
 }
 
@@ -592,7 +770,9 @@ fn small_log(dir: &Path, body: &str) -> PathBuf {
 const GOOD_HEAD: &str = "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n";
 
 fn good_rows(n: usize) -> String {
-    (0..n).map(|k| format!("{},0,{},2.0,2e5,4e4\n", k as f64 * 0.01, 1.6 + 0.001 * k as f64)).collect()
+    (0..n)
+        .map(|k| format!("{},0,{},2.0,2e5,4e4\n", k as f64 * 0.01, 1.6 + 0.001 * k as f64))
+        .collect()
 }
 
 #[test]
@@ -607,7 +787,10 @@ fn missing_columns_are_listed_with_the_present_ones() {
     for m in ["l_lift", "p_lift_rod", "p_tilt_head", "p_tilt_rod"] {
         assert!(msg.contains(m), "{msg}");
     }
-    assert!(msg.contains("columns present: t, s_v, l_tilt, p_lift_head, f_tilt"), "{msg}");
+    assert!(
+        msg.contains("columns present: t, s_v, l_tilt, p_lift_head, f_tilt"),
+        "{msg}"
+    );
     assert!(!out.exists());
     assert!(no_temp_files(dir.path()));
 }
@@ -624,7 +807,10 @@ fn non_numeric_cell_names_line_and_column() {
     let err = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap_err();
     let msg = err.to_string();
     eprintln!("{msg}");
-    assert!(msg.contains("line 32") && msg.contains("`l_tilt`") && msg.contains("`abc`"), "{msg}");
+    assert!(
+        msg.contains("line 32") && msg.contains("`l_tilt`") && msg.contains("`abc`"),
+        "{msg}"
+    );
     assert!(!out.exists(), "no output on failure");
     assert!(no_temp_files(dir.path()));
 }
@@ -640,7 +826,17 @@ fn time_going_backwards_is_rejected_with_the_line() {
     let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
     let msg = err.to_string();
     eprintln!("{msg}");
-    assert!(matches!(err, EstimateError::TimeBackwards { line: 7, prev_line: 6, .. }), "{msg}");
+    assert!(
+        matches!(
+            err,
+            EstimateError::TimeBackwards {
+                line: 7,
+                prev_line: 6,
+                ..
+            }
+        ),
+        "{msg}"
+    );
     assert!(!out.exists());
 }
 
@@ -686,7 +882,10 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
     let bad = out_rows.iter().find(|r| r[0] == "0.1").unwrap();
     assert_eq!(bad[5], "bad_input:l_tilt");
     assert!(bad[1..5].iter().all(|c| c.is_empty()), "empty cells, no NaN");
-    assert!(out_rows.iter().filter(|r| r[0] != "0.1").all(|r| r[5] == "ok"), "the filter skips the bad row");
+    assert!(
+        out_rows.iter().filter(|r| r[0] != "0.1").all(|r| r[5] == "ok"),
+        "the filter skips the bad row"
+    );
     let (h, rej) = read_output(&dir.path().join("o.csv.rejects.csv"));
     assert_eq!(h, ["line", "reason"]);
     let lines: Vec<&str> = rej.iter().map(|r| r[0].as_str()).collect();
@@ -698,7 +897,9 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
 #[test]
 fn out_of_stroke_rows_keep_their_place() {
     let dir = tempfile::tempdir().unwrap();
-    let mut body = String::from("t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n");
+    let mut body = String::from(
+        "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n",
+    );
     body += "0,0,1.6,2.0,0,0,0,0,0,0,2e5,4e4\n";
     body += "0.01,0,2.5,2.0,0,0,0,0,0,0,2e5,4e4\n";
     let input = small_log(dir.path(), &body);
@@ -715,13 +916,20 @@ fn uneven_sampling_is_fitted_in_actual_time() {
     // Jittered times: the fit in actual t still recovers the exact loads closely.
     let rm = ReferenceModel::new(&spec()).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-    let ts: Vec<f64> = (0..300).map(|k| 1.0 + k as f64 * 0.01 + rng.gen_range(-0.003..0.003)).collect();
+    let ts: Vec<f64> = (0..300)
+        .map(|k| 1.0 + k as f64 * 0.01 + rng.gen_range(-0.003..0.003))
+        .collect();
     let load = |t: f64| 40e3 * (PI * t).sin() * Vector2::new(PHI_R.cos(), PHI_R.sin());
     let truth = simulate(&rm, &ts, motion, load, 0.0);
     let dir = tempfile::tempdir().unwrap();
     let mut s = String::from("t,v_vehicle,l_lift,l_tilt,f_lift,f_tilt\n");
     for x in &truth {
-        writeln!(s, "{},{},{},{},{},{}", x.t, x.d.qd[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]).unwrap();
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.qd[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
     }
     let input = small_log(dir.path(), &s);
     let out = dir.path().join("o.csv");
@@ -741,16 +949,26 @@ fn uneven_sampling_is_fitted_in_actual_time() {
 #[test]
 fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(spec_path()).unwrap().replacen("bore = 0.160", "bore = 0.180", 1);
+    let text = std::fs::read_to_string(spec_path())
+        .unwrap()
+        .replacen("bore = 0.160", "bore = 0.180", 1);
     let spec = dir.path().join("reverse_six_bar.toml");
     std::fs::write(&spec, text).unwrap();
     let input = dir.path().join("log.csv");
     std::fs::write(&input, "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.3,2.0,1e5,1e4\n").unwrap();
     let out = dir.path().join("loads.csv");
     let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec.display().to_string()];
-    v.extend(["--input".into(), input.display().to_string(), "--output".into(), out.display().to_string()]);
+    v.extend([
+        "--input".into(),
+        input.display().to_string(),
+        "--output".into(),
+        out.display().to_string(),
+    ]);
     let args = EstCli::parse_from(v).a;
-    let err = linkgen::estimate::run_estimate(&args).err().expect("a changed spec must be refused");
-    assert!(err.to_string().contains("differs from the spec the compiled linkage"), "{err}");
+    let err = linkgen::estimate::run_estimate(&args).expect_err("a changed spec must be refused");
+    assert!(
+        err.to_string().contains("differs from the spec the compiled linkage"),
+        "{err}"
+    );
     assert!(!out.exists(), "no output is written");
 }

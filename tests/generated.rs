@@ -38,7 +38,11 @@ fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
     eprintln!(
         "\n{} was stale{}. Review `git diff generated/` and accept with `cargo insta test --accept`.\n",
         path.display(),
-        if on_ci { " (CI: not rewritten)" } else { " and has been rewritten" }
+        if on_ci {
+            " (CI: not rewritten)"
+        } else {
+            " and has been rewritten"
+        }
     );
     false
 }
@@ -86,25 +90,50 @@ fn generation_is_deterministic() {
         let status = std::process::Command::new(linkgen_codegen::python())
             .arg(root().join("codegen/derive.py"))
             .arg(&spec)
-            .args(["--out", out.to_str().unwrap(), "--hash", &ga.hash, "--name", "reverse_six_bar"])
+            .args([
+                "--out",
+                out.to_str().unwrap(),
+                "--hash",
+                &ga.hash,
+                "--name",
+                "reverse_six_bar",
+            ])
             .env("PYTHONHASHSEED", seed)
             .env("PYTHONDONTWRITEBYTECODE", "1")
             .status()
             .unwrap();
         assert!(status.success());
-        assert!(std::fs::read_to_string(&out).unwrap() == ga.ir, "IR depends on PYTHONHASHSEED={seed}");
+        assert!(
+            std::fs::read_to_string(&out).unwrap() == ga.ir,
+            "IR depends on PYTHONHASHSEED={seed}"
+        );
     }
 }
 
 #[test]
 fn compiled_code_is_the_committed_code() {
     // build.rs reuses generated/ when its hash matches; the compiled module's
-    // hash must then be the committed header's.
+    // hash must then be the committed header's. Under `cargo insta test --accept`
+    // (INSTA_FORCE_PASS) the freshness test may be rewriting generated/ at this
+    // moment, so only the comparison with the current inputs below is made.
+    let accepting = std::env::var_os("INSTA_FORCE_PASS").is_some();
     for l in linkgen::generated::LINKAGES.iter() {
-        let text = std::fs::read_to_string(root().join(format!("generated/{}.rs", l.name()))).unwrap();
-        assert_eq!(linkgen_codegen::header_hash(&text), Some(l.input_hash()), "{}", l.name());
+        if !accepting {
+            let text = std::fs::read_to_string(root().join(format!("generated/{}.rs", l.name()))).unwrap();
+            assert_eq!(
+                linkgen_codegen::header_hash(&text),
+                Some(l.input_hash()),
+                "{}",
+                l.name()
+            );
+        }
         let fresh = linkgen_codegen::input_hash(&root(), &root().join(format!("model/{}.toml", l.name()))).unwrap();
-        assert_eq!(fresh, l.input_hash(), "{}: the compiled module is not from the current spec", l.name());
+        assert_eq!(
+            fresh,
+            l.input_hash(),
+            "{}: the compiled module is not from the current spec",
+            l.name()
+        );
     }
 }
 

@@ -44,8 +44,11 @@ fn geo() -> &'static Geo {
     G.get_or_init(|| {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml");
         let spec = Spec::from_path(&path).unwrap();
-        let pts: BTreeMap<String, Vector2<f64>> =
-            spec.points.iter().map(|p| (p.name.clone(), Vector2::new(p.at[0], p.at[1]))).collect();
+        let pts: BTreeMap<String, Vector2<f64>> = spec
+            .points
+            .iter()
+            .map(|p| (p.name.clone(), Vector2::new(p.at[0], p.at[1])))
+            .collect();
         let bodies = spec
             .bodies
             .iter()
@@ -77,7 +80,13 @@ fn geo() -> &'static Geo {
         };
         let t2 = ang("O2", "O3");
         let t3 = ang("O3", "tip") - t2;
-        Geo { pts, bodies, revolutes, cyls, theta_ref: [t2, t3] }
+        Geo {
+            pts,
+            bodies,
+            revolutes,
+            cyls,
+            theta_ref: [t2, t3],
+        }
     })
 }
 
@@ -198,7 +207,10 @@ fn loops_close_over_both_strokes() {
         let pts = g::points(&d).unwrap_or_else(|e| panic!("points({d:?}) inside the strokes: {e}"));
         let poses = g::poses(&d).unwrap_or_else(|e| panic!("poses({d:?}) inside the strokes: {e}"));
         let veh = poses.vehicle;
-        w.add("vehicle pose = (1, 0, (s_v, 0))", (veh.c - 1.0).abs() + veh.s.abs() + (veh.t - Vector2::new(d.x, 0.0)).norm());
+        w.add(
+            "vehicle pose = (1, 0, (s_v, 0))",
+            (veh.c - 1.0).abs() + veh.s.abs() + (veh.t - Vector2::new(d.x, 0.0)).norm(),
+        );
         check_configuration(
             &mut w,
             &|b| poses.get(b).unwrap(),
@@ -231,7 +243,10 @@ fn loops_close_over_both_strokes() {
             ],
         );
         for p in geo().pts.keys() {
-            w.add("joint_kinematics(phi_k2(d)) point - points(d), m", (k.points.get(p).unwrap().pos - pts.get(p).unwrap()).norm());
+            w.add(
+                "joint_kinematics(phi_k2(d)) point - points(d), m",
+                (k.points.get(p).unwrap().pos - pts.get(p).unwrap()).norm(),
+            );
         }
     }
     w.report("loop closure over 3 x 15 x 15 drive positions");
@@ -253,7 +268,10 @@ fn reference_configuration_is_the_spec() {
     let j = g::phi_k2(&dm(d, Vector3::zeros(), Vector3::zeros())).unwrap();
     let dt = ((j.q[1] - geo().theta_ref[0]).abs()).max((j.q[2] - geo().theta_ref[1]).abs());
     let tip = g::tip(&j).unwrap();
-    eprintln!("reference configuration: worst point {worst:.3e} m, theta {dt:.3e} rad, attitude {:.3e}", tip.pose[2]);
+    eprintln!(
+        "reference configuration: worst point {worst:.3e} m, theta {dt:.3e} rad, attitude {:.3e}",
+        tip.pose[2]
+    );
     assert!(worst <= 1e-12);
     assert!(dt <= 1e-12);
     assert!(tip.pose[2].abs() <= 1e-12, "attitude is 0 at the reference");
@@ -298,9 +316,13 @@ fn drive_motion(t: f64) -> DriveMotion {
 /// A smooth joint motion about the middle of the strokes, exact derivatives.
 fn joint_motion(t: f64) -> JointMotion {
     let (l, tl) = (stroke(0), stroke(1));
-    let mid = g::phi_k2(&dm(Vector3::new(0.0, 0.5 * (l[0] + l[1]), 0.5 * (tl[0] + tl[1])), Vector3::zeros(), Vector3::zeros()))
-        .unwrap()
-        .q;
+    let mid = g::phi_k2(&dm(
+        Vector3::new(0.0, 0.5 * (l[0] + l[1]), 0.5 * (tl[0] + tl[1])),
+        Vector3::zeros(),
+        Vector3::zeros(),
+    ))
+    .unwrap()
+    .q;
     let a = [1.0, 0.25, 0.35];
     let w = [0.7, 1.3, 1.6];
     let ph = [0.2, 0.0, 0.9];
@@ -329,7 +351,11 @@ fn d1<T: Copy + std::ops::Sub<Output = T> + std::ops::Div<f64, Output = T>>(f: &
 #[test]
 fn phi_k2_rates_match_finite_differences() {
     let mut w = Worst::default();
-    let pos = |t: f64| g::phi_k2(&dm(drive_motion(t).q, Vector3::zeros(), Vector3::zeros())).unwrap().q;
+    let pos = |t: f64| {
+        g::phi_k2(&dm(drive_motion(t).q, Vector3::zeros(), Vector3::zeros()))
+            .unwrap()
+            .q
+    };
     let rate = |t: f64| g::phi_k2(&drive_motion(t)).unwrap().qd;
     for t in times() {
         let j = g::phi_k2(&drive_motion(t)).unwrap();
@@ -339,8 +365,14 @@ fn phi_k2_rates_match_finite_differences() {
         let fd_a2 = (pos(t + H2) - 2.0 * pos(t) + pos(t - H2)) / (H2 * H2);
         for i in 0..3 {
             w.add("phi_k2 qd vs FD of q (rel)", rel((j.qd[i] - fd_v[i]).abs(), j.qd[i]));
-            w.add("phi_k2 qdd vs FD of qd (rel)", rel((j.qdd[i] - fd_a[i]).abs(), j.qdd[i]));
-            w.add("phi_k2 qdd vs 2nd difference of q (rel)", rel((j.qdd[i] - fd_a2[i]).abs(), j.qdd[i]));
+            w.add(
+                "phi_k2 qdd vs FD of qd (rel)",
+                rel((j.qdd[i] - fd_a[i]).abs(), j.qdd[i]),
+            );
+            w.add(
+                "phi_k2 qdd vs 2nd difference of q (rel)",
+                rel((j.qdd[i] - fd_a2[i]).abs(), j.qdd[i]),
+            );
             w.add("phi_k2 |qd| (scale)", j.qd[i].abs());
             w.add("phi_k2 |qdd| (scale)", j.qdd[i].abs());
         }
@@ -359,8 +391,22 @@ fn body_rates_match_finite_differences() {
     let angle = |t: f64, b: &str| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().angle;
     let omega = |t: f64, b: &str| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().omega;
     // Joint side: joint_kinematics.
-    let jangle = |t: f64, b: &str| g::joint_kinematics(&joint_motion(t)).unwrap().bodies.get(b).unwrap().angle;
-    let jomega = |t: f64, b: &str| g::joint_kinematics(&joint_motion(t)).unwrap().bodies.get(b).unwrap().omega;
+    let jangle = |t: f64, b: &str| {
+        g::joint_kinematics(&joint_motion(t))
+            .unwrap()
+            .bodies
+            .get(b)
+            .unwrap()
+            .angle
+    };
+    let jomega = |t: f64, b: &str| {
+        g::joint_kinematics(&joint_motion(t))
+            .unwrap()
+            .bodies
+            .get(b)
+            .unwrap()
+            .omega
+    };
     for t in times() {
         let bs = g::phi_k2_bodies(&drive_motion(t)).unwrap();
         let ks = g::joint_kinematics(&joint_motion(t)).unwrap();
@@ -368,38 +414,84 @@ fn body_rates_match_finite_differences() {
         for b in &names {
             let s = bs.get(b).unwrap();
             // the angle is the pose's rotation, and the drive-position poses agree
-            w.add("angle = atan2(s, c) of the pose", wrap(s.angle - s.pose.s.atan2(s.pose.c)).abs());
+            w.add(
+                "angle = atan2(s, c) of the pose",
+                wrap(s.angle - s.pose.s.atan2(s.pose.c)).abs(),
+            );
             let pp = poses.get(b).unwrap();
-            w.add("phi_k2_bodies pose = poses(q), m", (pp.c - s.pose.c).abs() + (pp.s - s.pose.s).abs() + (pp.t - s.pose.t).norm());
+            w.add(
+                "phi_k2_bodies pose = poses(q), m",
+                (pp.c - s.pose.c).abs() + (pp.s - s.pose.s).abs() + (pp.t - s.pose.t).norm(),
+            );
             let fd_w = wrap(angle(t + H, b) - angle(t - H, b)) / (2.0 * H);
             let fd_a = (omega(t + H, b) - omega(t - H, b)) / (2.0 * H);
             let fd_a2 = wrap(angle(t + H2, b) - 2.0 * angle(t, b) + angle(t - H2, b)) / (H2 * H2);
-            w.add("phi_k2_bodies omega vs FD of angle (rel)", rel((s.omega - fd_w).abs(), s.omega));
-            w.add("phi_k2_bodies alpha vs FD of omega (rel)", rel((s.alpha - fd_a).abs(), s.alpha));
-            w.add("phi_k2_bodies alpha vs 2nd difference of angle (rel)", rel((s.alpha - fd_a2).abs(), s.alpha));
+            w.add(
+                "phi_k2_bodies omega vs FD of angle (rel)",
+                rel((s.omega - fd_w).abs(), s.omega),
+            );
+            w.add(
+                "phi_k2_bodies alpha vs FD of omega (rel)",
+                rel((s.alpha - fd_a).abs(), s.alpha),
+            );
+            w.add(
+                "phi_k2_bodies alpha vs 2nd difference of angle (rel)",
+                rel((s.alpha - fd_a2).abs(), s.alpha),
+            );
             let k = ks.bodies.get(b).unwrap();
             let fd_w = wrap(jangle(t + H, b) - jangle(t - H, b)) / (2.0 * H);
             let fd_a = (jomega(t + H, b) - jomega(t - H, b)) / (2.0 * H);
-            w.add("joint_kinematics omega vs FD of angle (rel)", rel((k.omega - fd_w).abs(), k.omega));
-            w.add("joint_kinematics alpha vs FD of omega (rel)", rel((k.alpha - fd_a).abs(), k.alpha));
-            w.add("body |omega| + |alpha| (scale)", s.omega.abs() + s.alpha.abs() + k.omega.abs() + k.alpha.abs());
+            w.add(
+                "joint_kinematics omega vs FD of angle (rel)",
+                rel((k.omega - fd_w).abs(), k.omega),
+            );
+            w.add(
+                "joint_kinematics alpha vs FD of omega (rel)",
+                rel((k.alpha - fd_a).abs(), k.alpha),
+            );
+            w.add(
+                "body |omega| + |alpha| (scale)",
+                s.omega.abs() + s.alpha.abs() + k.omega.abs() + k.alpha.abs(),
+            );
         }
         // the joint-space angles are the body rotations plus their reference angles
         let j = g::phi_k2(&drive_motion(t)).unwrap();
         let th2 = geo().theta_ref[0] + bs.boom.angle;
         let th23 = geo().theta_ref[0] + geo().theta_ref[1] + bs.bucket.angle;
-        w.add("theta2, theta3 vs body rotations", wrap(j.q[1] - th2).abs().max(wrap(j.q[1] + j.q[2] - th23).abs()));
-        w.add("theta rates vs body omega", (j.qd[1] - bs.boom.omega).abs().max((j.qd[1] + j.qd[2] - bs.bucket.omega).abs()));
-        w.add("theta accelerations vs body alpha", (j.qdd[1] - bs.boom.alpha).abs().max((j.qdd[1] + j.qdd[2] - bs.bucket.alpha).abs()));
+        w.add(
+            "theta2, theta3 vs body rotations",
+            wrap(j.q[1] - th2).abs().max(wrap(j.q[1] + j.q[2] - th23).abs()),
+        );
+        w.add(
+            "theta rates vs body omega",
+            (j.qd[1] - bs.boom.omega)
+                .abs()
+                .max((j.qd[1] + j.qd[2] - bs.bucket.omega).abs()),
+        );
+        w.add(
+            "theta accelerations vs body alpha",
+            (j.qdd[1] - bs.boom.alpha)
+                .abs()
+                .max((j.qdd[1] + j.qdd[2] - bs.bucket.alpha).abs()),
+        );
     }
     w.report("body rates (drive side along a drive motion, joint side along a joint motion)");
-    for k in ["phi_k2_bodies omega vs FD of angle (rel)", "phi_k2_bodies alpha vs FD of omega (rel)",
-        "joint_kinematics omega vs FD of angle (rel)", "joint_kinematics alpha vs FD of omega (rel)"] {
+    for k in [
+        "phi_k2_bodies omega vs FD of angle (rel)",
+        "phi_k2_bodies alpha vs FD of omega (rel)",
+        "joint_kinematics omega vs FD of angle (rel)",
+        "joint_kinematics alpha vs FD of omega (rel)",
+    ] {
         w.assert_below(k, TOL_D1);
     }
     w.assert_below("phi_k2_bodies alpha vs 2nd difference of angle (rel)", TOL_D2);
-    for k in ["angle = atan2(s, c) of the pose", "phi_k2_bodies pose = poses(q), m", "theta2, theta3 vs body rotations",
-        "theta rates vs body omega", "theta accelerations vs body alpha"] {
+    for k in [
+        "angle = atan2(s, c) of the pose",
+        "phi_k2_bodies pose = poses(q), m",
+        "theta2, theta3 vs body rotations",
+        "theta rates vs body omega",
+        "theta accelerations vs body alpha",
+    ] {
         w.assert_below(k, 1e-12);
     }
 }
@@ -410,9 +502,21 @@ fn point_rates_match_finite_differences() {
     let names: Vec<String> = geo().pts.keys().cloned().collect();
     let pos = |t: f64, p: &str| {
         let j = joint_motion(t);
-        g::joint_kinematics(&jm(j.q, Vector3::zeros(), Vector3::zeros())).unwrap().points.get(p).unwrap().pos
+        g::joint_kinematics(&jm(j.q, Vector3::zeros(), Vector3::zeros()))
+            .unwrap()
+            .points
+            .get(p)
+            .unwrap()
+            .pos
     };
-    let vel = |t: f64, p: &str| g::joint_kinematics(&joint_motion(t)).unwrap().points.get(p).unwrap().vel;
+    let vel = |t: f64, p: &str| {
+        g::joint_kinematics(&joint_motion(t))
+            .unwrap()
+            .points
+            .get(p)
+            .unwrap()
+            .vel
+    };
     for t in times() {
         let k = g::joint_kinematics(&joint_motion(t)).unwrap();
         for p in &names {
@@ -423,7 +527,10 @@ fn point_rates_match_finite_differences() {
             let fd_a2 = (pos(t + H2, p) - 2.0 * pos(t, p) + pos(t - H2, p)) / (H2 * H2);
             w.add("point vel vs FD of pos (rel)", rel((s.vel - fd_v).norm(), s.vel.norm()));
             w.add("point acc vs FD of vel (rel)", rel((s.acc - fd_a).norm(), s.acc.norm()));
-            w.add("point acc vs 2nd difference of pos (rel)", rel((s.acc - fd_a2).norm(), s.acc.norm()));
+            w.add(
+                "point acc vs 2nd difference of pos (rel)",
+                rel((s.acc - fd_a2).norm(), s.acc.norm()),
+            );
             w.add("point |vel| + |acc| (scale)", s.vel.norm() + s.acc.norm());
         }
         // drive_from_joint: cylinder lengths and their rates
@@ -433,8 +540,14 @@ fn point_rates_match_finite_differences() {
         let fd_v = d1(&dpos, t, H);
         let fd_a = d1(&drate, t, H);
         for i in 0..3 {
-            w.add("drive_from_joint qd vs FD of q (rel)", rel((dmo.qd[i] - fd_v[i]).abs(), dmo.qd[i]));
-            w.add("drive_from_joint qdd vs FD of qd (rel)", rel((dmo.qdd[i] - fd_a[i]).abs(), dmo.qdd[i]));
+            w.add(
+                "drive_from_joint qd vs FD of q (rel)",
+                rel((dmo.qd[i] - fd_v[i]).abs(), dmo.qd[i]),
+            );
+            w.add(
+                "drive_from_joint qdd vs FD of qd (rel)",
+                rel((dmo.qdd[i] - fd_a[i]).abs(), dmo.qdd[i]),
+            );
         }
         // tip: pose rates along the motion
         let tpos = |t: f64| {
@@ -446,20 +559,34 @@ fn point_rates_match_finite_differences() {
         let fd_v = d1(&tpos, t, H);
         let fd_a = d1(&trate, t, H);
         for i in 0..3 {
-            w.add("tip vel vs FD of pose (rel)", rel((ts.vel[i] - fd_v[i]).abs(), ts.vel[i]));
-            w.add("tip acc vs FD of vel (rel)", rel((ts.acc[i] - fd_a[i]).abs(), ts.acc[i]));
+            w.add(
+                "tip vel vs FD of pose (rel)",
+                rel((ts.vel[i] - fd_v[i]).abs(), ts.vel[i]),
+            );
+            w.add(
+                "tip acc vs FD of vel (rel)",
+                rel((ts.acc[i] - fd_a[i]).abs(), ts.acc[i]),
+            );
         }
     }
     w.report("joint_kinematics points, drive_from_joint and tip along a joint motion");
-    for k in ["point vel vs FD of pos (rel)", "point acc vs FD of vel (rel)", "drive_from_joint qd vs FD of q (rel)",
-        "drive_from_joint qdd vs FD of qd (rel)", "tip vel vs FD of pose (rel)", "tip acc vs FD of vel (rel)"] {
+    for k in [
+        "point vel vs FD of pos (rel)",
+        "point acc vs FD of vel (rel)",
+        "drive_from_joint qd vs FD of q (rel)",
+        "drive_from_joint qdd vs FD of qd (rel)",
+        "tip vel vs FD of pose (rel)",
+        "tip acc vs FD of vel (rel)",
+    ] {
         w.assert_below(k, TOL_D1);
     }
     w.assert_below("point acc vs 2nd difference of pos (rel)", TOL_D2);
 }
 
 fn drive_from_joint_q(j: &JointMotion) -> Vector3<f64> {
-    g::drive_from_joint(&jm(j.q, Vector3::zeros(), Vector3::zeros())).unwrap().q
+    g::drive_from_joint(&jm(j.q, Vector3::zeros(), Vector3::zeros()))
+        .unwrap()
+        .q
 }
 
 // ------------------------------------------------------------------ independent Phi_k2
@@ -522,12 +649,18 @@ fn newton(p: &LoopPts, x: &mut [f64; 4], l_lift: f64, l_tilt: f64, max_iter: usi
             let (mut xp, mut xm) = (*x, *x);
             xp[k] += 1e-7;
             xm[k] -= 1e-7;
-            let (fp, fm) = (loop_residual(p, &xp, l_lift, l_tilt), loop_residual(p, &xm, l_lift, l_tilt));
+            let (fp, fm) = (
+                loop_residual(p, &xp, l_lift, l_tilt),
+                loop_residual(p, &xm, l_lift, l_tilt),
+            );
             for i in 0..4 {
                 jac[(i, k)] = (fp[i] - fm[i]) / 2e-7;
             }
         }
-        let dx = jac.lu().solve(&nalgebra::Vector4::from(f)).expect("singular loop Jacobian");
+        let dx = jac
+            .lu()
+            .solve(&nalgebra::Vector4::from(f))
+            .expect("singular loop Jacobian");
         for k in 0..4 {
             x[k] -= dx[k];
         }
@@ -593,8 +726,10 @@ fn tip_by_hand(q: &Vector3<f64>) -> (Vector3<f64>, Vector2<f64>) {
 
 /// Joint positions over the strokes (from phi_k2) and a joint grid about them.
 fn joint_grid() -> Vec<Vector3<f64>> {
-    let mut v: Vec<Vector3<f64>> =
-        stroke_grid().iter().map(|d| g::phi_k2(&dm(*d, Vector3::zeros(), Vector3::zeros())).unwrap().q).collect();
+    let mut v: Vec<Vector3<f64>> = stroke_grid()
+        .iter()
+        .map(|d| g::phi_k2(&dm(*d, Vector3::zeros(), Vector3::zeros())).unwrap().q)
+        .collect();
     let [t2, t3] = geo().theta_ref;
     for &s in &SV {
         for a in linspace(t2 - 0.3, t2 + 1.2, 12) {
@@ -613,14 +748,26 @@ fn tip_pose_matches_plain_geometry() {
         let t = g::tip(&jm(q, Vector3::zeros(), Vector3::zeros())).unwrap();
         let (hand, heel) = tip_by_hand(&q);
         w.add("tip x, y vs hand geometry, m", (t.pose.xy() - hand.xy()).norm());
-        w.add("attitude vs theta2 + theta3 - psi(O3->tip) + psi(heel->tip), rad", (t.pose[2] - hand[2]).abs());
+        w.add(
+            "attitude vs theta2 + theta3 - psi(O3->tip) + psi(heel->tip), rad",
+            (t.pose[2] - hand[2]).abs(),
+        );
         // the attitude is the angle of heel->tip (0 at the reference configuration)
         if let Ok(k) = g::joint_kinematics(&jm(q, Vector3::zeros(), Vector3::zeros())) {
-            w.add("joint_kinematics tip = tip().pose, m", (k.points.tip.pos - t.pose.xy()).norm());
-            w.add("joint_kinematics heel vs hand geometry, m", (k.points.heel.pos - heel).norm());
+            w.add(
+                "joint_kinematics tip = tip().pose, m",
+                (k.points.tip.pos - t.pose.xy()).norm(),
+            );
+            w.add(
+                "joint_kinematics heel vs hand geometry, m",
+                (k.points.heel.pos - heel).norm(),
+            );
             let ht = k.points.tip.pos - k.points.heel.pos;
             let psi0 = (p0("tip") - p0("heel")).y.atan2((p0("tip") - p0("heel")).x);
-            w.add("attitude = angle(heel->tip) - its reference angle, rad", wrap(t.pose[2] - (ht.y.atan2(ht.x) - psi0)).abs());
+            w.add(
+                "attitude = angle(heel->tip) - its reference angle, rad",
+                wrap(t.pose[2] - (ht.y.atan2(ht.x) - psi0)).abs(),
+            );
         }
     }
     w.report("tip pose over the joint grid");
@@ -676,22 +823,39 @@ fn drive_and_joint_round_trips_are_the_identity() {
         let back = g::drive_from_joint(&j).unwrap();
         w.add("drive_from_joint(phi_k2(m)).q - m.q, m", (back.q - m.q).amax());
         w.add("drive_from_joint(phi_k2(m)).qd - m.qd, m/s", (back.qd - m.qd).amax());
-        w.add("drive_from_joint(phi_k2(m)).qdd - m.qdd, m/s^2", (back.qdd - m.qdd).amax());
+        w.add(
+            "drive_from_joint(phi_k2(m)).qdd - m.qdd, m/s^2",
+            (back.qdd - m.qdd).amax(),
+        );
         let j2 = g::phi_k2(&back).unwrap();
         // The reverse composition amplifies the drive's rounding by dtheta/dl,
         // large near the stroke corners (|theta3''| reaches 62 rad/s^2 at lift
         // min / tilt max for these rates): compared relative to 1 + |value|.
         for i in 0..3 {
-            w.add("phi_k2(drive_from_joint(j)) - j, q (rel)", rel((j2.q[i] - j.q[i]).abs(), j.q[i]));
-            w.add("phi_k2(drive_from_joint(j)) - j, qd (rel)", rel((j2.qd[i] - j.qd[i]).abs(), j.qd[i]));
-            w.add("phi_k2(drive_from_joint(j)) - j, qdd (rel)", rel((j2.qdd[i] - j.qdd[i]).abs(), j.qdd[i]));
+            w.add(
+                "phi_k2(drive_from_joint(j)) - j, q (rel)",
+                rel((j2.q[i] - j.q[i]).abs(), j.q[i]),
+            );
+            w.add(
+                "phi_k2(drive_from_joint(j)) - j, qd (rel)",
+                rel((j2.qd[i] - j.qd[i]).abs(), j.qd[i]),
+            );
+            w.add(
+                "phi_k2(drive_from_joint(j)) - j, qdd (rel)",
+                rel((j2.qdd[i] - j.qdd[i]).abs(), j.qdd[i]),
+            );
         }
         w.add("joint |qd| + |qdd| (scale)", j.qd.amax() + j.qdd.amax());
     }
     w.report("round trips over 3 x 15 x 15 drive positions with rates");
-    for k in ["drive_from_joint(phi_k2(m)).q - m.q, m", "drive_from_joint(phi_k2(m)).qd - m.qd, m/s",
-        "drive_from_joint(phi_k2(m)).qdd - m.qdd, m/s^2", "phi_k2(drive_from_joint(j)) - j, q (rel)",
-        "phi_k2(drive_from_joint(j)) - j, qd (rel)", "phi_k2(drive_from_joint(j)) - j, qdd (rel)"] {
+    for k in [
+        "drive_from_joint(phi_k2(m)).q - m.q, m",
+        "drive_from_joint(phi_k2(m)).qd - m.qd, m/s",
+        "drive_from_joint(phi_k2(m)).qdd - m.qdd, m/s^2",
+        "phi_k2(drive_from_joint(j)) - j, q (rel)",
+        "phi_k2(drive_from_joint(j)) - j, qd (rel)",
+        "phi_k2(drive_from_joint(j)) - j, qdd (rel)",
+    ] {
         w.assert_below(k, 1e-12);
     }
 }
@@ -699,7 +863,11 @@ fn drive_and_joint_round_trips_are_the_identity() {
 // ------------------------------------------------------------------ errors, never NaN
 
 fn mid() -> Vector3<f64> {
-    Vector3::new(0.4, 0.5 * (stroke(0)[0] + stroke(0)[1]), 0.5 * (stroke(1)[0] + stroke(1)[1]))
+    Vector3::new(
+        0.4,
+        0.5 * (stroke(0)[0] + stroke(0)[1]),
+        0.5 * (stroke(1)[0] + stroke(1)[1]),
+    )
 }
 
 fn no_assembly<T: std::fmt::Debug>(r: Result<T, EvalError>) -> &'static str {
@@ -718,7 +886,12 @@ fn drive_triangle(d: Vector3<f64>) -> &'static str {
     assert_eq!(no_assembly(g::poses(&d)), t, "poses at {d:?}");
     for v in g::VARIANTS.iter() {
         assert_eq!(no_assembly(v.phi_d1(&m, 0.05)), t, "{}::phi_d1 at {d:?}", v.name());
-        assert_eq!(no_assembly(v.phi_d2(&m, &Vector2::new(2e5, 5e4), 4.19, 0.05)), t, "{}::phi_d2 at {d:?}", v.name());
+        assert_eq!(
+            no_assembly(v.phi_d2(&m, &Vector2::new(2e5, 5e4), 4.19, 0.05)),
+            t,
+            "{}::phi_d2 at {d:?}",
+            v.name()
+        );
     }
     t
 }
@@ -727,10 +900,18 @@ fn drive_triangle(d: Vector3<f64>) -> &'static str {
 fn drive_values_outside_the_assembling_range_name_the_triangle() {
     let m = mid();
     for lift in [0.5, 3.0, 0.0, 1e6] {
-        assert_eq!(drive_triangle(Vector3::new(m.x, lift, m.z)), "O2-A1-A0", "lift = {lift}");
+        assert_eq!(
+            drive_triangle(Vector3::new(m.x, lift, m.z)),
+            "O2-A1-A0",
+            "lift = {lift}"
+        );
     }
     for tilt in [0.2, 5.0, 0.0, 1e6] {
-        assert_eq!(drive_triangle(Vector3::new(m.x, m.y, tilt)), "O4-B1-B0", "tilt = {tilt}");
+        assert_eq!(
+            drive_triangle(Vector3::new(m.x, m.y, tilt)),
+            "O4-B1-B0",
+            "tilt = {tilt}"
+        );
     }
     // both out: the first triangle of the solution order is named
     assert_eq!(drive_triangle(Vector3::new(m.x, 3.0, 5.0)), "O2-A1-A0");
@@ -759,7 +940,11 @@ fn joint_values_outside_the_assembling_range_name_the_triangle() {
     // reach from the rocker (triangle O4-O5-O6 of the joint-space solution order).
     let [t2, t3] = geo().theta_ref;
     for dt3 in [PI, 2.95, -2.7, -3.0] {
-        let j = jm(Vector3::new(0.0, t2, t3 + dt3), Vector3::new(0.1, 0.2, 0.3), Vector3::zeros());
+        let j = jm(
+            Vector3::new(0.0, t2, t3 + dt3),
+            Vector3::new(0.1, 0.2, 0.3),
+            Vector3::zeros(),
+        );
         assert_eq!(no_assembly(g::joint_kinematics(&j)), "O4-O5-O6", "theta3 = ref + {dt3}");
         assert_eq!(no_assembly(g::drive_from_joint(&j)), "O4-O5-O6", "theta3 = ref + {dt3}");
         for v in g::VARIANTS.iter() {
@@ -799,15 +984,34 @@ fn body_state_vals(b: &dyn Fn(&str) -> linkgen::runtime::BodyState) -> Vec<f64> 
 /// Every number every drive-motion function returns at `m`, per function.
 fn drive_outputs(m: &DriveMotion) -> Outputs {
     let mut out = Outputs::new();
-    push(&mut out, "phi_k2", g::phi_k2(m), |j| [v3(&j.q), v3(&j.qd), v3(&j.qdd)].concat());
-    push(&mut out, "phi_k2_bodies", g::phi_k2_bodies(m), |b| body_state_vals(&|n| b.get(n).unwrap()));
-    push(&mut out, "points", g::points(&m.q), |p| g::POINT_NAMES.iter().flat_map(|n| p.get(n).unwrap().iter().copied().collect::<Vec<_>>()).collect());
-    push(&mut out, "poses", g::poses(&m.q), |p| g::BODY_NAMES.iter().flat_map(|n| pose_vals(&p.get(n).unwrap())).collect());
+    push(&mut out, "phi_k2", g::phi_k2(m), |j| {
+        [v3(&j.q), v3(&j.qd), v3(&j.qdd)].concat()
+    });
+    push(&mut out, "phi_k2_bodies", g::phi_k2_bodies(m), |b| {
+        body_state_vals(&|n| b.get(n).unwrap())
+    });
+    push(&mut out, "points", g::points(&m.q), |p| {
+        g::POINT_NAMES
+            .iter()
+            .flat_map(|n| p.get(n).unwrap().iter().copied().collect::<Vec<_>>())
+            .collect()
+    });
+    push(&mut out, "poses", g::poses(&m.q), |p| {
+        g::BODY_NAMES
+            .iter()
+            .flat_map(|n| pose_vals(&p.get(n).unwrap()))
+            .collect()
+    });
     for v in g::VARIANTS.iter() {
-        push(&mut out, &format!("{}::phi_d1", v.name()), v.phi_d1(m, 0.07), |q| v3(&q));
-        push(&mut out, &format!("{}::phi_d2", v.name()), v.phi_d2(m, &Vector2::new(1.5e5, -4e4), 4.19, 0.07), |e| {
-            vec![e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3]
+        push(&mut out, &format!("{}::phi_d1", v.name()), v.phi_d1(m, 0.07), |q| {
+            v3(&q)
         });
+        push(
+            &mut out,
+            &format!("{}::phi_d2", v.name()),
+            v.phi_d2(m, &Vector2::new(1.5e5, -4e4), 4.19, 0.07),
+            |e| vec![e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3],
+        );
     }
     out
 }
@@ -824,32 +1028,57 @@ fn joint_outputs(j: &JointMotion) -> Outputs {
         v
     });
     push(&mut out, "tip", g::tip(j), |t| {
-        [v3(&t.pose), v3(&t.vel), v3(&t.acc), v3(&t.bias), t.jacobian.iter().copied().collect()].concat()
+        [
+            v3(&t.pose),
+            v3(&t.vel),
+            v3(&t.acc),
+            v3(&t.bias),
+            t.jacobian.iter().copied().collect(),
+        ]
+        .concat()
     });
-    push(&mut out, "drive_from_joint", g::drive_from_joint(j), |d| [v3(&d.q), v3(&d.qd), v3(&d.qdd)].concat());
+    push(&mut out, "drive_from_joint", g::drive_from_joint(j), |d| {
+        [v3(&d.q), v3(&d.qd), v3(&d.qdd)].concat()
+    });
     for v in g::VARIANTS.iter() {
-        push(&mut out, &format!("{}::phi_d1_joint", v.name()), v.phi_d1_joint(j, -0.04), |q| v3(&q));
-        push(&mut out, &format!("{}::energy", v.name()), v.energy(j, -0.04), |e| vec![e.kinetic, e.potential]);
-        push(&mut out, &format!("{}::d1", v.name()), v.d1(&j.q, -0.04), |d| d.iter().copied().collect());
+        push(
+            &mut out,
+            &format!("{}::phi_d1_joint", v.name()),
+            v.phi_d1_joint(j, -0.04),
+            |q| v3(&q),
+        );
+        push(&mut out, &format!("{}::energy", v.name()), v.energy(j, -0.04), |e| {
+            vec![e.kinetic, e.potential]
+        });
+        push(&mut out, &format!("{}::d1", v.name()), v.d1(&j.q, -0.04), |d| {
+            d.iter().copied().collect()
+        });
     }
     out
 }
 
 /// Functions that returned Ok with a non-finite number.
 fn non_finite(out: &Outputs) -> Vec<String> {
-    out.iter().filter(|(_, r)| r.as_ref().is_ok_and(|v| !all_finite(v))).map(|(n, _)| n.clone()).collect()
+    out.iter()
+        .filter(|(_, r)| r.as_ref().is_ok_and(|v| !all_finite(v)))
+        .map(|(n, _)| n.clone())
+        .collect()
 }
 
 /// Whether the functions that share the assembly conditions all erred
 /// (with the same error) or all succeeded; `skip` names functions exempt
 /// (Singular estimates, functions with no assembly condition).
 fn assembles(out: &Outputs, skip: &[&str], at: &dyn std::fmt::Debug) -> bool {
-    let shared: Vec<&(String, Result<Vec<f64>, EvalError>)> =
-        out.iter().filter(|(n, _)| !skip.iter().any(|s| n.ends_with(s))).collect();
+    let shared: Vec<&(String, Result<Vec<f64>, EvalError>)> = out
+        .iter()
+        .filter(|(n, _)| !skip.iter().any(|s| n.ends_with(s)))
+        .collect();
     let errs: Vec<EvalError> = shared.iter().filter_map(|(_, r)| r.as_ref().err().copied()).collect();
-    assert!(errs.is_empty() || (errs.len() == shared.len() && errs.iter().all(|e| *e == errs[0])),
+    assert!(
+        errs.is_empty() || (errs.len() == shared.len() && errs.iter().all(|e| *e == errs[0])),
         "some functions err and others do not at {at:?}: {:?}",
-        shared.iter().map(|(n, r)| (n, r.as_ref().err())).collect::<Vec<_>>());
+        shared.iter().map(|(n, r)| (n, r.as_ref().err())).collect::<Vec<_>>()
+    );
     errs.is_empty()
 }
 
@@ -863,7 +1092,11 @@ fn every_ok_output_is_finite_over_a_wide_grid() {
             let m = dm(
                 Vector3::new(-1.0 + 0.01 * c % 3.0, lift, tilt),
                 Vector3::new(0.3 * (0.1 * c).sin(), 0.1 * (0.37 * c).cos(), 0.08 * (0.53 * c).sin()),
-                Vector3::new(0.2 * (0.21 * c).cos(), -0.05 * (0.41 * c).sin(), 0.04 * (0.61 * c).cos()),
+                Vector3::new(
+                    0.2 * (0.21 * c).cos(),
+                    -0.05 * (0.41 * c).sin(),
+                    0.04 * (0.61 * c).cos(),
+                ),
             );
             let out = drive_outputs(&m);
             if assembles(&out, &["phi_d2"], &m) {
@@ -958,9 +1191,13 @@ fn non_finite_leaks() -> Vec<String> {
 #[test]
 fn non_finite_inputs_are_errors_never_nan_outputs() {
     let leaks = non_finite_leaks();
-    assert!(leaks.is_empty(), "{} non-finite leaks:\n{}", leaks.len(), leaks.join("\n"));
+    assert!(
+        leaks.is_empty(),
+        "{} non-finite leaks:\n{}",
+        leaks.len(),
+        leaks.join("\n")
+    );
 }
-
 
 /// Transfer angles (Eqs. 9-13) against the angle at P between P->K and P->J
 /// measured on the generated points, and their rates against central differences.
@@ -1006,7 +1243,10 @@ fn transfer_angles_match_the_triangles_and_their_rates() {
             worst[2] = worst[2].max((gv[2] - fd_acc).abs());
         }
     }
-    eprintln!("transfer angles: angle {:.2e} rad, rate {:.2e} rad/s, acc {:.2e} rad/s^2", worst[0], worst[1], worst[2]);
+    eprintln!(
+        "transfer angles: angle {:.2e} rad, rate {:.2e} rad/s, acc {:.2e} rad/s^2",
+        worst[0], worst[1], worst[2]
+    );
     // Central differences with h = 1e-5 s: truncation ~h^2 |g'''| ~ 1e-10, rounding ~ eps/h ~ 1e-11.
     assert!(worst[0] <= 1e-12 && worst[1] <= 1e-8 && worst[2] <= 1e-8, "{worst:?}");
 }

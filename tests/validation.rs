@@ -8,9 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use linkgen::trajectory::{sample_times, tip_target};
-use linkgen::validation::{
-    self, IkError, InverseKinematics, Setup, ValidationConfig, ValidationError,
-};
+use linkgen::validation::{self, IkError, InverseKinematics, Setup, ValidationConfig, ValidationError};
 
 const SAMPLES: usize = 201;
 
@@ -66,11 +64,7 @@ fn ik_round_trip_reproduces_the_plan() {
         // The drive motion is drive_from_joint of the joint motion, and phi_k2 maps it back.
         let back = s.linkage.phi_k2(&smp.drive).unwrap();
         for k in 0..3 {
-            assert!(
-                (back.q[k] - smp.joint.q[k]).abs() < 1e-9,
-                "t={}: phi_k2 q[{k}]",
-                smp.t
-            );
+            assert!((back.q[k] - smp.joint.q[k]).abs() < 1e-9, "t={}: phi_k2 q[{k}]", smp.t);
             assert!(
                 (back.qd[k] - smp.joint.qd[k]).abs() < 1e-9,
                 "t={}: phi_k2 qd[{k}]",
@@ -102,9 +96,7 @@ fn ik_drive_derivatives_match_central_differences() {
     let c = config(&s);
     let ik = InverseKinematics::new(s.linkage, &s.spec).unwrap();
     let plan = ik.plan(c.zeta, c.t_max, c.attitude_peak);
-    let path = ik
-        .solve_path(&plan, &sample_times(plan.t_max, SAMPLES), || {})
-        .unwrap();
+    let path = ik.solve_path(&plan, &sample_times(plan.t_max, SAMPLES), || {}).unwrap();
     for &t in &[0.37, 1.5, 2.5, 4.9, 5.0, 6.25, 8.8, 9.6] {
         let near = path
             .iter()
@@ -155,21 +147,18 @@ fn kinematic_validation_error_is_below_1e_9_m() {
     assert_eq!(k.error_x.len(), SAMPLES);
     eprintln!(
         "tip error x avg {:.3e} max {:.3e}, y avg {:.3e} max {:.3e}; vel {:.3e}, acc {:.3e}, attitude {:.3e}",
-        k.stats_x.avg, k.stats_x.max, k.stats_y.avg, k.stats_y.max,
-        k.max_velocity_error, k.max_acceleration_error, k.max_attitude_error
+        k.stats_x.avg,
+        k.stats_x.max,
+        k.stats_y.avg,
+        k.stats_y.max,
+        k.max_velocity_error,
+        k.max_acceleration_error,
+        k.max_attitude_error
     );
     assert!(k.stats_x.max <= 1e-9, "x error {}", k.stats_x.max);
     assert!(k.stats_y.max <= 1e-9, "y error {}", k.stats_y.max);
-    assert!(
-        k.max_attitude_error <= 1e-9,
-        "attitude error {}",
-        k.max_attitude_error
-    );
-    assert!(
-        k.max_velocity_error <= 1e-9,
-        "velocity error {}",
-        k.max_velocity_error
-    );
+    assert!(k.max_attitude_error <= 1e-9, "attitude error {}", k.max_attitude_error);
+    assert!(k.max_velocity_error <= 1e-9, "velocity error {}", k.max_velocity_error);
     assert!(
         k.max_acceleration_error <= 1e-9,
         "acceleration error {}",
@@ -177,15 +166,8 @@ fn kinematic_validation_error_is_below_1e_9_m() {
     );
     // The path really moves (a constant path would pass the above trivially): the
     // cardioid's height is y − y0 = 2ζ + ζ s(1 − s), s = sin θ ∈ [−1, 1], so 9ζ/4 at s = 1/2.
-    let span = k
-        .calculated
-        .iter()
-        .map(|c| c[1])
-        .fold(f64::NEG_INFINITY, f64::max)
-        - k.calculated
-            .iter()
-            .map(|c| c[1])
-            .fold(f64::INFINITY, f64::min);
+    let span = k.calculated.iter().map(|c| c[1]).fold(f64::NEG_INFINITY, f64::max)
+        - k.calculated.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min);
     assert!(
         (span - 2.25 * v.config.zeta).abs() < 1e-3 * v.config.zeta,
         "y span {span}"
@@ -204,11 +186,7 @@ fn model_f_errors_are_below_1e_6_of_peak_force() {
             .variant("model_f")
             .expect("model_f is a variant of the default spec");
         assert_eq!(f.errors.len(), SAMPLES);
-        assert!(
-            run.peak_force >= v.config.xi * 0.99,
-            "peak {}",
-            run.peak_force
-        );
+        assert!(run.peak_force >= v.config.xi * 0.99, "peak {}", run.peak_force);
         for (k, s) in f.stats.iter().enumerate() {
             eprintln!(
                 "φ_R = {}: Model F force {k}: max error {:.3e} N, peak {:.1} N",
@@ -245,11 +223,7 @@ fn leaving_a_stroke_is_an_error_naming_cylinder_and_time() {
         panic!("expected a stroke error, got: {msg}");
     };
     eprintln!("{msg}");
-    assert!(s
-        .spec
-        .drive_cylinders()
-        .iter()
-        .any(|cy| &cy.name == cylinder));
+    assert!(s.spec.drive_cylinders().iter().any(|cy| &cy.name == cylinder));
     assert!(*length < *min || *length > *max);
     assert!(*t > 0.0 && *t <= c.t_max);
     assert!(msg.contains(cylinder.as_str()), "{msg}");
@@ -258,10 +232,7 @@ fn leaving_a_stroke_is_an_error_naming_cylinder_and_time() {
     // The samples before the failing one solve fine.
     let ik = InverseKinematics::new(s.linkage, &s.spec).unwrap();
     let plan = ik.plan(c.zeta, c.t_max, c.attitude_peak);
-    let before: Vec<f64> = sample_times(c.t_max, SAMPLES)
-        .into_iter()
-        .filter(|x| x < t)
-        .collect();
+    let before: Vec<f64> = sample_times(c.t_max, SAMPLES).into_iter().filter(|x| x < t).collect();
     assert!(!before.is_empty());
     ik.solve_path(&plan, &before, || {}).unwrap();
 }
@@ -293,9 +264,7 @@ fn cli_writes_report_csv_and_figures() {
         "{stdout}"
     );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for needle in [
-        "Table 1", "sin_pi_t", "ζ", "φ0", "samples", "Model N", "claim",
-    ] {
+    for needle in ["Table 1", "sin_pi_t", "ζ", "φ0", "samples", "Model N", "claim"] {
         assert!(report.contains(needle), "report.md lacks `{needle}`");
     }
     for csv in [
@@ -328,16 +297,10 @@ fn cli_writes_report_csv_and_figures() {
     }
     for f in &figures {
         let png = std::fs::read(out.join(format!("{f}.png"))).unwrap();
-        assert!(
-            png.starts_with(b"\x89PNG\r\n\x1a\n"),
-            "{f}.png is not a PNG"
-        );
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{f}.png is not a PNG");
         let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
         assert!(svg.contains("<svg"), "{f}.svg is not an SVG");
-        assert!(
-            report.contains(&format!("{f}.png")),
-            "report.md does not show {f}"
-        );
+        assert!(report.contains(&format!("{f}.png")), "report.md does not show {f}");
     }
 }
 
@@ -352,17 +315,12 @@ fn cli_errors_are_clear_and_non_zero() {
             .arg(dir.path().join("o"))
             .output()
             .unwrap();
-        (
-            o.status.code(),
-            String::from_utf8_lossy(&o.stderr).into_owned(),
-        )
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
     };
     let (code, err) = run(&["validate", "--spec", "/nonexistent/spec.toml"]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
-        err.contains("error:")
-            && err.contains("/nonexistent/spec.toml")
-            && !err.contains("panicked"),
+        err.contains("error:") && err.contains("/nonexistent/spec.toml") && !err.contains("panicked"),
         "{err}"
     );
 
@@ -377,13 +335,7 @@ fn cli_errors_are_clear_and_non_zero() {
     );
 
     let spec = spec_path();
-    let (code, err) = run(&[
-        "validate",
-        "--spec",
-        spec.to_str().unwrap(),
-        "--variants",
-        "model_x",
-    ]);
+    let (code, err) = run(&["validate", "--spec", spec.to_str().unwrap(), "--variants", "model_x"]);
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("model_x") && err.contains("model_n"), "{err}");
 
@@ -414,12 +366,17 @@ fn cli_errors_are_clear_and_non_zero() {
 #[test]
 fn a_spec_that_differs_from_the_compiled_one_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(spec_path()).unwrap().replacen("mass = 1600.0", "mass = 1900.0", 1);
+    let text = std::fs::read_to_string(spec_path())
+        .unwrap()
+        .replacen("mass = 1600.0", "mass = 1900.0", 1);
     let path = dir.path().join("reverse_six_bar.toml");
     std::fs::write(&path, text).unwrap();
-    let err = Setup::load(&path).err().expect("a changed spec must not load");
+    let err = Setup::load(&path).expect_err("a changed spec must not load");
     let msg = err.to_string();
-    assert!(msg.contains("differs from the one the compiled code was generated from"), "{msg}");
+    assert!(
+        msg.contains("differs from the one the compiled code was generated from"),
+        "{msg}"
+    );
     // The unchanged file, copied elsewhere, still loads.
     std::fs::copy(spec_path(), &path).unwrap();
     assert!(Setup::load(&path).is_ok());

@@ -53,7 +53,11 @@ pub fn bring_all(root: &Path, spec_dir: &Path, generated_dir: &Path, out_dir: &P
 }
 
 fn bring(root: &Path, spec: &Path, generated_dir: &Path, out_dir: &Path) -> Result<String, String> {
-    let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+    let name = spec
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or_default()
+        .to_string();
     let hash = input_hash(root, spec).map_err(|e| e.to_string())?;
     let committed = generated_dir.join(format!("{name}.rs"));
     let target = out_dir.join(format!("{name}.rs"));

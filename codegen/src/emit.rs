@@ -47,7 +47,11 @@ fn ty(v: &Value) -> Result<TokenStream, EmitError> {
 fn value(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
     let a = v.as_array().ok_or_else(|| EmitError::Ir(format!("bad value {v}")))?;
     let kind = a.first().and_then(Value::as_str).unwrap_or("");
-    let list = |i: usize| a.get(i).and_then(Value::as_array).ok_or_else(|| EmitError::Ir(format!("bad value {v}")));
+    let list = |i: usize| {
+        a.get(i)
+            .and_then(Value::as_array)
+            .ok_or_else(|| EmitError::Ir(format!("bad value {v}")))
+    };
     Ok(match kind {
         "f64" => emit(a.get(1).ok_or_else(|| EmitError::Ir("f64 of nothing".into()))?, ops)?,
         "vec" => {
@@ -79,7 +83,10 @@ fn value(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
             for f in list(2)? {
                 let fa = f.as_array().ok_or_else(|| EmitError::Ir("bad field".into()))?;
                 let fname = ident(fa.first().and_then(Value::as_str).unwrap_or(""))?;
-                let fv = value(fa.get(1).ok_or_else(|| EmitError::Ir("field without value".into()))?, ops)?;
+                let fv = value(
+                    fa.get(1).ok_or_else(|| EmitError::Ir("field without value".into()))?,
+                    ops,
+                )?;
                 fields.push(quote!(#fname: #fv));
             }
             quote!(#name { #(#fields),* })
@@ -136,7 +143,12 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
                 let e = emit(expr, &mut ops).map_err(ctx)?;
                 stmts.push(quote!(let #id = #e;));
             }
-            Stmt::Check { check, strict, kind, label } => {
+            Stmt::Check {
+                check,
+                strict,
+                kind,
+                label,
+            } => {
                 let id = ident(check).map_err(ctx)?;
                 let err = match kind.as_str() {
                     "triangle" => quote!(EvalError::NoAssembly { triangle: #label }),
@@ -144,7 +156,11 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
                     k => return Err(ctx(EmitError::Ir(format!("unknown check kind '{k}'")))),
                 };
                 // Written as !(x > 0) so that a NaN input fails the check too.
-                let cond = if *strict { quote!(!(#id > 0.0)) } else { quote!(!(#id >= 0.0)) };
+                let cond = if *strict {
+                    quote!(!(#id > 0.0))
+                } else {
+                    quote!(!(#id >= 0.0))
+                };
                 stmts.push(quote!(if #cond { return Err(#err); }));
             }
         }
@@ -156,7 +172,11 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
         " Operations: {} add, {} mul, {} div, {} sqrt, {} trig, {} inverse trig.",
         ops.add, ops.mul, ops.div, ops.sqrt, ops.trig, ops.inv_trig
     );
-    let (ret, v) = if f.fallible { (quote!(Result<#ret, EvalError>), quote!(Ok(#v))) } else { (ret, v) };
+    let (ret, v) = if f.fallible {
+        (quote!(Result<#ret, EvalError>), quote!(Ok(#v)))
+    } else {
+        (ret, v)
+    };
     let errors = if f.fallible {
         quote!(
             #[doc = ""]
@@ -207,7 +227,11 @@ fn structs(ir: &Ir) -> Result<TokenStream, EmitError> {
         let lookup = ["Points", "Poses", "BodyStates", "PointStates"];
         if lookup.contains(&s.name.as_str()) {
             let t = fty.unwrap_or(quote!(f64));
-            let spec_names: Vec<&String> = if s.name == "Points" || s.name == "PointStates" { ir.points.iter().collect() } else { ir.bodies.iter().collect() };
+            let spec_names: Vec<&String> = if s.name == "Points" || s.name == "PointStates" {
+                ir.points.iter().collect()
+            } else {
+                ir.bodies.iter().collect()
+            };
             let pairs = spec_names.iter().zip(arms.iter()).map(|(n, id)| {
                 let n = n.as_str();
                 quote!(#n => Some(self.#id))
@@ -265,7 +289,9 @@ fn number_value(v: &Value) -> Result<TokenStream, EmitError> {
 }
 
 fn find<'a>(fs: &'a [Function], name: &str) -> Result<&'a Function, EmitError> {
-    fs.iter().find(|f| f.name == name).ok_or_else(|| EmitError::Ir(format!("IR lacks function {name}")))
+    fs.iter()
+        .find(|f| f.name == name)
+        .ok_or_else(|| EmitError::Ir(format!("IR lacks function {name}")))
 }
 
 /// The whole module text for one linkage.
@@ -274,9 +300,20 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Res
         return Err(EmitError::Ir(format!("bad spec hash '{spec_hash}'")));
     }
     if ir.ir_version != IR_VERSION {
-        return Err(EmitError::Ir(format!("IR version {} (this emitter reads {IR_VERSION})", ir.ir_version)));
+        return Err(EmitError::Ir(format!(
+            "IR version {} (this emitter reads {IR_VERSION})",
+            ir.ir_version
+        )));
     }
-    for name in ["phi_k2", "tip", "drive_from_joint", "points", "poses", "joint_kinematics", "phi_k2_bodies"] {
+    for name in [
+        "phi_k2",
+        "tip",
+        "drive_from_joint",
+        "points",
+        "poses",
+        "joint_kinematics",
+        "phi_k2_bodies",
+    ] {
         find(&ir.functions, name)?;
     }
     let mut all_ops = Vec::new();
@@ -294,7 +331,14 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Res
     let mut variant_mods = TokenStream::new();
     let mut statics = Vec::new();
     for v in &ir.variants {
-        for name in ["d_matrices", "phi_d1", "phi_d1_joint", "phi_d2", "phi_d2_jacobian", "energy"] {
+        for name in [
+            "d_matrices",
+            "phi_d1",
+            "phi_d1_joint",
+            "phi_d2",
+            "phi_d2_jacobian",
+            "energy",
+        ] {
             find(&v.functions, name)?;
         }
         let m = ident(&v.name)?;
@@ -379,19 +423,34 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Res
             fn point_state(&self, j: &JointMotion, name: &str) -> Result<Option<PointState>, EvalError> { joint_kinematics(j).map(|k| k.points.get(name)) }
         }
     };
-    let file: syn::File = syn::parse2(tokens).map_err(|e| EmitError::Ir(format!("emitted tokens do not parse: {e}")))?;
+    let file: syn::File =
+        syn::parse2(tokens).map_err(|e| EmitError::Ir(format!("emitted tokens do not parse: {e}")))?;
     let body = prettyplease::unparse(&file);
     let mut header = String::new();
-    header.push_str(&format!("// @generated by linkgen-codegen {} from {spec_rel}. Do not edit by hand.\n", ir.generator_version));
-    header.push_str("// Regenerate with `cargo build`; accept into generated/ with `cargo insta test --accept` (README).\n");
+    header.push_str(&format!(
+        "// @generated by linkgen-codegen {} from {spec_rel}. Do not edit by hand.\n",
+        ir.generator_version
+    ));
+    header.push_str(
+        "// Regenerate with `cargo build`; accept into generated/ with `cargo insta test --accept` (README).\n",
+    );
     header.push_str(&format!("// linkgen-input-hash: {input_hash}\n"));
     header.push_str(&format!("// ir-version: {}\n", ir.ir_version));
     header.push_str("// Operation counts per function: add mul div sqrt trig inverse-trig (total)\n");
     for (n, o) in &all_ops {
         header.push_str(&format!(
             "//   {n:<28} {:>5} {:>5} {:>4} {:>3} {:>3} {:>3} ({})\n",
-            o.add, o.mul, o.div, o.sqrt, o.trig, o.inv_trig, o.total()
+            o.add,
+            o.mul,
+            o.div,
+            o.sqrt,
+            o.trig,
+            o.inv_trig,
+            o.total()
         ));
     }
-    Ok(Emitted { code: format!("{header}\n{body}"), ops: all_ops })
+    Ok(Emitted {
+        code: format!("{header}\n{body}"),
+        ops: all_ops,
+    })
 }

@@ -57,13 +57,19 @@ pub fn ident(name: &str) -> Result<Ident, EmitError> {
 
 /// A finite f64 literal from the IR's decimal text.
 pub fn literal(text: &str) -> Result<Literal, EmitError> {
-    let v: f64 = text.parse().map_err(|_| EmitError::Ir(format!("bad number '{text}'")))?;
+    let v: f64 = text
+        .parse()
+        .map_err(|_| EmitError::Ir(format!("bad number '{text}'")))?;
     if !v.is_finite() || v < 0.0 {
-        return Err(EmitError::Ir(format!("number '{text}' must be finite and non-negative")));
+        return Err(EmitError::Ir(format!(
+            "number '{text}' must be finite and non-negative"
+        )));
     }
     // Shortest round-trip text (`{:?}`: 0.1, 12000.0, 2e-12): always a valid
     // float literal, and the same on every machine.
-    format!("{v:?}").parse::<Literal>().map_err(|_| EmitError::Ir(format!("bad number '{text}'")))
+    format!("{v:?}")
+        .parse::<Literal>()
+        .map_err(|_| EmitError::Ir(format!("bad number '{text}'")))
 }
 
 fn wrap(e: (TokenStream, Prec), need: Prec) -> TokenStream {
@@ -76,8 +82,13 @@ fn wrap(e: (TokenStream, Prec), need: Prec) -> TokenStream {
 }
 
 fn items(v: &Value) -> Result<(&str, &[Value]), EmitError> {
-    let a = v.as_array().ok_or_else(|| EmitError::Ir(format!("expression is not a list: {v}")))?;
-    let op = a.first().and_then(Value::as_str).ok_or_else(|| EmitError::Ir(format!("expression has no operator: {v}")))?;
+    let a = v
+        .as_array()
+        .ok_or_else(|| EmitError::Ir(format!("expression is not a list: {v}")))?;
+    let op = a
+        .first()
+        .and_then(Value::as_str)
+        .ok_or_else(|| EmitError::Ir(format!("expression has no operator: {v}")))?;
     Ok((op, &a[1..]))
 }
 
@@ -88,7 +99,10 @@ pub fn emit(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
 
 fn node(v: &Value, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
     let (op, args) = items(v)?;
-    let arg = |i: usize| args.get(i).ok_or_else(|| EmitError::Ir(format!("'{op}' lacks operand {i}")));
+    let arg = |i: usize| {
+        args.get(i)
+            .ok_or_else(|| EmitError::Ir(format!("'{op}' lacks operand {i}")))
+    };
     Ok(match op {
         "num" => {
             let s = arg(0)?.as_str().ok_or_else(|| EmitError::Ir("num needs text".into()))?;
@@ -96,7 +110,9 @@ fn node(v: &Value, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError>
             (quote!(#l), Prec::Atom)
         }
         "var" => {
-            let s = arg(0)?.as_str().ok_or_else(|| EmitError::Ir("var needs a name".into()))?;
+            let s = arg(0)?
+                .as_str()
+                .ok_or_else(|| EmitError::Ir("var needs a name".into()))?;
             let id = ident(s)?;
             (quote!(#id), Prec::Atom)
         }
@@ -155,7 +171,10 @@ fn node(v: &Value, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError>
             }
         }
         "powi" => {
-            let n = arg(1)?.as_u64().filter(|n| (2..=16).contains(n)).ok_or_else(|| EmitError::Ir("powi needs 2..=16".into()))?;
+            let n = arg(1)?
+                .as_u64()
+                .filter(|n| (2..=16).contains(n))
+                .ok_or_else(|| EmitError::Ir("powi needs 2..=16".into()))?;
             let base = node(arg(0)?, ops)?;
             ops.mul += n as u32 - 1;
             if base.1 == Prec::Atom {
@@ -207,7 +226,11 @@ mod tests {
     #[test]
     fn subtraction_keeps_the_tree_shape() {
         // a - (b + c) must keep its parentheses; a + b*c needs none.
-        let (s, ops) = show(json!(["add", ["var", "a"], ["neg", ["add", ["var", "b"], ["var", "c"]]]]));
+        let (s, ops) = show(json!([
+            "add",
+            ["var", "a"],
+            ["neg", ["add", ["var", "b"], ["var", "c"]]]
+        ]));
         assert_eq!(s, "a - (b + c)");
         assert_eq!(ops.add, 2);
         let (s, _) = show(json!(["add", ["var", "a"], ["mul", ["var", "b"], ["var", "c"]]]));

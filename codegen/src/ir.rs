@@ -76,6 +76,15 @@ pub struct Bind {
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
 pub enum Stmt {
-    Let { #[serde(rename = "let")] name: String, expr: Value },
-    Check { check: String, strict: bool, kind: String, label: String },
+    Let {
+        #[serde(rename = "let")]
+        name: String,
+        expr: Value,
+    },
+    Check {
+        check: String,
+        strict: bool,
+        kind: String,
+        label: String,
+    },
 }

@@ -37,7 +37,10 @@ pub enum EmitError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> EmitError + '_ {
-    move |source| EmitError::Io { path: path.to_owned(), source }
+    move |source| EmitError::Io {
+        path: path.to_owned(),
+        source,
+    }
 }
 
 /// Everything the generator is made of, relative to the workspace root:
@@ -83,7 +86,10 @@ pub fn input_hash(root: &Path, spec: &Path) -> Result<String, EmitError> {
 
 /// The input hash recorded in a generated file's header, if any.
 pub fn header_hash(text: &str) -> Option<&str> {
-    text.lines().take(8).find_map(|l| l.strip_prefix("// linkgen-input-hash: ")).map(str::trim)
+    text.lines()
+        .take(8)
+        .find_map(|l| l.strip_prefix("// linkgen-input-hash: "))
+        .map(str::trim)
 }
 
 /// The output of one linkage's generation.
@@ -104,7 +110,14 @@ const INSTALL: &str = "install Python 3.11+ and SymPy: `pip install -r codegen/r
 (or set LINKGEN_PYTHON to an interpreter that has it)";
 
 /// Runs `derive.py` on a spec with the interpreter `python`, writing the IR to `ir_path`.
-pub fn run_derive(python: &str, root: &Path, spec: &Path, name: &str, hash: &str, ir_path: &Path) -> Result<(), EmitError> {
+pub fn run_derive(
+    python: &str,
+    root: &Path,
+    spec: &Path,
+    name: &str,
+    hash: &str,
+    ir_path: &Path,
+) -> Result<(), EmitError> {
     let script = root.join("codegen/derive.py");
     let out = Command::new(python)
         .arg(&script)
@@ -125,15 +138,22 @@ pub fn run_derive(python: &str, root: &Path, spec: &Path, name: &str, hash: &str
     }
     let stderr = String::from_utf8_lossy(&out.stderr);
     if stderr.contains("No module named 'sympy'") || stderr.contains("No module named 'tomllib'") {
-        return Err(EmitError::NoPython(format!("`{python}` lacks SymPy or tomllib: {INSTALL}")));
+        return Err(EmitError::NoPython(format!(
+            "`{python}` lacks SymPy or tomllib: {INSTALL}"
+        )));
     }
     if out.status.code() == Some(2) {
         let msg: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
         if !msg.is_empty() {
-            return Err(EmitError::Spec(msg.join("\n").trim_start_matches("error: ").to_string()));
+            return Err(EmitError::Spec(
+                msg.join("\n").trim_start_matches("error: ").to_string(),
+            ));
         }
     }
-    Err(EmitError::Spec(format!("derive.py failed on {}:\n{stderr}", spec.display())))
+    Err(EmitError::Spec(format!(
+        "derive.py failed on {}:\n{stderr}",
+        spec.display()
+    )))
 }
 
 /// Generates one linkage: derivation, IR, emitted module. `scratch` receives the IR file.
@@ -149,11 +169,22 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
     let ir_path = scratch.join(format!("{name}.ir.json"));
     run_derive(python, root, spec, &name, &hash, &ir_path)?;
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
-    let ir: ir::Ir = serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
-    let rel = spec.strip_prefix(root).unwrap_or(spec).to_string_lossy().replace('\\', "/");
+    let ir: ir::Ir =
+        serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
+    let rel = spec
+        .strip_prefix(root)
+        .unwrap_or(spec)
+        .to_string_lossy()
+        .replace('\\', "/");
     let spec_text = std::fs::read_to_string(spec).map_err(io(spec))?;
     let em = emit::module(&ir, &rel, &hash, &linkgen_spec::spec_hash(&spec_text))?;
-    Ok(Generated { name, code: em.code, ir: ir_text, hash, ops: em.ops })
+    Ok(Generated {
+        name,
+        code: em.code,
+        ir: ir_text,
+        hash,
+        ops: em.ops,
+    })
 }
 
 /// The review summary snapshotted by insta: the header (operation counts),

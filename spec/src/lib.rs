@@ -240,18 +240,30 @@ pub enum SpecError {
     #[error("{path}: {source}")]
     Parse { path: PathBuf, source: toml::de::Error },
     #[error("{path}: {entry}: {reason}")]
-    Invalid { path: PathBuf, entry: String, reason: String },
+    Invalid {
+        path: PathBuf,
+        entry: String,
+        reason: String,
+    },
 }
 
 impl Spec {
     /// Reads and parses a spec file.
     pub fn from_path(path: &Path) -> Result<Spec, SpecError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| SpecError::Io { path: path.to_owned(), source })?;
-        let mut spec: Spec =
-            toml::from_str(&text).map_err(|source| SpecError::Parse { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let mut spec: Spec = toml::from_str(&text).map_err(|source| SpecError::Parse {
+            path: path.to_owned(),
+            source,
+        })?;
         spec.source_hash = spec_hash(&text);
-        spec.check().map_err(|(entry, reason)| SpecError::Invalid { path: path.to_owned(), entry, reason })?;
+        spec.check().map_err(|(entry, reason)| SpecError::Invalid {
+            path: path.to_owned(),
+            entry,
+            reason,
+        })?;
         Ok(spec)
     }
 
@@ -343,7 +355,9 @@ mod tests {
     #[test]
     fn unknown_body_is_named() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/reverse_six_bar.toml");
-        let text = std::fs::read_to_string(&path).unwrap().replace("on = \"rocker\"", "on = \"rockr\"");
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("on = \"rocker\"", "on = \"rockr\"");
         let spec: Spec = toml::from_str(&text).unwrap();
         let (entry, reason) = spec.check().unwrap_err();
         assert_eq!(entry, "point.B1");

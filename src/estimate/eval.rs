@@ -107,7 +107,12 @@ pub struct Evaluation {
 
 impl Evaluation {
     pub fn failed(status: Status) -> Self {
-        Evaluation { status, estimate: None, jacobian: None, sd: None }
+        Evaluation {
+            status,
+            estimate: None,
+            jacobian: None,
+            sd: None,
+        }
     }
 }
 
@@ -186,7 +191,12 @@ pub fn evaluate(
         None => match variant.phi_d2(m, &fv, phi_r, phi0) {
             Err(e) => Evaluation::failed(eval_error(e)),
             Ok(e) if !finite_estimate(&e) => Evaluation::failed(Status::Singular),
-            Ok(e) => Evaluation { status: Status::Ok, estimate: Some(e), jacobian: None, sd: None },
+            Ok(e) => Evaluation {
+                status: Status::Ok,
+                estimate: Some(e),
+                jacobian: None,
+                sd: None,
+            },
         },
         Some(cov) => match variant.phi_d2_jacobian(m, &fv, phi_r, phi0) {
             Err(e) => Evaluation::failed(eval_error(e)),
@@ -199,7 +209,12 @@ pub fn evaluate(
                 if !sd.iter().all(|x| x.is_finite()) {
                     return Evaluation::failed(Status::Singular);
                 }
-                Evaluation { status: Status::Ok, estimate: Some(ej.estimate), jacobian: Some(ej.jacobian), sd: Some(sd) }
+                Evaluation {
+                    status: Status::Ok,
+                    estimate: Some(ej.estimate),
+                    jacobian: Some(ej.jacobian),
+                    sd: Some(sd),
+                }
             }
         },
     }

@@ -16,8 +16,11 @@ pub const P_TILT_ROD: &str = "p_tilt_rod";
 pub const PHI0: &str = "phi0";
 pub const PHI_R: &str = "phi_r";
 /// (first, second) derivative column names per drive channel (s_v, l_lift, l_tilt).
-pub const DERIVATIVES: [[&str; 2]; 3] =
-    [["s_v_dot", "s_v_ddot"], ["l_lift_dot", "l_lift_ddot"], ["l_tilt_dot", "l_tilt_ddot"]];
+pub const DERIVATIVES: [[&str; 2]; 3] = [
+    ["s_v_dot", "s_v_ddot"],
+    ["l_lift_dot", "l_lift_ddot"],
+    ["l_tilt_dot", "l_tilt_ddot"],
+];
 const PRESSURES: [[&str; 2]; 2] = [[P_LIFT_HEAD, P_LIFT_ROD], [P_TILT_HEAD, P_TILT_ROD]];
 
 /// How the vehicle's travel is logged.
@@ -117,7 +120,10 @@ impl Layout {
             } else {
                 for (n, f) in [F_LIFT, F_TILT].iter().zip(fl) {
                     if f.is_none() {
-                        missing.push(format!("{n} (or the four pressures {})", PRESSURES.iter().flatten().copied().collect::<Vec<_>>().join(", ")));
+                        missing.push(format!(
+                            "{n} (or the four pressures {})",
+                            PRESSURES.iter().flatten().copied().collect::<Vec<_>>().join(", ")
+                        ));
                     }
                 }
             }
@@ -144,7 +150,11 @@ impl Layout {
             }
         }
         if !missing.is_empty() {
-            return Err(LayoutError { missing, present: headers, detail });
+            return Err(LayoutError {
+                missing,
+                present: headers,
+                detail,
+            });
         }
         Ok(Layout {
             t: t.unwrap_or(0),
@@ -175,7 +185,9 @@ pub struct Areas {
 impl Areas {
     pub fn from_spec(spec: &linkgen_spec::Spec) -> Option<Self> {
         let c = spec.drive_cylinders();
-        (c.len() == 2).then(|| Areas { a: [[c[0].head_area(), c[0].rod_area()], [c[1].head_area(), c[1].rod_area()]] })
+        (c.len() == 2).then(|| Areas {
+            a: [[c[0].head_area(), c[0].rod_area()], [c[1].head_area(), c[1].rod_area()]],
+        })
     }
 
     /// F = p_head A_head − p_rod A_rod, N (pressures in Pa).
@@ -215,8 +227,25 @@ pub struct Row {
 /// Column names by role, for messages (static, so statuses stay `Copy`).
 fn column_name(layout: &Layout, idx: usize) -> &'static str {
     const ALL: [&str; 19] = [
-        T, S_V, V_VEHICLE, L_LIFT, L_TILT, F_LIFT, F_TILT, P_LIFT_HEAD, P_LIFT_ROD, P_TILT_HEAD, P_TILT_ROD, PHI0, PHI_R,
-        "s_v_dot", "s_v_ddot", "l_lift_dot", "l_lift_ddot", "l_tilt_dot", "l_tilt_ddot",
+        T,
+        S_V,
+        V_VEHICLE,
+        L_LIFT,
+        L_TILT,
+        F_LIFT,
+        F_TILT,
+        P_LIFT_HEAD,
+        P_LIFT_ROD,
+        P_TILT_HEAD,
+        P_TILT_ROD,
+        PHI0,
+        PHI_R,
+        "s_v_dot",
+        "s_v_ddot",
+        "l_lift_dot",
+        "l_lift_ddot",
+        "l_tilt_dot",
+        "l_tilt_ddot",
     ];
     let h = layout.headers.get(idx).map(String::as_str).unwrap_or("");
     ALL.iter().copied().find(|n| *n == h).unwrap_or("?")
@@ -246,14 +275,31 @@ impl Layout {
     }
 
     fn cell_error(&self, rec: &ByteRecord, idx: usize) -> CellError {
-        let value = rec.get(idx).map(|b| String::from_utf8_lossy(b).into_owned()).unwrap_or_default();
-        CellError { column: column_name(self, idx), value }
+        let value = rec
+            .get(idx)
+            .map(|b| String::from_utf8_lossy(b).into_owned())
+            .unwrap_or_default();
+        CellError {
+            column: column_name(self, idx),
+            value,
+        }
     }
 
     /// Every other cell of the row (`s` is left 0: the travel integral is the filter's).
-    pub fn values(&self, rec: &ByteRecord, t: f64, line: u64, areas: &Areas, d: &RowDefaults) -> Result<Row, CellError> {
+    pub fn values(
+        &self,
+        rec: &ByteRecord,
+        t: f64,
+        line: u64,
+        areas: &Areas,
+        d: &RowDefaults,
+    ) -> Result<Row, CellError> {
         let get = |idx: usize| cell(rec, idx).ok_or_else(|| self.cell_error(rec, idx));
-        let mut r = Row { line, t, ..Row::default() };
+        let mut r = Row {
+            line,
+            t,
+            ..Row::default()
+        };
         r.y[0] = match self.travel {
             Travel::Position(i) | Travel::Velocity(i) => get(i)?,
         };

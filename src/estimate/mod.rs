@@ -14,7 +14,11 @@
 
 // Numeric kernels index several arrays by one loop variable, and `!(x > y)`
 // comparisons are deliberate: they are true for NaN.
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, clippy::manual_is_multiple_of)]
+#![allow(
+    clippy::needless_range_loop,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::manual_is_multiple_of
+)]
 
 pub mod eval;
 pub mod input;
@@ -50,27 +54,65 @@ pub enum EstimateError {
     #[error(transparent)]
     Spec(#[from] linkgen_spec::SpecError),
     #[error("no compiled linkage is named `{stem}` (the spec file's stem, from `{}`); compiled: {available}", path.display())]
-    LinkageNotCompiled { stem: String, path: PathBuf, available: String },
+    LinkageNotCompiled {
+        stem: String,
+        path: PathBuf,
+        available: String,
+    },
     #[error("linkage `{linkage}` has no variant `{name}`; variants: {available}")]
-    UnknownVariant { linkage: String, name: String, available: String },
+    UnknownVariant {
+        linkage: String,
+        name: String,
+        available: String,
+    },
     #[error("{0}")]
     Args(String),
     #[error("{action} `{}`: {source}", path.display())]
-    Io { action: &'static str, path: PathBuf, #[source] source: std::io::Error },
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("`{}`: {source}", path.display())]
-    Csv { path: PathBuf, #[source] source: csv::Error },
+    Csv {
+        path: PathBuf,
+        #[source]
+        source: csv::Error,
+    },
     #[error("`{}` is empty: expected a header line naming the columns (t, s_v or v_vehicle, l_lift, l_tilt, f_lift and f_tilt or the four pressures; see docs/estimate.md)", path.display())]
     Empty { path: PathBuf },
     #[error("`{}` has a header but no data rows", path.display())]
     NoRows { path: PathBuf },
     #[error("`{}`: missing column(s): {}{}; columns present: {}", path.display(), missing.join(", "), detail.as_deref().map(|d| format!(" ({d})")).unwrap_or_default(), present.join(", "))]
-    MissingColumns { path: PathBuf, missing: Vec<String>, present: Vec<String>, detail: Option<String> },
+    MissingColumns {
+        path: PathBuf,
+        missing: Vec<String>,
+        present: Vec<String>,
+        detail: Option<String>,
+    },
     #[error("`{}` line {line}, column `{column}`: `{value}` is not a finite number", path.display())]
-    BadCell { path: PathBuf, line: u64, column: String, value: String },
+    BadCell {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        value: String,
+    },
     #[error("`{}` line {line}: time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}", path.display())]
-    TimeBackwards { path: PathBuf, line: u64, t: f64, prev_t: f64, prev_line: u64 },
+    TimeBackwards {
+        path: PathBuf,
+        line: u64,
+        t: f64,
+        prev_t: f64,
+        prev_line: u64,
+    },
     #[error("`{}` line {line}: {found} fields, but the header has {expected}", path.display())]
-    FieldCount { path: PathBuf, line: u64, found: usize, expected: usize },
+    FieldCount {
+        path: PathBuf,
+        line: u64,
+        found: usize,
+        expected: usize,
+    },
 }
 
 pub use crate::trajectory::parse_angle;
@@ -180,11 +222,18 @@ impl Session {
     pub fn new(args: &LogArgs) -> Result<Self, EstimateError> {
         let spec_path = args.spec.clone().unwrap_or_else(default_spec_path);
         let spec = linkgen_spec::Spec::from_path(&spec_path)?;
-        let stem = spec_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let stem = spec_path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let linkage = crate::generated::linkage(&stem).ok_or_else(|| EstimateError::LinkageNotCompiled {
             stem: stem.clone(),
             path: spec_path.clone(),
-            available: crate::generated::LINKAGES.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
+            available: crate::generated::LINKAGES
+                .iter()
+                .map(|l| l.name())
+                .collect::<Vec<_>>()
+                .join(", "),
         })?;
         if spec.source_hash != linkage.spec_hash() {
             return Err(EstimateError::Args(format!(
@@ -194,18 +243,34 @@ impl Session {
                 linkage.name()
             )));
         }
-        let variant = linkage.variants().iter().copied().find(|v| v.name() == args.variant).ok_or_else(|| {
-            EstimateError::UnknownVariant {
+        let variant = linkage
+            .variants()
+            .iter()
+            .copied()
+            .find(|v| v.name() == args.variant)
+            .ok_or_else(|| EstimateError::UnknownVariant {
                 linkage: linkage.name().into(),
                 name: args.variant.clone(),
-                available: linkage.variants().iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
-            }
-        })?;
-        let bad_spec = || EstimateError::Args(format!("`{}`: the drive needs exactly two cylinders", spec_path.display()));
+                available: linkage
+                    .variants()
+                    .iter()
+                    .map(|v| v.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let bad_spec = || {
+            EstimateError::Args(format!(
+                "`{}`: the drive needs exactly two cylinders",
+                spec_path.display()
+            ))
+        };
         let strokes = Strokes::from_spec(&spec).ok_or_else(bad_spec)?;
         let areas = Areas::from_spec(&spec).ok_or_else(bad_spec)?;
         if args.order != 2 && args.order != 3 {
-            return Err(EstimateError::Args(format!("--order must be 2 or 3, got {}", args.order)));
+            return Err(EstimateError::Args(format!(
+                "--order must be 2 or 3, got {}",
+                args.order
+            )));
         }
         if args.window % 2 == 0 || args.window < args.order + 1 || args.window > 2001 {
             return Err(EstimateError::Args(format!(
@@ -235,9 +300,17 @@ pub(crate) struct Rejects {
 
 impl Rejects {
     fn create(tmp: &Path) -> Result<Self, EstimateError> {
-        let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
+        let f = File::create(tmp).map_err(|source| EstimateError::Io {
+            action: "creating",
+            path: tmp.into(),
+            source,
+        })?;
         let mut wtr = csv::Writer::from_writer(BufWriter::new(f));
-        wtr.write_record(["line", "reason"]).map_err(|source| EstimateError::Csv { path: tmp.into(), source })?;
+        wtr.write_record(["line", "reason"])
+            .map_err(|source| EstimateError::Csv {
+                path: tmp.into(),
+                source,
+            })?;
         Ok(Rejects { wtr, count: 0 })
     }
     fn push(&mut self, line: u64, reason: &str) -> Result<(), csv::Error> {
@@ -250,7 +323,11 @@ impl Rejects {
             path: tmp.into(),
             source: std::io::Error::other(e.to_string()),
         })?;
-        w.flush().map_err(|source| EstimateError::Io { action: "writing", path: tmp.into(), source })
+        w.flush().map_err(|source| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source,
+        })
     }
 }
 
@@ -278,7 +355,11 @@ pub(crate) fn process(
     mut rejects: Option<&mut Rejects>,
 ) -> Result<ReadStats, EstimateError> {
     let path = &args.input;
-    let file = File::open(path).map_err(|source| EstimateError::Io { action: "opening", path: path.clone(), source })?;
+    let file = File::open(path).map_err(|source| EstimateError::Io {
+        action: "opening",
+        path: path.clone(),
+        source,
+    })?;
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
     if size == 0 {
         return Err(EstimateError::Empty { path: path.clone() });
@@ -288,7 +369,10 @@ pub(crate) fn process(
         .flexible(true)
         .buffer_capacity(1 << 16)
         .from_reader(BufReader::with_capacity(1 << 16, file));
-    let csv_err = |source| EstimateError::Csv { path: path.clone(), source };
+    let csv_err = |source| EstimateError::Csv {
+        path: path.clone(),
+        source,
+    };
     let headers = rdr.headers().map_err(csv_err)?.clone();
     if headers.iter().all(|h| h.trim().is_empty()) {
         return Err(EstimateError::Empty { path: path.clone() });
@@ -303,10 +387,14 @@ pub(crate) fn process(
     let pressures = matches!(layout.forces, input::Forces::Pressures(_));
     let pressure_scale = if args.bar { 1e5 } else { 1.0 };
     if args.sigma_force.is_some() && pressures {
-        return Err(EstimateError::Args("--sigma-force applies to force columns; this log has pressures: use --sigma-pressure".into()));
+        return Err(EstimateError::Args(
+            "--sigma-force applies to force columns; this log has pressures: use --sigma-pressure".into(),
+        ));
     }
     if args.sigma_pressure.is_some() && !pressures {
-        return Err(EstimateError::Args("--sigma-pressure applies to pressure columns; this log has forces: use --sigma-force".into()));
+        return Err(EstimateError::Args(
+            "--sigma-pressure applies to pressure columns; this log has forces: use --sigma-force".into(),
+        ));
     }
     let phi_r = match (layout.phi_r, args.phi_r, s.phi_r_default) {
         _ if weigh_mode => 0.0, // replaced per row by the direction of gravity
@@ -329,14 +417,27 @@ pub(crate) fn process(
     if layout.phi0.is_some() && args.phi0.is_some() {
         notes.push("--phi0 ignored: the log has a `phi0` column".into());
     }
-    let defaults = RowDefaults { phi0: args.phi0.unwrap_or(0.0), phi_r, pressure_scale };
-    let any_noise = [args.sigma_length, args.sigma_pressure, args.sigma_force, args.sigma_sv, args.sigma_phi0]
-        .iter()
-        .any(|x| x.is_some());
+    let defaults = RowDefaults {
+        phi0: args.phi0.unwrap_or(0.0),
+        phi_r,
+        pressure_scale,
+    };
+    let any_noise = [
+        args.sigma_length,
+        args.sigma_pressure,
+        args.sigma_force,
+        args.sigma_sv,
+        args.sigma_phi0,
+    ]
+    .iter()
+    .any(|x| x.is_some());
     let noise = any_noise.then(|| {
         let sl = args.sigma_length.unwrap_or(0.0);
         let force = match args.sigma_pressure {
-            Some(sp) => [s.areas.force_sd(0, sp * pressure_scale), s.areas.force_sd(1, sp * pressure_scale)],
+            Some(sp) => [
+                s.areas.force_sd(0, sp * pressure_scale),
+                s.areas.force_sd(1, sp * pressure_scale),
+            ],
             None => [args.sigma_force.unwrap_or(0.0); 2],
         };
         NoiseSd {
@@ -349,12 +450,20 @@ pub(crate) fn process(
     let cfg = FilterConfig {
         window: args.window,
         order: args.order,
-        given: [layout.given[0].is_some(), layout.given[1].is_some(), layout.given[2].is_some()],
+        given: [
+            layout.given[0].is_some(),
+            layout.given[1].is_some(),
+            layout.given[2].is_some(),
+        ],
         travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
         noise,
     };
-    let filtered: Vec<&'static str> =
-        ["s_v", "l_lift", "l_tilt"].iter().zip(cfg.given).filter(|(_, g)| !g).map(|(n, _)| *n).collect();
+    let filtered: Vec<&'static str> = ["s_v", "l_lift", "l_tilt"]
+        .iter()
+        .zip(cfg.given)
+        .filter(|(_, g)| !g)
+        .map(|(n, _)| *n)
+        .collect();
     let mut engine = Engine::new(s.variant, s.strokes.clone(), cfg)?;
 
     let mut rdr = rdr;
@@ -373,7 +482,14 @@ pub(crate) fn process(
     // The reader thread parses and checks lines into batches; this thread runs
     // the filter, Phi_d2 and the sink. Memory: a few batches in flight.
     let keep_going = rejects.is_some();
-    let ctx = ReadCtx { path, layout: &layout, areas: &s.areas, defaults, keep_going, weigh_mode };
+    let ctx = ReadCtx {
+        path,
+        layout: &layout,
+        areas: &s.areas,
+        defaults,
+        keep_going,
+        weigh_mode,
+    };
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
     let pb_ref = pb.as_ref();
     let lines = std::thread::scope(|scope| -> Result<u64, EstimateError> {
@@ -390,7 +506,8 @@ pub(crate) fn process(
                         }
                         Parsed::BadCell { line, t, column, value } => {
                             if let Some(r) = rejects.as_deref_mut() {
-                                r.push(line, &format!("column `{column}`: `{value}` is not a finite number")).map_err(csv_err)?;
+                                r.push(line, &format!("column `{column}`: `{value}` is not a finite number"))
+                                    .map_err(csv_err)?;
                             }
                             engine.push_bad(line, t, Status::BadInput(column), sink)?;
                         }
@@ -401,7 +518,9 @@ pub(crate) fn process(
         })();
         // On an early stop the receiver is dropped here, so the reader stops too.
         drop(rx);
-        let lines = reader.join().map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
+        let lines = reader
+            .join()
+            .map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
         consumed?;
         Ok(lines)
     })?;
@@ -426,9 +545,17 @@ pub(crate) fn process(
 enum Parsed {
     Good(input::Row),
     /// A usable time but an unusable cell (--keep-going): a `bad_input` row.
-    BadCell { line: u64, t: f64, column: &'static str, value: String },
+    BadCell {
+        line: u64,
+        t: f64,
+        column: &'static str,
+        value: String,
+    },
     /// A line without a usable time (--keep-going): only in the rejects file.
-    Reject { line: u64, reason: String },
+    Reject {
+        line: u64,
+        reason: String,
+    },
 }
 
 struct ReadCtx<'a> {
@@ -469,10 +596,18 @@ fn read_lines<R: std::io::Read>(
                 match e.position() {
                     Some(p) if c.keep_going => {
                         lines += 1;
-                        batch.push(Parsed::Reject { line: p.line(), reason: format!("unreadable record: {e}") });
+                        batch.push(Parsed::Reject {
+                            line: p.line(),
+                            reason: format!("unreadable record: {e}"),
+                        });
                         continue;
                     }
-                    _ => return fail(EstimateError::Csv { path: path.into(), source: e }),
+                    _ => {
+                        return fail(EstimateError::Csv {
+                            path: path.into(),
+                            source: e,
+                        })
+                    }
                 }
             }
         }
@@ -480,53 +615,78 @@ fn read_lines<R: std::io::Read>(
         let line = rec.position().map(|p| p.line()).unwrap_or(lines + 1);
         if rec.len() != n_fields {
             if c.keep_going {
-                batch.push(Parsed::Reject { line, reason: format!("{} fields, the header has {n_fields}", rec.len()) });
+                batch.push(Parsed::Reject {
+                    line,
+                    reason: format!("{} fields, the header has {n_fields}", rec.len()),
+                });
             } else {
-                return fail(EstimateError::FieldCount { path: path.into(), line, found: rec.len(), expected: n_fields });
+                return fail(EstimateError::FieldCount {
+                    path: path.into(),
+                    line,
+                    found: rec.len(),
+                    expected: n_fields,
+                });
             }
         } else {
             match c.layout.time(&rec) {
                 Err(e) => {
                     if c.keep_going {
-                        batch.push(Parsed::Reject { line, reason: format!("column `t`: `{}` is not a finite number", e.value) });
+                        batch.push(Parsed::Reject {
+                            line,
+                            reason: format!("column `t`: `{}` is not a finite number", e.value),
+                        });
                     } else {
                         return fail(bad_cell(path, line, &e));
                     }
                 }
-                Ok(t) => match last_t {
-                    Some((prev_t, prev_line)) if !(t > prev_t) => {
-                        if c.keep_going {
-                            batch.push(Parsed::Reject {
+                Ok(t) => {
+                    match last_t {
+                        Some((prev_t, prev_line)) if !(t > prev_t) => {
+                            if c.keep_going {
+                                batch.push(Parsed::Reject {
                                 line,
                                 reason: format!("time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}"),
                             });
-                        } else {
-                            return fail(EstimateError::TimeBackwards { path: path.into(), line, t, prev_t, prev_line });
+                            } else {
+                                return fail(EstimateError::TimeBackwards {
+                                    path: path.into(),
+                                    line,
+                                    t,
+                                    prev_t,
+                                    prev_line,
+                                });
+                            }
                         }
-                    }
-                    _ => {
-                        last_t = Some((t, line));
-                        match c.layout.values(&rec, t, line, c.areas, &c.defaults) {
-                            Ok(mut row) => {
-                                if c.weigh_mode {
-                                    row.phi_r = weigh::gravity_direction(row.phi0);
+                        _ => {
+                            last_t = Some((t, line));
+                            match c.layout.values(&rec, t, line, c.areas, &c.defaults) {
+                                Ok(mut row) => {
+                                    if c.weigh_mode {
+                                        row.phi_r = weigh::gravity_direction(row.phi0);
+                                    }
+                                    batch.push(Parsed::Good(row));
                                 }
-                                batch.push(Parsed::Good(row));
+                                Err(e) if c.keep_going => batch.push(Parsed::BadCell {
+                                    line,
+                                    t,
+                                    column: e.column,
+                                    value: e.value,
+                                }),
+                                Err(e) => return fail(bad_cell(path, line, &e)),
                             }
-                            Err(e) if c.keep_going => {
-                                batch.push(Parsed::BadCell { line, t, column: e.column, value: e.value })
-                            }
-                            Err(e) => return fail(bad_cell(path, line, &e)),
                         }
                     }
-                },
+                }
             }
         }
         if batch.len() == BATCH {
             if let Some(pb) = pb {
                 pb.set_position(rdr.position().byte());
             }
-            if tx.send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)))).is_err() {
+            if tx
+                .send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))))
+                .is_err()
+            {
                 return lines; // the consumer stopped
             }
         }
@@ -538,7 +698,12 @@ fn read_lines<R: std::io::Read>(
 }
 
 fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {
-    EstimateError::BadCell { path: path.into(), line, column: e.column.to_string(), value: e.value.clone() }
+    EstimateError::BadCell {
+        path: path.into(),
+        line,
+        column: e.column.to_string(),
+        value: e.value.clone(),
+    }
 }
 
 /// A unique hidden sibling of `path` for writing before the rename.
@@ -546,7 +711,10 @@ pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let name = path
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
     path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
 }
 
@@ -565,7 +733,11 @@ pub(crate) fn with_outputs<T>(
     body: impl FnOnce(&Path, Option<&mut Rejects>) -> Result<T, EstimateError>,
 ) -> Result<T, EstimateError> {
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| EstimateError::Io { action: "creating folder", path: dir.into(), source })?;
+        std::fs::create_dir_all(dir).map_err(|source| EstimateError::Io {
+            action: "creating folder",
+            path: dir.into(),
+            source,
+        })?;
     }
     let tmp = temp_sibling(output);
     let rpath = rejects_path(output);
@@ -575,13 +747,25 @@ pub(crate) fn with_outputs<T>(
         let _ = std::fs::remove_file(&rtmp);
     };
     let result = (|| {
-        let mut rejects = if keep_going { Some(Rejects::create(&rtmp)?) } else { None };
+        let mut rejects = if keep_going {
+            Some(Rejects::create(&rtmp)?)
+        } else {
+            None
+        };
         let v = body(&tmp, rejects.as_mut())?;
         if let Some(r) = rejects {
             r.finish(&rtmp)?;
-            std::fs::rename(&rtmp, &rpath).map_err(|source| EstimateError::Io { action: "renaming into", path: rpath.clone(), source })?;
+            std::fs::rename(&rtmp, &rpath).map_err(|source| EstimateError::Io {
+                action: "renaming into",
+                path: rpath.clone(),
+                source,
+            })?;
         }
-        std::fs::rename(&tmp, output).map_err(|source| EstimateError::Io { action: "renaming into", path: output.into(), source })?;
+        std::fs::rename(&tmp, output).map_err(|source| EstimateError::Io {
+            action: "renaming into",
+            path: output.into(),
+            source,
+        })?;
         Ok(v)
     })();
     if result.is_err() {
@@ -634,7 +818,13 @@ pub struct Summary {
 
 impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "estimate: {} / {} on `{}`", self.linkage, self.variant, self.input.display())?;
+        writeln!(
+            f,
+            "estimate: {} / {} on `{}`",
+            self.linkage,
+            self.variant,
+            self.input.display()
+        )?;
         writeln!(
             f,
             "  {} lines read, {} rows written to `{}`{}",
@@ -667,12 +857,21 @@ impl fmt::Display for Summary {
             )?;
         }
         if let Some(r) = &self.rejects {
-            writeln!(f, "  {} lines rejected, listed in `{}`", self.read.rejected, r.display())?;
+            writeln!(
+                f,
+                "  {} lines rejected, listed in `{}`",
+                self.read.rejected,
+                r.display()
+            )?;
         }
         for n in &self.read.notes {
             writeln!(f, "  note: {n}")?;
         }
-        let rate = if self.seconds > 0.0 { self.read.lines as f64 / self.seconds } else { 0.0 };
+        let rate = if self.seconds > 0.0 {
+            self.read.lines as f64 / self.seconds
+        } else {
+            0.0
+        };
         write!(f, "  {:.2} s ({:.0} rows/s)", self.seconds, rate)
     }
 }
@@ -701,10 +900,24 @@ impl<W: Write> CsvSink<W> {
             h.extend(["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
         }
         wtr.write_record(&h)?;
-        Ok(CsvSink { wtr, rec: ByteRecord::new(), buf: ryu::Buffer::new(), with_sd, counts: StatusCounts::default(), rows: 0, status_buf: String::new() })
+        Ok(CsvSink {
+            wtr,
+            rec: ByteRecord::new(),
+            buf: ryu::Buffer::new(),
+            with_sd,
+            counts: StatusCounts::default(),
+            rows: 0,
+            status_buf: String::new(),
+        })
     }
 
-    fn write(&mut self, t: f64, status: &Status, est: Option<[f64; 4]>, sd: Option<[f64; 4]>) -> Result<(), csv::Error> {
+    fn write(
+        &mut self,
+        t: f64,
+        status: &Status,
+        est: Option<[f64; 4]>,
+        sd: Option<[f64; 4]>,
+    ) -> Result<(), csv::Error> {
         use std::fmt::Write as _;
         self.rec.clear();
         push_f64(&mut self.rec, &mut self.buf, t);
@@ -750,7 +963,9 @@ impl ChannelSink {
     fn send(&mut self) -> Result<(), EstimateError> {
         let b = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
         // A closed channel means the writer failed; its error is reported instead.
-        self.tx.send(b).map_err(|_| EstimateError::Args("the output writer stopped".into()))
+        self.tx
+            .send(b)
+            .map_err(|_| EstimateError::Args("the output writer stopped".into()))
     }
 }
 
@@ -760,10 +975,18 @@ impl Sink for ChannelSink {
             Item::Good(e) => OutRec {
                 t: e.row.t,
                 status: e.eval.status,
-                est: e.eval.estimate.map(|x| [x.f_vehicle, x.f_buck_x0, x.f_buck_y0, x.m_buck3]),
+                est: e
+                    .eval
+                    .estimate
+                    .map(|x| [x.f_vehicle, x.f_buck_x0, x.f_buck_y0, x.m_buck3]),
                 sd: e.eval.sd,
             },
-            Item::Bad { t, status, .. } => OutRec { t, status, est: None, sd: None },
+            Item::Bad { t, status, .. } => OutRec {
+                t,
+                status,
+                est: None,
+                sd: None,
+            },
         };
         self.batch.push(r);
         if self.batch.len() == BATCH {
@@ -774,9 +997,20 @@ impl Sink for ChannelSink {
 }
 
 /// The writer thread: formats and writes every row, then flushes and syncs.
-fn write_output(tmp: &Path, with_sd: bool, rx: std::sync::mpsc::Receiver<Vec<OutRec>>) -> Result<(u64, StatusCounts), EstimateError> {
-    let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
-    let csv_err = |source| EstimateError::Csv { path: tmp.into(), source };
+fn write_output(
+    tmp: &Path,
+    with_sd: bool,
+    rx: std::sync::mpsc::Receiver<Vec<OutRec>>,
+) -> Result<(u64, StatusCounts), EstimateError> {
+    let f = File::create(tmp).map_err(|source| EstimateError::Io {
+        action: "creating",
+        path: tmp.into(),
+        source,
+    })?;
+    let csv_err = |source| EstimateError::Csv {
+        path: tmp.into(),
+        source,
+    };
     let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 16, f), with_sd).map_err(csv_err)?;
     for batch in rx {
         for r in batch {
@@ -789,8 +1023,16 @@ fn write_output(tmp: &Path, with_sd: bool, rx: std::sync::mpsc::Receiver<Vec<Out
         path: tmp.into(),
         source: std::io::Error::other(e.to_string()),
     })?;
-    let f = w.into_inner().map_err(|e| EstimateError::Io { action: "writing", path: tmp.into(), source: e.into_error() })?;
-    f.sync_all().map_err(|source| EstimateError::Io { action: "syncing", path: tmp.into(), source })?;
+    let f = w.into_inner().map_err(|e| EstimateError::Io {
+        action: "writing",
+        path: tmp.into(),
+        source: e.into_error(),
+    })?;
+    f.sync_all().map_err(|source| EstimateError::Io {
+        action: "syncing",
+        path: tmp.into(),
+        source,
+    })?;
     Ok((rows, counts))
 }
 
@@ -801,20 +1043,31 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     let start = Instant::now();
     let s = Session::new(&args.log)?;
     let log = &args.log;
-    let with_sd = [log.sigma_length, log.sigma_pressure, log.sigma_force, log.sigma_sv, log.sigma_phi0]
-        .iter()
-        .any(|x| x.is_some());
+    let with_sd = [
+        log.sigma_length,
+        log.sigma_pressure,
+        log.sigma_force,
+        log.sigma_sv,
+        log.sigma_phi0,
+    ]
+    .iter()
+    .any(|x| x.is_some());
     let (read, rows, status) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
         std::thread::scope(|scope| {
             let writer = scope.spawn(move || write_output(tmp, with_sd, rx));
-            let mut sink = ChannelSink { batch: Vec::with_capacity(BATCH), tx };
+            let mut sink = ChannelSink {
+                batch: Vec::with_capacity(BATCH),
+                tx,
+            };
             let read = process(&s, log, false, &mut sink, rejects).and_then(|r| {
                 sink.send()?;
                 Ok(r)
             });
             drop(sink);
-            let written = writer.join().map_err(|_| EstimateError::Args("the writer thread panicked".into()))?;
+            let written = writer
+                .join()
+                .map_err(|_| EstimateError::Args("the writer thread panicked".into()))?;
             match (read, written) {
                 (_, Err(e)) => Err(e),
                 (Err(e), _) => Err(e),

@@ -78,7 +78,11 @@ pub struct Evaluated<'a> {
 pub enum Item<'a> {
     Good(Evaluated<'a>),
     /// A row with a usable time but an unusable cell (kept in the output as a status).
-    Bad { line: u64, t: f64, status: Status },
+    Bad {
+        line: u64,
+        t: f64,
+        status: Status,
+    },
 }
 
 pub trait Sink {
@@ -112,7 +116,10 @@ impl<'v> Engine<'v> {
     pub fn new(variant: &'v dyn Variant, strokes: Strokes, cfg: FilterConfig) -> Result<Self, EstimateError> {
         let table = if cfg.needs_filter() {
             Some(UniformTable::new(cfg.window, cfg.order).ok_or_else(|| {
-                EstimateError::Args(format!("a window of {} samples cannot carry an order-{} fit", cfg.window, cfg.order))
+                EstimateError::Args(format!(
+                    "a window of {} samples cannot carry an order-{} fit",
+                    cfg.window, cfg.order
+                ))
             })?)
         } else {
             None
@@ -215,7 +222,11 @@ impl<'v> Engine<'v> {
         let mut clen = 0;
         if cfg.needs_filter() {
             clen = len;
-            let dt = if len == cfg.window { uniform_step(rows.iter().map(|r| r.t), UNIFORM_TOL) } else { None };
+            let dt = if len == cfg.window {
+                uniform_step(rows.iter().map(|r| r.t), UNIFORM_TOL)
+            } else {
+                None
+            };
             let (c0, rest) = self.coeffs[..3 * len].split_at_mut(len);
             let (c1, c2) = rest.split_at_mut(len);
             match (dt, &self.table) {
@@ -292,7 +303,15 @@ impl<'v> Engine<'v> {
         cov.force = [noise.force[0].powi(2), noise.force[1].powi(2)];
         cov.phi0 = noise.phi0 * noise.phi0;
         let eval = if fit_ok {
-            evaluate(self.variant, &self.strokes, &motion, row.f, row.phi_r, row.phi0, cfg.noise.as_ref().map(|_| &cov))
+            evaluate(
+                self.variant,
+                &self.strokes,
+                &motion,
+                row.f,
+                row.phi_r,
+                row.phi0,
+                cfg.noise.as_ref().map(|_| &cov),
+            )
         } else {
             Evaluation::failed(Status::BadInput("too_few_rows"))
         };

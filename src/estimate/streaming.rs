@@ -80,10 +80,17 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
     /// fit or `delay ≥ N`.
     pub fn new(variant: &'v dyn Variant, strokes: Strokes, cfg: StreamingConfig) -> Result<Self, EstimateError> {
         if cfg.delay >= N {
-            return Err(EstimateError::Args(format!("delay {} must be below the window {N}", cfg.delay)));
+            return Err(EstimateError::Args(format!(
+                "delay {} must be below the window {N}",
+                cfg.delay
+            )));
         }
-        let table = UniformTable::new(N, cfg.order)
-            .ok_or_else(|| EstimateError::Args(format!("a window of {N} samples cannot carry an order-{} fit", cfg.order)))?;
+        let table = UniformTable::new(N, cfg.order).ok_or_else(|| {
+            EstimateError::Args(format!(
+                "a window of {N} samples cannot carry an order-{} fit",
+                cfg.order
+            ))
+        })?;
         let i = N - 1 - cfg.delay;
         let (u0, u1, u2) = table.rows(i);
         let mut unit = [[0.0; N]; 3];
@@ -126,7 +133,15 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
     /// Takes one sample; returns the loads `delay` samples back once the window is full.
     pub fn push(&mut self, s: &Sample) -> Option<Output> {
         let vals = [s.t, s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt, s.phi0, s.phi_r];
-        let bad = |status| Some(Output { t: s.t, status, estimate: None, sd: None, motion: DriveMotion::default() });
+        let bad = |status| {
+            Some(Output {
+                t: s.t,
+                status,
+                estimate: None,
+                sd: None,
+                motion: DriveMotion::default(),
+            })
+        };
         if !vals.iter().all(|x| x.is_finite()) {
             return bad(Status::BadInput("non_finite"));
         }
@@ -193,7 +208,21 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             cov.phi0 = n.phi0 * n.phi0;
             cov
         });
-        let e = evaluate(self.variant, &self.strokes, &m, [row.f_lift, row.f_tilt], row.phi_r, row.phi0, cov.as_ref());
-        Some(Output { t: row.t, status: e.status, estimate: e.estimate, sd: e.sd, motion: m })
+        let e = evaluate(
+            self.variant,
+            &self.strokes,
+            &m,
+            [row.f_lift, row.f_tilt],
+            row.phi_r,
+            row.phi0,
+            cov.as_ref(),
+        );
+        Some(Output {
+            t: row.t,
+            status: e.status,
+            estimate: e.estimate,
+            sd: e.sd,
+            motion: m,
+        })
     }
 }

@@ -104,25 +104,49 @@ pub struct WeighSummary {
 
 impl fmt::Display for WeighSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "weigh: {} / {} on `{}`", self.linkage, self.variant, self.input.display())?;
-        writeln!(f, "{:>5}  {:>10}  {:>10}  {:>7}  {:>12}  {:>9}", "cycle", "t_start/s", "t_end/s", "rows", "payload/kg", "1σ/kg")?;
+        writeln!(
+            f,
+            "weigh: {} / {} on `{}`",
+            self.linkage,
+            self.variant,
+            self.input.display()
+        )?;
+        writeln!(
+            f,
+            "{:>5}  {:>10}  {:>10}  {:>7}  {:>12}  {:>9}",
+            "cycle", "t_start/s", "t_end/s", "rows", "payload/kg", "1σ/kg"
+        )?;
         for c in &self.cycles {
             let sd = c.sd_kg.map_or("-".to_string(), |s| format!("{s:.1}"));
-            writeln!(f, "{:>5}  {:>10.3}  {:>10.3}  {:>7}  {:>12.1}  {:>9}", c.index, c.t_start, c.t_end, c.samples, c.payload_kg, sd)?;
+            writeln!(
+                f,
+                "{:>5}  {:>10.3}  {:>10.3}  {:>7}  {:>12.1}  {:>9}",
+                c.index, c.t_start, c.t_end, c.samples, c.payload_kg, sd
+            )?;
         }
         let total: f64 = self.cycles.iter().map(|c| c.payload_kg).sum();
-        let sd_total = self.cycles.iter().map(|c| c.sd_kg.map(|s| s * s)).sum::<Option<f64>>().map(f64::sqrt);
+        let sd_total = self
+            .cycles
+            .iter()
+            .map(|c| c.sd_kg.map(|s| s * s))
+            .sum::<Option<f64>>()
+            .map(f64::sqrt);
         writeln!(
             f,
             "{} cycles, total {:.1} kg{}; {} empty lifts, {} short lift runs skipped",
             self.cycles.len(),
             total,
-            sd_total.map_or(String::new(), |s| format!(" ± {s:.1} kg (1σ, sensor noise; cycles independent)")),
+            sd_total.map_or(String::new(), |s| format!(
+                " ± {s:.1} kg (1σ, sensor noise; cycles independent)"
+            )),
             self.empty_lifts,
             self.short_runs
         )?;
         if self.cycles.iter().any(|c| c.sd_kg.is_none()) {
-            writeln!(f, "no noise flags: no 1σ (give --sigma-length, --sigma-pressure or --sigma-force)")?;
+            writeln!(
+                f,
+                "no noise flags: no 1σ (give --sigma-length, --sigma-pressure or --sigma-force)"
+            )?;
         }
         for n in &self.read.notes {
             writeln!(f, "note: {n}")?;
@@ -204,7 +228,10 @@ impl<'a> WeighSink<'a> {
 
     /// f̃ = F_buck · u(φ_R): the signed load magnitude along φ_R.
     fn along(&self, e: &Evaluated<'_>, phi_r: f64) -> Option<f64> {
-        let est = self.variant.phi_d2(&e.motion, &Vector2::new(e.row.f[0], e.row.f[1]), phi_r, e.row.phi0).ok()?;
+        let est = self
+            .variant
+            .phi_d2(&e.motion, &Vector2::new(e.row.f[0], e.row.f[1]), phi_r, e.row.phi0)
+            .ok()?;
         let v = est.f_buck_x0 * phi_r.cos() + est.f_buck_y0 * phi_r.sin();
         v.is_finite().then_some(v)
     }
@@ -225,7 +252,9 @@ impl<'a> WeighSink<'a> {
             g_phi0: 0.0,
         };
         let cfg = e.config;
-        let (Some(noise), Some(j)) = (cfg.noise, e.eval.jacobian) else { return Some(p) };
+        let (Some(noise), Some(j)) = (cfg.noise, e.eval.jacobian) else {
+            return Some(p);
+        };
         // ∂m/∂input with φ_R held fixed; the φ0 column then also moves φ_R = 3π/2 − φ0.
         let grad: [f64; 12] = std::array::from_fn(|c| (ux * j[(1, c)] + uy * j[(2, c)]) / self.g);
         let mut g_phi0 = grad[11];
@@ -322,7 +351,12 @@ impl<'a> WeighSink<'a> {
             return;
         };
         let t = p.t;
-        let ph = self.phase.get_or_insert_with(|| Phase { t_first: t, t_last: t, delay: VecDeque::new(), acc: Accum::default() });
+        let ph = self.phase.get_or_insert_with(|| Phase {
+            t_first: t,
+            t_last: t,
+            delay: VecDeque::new(),
+            acc: Accum::default(),
+        });
         ph.t_last = t;
         ph.delay.push_back(p);
         while let Some(ph) = self.phase.as_mut() {
@@ -393,13 +427,20 @@ impl Sink for WeighSink<'_> {
 /// `linkgen weigh`: reads `--input`, writes one CSV row per weighed lift to
 /// `--output` (temporary file renamed on success) and returns the table.
 pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
-    for (name, v) in [("--min-rate", args.min_rate), ("--min-duration", args.min_duration), ("--trim", args.trim)] {
+    for (name, v) in [
+        ("--min-rate", args.min_rate),
+        ("--min-duration", args.min_duration),
+        ("--trim", args.trim),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(EstimateError::Args(format!("{name} must be finite and >= 0, got {v}")));
         }
     }
     if !args.min_payload.is_finite() {
-        return Err(EstimateError::Args(format!("--min-payload must be finite, got {}", args.min_payload)));
+        return Err(EstimateError::Args(format!(
+            "--min-payload must be finite, got {}",
+            args.min_payload
+        )));
     }
     if args.min_duration <= 2.0 * args.trim {
         return Err(EstimateError::Args(format!(
@@ -413,9 +454,16 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         let mut sink = WeighSink::new(s.variant, s.gravity, args);
         let read = process(&s, log, true, &mut sink, rejects)?;
         sink.finish();
-        let f = File::create(tmp).map_err(|source| EstimateError::Io { action: "creating", path: tmp.into(), source })?;
-        write_cycles(BufWriter::new(f), &sink.cycles, s.variant.name())
-            .map_err(|source| EstimateError::Io { action: "writing", path: tmp.into(), source })?;
+        let f = File::create(tmp).map_err(|source| EstimateError::Io {
+            action: "creating",
+            path: tmp.into(),
+            source,
+        })?;
+        write_cycles(BufWriter::new(f), &sink.cycles, s.variant.name()).map_err(|source| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source,
+        })?;
         Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs)))
     })?;
     let (cycles, empty_lifts, short_runs) = sink_out;
@@ -436,8 +484,17 @@ fn write_cycles(w: impl Write, cycles: &[Cycle], variant: &str) -> std::io::Resu
     let mut wtr = csv::Writer::from_writer(w);
     let io = |e: csv::Error| std::io::Error::other(e.to_string());
     wtr.write_record([
-        "cycle", "t_start", "t_end", "duration", "t_avg_start", "t_avg_end", "samples", "payload_kg", "sd_payload_kg",
-        "mean_lift_rate", "variant",
+        "cycle",
+        "t_start",
+        "t_end",
+        "duration",
+        "t_avg_start",
+        "t_avg_end",
+        "samples",
+        "payload_kg",
+        "sd_payload_kg",
+        "mean_lift_rate",
+        "variant",
     ])
     .map_err(io)?;
     for c in cycles {

@@ -30,11 +30,7 @@ pub enum Constraint {
         r0: Vector2<f64>,
     },
     /// A cylinder driver (1 row): |p_to − p_from| − l(t) = 0; drive slot `slot`.
-    Cylinder {
-        from: Attach,
-        to: Attach,
-        slot: usize,
-    },
+    Cylinder { from: Attach, to: Attach, slot: usize },
 }
 
 impl Constraint {
@@ -63,9 +59,7 @@ fn unit_or_zero(d: Vector2<f64>) -> (Vector2<f64>, f64) {
 pub fn driver_value(c: &Constraint, q: &[f64]) -> Option<(usize, f64)> {
     match c {
         Constraint::Travel { body, axis, r0 } => Some((0, axis.dot(&(com(q, *body) - r0)))),
-        Constraint::Cylinder { from, to, slot } => {
-            Some((*slot, (position(q, to) - position(q, from)).norm()))
-        }
+        Constraint::Cylinder { from, to, slot } => Some((*slot, (position(q, to) - position(q, from)).norm())),
         _ => None,
     }
 }
@@ -96,14 +90,7 @@ pub fn residual(cs: &[Constraint], q: &[f64], drive: &[f64; 3], out: &mut DVecto
 
 /// Adds the 1×3 block ∂(w·p)/∂(x, y, θ) of a body point p, scaled by `sign`:
 /// ∂p/∂(x, y) = I, ∂p/∂θ = J R s.
-fn add_point_row(
-    jac: &mut DMatrix<f64>,
-    row: usize,
-    q: &[f64],
-    a: &Attach,
-    w: Vector2<f64>,
-    sign: f64,
-) {
+fn add_point_row(jac: &mut DMatrix<f64>, row: usize, q: &[f64], a: &Attach, w: Vector2<f64>, sign: f64) {
     let col = 3 * a.body;
     jac[(row, col)] += sign * w.x;
     jac[(row, col + 1)] += sign * w.y;
@@ -167,13 +154,7 @@ pub fn velocity_rhs(cs: &[Constraint], drive_rate: &[f64; 3], out: &mut DVector<
 /// - Travel: linear in q, γ = s̈_v.
 /// - Cylinder: d²|d|/dt² = e·d̈ + (|ḋ|² − (e·ḋ)²)/|d|, and d̈ = (Φ_q-part)·q̈ + c
 ///   with c = −ω_to² R s_to + ω_from² R s_from; so γ = l̈ − e·c − (|ḋ|² − (e·ḋ)²)/|d|.
-pub fn gamma(
-    cs: &[Constraint],
-    q: &[f64],
-    v: &[f64],
-    drive_acc: &[f64; 3],
-    out: &mut DVector<f64>,
-) {
+pub fn gamma(cs: &[Constraint], q: &[f64], v: &[f64], drive_acc: &[f64; 3], out: &mut DVector<f64>) {
     let mut r = 0;
     for c in cs {
         match c {

@@ -22,12 +22,7 @@ pub fn gravity(g: f64, phi0: f64) -> Vector2<f64> {
 
 /// F_ext: m g⃗ at every com (no moment about the com), plus the load force
 /// F at its point, whose moment about the body's com is (R s) × F.
-pub fn applied_forces(
-    topo: &Topology,
-    q: &[f64],
-    gvec: Vector2<f64>,
-    load: (&Attach, Vector2<f64>),
-) -> DVector<f64> {
+pub fn applied_forces(topo: &Topology, q: &[f64], gvec: Vector2<f64>, load: (&Attach, Vector2<f64>)) -> DVector<f64> {
     let mut f = DVector::zeros(q.len());
     for (b, body) in topo.bodies.iter().enumerate() {
         f[3 * b] = body.mass * gvec.x;
@@ -61,9 +56,7 @@ pub fn kinetic_energy(topo: &Topology, v: &[f64]) -> f64 {
     topo.bodies
         .iter()
         .enumerate()
-        .map(|(b, body)| {
-            0.5 * body.mass * com(v, b).norm_squared() + 0.5 * body.izz * v[3 * b + 2].powi(2)
-        })
+        .map(|(b, body)| 0.5 * body.mass * com(v, b).norm_squared() + 0.5 * body.izz * v[3 * b + 2].powi(2))
         .sum()
 }
 

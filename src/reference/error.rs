@@ -14,11 +14,7 @@ pub enum ReferenceError {
          ({:.6}, {:.6}, {:.6}) m: best constraint residual {residual:.3e} m",
         drive[0], drive[1], drive[2]
     )]
-    NoAssembly {
-        t: f64,
-        residual: f64,
-        drive: [f64; 3],
-    },
+    NoAssembly { t: f64, residual: f64, drive: [f64; 3] },
     /// Newton converged only into another assembly mode than the spec's
     /// reference configuration (a flipped loop), even with fine continuation.
     #[error(

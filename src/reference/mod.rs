@@ -170,12 +170,7 @@ impl ReferenceModel {
             ));
         }
         let mode = mode_sign(&lu);
-        Ok(ReferenceModel {
-            topo,
-            mode,
-            q_ref,
-            g,
-        })
+        Ok(ReferenceModel { topo, mode, q_ref, g })
     }
 
     pub fn body_names(&self) -> Vec<&str> {
@@ -243,11 +238,7 @@ impl ReferenceModel {
 
     /// Pose at drive position (s_v, l_1, l_2) by Newton–Raphson from `guess`
     /// (None = reference configuration). Errors report t = 0.
-    pub fn assemble(
-        &self,
-        drive: [f64; 3],
-        guess: Option<&Configuration>,
-    ) -> Result<Configuration, ReferenceError> {
+    pub fn assemble(&self, drive: [f64; 3], guess: Option<&Configuration>) -> Result<Configuration, ReferenceError> {
         self.assemble_at(0.0, drive, guess)
     }
 
@@ -293,18 +284,17 @@ impl ReferenceModel {
             }
             None => self.q_ref.clone(),
         };
-        let (q, jac, lu) =
-            assembly::assemble(&self.topo, &drive, &start, self.mode).map_err(|f| {
-                if f.mode_flip {
-                    ReferenceError::AssemblyMode { t, drive }
-                } else {
-                    ReferenceError::NoAssembly {
-                        t,
-                        residual: f.residual,
-                        drive,
-                    }
+        let (q, jac, lu) = assembly::assemble(&self.topo, &drive, &start, self.mode).map_err(|f| {
+            if f.mode_flip {
+                ReferenceError::AssemblyMode { t, drive }
+            } else {
+                ReferenceError::NoAssembly {
+                    t,
+                    residual: f.residual,
+                    drive,
                 }
-            })?;
+            }
+        })?;
         if pivot_ratio(&lu) < PIVOT_RATIO_MIN {
             return Err(ReferenceError::Singular { t });
         }
@@ -346,14 +336,10 @@ impl ReferenceModel {
 
         let gvec = dynamics::gravity(self.g, phi0);
         let f_ext = dynamics::applied_forces(&self.topo, q.as_slice(), gvec, (&at, load.force));
-        let lambda = dynamics::multipliers(
-            &jac,
-            &(f_ext - dynamics::mass_times(&self.topo, a.as_slice())),
-        )
-        .ok_or_else(singular)?;
+        let lambda = dynamics::multipliers(&jac, &(f_ext - dynamics::mass_times(&self.topo, a.as_slice())))
+            .ok_or_else(singular)?;
 
-        let sample =
-            self.assemble_sample(t, drive, phi0, &q, &v, &a, &lambda, (&at, load.force), gvec);
+        let sample = self.assemble_sample(t, drive, phi0, &q, &v, &a, &lambda, (&at, load.force), gvec);
         if sample_is_finite(&sample) {
             Ok(sample)
         } else {
@@ -379,10 +365,7 @@ impl ReferenceModel {
     ) -> ReferenceSample {
         let (q, v, a) = (q.as_slice(), v.as_slice(), a.as_slice());
         let f_vehicle = -lambda[self.topo.travel_row];
-        let f_cyl = [
-            -lambda[self.topo.cylinder_rows[0]],
-            -lambda[self.topo.cylinder_rows[1]],
-        ];
+        let f_cyl = [-lambda[self.topo.cylinder_rows[0]], -lambda[self.topo.cylinder_rows[1]]];
         let drive_power = f_vehicle * drive.qd[0] + f_cyl[0] * drive.qd[1] + f_cyl[1] * drive.qd[2];
         let (at, force) = load;
         ReferenceSample {
@@ -414,12 +397,8 @@ impl ReferenceModel {
                 let (l0, l1) = (lambda[j.row], lambda[j.row + 1]);
                 let name = |i: usize| self.topo.bodies[i].name.clone();
                 let (force, at, moment) = match &self.topo.constraints[j.constraint] {
-                    Constraint::Revolute { a, .. } => {
-                        (Vector2::new(-l0, -l1), planar::position(q, a), 0.0)
-                    }
-                    Constraint::Lock { body, normal, .. } => {
-                        (-l1 * normal, planar::com(q, *body), -l0)
-                    }
+                    Constraint::Revolute { a, .. } => (Vector2::new(-l0, -l1), planar::position(q, a), 0.0),
+                    Constraint::Lock { body, normal, .. } => (-l1 * normal, planar::com(q, *body), -l0),
                     // JointRows only ever points at the two blocks above.
                     Constraint::Travel { .. } | Constraint::Cylinder { .. } => {
                         (Vector2::zeros(), Vector2::zeros(), 0.0)
@@ -469,11 +448,7 @@ impl ReferenceModel {
     }
 
     /// Acceleration of a named point, from a solved sample.
-    pub fn point_acceleration(
-        &self,
-        sample: &ReferenceSample,
-        point: &str,
-    ) -> Option<Vector2<f64>> {
+    pub fn point_acceleration(&self, sample: &ReferenceSample, point: &str) -> Option<Vector2<f64>> {
         let p = self.topo.point(point)?;
         let q = self.checked_flat(&sample.config.bodies)?;
         let v = self.checked_flat(&sample.velocities)?;
@@ -487,19 +462,11 @@ impl ReferenceModel {
     }
 }
 
-fn check_inputs(
-    t: f64,
-    drive: &DriveSample,
-    load: &AppliedLoad,
-    phi0: f64,
-) -> Result<(), ReferenceError> {
+fn check_inputs(t: f64, drive: &DriveSample, load: &AppliedLoad, phi0: f64) -> Result<(), ReferenceError> {
     let t_ok = if t.is_finite() { t } else { 0.0 };
     let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
     if !t.is_finite() {
-        return Err(ReferenceError::NonFinite {
-            t: t_ok,
-            what: "time",
-        });
+        return Err(ReferenceError::NonFinite { t: t_ok, what: "time" });
     }
     if !(finite(&drive.q) && finite(&drive.qd) && finite(&drive.qdd)) {
         return Err(ReferenceError::NonFinite {
@@ -540,8 +507,5 @@ fn sample_is_finite(s: &ReferenceSample) -> bool {
         s.load_power,
         s.drive_power,
     ];
-    coords
-        && reactions
-        && scalars.iter().all(|x| x.is_finite())
-        && s.load_point.iter().all(|x| x.is_finite())
+    coords && reactions && scalars.iter().all(|x| x.is_finite()) && s.load_point.iter().all(|x| x.is_finite())
 }

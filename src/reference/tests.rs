@@ -21,9 +21,7 @@ fn default_model() -> ReferenceModel {
 }
 
 fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|k| a + (b - a) * k as f64 / (n - 1) as f64)
-        .collect()
+    (0..n).map(|k| a + (b - a) * k as f64 / (n - 1) as f64).collect()
 }
 
 fn pt(spec: &Spec, name: &str) -> Vector2<f64> {
@@ -74,11 +72,7 @@ fn smooth_drive(t: f64) -> DriveSample {
 fn bucket_load(model: &ReferenceModel, spec: &Spec, t: f64) -> AppliedLoad {
     let phi_r = 4.0 * PI / 3.0;
     let f = 50_000.0 * (PI * t).sin();
-    let marker = spec
-        .markers
-        .load
-        .as_deref()
-        .expect("default spec has a load marker");
+    let marker = spec.markers.load.as_deref().expect("default spec has a load marker");
     model
         .load_at(marker, Vector2::new(phi_r.cos(), phi_r.sin()) * f)
         .expect("load marker resolves")
@@ -109,16 +103,10 @@ fn assemble_residuals_below_1e12_over_both_strokes() {
             };
             for l2 in row {
                 let drive = [s_v, l1, l2];
-                let c = model
-                    .assemble(drive, guess.as_ref())
-                    .unwrap_or_else(|e| panic!("{e}"));
+                let c = model.assemble(drive, guess.as_ref()).unwrap_or_else(|e| panic!("{e}"));
                 worst_res = worst_res.max(model.constraint_residual(&c, drive));
                 let got = model.drive_of(&c);
-                worst_drive = worst_drive.max(
-                    (0..3)
-                        .map(|k| (got[k] - drive[k]).abs())
-                        .fold(0.0, f64::max),
-                );
+                worst_drive = worst_drive.max((0..3).map(|k| (got[k] - drive[k]).abs()).fold(0.0, f64::max));
                 guess = Some(c);
                 count += 1;
             }
@@ -148,13 +136,9 @@ fn cold_start_reaches_the_same_assembly_mode_as_continuation() {
         for k in 1..=200 {
             let f = k as f64 / 200.0;
             let d: [f64; 3] = std::array::from_fn(|i| start[i] + (drive[i] - start[i]) * f);
-            walk = model
-                .assemble(d, Some(&walk))
-                .unwrap_or_else(|e| panic!("{e}"));
+            walk = model.assemble(d, Some(&walk)).unwrap_or_else(|e| panic!("{e}"));
         }
-        let cold = model
-            .assemble(drive, None)
-            .unwrap_or_else(|e| panic!("{e}"));
+        let cold = model.assemble(drive, None).unwrap_or_else(|e| panic!("{e}"));
         let d = flat(&cold.bodies)
             .iter()
             .zip(flat(&walk.bodies))
@@ -176,11 +160,7 @@ fn reference_drive_assembles_to_reference_configuration() {
     let tilt = spec.cylinder("tilt").expect("tilt");
     let l1 = (pt(&spec, &lift.to) - pt(&spec, &lift.from)).norm();
     let l2 = (pt(&spec, &tilt.to) - pt(&spec, &tilt.from)).norm();
-    assert!(
-        (drive[0]).abs() <= 1e-15
-            && (drive[1] - l1).abs() <= 1e-15
-            && (drive[2] - l2).abs() <= 1e-15
-    );
+    assert!((drive[0]).abs() <= 1e-15 && (drive[1] - l1).abs() <= 1e-15 && (drive[2] - l2).abs() <= 1e-15);
     let c = model.assemble(drive, None).expect("reference assembles");
     let r = model.reference_configuration();
     for (a, b) in c.bodies.iter().zip(&r.bodies) {
@@ -188,10 +168,7 @@ fn reference_drive_assembles_to_reference_configuration() {
     }
     let tip = model.point_position(&c, "tip").expect("tip");
     assert!((tip - pt(&spec, "tip")).norm() <= 1e-12);
-    assert_eq!(
-        model.body_names(),
-        vec!["vehicle", "boom", "bucket", "rocker", "link"]
-    );
+    assert_eq!(model.body_names(), vec!["vehicle", "boom", "bucket", "rocker", "link"]);
 }
 
 // ---------------------------------------------------------------- 2. kinematics
@@ -217,12 +194,9 @@ fn velocities_and_accelerations_match_central_differences() {
                 .unwrap_or_else(|e| panic!("{e}"))
         };
         let configs = [at(-2.0 * h), at(-h), s.config.clone(), at(h), at(2.0 * h)];
-        let richardson_v =
-            |x: [f64; 5]| (4.0 * (x[3] - x[1]) / (2.0 * h) - (x[4] - x[0]) / (4.0 * h)) / 3.0;
+        let richardson_v = |x: [f64; 5]| (4.0 * (x[3] - x[1]) / (2.0 * h) - (x[4] - x[0]) / (4.0 * h)) / 3.0;
         let richardson_a = |x: [f64; 5]| {
-            (4.0 * (x[3] - 2.0 * x[2] + x[1]) / (h * h)
-                - (x[4] - 2.0 * x[2] + x[0]) / (4.0 * h * h))
-                / 3.0
+            (4.0 * (x[3] - 2.0 * x[2] + x[1]) / (h * h) - (x[4] - 2.0 * x[2] + x[0]) / (4.0 * h * h)) / 3.0
         };
         let qs: Vec<Vec<f64>> = configs.iter().map(|c| flat(&c.bodies)).collect();
         let (v, a) = (flat(&s.velocities), flat(&s.accelerations));
@@ -252,14 +226,8 @@ fn velocities_and_accelerations_match_central_differences() {
         scale_v > 0.1 && scale_a > 0.1,
         "the motion must actually move the mechanism"
     );
-    assert!(
-        worst_v <= 1e-8,
-        "velocity vs central difference: {worst_v:e}"
-    );
-    assert!(
-        worst_a <= 1e-6,
-        "acceleration vs second difference: {worst_a:e}"
-    );
+    assert!(worst_v <= 1e-8, "velocity vs central difference: {worst_v:e}");
+    assert!(worst_a <= 1e-6, "acceleration vs second difference: {worst_a:e}");
 }
 
 // ---------------------------------------------------------------- 3. power balance
@@ -293,12 +261,7 @@ fn drive_power_equals_energy_rate_minus_load_power_on_a_slope() {
                     + b.mass * g * (v.x * phi0.sin() + v.y * phi0.cos())
             })
             .sum();
-        let scale = s
-            .drive_power
-            .abs()
-            .max(de_dt.abs())
-            .max(s.load_power.abs())
-            .max(1.0);
+        let scale = s.drive_power.abs().max(de_dt.abs()).max(s.load_power.abs()).max(1.0);
         worst = worst.max((s.drive_power - (de_dt - s.load_power)).abs() / scale);
         max_power = max_power.max(s.drive_power.abs()).max(s.load_power.abs());
     }
@@ -342,10 +305,7 @@ fn reported_energies_differentiate_to_the_exact_energy_rate() {
         worst = worst.max((fd - exact).abs() / exact.abs().max(1.0));
     }
     eprintln!("energy rate: max relative FD error {worst:.2e}");
-    assert!(
-        worst <= 1e-6,
-        "energy rate vs FD of reported energies: {worst:e}"
-    );
+    assert!(worst <= 1e-6, "energy rate vs FD of reported energies: {worst:e}");
 }
 
 // ---------------------------------------------------------------- 4. statics by hand
@@ -397,11 +357,9 @@ fn static_reference_pose_matches_hand_moment_balances() {
     // Rocker about O4: link pushes the rocker with −n u at O5, tilt cylinder with f_tilt e_tilt at B1.
     let f_tilt = cross(o5 - o4, u * n_link) / cross(b1 - o4, e_tilt);
     // Boom + rocker + link + bucket about O2.
-    let f_lift = -(cross(b1 - o2, e_tilt * f_tilt)
-        + cross(c2 - o2, gv * m2)
-        + cross(c3 - o2, gv * m3)
-        + cross(r - o2, f_load))
-        / cross(a1 - o2, e_lift);
+    let f_lift =
+        -(cross(b1 - o2, e_tilt * f_tilt) + cross(c2 - o2, gv * m2) + cross(c3 - o2, gv * m3) + cross(r - o2, f_load))
+            / cross(a1 - o2, e_lift);
     // Force on the boom (+ everything it carries) at O2 from the vehicle.
     let f_o2_on_boom = -(e_lift * f_lift + e_tilt * f_tilt + gv * (m2 + m3) + f_load);
     let f_o3_on_bucket = -(u * n_link + gv * m3 + f_load);
@@ -413,30 +371,19 @@ fn static_reference_pose_matches_hand_moment_balances() {
         force: f_load,
     };
     let s = model
-        .solve(
-            0.0,
-            &DriveSample::still(model.reference_drive()),
-            &load,
-            0.0,
-            None,
-        )
+        .solve(0.0, &DriveSample::still(model.reference_drive()), &load, 0.0, None)
         .expect("static solve");
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1.0);
-    eprintln!("hand statics: F_lift = {f_lift:.3} N, F_tilt = {f_tilt:.3} N, link {n_link:.3} N; solver {:?}", s.f_cyl);
+    eprintln!(
+        "hand statics: F_lift = {f_lift:.3} N, F_tilt = {f_tilt:.3} N, link {n_link:.3} N; solver {:?}",
+        s.f_cyl
+    );
     assert!(
         f_lift > 0.0,
         "holding the boom up pushes the lift cylinder's pins apart"
     );
-    assert!(
-        rel(s.f_cyl[0], f_lift) <= 1e-9,
-        "lift {} vs hand {f_lift}",
-        s.f_cyl[0]
-    );
-    assert!(
-        rel(s.f_cyl[1], f_tilt) <= 1e-9,
-        "tilt {} vs hand {f_tilt}",
-        s.f_cyl[1]
-    );
+    assert!(rel(s.f_cyl[0], f_lift) <= 1e-9, "lift {} vs hand {f_lift}", s.f_cyl[0]);
+    assert!(rel(s.f_cyl[1], f_tilt) <= 1e-9, "tilt {} vs hand {f_tilt}", s.f_cyl[1]);
     assert!(
         s.f_vehicle.abs() <= 1e-9 * weight,
         "F_vehicle {} with no horizontal force",
@@ -444,10 +391,7 @@ fn static_reference_pose_matches_hand_moment_balances() {
     );
     // Link reaction at O6 (bodies [link, bucket]): force on the link by the bucket = −n u.
     let o6r = reaction(&s, "O6");
-    assert_eq!(
-        (o6r.body.as_str(), o6r.other.as_deref()),
-        ("link", Some("bucket"))
-    );
+    assert_eq!((o6r.body.as_str(), o6r.other.as_deref()), ("link", Some("bucket")));
     assert!((o6r.force + u * n_link).amax() <= 1e-9 * weight);
     // O3 (bodies [boom, bucket]): force on the boom by the bucket = −(force on the bucket).
     assert!((reaction(&s, "O3").force + f_o3_on_bucket).amax() <= 1e-9 * weight);
@@ -456,9 +400,7 @@ fn static_reference_pose_matches_hand_moment_balances() {
     // The ground carries the whole weight plus the load.
     let travel = reaction(&s, "travel");
     assert_eq!(travel.kind, ReactionKind::Prismatic);
-    assert!(
-        rel(travel.force.y, weight - f_load.y) <= 1e-9 && travel.force.x.abs() <= 1e-9 * weight
-    );
+    assert!(rel(travel.force.y, weight - f_load.y) <= 1e-9 && travel.force.x.abs() <= 1e-9 * weight);
     assert!(s.kinetic_energy == 0.0 && s.drive_power == 0.0 && s.load_power == 0.0);
 }
 
@@ -473,13 +415,7 @@ fn still_on_a_slope_vehicle_force_is_weight_times_sin_phi0() {
         (0.05, [0.0, 1.9, 1.85]),
     ] {
         let s = model
-            .solve(
-                1.0,
-                &DriveSample::still(drive),
-                &model.no_load(),
-                phi0,
-                None,
-            )
+            .solve(1.0, &DriveSample::still(drive), &model.no_load(), phi0, None)
             .expect("still");
         let want = w * f64::sin(phi0);
         assert!(
@@ -530,12 +466,7 @@ fn reported_forces_satisfy_newton_euler_for_every_body() {
             .solve(t, &smooth_drive(t), &load, phi0, None)
             .unwrap_or_else(|e| panic!("{e}"));
         let n = spec.bodies.len();
-        let coms: Vec<Vector2<f64>> = s
-            .config
-            .bodies
-            .iter()
-            .map(|b| Vector2::new(b.x, b.y))
-            .collect();
+        let coms: Vec<Vector2<f64>> = s.config.bodies.iter().map(|b| Vector2::new(b.x, b.y)).collect();
         let mut force = vec![Vector2::zeros(); n];
         let mut moment = vec![0.0; n];
         let mut apply = |b: usize, f: Vector2<f64>, at: Vector2<f64>, m: f64| {
@@ -548,8 +479,7 @@ fn reported_forces_satisfy_newton_euler_for_every_body() {
                 apply(idx(o), -r.force, r.at, -r.moment);
             }
             if r.kind == ReactionKind::Prismatic {
-                let axis =
-                    Vector2::from(spec.prismatic().and_then(|j| j.axis).expect("axis")).normalize();
+                let axis = Vector2::from(spec.prismatic().and_then(|j| j.axis).expect("axis")).normalize();
                 apply(idx(&r.body), axis * s.f_vehicle, r.at, 0.0);
             }
         }
@@ -560,18 +490,8 @@ fn reported_forces_satisfy_newton_euler_for_every_body() {
                 model.point_position(&s.config, &c.to).expect("to"),
             );
             let e = (pt_ - pf).normalize();
-            apply(
-                idx(spec.bodies_of_point(&c.to)[0]),
-                e * s.f_cyl[k],
-                pt_,
-                0.0,
-            );
-            apply(
-                idx(spec.bodies_of_point(&c.from)[0]),
-                -e * s.f_cyl[k],
-                pf,
-                0.0,
-            );
+            apply(idx(spec.bodies_of_point(&c.to)[0]), e * s.f_cyl[k], pt_, 0.0);
+            apply(idx(spec.bodies_of_point(&c.from)[0]), -e * s.f_cyl[k], pf, 0.0);
         }
         apply(idx(&load.body), load.force, s.load_point, 0.0);
         let mut worst: f64 = 0.0;
@@ -598,21 +518,12 @@ fn reported_forces_satisfy_newton_euler_for_every_body() {
 fn out_of_reach_drive_returns_no_assembly_naming_the_time() {
     let model = default_model();
     let err = model
-        .solve(
-            3.25,
-            &DriveSample::still([0.0, 5.0, 2.0]),
-            &model.no_load(),
-            0.0,
-            None,
-        )
+        .solve(3.25, &DriveSample::still([0.0, 5.0, 2.0]), &model.no_load(), 0.0, None)
         .expect_err("5 m lift is out of reach");
     match &err {
         ReferenceError::NoAssembly { t, residual, drive } => {
             assert_eq!(*t, 3.25);
-            assert!(
-                residual.is_finite() && *residual > 1e-6,
-                "residual {residual}"
-            );
+            assert!(residual.is_finite() && *residual > 1e-6, "residual {residual}");
             assert_eq!(drive[1], 5.0);
         }
         other => panic!("expected NoAssembly, got {other:?}"),
@@ -627,30 +538,19 @@ fn simulate_stops_at_the_first_unreachable_step() {
     // the lift reach by |A0 O2| + |O2 A1|; the stroke end 1.994 m assembles.
     let spec = default_spec();
     let model = default_model();
-    let reach =
-        (pt(&spec, "O2") - pt(&spec, "A0")).norm() + (pt(&spec, "A1") - pt(&spec, "O2")).norm();
+    let reach = (pt(&spec, "O2") - pt(&spec, "A0")).norm() + (pt(&spec, "A1") - pt(&spec, "O2")).norm();
     let steps = (0..=20).map(|k| {
         let t = 0.5 * k as f64;
-        (
-            t,
-            DriveSample::still([0.0, 1.6 + 0.1 * k as f64, 2.0]),
-            model.no_load(),
-        )
+        (t, DriveSample::still([0.0, 1.6 + 0.1 * k as f64, 2.0]), model.no_load())
     });
-    let err = model
-        .simulate(steps, 0.0)
-        .expect_err("the ramp leaves the reach");
+    let err = model.simulate(steps, 0.0).expect_err("the ramp leaves the reach");
     eprintln!("ramp: {err}");
     let t = match err {
         ReferenceError::NoAssembly { t, .. } | ReferenceError::AssemblyMode { t, .. } => t,
         other => panic!("expected an assembly failure, got {other:?}"),
     };
     let l_fail = 1.6 + 0.1 * (t / 0.5);
-    assert_eq!(
-        (t / 0.5).fract(),
-        0.0,
-        "error time {t} must be a sample time"
-    );
+    assert_eq!((t / 0.5).fract(), 0.0, "error time {t} must be a sample time");
     assert!(
         l_fail > 1.994 && l_fail <= reach + 0.1,
         "failed at l = {l_fail}, reach bound {reach}"
@@ -679,10 +579,7 @@ fn bad_inputs_are_errors_not_panics() {
     };
     assert!(matches!(
         model.assemble(still.q, Some(&short)),
-        Err(ReferenceError::ConfigurationSize {
-            expected: 5,
-            got: 2
-        })
+        Err(ReferenceError::ConfigurationSize { expected: 5, got: 2 })
     ));
     assert!(model.point_position(&short, "tip").is_none());
     assert!(model

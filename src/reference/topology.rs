@@ -85,10 +85,7 @@ fn read_bodies(spec: &Spec) -> Result<Vec<BodyData>, ReferenceError> {
             let entry = format!("body.{}", b.name);
             // Zero mass or inertia is allowed (M is never inverted); negative is not.
             if !(b.mass.is_finite() && b.mass >= 0.0 && b.izz.is_finite() && b.izz >= 0.0) {
-                return Err(ReferenceError::spec(
-                    entry,
-                    "mass and izz must be finite and >= 0",
-                ));
+                return Err(ReferenceError::spec(entry, "mass and izz must be finite and >= 0"));
             }
             if !finite2(b.com) {
                 return Err(ReferenceError::spec(entry, "com must be finite"));
@@ -122,12 +119,7 @@ fn point_ref(spec: &Spec, name: &str, entry: &str) -> Result<Vector2<f64>, Refer
 
 /// A named point fixed on its first carrying body (its `on` body, else the
 /// first body of a revolute at it; both carriers coincide once assembled).
-fn attach_point(
-    spec: &Spec,
-    bodies: &[BodyData],
-    name: &str,
-    entry: &str,
-) -> Result<Attach, ReferenceError> {
+fn attach_point(spec: &Spec, bodies: &[BodyData], name: &str, entry: &str) -> Result<Attach, ReferenceError> {
     let at = point_ref(spec, name, entry)?;
     let carrier = spec
         .bodies_of_point(name)
@@ -171,22 +163,13 @@ fn revolute(
 }
 
 /// The prismatic joint's body and unit axis; it must be the first drive entry.
-fn prismatic(
-    spec: &Spec,
-    bodies: &[BodyData],
-) -> Result<(String, usize, Vector2<f64>), ReferenceError> {
-    let mut prismatics = spec
-        .joints
-        .iter()
-        .filter(|j| j.kind == JointKind::Prismatic);
+fn prismatic(spec: &Spec, bodies: &[BodyData]) -> Result<(String, usize, Vector2<f64>), ReferenceError> {
+    let mut prismatics = spec.joints.iter().filter(|j| j.kind == JointKind::Prismatic);
     let j = prismatics
         .next()
         .ok_or_else(|| ReferenceError::spec("joint", "no prismatic joint"))?;
     if prismatics.next().is_some() {
-        return Err(ReferenceError::spec(
-            "joint",
-            "more than one prismatic joint",
-        ));
+        return Err(ReferenceError::spec("joint", "more than one prismatic joint"));
     }
     let entry = format!("joint.{}", j.name);
     let body_name = j
@@ -200,20 +183,13 @@ fn prismatic(
     );
     let n = axis.norm();
     if !(n.is_finite() && n > 0.0) {
-        return Err(ReferenceError::spec(
-            entry,
-            "axis must be a finite non-zero vector",
-        ));
+        return Err(ReferenceError::spec(entry, "axis must be a finite non-zero vector"));
     }
     Ok((j.name.clone(), body, axis / n))
 }
 
 /// The two drive cylinders (drive entries 2 and 3) as drivers in slots 1, 2.
-fn cylinders(
-    spec: &Spec,
-    bodies: &[BodyData],
-    travel: &str,
-) -> Result<Vec<(String, Constraint)>, ReferenceError> {
+fn cylinders(spec: &Spec, bodies: &[BodyData], travel: &str) -> Result<Vec<(String, Constraint)>, ReferenceError> {
     let drive = &spec.coordinates.drive;
     if drive.len() != 3 || drive[0] != travel {
         return Err(ReferenceError::spec(
@@ -226,19 +202,12 @@ fn cylinders(
         .enumerate()
         .map(|(k, name)| {
             let entry = format!("cylinder.{name}");
-            let c = spec.cylinder(name).ok_or_else(|| {
-                ReferenceError::spec("coordinates.drive", format!("unknown cylinder '{name}'"))
-            })?;
+            let c = spec
+                .cylinder(name)
+                .ok_or_else(|| ReferenceError::spec("coordinates.drive", format!("unknown cylinder '{name}'")))?;
             let from = attach_point(spec, bodies, &c.from, &entry)?;
             let to = attach_point(spec, bodies, &c.to, &entry)?;
-            Ok((
-                name.clone(),
-                Constraint::Cylinder {
-                    from,
-                    to,
-                    slot: k + 1,
-                },
-            ))
+            Ok((name.clone(), Constraint::Cylinder { from, to, slot: k + 1 }))
         })
         .collect()
 }
@@ -289,7 +258,11 @@ pub fn build(spec: &Spec) -> Result<Topology, ReferenceError> {
     if row != 3 * bodies.len() {
         return Err(ReferenceError::spec(
             "joint",
-            format!("{row} constraint equations for {} bodies ({} unknowns): not kinematically determinate", bodies.len(), 3 * bodies.len()),
+            format!(
+                "{row} constraint equations for {} bodies ({} unknowns): not kinematically determinate",
+                bodies.len(),
+                3 * bodies.len()
+            ),
         ));
     }
     let points = spec

@@ -25,13 +25,11 @@ pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
 /// Creates the parent folder of `path` if it is missing.
 pub(crate) fn ensure_parent(path: &Path) -> Result<(), ReportError> {
     match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => {
-            std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
-                action: "creating folder",
-                path: dir.to_path_buf(),
-                source,
-            })
-        }
+        Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+            action: "creating folder",
+            path: dir.to_path_buf(),
+            source,
+        }),
         _ => Ok(()),
     }
 }

@@ -13,19 +13,11 @@ use super::ReportError;
 /// The data go to a temporary file in the same folder, renamed to `path` only when every
 /// row is written and flushed; a row whose length differs from the header's is an error
 /// and leaves no file behind.
-pub fn write_csv(
-    path: &Path,
-    header: &[&str],
-    rows: impl Iterator<Item = Vec<f64>>,
-) -> Result<(), ReportError> {
+pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> Result<(), ReportError> {
     write_atomically(path, |tmp| write_rows(tmp, header, rows))
 }
 
-fn write_rows(
-    tmp: &Path,
-    header: &[&str],
-    rows: impl Iterator<Item = Vec<f64>>,
-) -> Result<(), ReportError> {
+fn write_rows(tmp: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> Result<(), ReportError> {
     let csv_err = |source| ReportError::Csv {
         path: tmp.to_path_buf(),
         source,
@@ -40,8 +32,7 @@ fn write_rows(
                 header.len()
             )));
         }
-        w.write_record(row.iter().map(|v| number_text(*v)))
-            .map_err(csv_err)?;
+        w.write_record(row.iter().map(|v| number_text(*v))).map_err(csv_err)?;
     }
     w.flush().map_err(|source| ReportError::Io {
         action: "flushing",
@@ -68,12 +59,7 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError
         source,
     };
     let mut r = csv::Reader::from_path(path).map_err(csv_err)?;
-    let header = r
-        .headers()
-        .map_err(csv_err)?
-        .iter()
-        .map(str::to_string)
-        .collect();
+    let header = r.headers().map_err(csv_err)?.iter().map(str::to_string).collect();
     let mut rows = Vec::new();
     for rec in r.records() {
         let rec = rec.map_err(csv_err)?;

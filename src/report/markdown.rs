@@ -64,10 +64,7 @@ impl MarkdownDoc {
     /// A fenced code block (for terminal output, parameters, …).
     pub fn code(&mut self, lang: &str, body: &str) -> &mut Self {
         let fence = if body.contains("```") { "````" } else { "```" };
-        self.block(&format!(
-            "{fence}{lang}\n{}\n{fence}",
-            body.trim_end_matches('\n')
-        ))
+        self.block(&format!("{fence}{lang}\n{}\n{fence}", body.trim_end_matches('\n')))
     }
 
     /// The document's text.
@@ -111,9 +108,6 @@ mod tests {
         let mut doc = MarkdownDoc::new();
         doc.heading(2, "T").bullets(&["x", "y"]);
         doc.write(&path).unwrap();
-        assert_eq!(
-            std::fs::read_to_string(&path).unwrap(),
-            "## T\n\n- x\n- y\n"
-        );
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "## T\n\n- x\n- y\n");
     }
 }

@@ -19,8 +19,7 @@ pub use csv_out::{read_csv, write_csv};
 pub use markdown::MarkdownDoc;
 pub use plot::{line_plot, line_plot_with, multi_panel_plot, xy_plot, Panel, PlotOptions, Series};
 pub use table::{
-    error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats,
-    PAPER_TABLE1, TABLE1_FORCES,
+    error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats, PAPER_TABLE1, TABLE1_FORCES,
 };
 
 /// Errors from writing report files.
@@ -43,11 +42,7 @@ pub enum ReportError {
     },
     /// A CSV cell is not a number.
     #[error("CSV `{}` line {line}: `{cell}` is not a number", path.display())]
-    CsvParse {
-        path: PathBuf,
-        line: u64,
-        cell: String,
-    },
+    CsvParse { path: PathBuf, line: u64, cell: String },
     /// plotters failed to draw or encode a figure.
     #[error("plotting `{}`: {message}", path.display())]
     Plot { path: PathBuf, message: String },

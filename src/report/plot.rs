@@ -125,14 +125,7 @@ pub fn line_plot(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), ReportError> {
-    line_plot_with(
-        path_stem,
-        title,
-        x_label,
-        y_label,
-        series,
-        &PlotOptions::default(),
-    )
+    line_plot_with(path_stem, title, x_label, y_label, series, &PlotOptions::default())
 }
 
 /// [`line_plot`] with explicit size and line style.
@@ -145,8 +138,21 @@ pub fn line_plot_with(
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     check_size(opts.width, opts.height)?;
+    let chart = single_chart(title, x_label, y_label, series, opts.dashed_after_first, false)?;
+    write_both(path_stem, (opts.width, opts.height), &Figure::Single(chart))
+}
+
+/// One full-size chart whose axes span the data with a margin.
+fn single_chart<'a>(
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    series: &'a [Series],
+    dashed_after_first: bool,
+    equal_aspect: bool,
+) -> Result<ChartSpec<'a>, ReportError> {
     let b = bounds_of(series.iter()).ok_or_else(|| no_data(title))?;
-    let chart = ChartSpec {
+    Ok(ChartSpec {
         caption: title,
         caption_px: CAPTION_PX,
         x_label,
@@ -154,29 +160,22 @@ pub fn line_plot_with(
         series,
         x_range: padded(b.x),
         y_range: padded(b.y),
-        dashed_after_first: opts.dashed_after_first,
-        equal_aspect: false,
-    };
-    write_both(path_stem, (opts.width, opts.height), &Figure::Single(chart))
+        dashed_after_first,
+        equal_aspect,
+    })
 }
 
 /// 1–6 vertically stacked panels sharing one x range (e.g. Fig. 9: accelerations of s_v,
 /// l_lift, l_tilt; Fig. 13: driving forces), each with its own y range and label; the x
 /// label is drawn under the bottom panel. 1000 px wide, 300 px per panel.
-pub fn multi_panel_plot(
-    path_stem: &Path,
-    title: &str,
-    x_label: &str,
-    panels: &[Panel],
-) -> Result<(), ReportError> {
+pub fn multi_panel_plot(path_stem: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<(), ReportError> {
     if panels.is_empty() || panels.len() > 6 {
         return Err(ReportError::InvalidInput(format!(
             "multi_panel_plot `{title}` needs 1 to 6 panels, got {}",
             panels.len()
         )));
     }
-    let all =
-        bounds_of(panels.iter().flat_map(|p| p.series.iter())).ok_or_else(|| no_data(title))?;
+    let all = bounds_of(panels.iter().flat_map(|p| p.series.iter())).ok_or_else(|| no_data(title))?;
     let x_range = padded(all.x);
     let charts: Vec<ChartSpec<'_>> = panels
         .iter()
@@ -195,11 +194,7 @@ pub fn multi_panel_plot(
         })
         .collect();
     let height = 60 + 300 * panels.len() as u32;
-    write_both(
-        path_stem,
-        (1000, height),
-        &Figure::Stacked { title, charts },
-    )
+    write_both(path_stem, (1000, height), &Figure::Stacked { title, charts })
 }
 
 /// An x–y plot of paths (e.g. Fig. 10: planned and calculated tip path, in m), with
@@ -214,18 +209,7 @@ pub fn xy_plot(
     series: &[Series],
     equal_aspect: bool,
 ) -> Result<(), ReportError> {
-    let b = bounds_of(series.iter()).ok_or_else(|| no_data(title))?;
-    let chart = ChartSpec {
-        caption: title,
-        caption_px: CAPTION_PX,
-        x_label,
-        y_label,
-        series,
-        x_range: padded(b.x),
-        y_range: padded(b.y),
-        dashed_after_first: true,
-        equal_aspect,
-    };
+    let chart = single_chart(title, x_label, y_label, series, true, equal_aspect)?;
     write_both(path_stem, (900, 800), &Figure::Single(chart))
 }
 
@@ -266,10 +250,7 @@ struct ChartSpec<'a> {
 /// A whole figure: one chart, or a title over stacked charts.
 enum Figure<'a> {
     Single(ChartSpec<'a>),
-    Stacked {
-        title: &'a str,
-        charts: Vec<ChartSpec<'a>>,
-    },
+    Stacked { title: &'a str, charts: Vec<ChartSpec<'a>> },
 }
 
 /// `stem` with `.ext` appended (not replacing: "fig.9" → "fig.9.svg").
@@ -310,17 +291,22 @@ fn msg<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
-fn draw_figure<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    fig: &Figure<'_>,
-) -> Result<(), String> {
+fn draw_figure<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure<'_>) -> Result<(), String> {
     root.fill(&WHITE).map_err(msg)?;
     match fig {
-        Figure::Single(chart) => draw_chart(root, chart),
+        Figure::Single(chart) => draw_chart(root, chart, None),
         Figure::Stacked { title, charts } => {
             let body = root.titled(title, (FONT, CAPTION_PX)).map_err(msg)?;
-            for (area, chart) in body.split_evenly((charts.len(), 1)).iter().zip(charts) {
-                draw_chart(area, chart)?;
+            let areas = body.split_evenly((charts.len(), 1));
+            // The panels share one x axis: if any panel widens x to make room for its
+            // legend, all of them take the widest x so that their time axes line up.
+            let mut x_end = f64::NEG_INFINITY;
+            for (area, chart) in areas.iter().zip(charts) {
+                let layout = ChartLayout::of(area, chart)?;
+                x_end = x_end.max(chart_ranges(chart, &layout, None).0.end);
+            }
+            for (area, chart) in areas.iter().zip(charts) {
+                draw_chart(area, chart, Some(x_end))?;
             }
             Ok(())
         }
@@ -341,27 +327,47 @@ fn x_label_area_px(spec: &ChartSpec<'_>) -> u32 {
     }
 }
 
+/// A chart's drawing area after margin and caption, with the pixel sizes that the
+/// ranges and the legend corner depend on.
+struct ChartLayout<DB: DrawingBackend> {
+    body: DrawingArea<DB, Shift>,
+    x_area: u32,
+    plot_px: (u32, u32),
+    legend_px: (u32, u32),
+}
+
+impl<DB: DrawingBackend> ChartLayout<DB> {
+    /// The same layout as ChartBuilder's margin + caption, done by hand so that the
+    /// plotting area's pixel size is known before the ranges are chosen.
+    fn of(area: &DrawingArea<DB, Shift>, spec: &ChartSpec<'_>) -> Result<Self, String> {
+        let body = area.margin(MARGIN_PX, MARGIN_PX, MARGIN_PX, MARGIN_PX);
+        let body = if spec.caption.is_empty() {
+            body
+        } else {
+            body.titled(spec.caption, (FONT, spec.caption_px)).map_err(msg)?
+        };
+        let (bw, bh) = body.dim_in_pixel();
+        let x_area = x_label_area_px(spec);
+        let plot_px = (bw.saturating_sub(Y_LABEL_AREA_PX), bh.saturating_sub(x_area));
+        let legend_px = legend_box_px(&body, spec.series)?;
+        Ok(ChartLayout {
+            body,
+            x_area,
+            plot_px,
+            legend_px,
+        })
+    }
+}
+
+/// Draws one chart; `x_end` widens its x range to at least that end (shared axes).
 fn draw_chart<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     spec: &ChartSpec<'_>,
+    x_end: Option<f64>,
 ) -> Result<(), String> {
-    // The same layout as ChartBuilder's margin + caption, done by hand so that the
-    // plotting area's pixel size is known before the ranges are chosen.
-    let body = area.margin(MARGIN_PX, MARGIN_PX, MARGIN_PX, MARGIN_PX);
-    let body = if spec.caption.is_empty() {
-        body
-    } else {
-        body.titled(spec.caption, (FONT, spec.caption_px))
-            .map_err(msg)?
-    };
-    let (bw, bh) = body.dim_in_pixel();
-    let x_area = x_label_area_px(spec);
-    let plot_px = (
-        bw.saturating_sub(Y_LABEL_AREA_PX),
-        bh.saturating_sub(x_area),
-    );
-    let legend_px = legend_box_px(&body, spec.series)?;
-    let (x_range, y_range, corner) = chart_ranges(spec, plot_px, legend_px);
+    let layout = ChartLayout::of(area, spec)?;
+    let (x_range, y_range, corner) = chart_ranges(spec, &layout, x_end);
+    let ChartLayout { body, x_area, .. } = layout;
 
     let mut chart = ChartBuilder::on(&body)
         .x_label_area_size(x_area)
@@ -399,14 +405,18 @@ fn draw_chart<DB: DrawingBackend>(
 }
 
 /// Final ranges and legend corner: equal aspect first (if asked), then a legend corner
-/// free of data (possibly by extending y upwards), then equal aspect again, which can
-/// then only widen x and so keeps the legend clear.
-fn chart_ranges(
+/// free of data (possibly by extending y upwards or x to the right), then equal aspect
+/// again, which can then only widen the ranges and so keeps the legend clear.
+fn chart_ranges<DB: DrawingBackend>(
     spec: &ChartSpec<'_>,
-    plot_px: (u32, u32),
-    legend_px: (u32, u32),
+    layout: &ChartLayout<DB>,
+    x_end: Option<f64>,
 ) -> (Range<f64>, Range<f64>, SeriesLabelPosition) {
+    let (plot_px, legend_px) = (layout.plot_px, layout.legend_px);
     let (mut x, mut y) = (spec.x_range.clone(), spec.y_range.clone());
+    if let Some(end) = x_end {
+        x.end = x.end.max(end);
+    }
     if spec.equal_aspect {
         (x, y) = equal_aspect(x, y, plot_px);
     }
@@ -414,8 +424,8 @@ fn chart_ranges(
         f64::from(legend_px.0) / f64::from(plot_px.0.max(1)),
         f64::from(legend_px.1) / f64::from(plot_px.1.max(1)),
     );
-    let (corner, y2) = legend_placement(spec.series, &x, &y, frac);
-    y = y2;
+    let (corner, x2, y2) = legend_placement(spec.series, &x, &y, frac);
+    (x, y) = (x2, y2);
     if spec.equal_aspect {
         (x, y) = equal_aspect(x, y, plot_px);
     }
@@ -431,10 +441,7 @@ const LEGEND_OFFSET_PX: u32 = 5;
 /// The legend box's size in pixels, including its offset from the plot edges (mirrors
 /// plotters' `SeriesLabelStyle::draw`: widest label + swatch + margins; lines at
 /// 1.25 × font size).
-fn legend_box_px<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    series: &[Series],
-) -> Result<(u32, u32), String> {
+fn legend_box_px<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, series: &[Series]) -> Result<(u32, u32), String> {
     if series.is_empty() {
         return Ok((0, 0));
     }
@@ -514,10 +521,7 @@ fn bounds_of<'a>(series: impl Iterator<Item = &'a Series>) -> Option<Bounds> {
         .filter(|p| is_finite_point(p))
         .fold(None, |acc: Option<Bounds>, &(x, y)| {
             Some(match acc {
-                None => Bounds {
-                    x: (x, x),
-                    y: (y, y),
-                },
+                None => Bounds { x: (x, x), y: (y, y) },
                 Some(b) => Bounds {
                     x: (b.x.0.min(x), b.x.1.max(x)),
                     y: (b.y.0.min(y), b.y.1.max(y)),
@@ -568,19 +572,22 @@ fn finite_runs(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
         .collect()
 }
 
-/// Where the legend goes, and the y range that keeps it clear of the data.
+/// Where the legend goes, and the x and y ranges that keep it clear of the data.
 ///
 /// `frac` is the legend box's size as a fraction of the plotting area (width, height).
 /// The first corner (upper right, upper left, lower right, lower left) whose box holds
 /// no point and no line of any series is taken as is. If every corner is busy, y is
 /// extended upwards so that the data end below the box, and the legend goes upper
-/// right; a box taller than half the plot instead takes the least busy corner.
+/// right. A box taller than half the plot (a long legend on a short panel) would
+/// squeeze the data too much that way, so x is extended to the right instead, giving
+/// the legend a margin of its own; only a box wider than half the plot too takes the
+/// least busy corner.
 fn legend_placement(
     series: &[Series],
     x: &Range<f64>,
     y: &Range<f64>,
     frac: (f64, f64),
-) -> (SeriesLabelPosition, Range<f64>) {
+) -> (SeriesLabelPosition, Range<f64>, Range<f64>) {
     use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
     let (bw, bh) = frac;
     let corners = [
@@ -602,15 +609,20 @@ fn legend_placement(
     counts.sort_by_key(|(n, _)| *n); // stable: ties keep the corner order above
     let [(least, pos), ..] = counts;
     if least == 0 {
-        return (pos, y.clone());
+        return (pos, x.clone(), y.clone());
     }
     if bh < 0.5 {
         // Data top stays at or below the old y.end, which must sit at the box's bottom
         // edge: end' − bh (end' − start) = end.
         let end = (y.end - bh * y.start) / (1.0 - bh);
-        return (UpperRight, y.start..end);
+        return (UpperRight, x.clone(), y.start..end);
     }
-    (pos, y.clone())
+    if bw < 0.5 {
+        // The same in x: the old x.end sits at the box's left edge.
+        let end = (x.end - bw * x.start) / (1.0 - bw);
+        return (UpperRight, x.start..end, y.clone());
+    }
+    (pos, x.clone(), y.clone())
 }
 
 /// How many points of `series`, and of 7 points interpolated along each segment
@@ -678,19 +690,8 @@ mod tests {
         let mut broken = sine("Model 1 (N)", 2.0e4, 200);
         broken.points[50].1 = f64::NAN;
         broken.points[120].0 = f64::INFINITY;
-        let series = vec![
-            sine("reference", 3.0e4, 200),
-            broken,
-            Series::new("empty", vec![]),
-        ];
-        line_plot(
-            &stem,
-            "Vehicle driving force",
-            "t (s)",
-            "F_vehicle (N)",
-            &series,
-        )
-        .unwrap();
+        let series = vec![sine("reference", 3.0e4, 200), broken, Series::new("empty", vec![])];
+        line_plot(&stem, "Vehicle driving force", "t (s)", "F_vehicle (N)", &series).unwrap();
         let svg = std::fs::read_to_string(with_suffix(&stem, "svg")).unwrap();
         assert!(svg.contains("F_vehicle (N)") && svg.contains("reference"));
         assert!(svg.contains("empty (no finite data)"));
@@ -770,10 +771,7 @@ mod tests {
             })
             .collect();
         let calc: Vec<(f64, f64)> = planned.iter().map(|&(x, y)| (x + 1e-4, y)).collect();
-        let series = [
-            Series::new("planned", planned),
-            Series::new("calculated", calc),
-        ];
+        let series = [Series::new("planned", planned), Series::new("calculated", calc)];
         xy_plot(&stem, "Fig. 10 tip path", "x0 (m)", "y0 (m)", &series, true).unwrap();
         assert!(png_size(&with_suffix(&stem, "png")) > 1000);
         assert!(std::fs::metadata(with_suffix(&stem, "svg")).is_ok());
@@ -810,22 +808,14 @@ mod tests {
             (3.0, 3.0),
             (f64::INFINITY, 0.0),
         ];
-        assert_eq!(
-            finite_runs(&pts),
-            vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]
-        );
+        assert_eq!(finite_runs(&pts), vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]);
     }
 
     #[test]
     fn bounds_skip_non_finite() {
         let s = Series::new(
             "s",
-            vec![
-                (f64::NAN, 9.0),
-                (1.0, -2.0),
-                (3.0, 4.0),
-                (2.0, f64::INFINITY),
-            ],
+            vec![(f64::NAN, 9.0), (1.0, -2.0), (3.0, 4.0), (2.0, f64::INFINITY)],
         );
         let b = bounds_of(std::iter::once(&s)).unwrap();
         assert_eq!(
@@ -841,16 +831,13 @@ mod tests {
     fn legend_takes_a_free_corner() {
         // A line rising from (0, 6) to (10, 10): upper right is busy, upper left (box
         // y ≥ 8 for x ≤ 3, where the line is below 7.2) is free.
-        let s = Series::new(
-            "s",
-            (0..=10).map(|i| (i as f64, 6.0 + 0.4 * i as f64)).collect(),
-        );
-        let (pos, y) = legend_placement(&[s], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
+        let s = Series::new("s", (0..=10).map(|i| (i as f64, 6.0 + 0.4 * i as f64)).collect());
+        let (pos, x, y) = legend_placement(&[s], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
         assert!(matches!(pos, SeriesLabelPosition::UpperLeft));
-        assert_eq!(y, 0.0..10.0);
+        assert_eq!((x, y), (0.0..10.0, 0.0..10.0));
         // A flat line across the top: both upper corners busy, lower right is next.
         let s = Series::new("s", vec![(0.0, 9.0), (10.0, 9.0)]);
-        let (pos, _) = legend_placement(&[s], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
+        let (pos, _, _) = legend_placement(&[s], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
         assert!(matches!(pos, SeriesLabelPosition::LowerRight));
     }
 
@@ -860,11 +847,26 @@ mod tests {
         // the bottom: no corner is free, so y is extended above the data.
         let mid = Series::new("mid", vec![(0.0, 9.0), (10.0, 9.0)]);
         let low = Series::new("low", vec![(0.0, 1.0), (10.0, 1.0)]);
-        let (pos, y) = legend_placement(&[mid, low], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
+        let (pos, x, y) = legend_placement(&[mid, low], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
         assert!(matches!(pos, SeriesLabelPosition::UpperRight));
+        assert_eq!(x, 0.0..10.0);
         // The old top (10) is now the legend box's lower edge.
         assert!((y.end - 12.5).abs() < 1e-12 && y.start == 0.0);
         assert!(((10.0 - y.start) / (y.end - y.start) - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_tall_legend_gets_a_margin_on_the_right() {
+        // The same busy plot with a box 60 % of the height: x grows instead, so that
+        // the old right end (10) is the box's left edge and no data lie under it.
+        let mid = Series::new("mid", vec![(0.0, 9.0), (10.0, 9.0)]);
+        let low = Series::new("low", vec![(0.0, 1.0), (10.0, 1.0)]);
+        let (pos, x, y) = legend_placement(&[mid, low], &(0.0..10.0), &(0.0..10.0), (0.2, 0.6));
+        assert!(matches!(pos, SeriesLabelPosition::UpperRight));
+        assert_eq!(y, 0.0..10.0);
+        assert!((x.end - 12.5).abs() < 1e-12 && x.start == 0.0);
+        let box_left = x.end - 0.2 * (x.end - x.start);
+        assert!((box_left - 10.0).abs() < 1e-12);
     }
 
     #[test]

@@ -136,10 +136,7 @@ fn table1_columns(models: &[ModelStats<'_>], paper: Option<&[ModelStats<'_>]>) -
 
 /// The grid of Table 1: header row and six body rows, first two columns being the
 /// statistic and the force.
-fn table1_grid(
-    models: &[ModelStats<'_>],
-    paper: Option<&[ModelStats<'_>]>,
-) -> (Vec<String>, Vec<Vec<String>>) {
+fn table1_grid(models: &[ModelStats<'_>], paper: Option<&[ModelStats<'_>]>) -> (Vec<String>, Vec<Vec<String>>) {
     let cols = table1_columns(models, paper);
     let mut header = vec!["Error (N)".to_string(), "Force".to_string()];
     header.extend(cols.iter().map(|c| c.header.clone()));
@@ -157,19 +154,13 @@ fn table1_grid(
 /// Table 1 as a markdown table: rows Error_avg and Error_max of F_vehicle, F_buck,x0,
 /// F_buck,y0; one column per model, and beside each the paper's value when `paper` is
 /// given (models matched by name, e.g. "Model 1" … "Model N" as in [`PAPER_TABLE1`]).
-pub fn table1_markdown(
-    models: &[(&str, [ErrorStats; 3])],
-    paper: Option<&[(&str, [ErrorStats; 3])]>,
-) -> String {
+pub fn table1_markdown(models: &[(&str, [ErrorStats; 3])], paper: Option<&[(&str, [ErrorStats; 3])]>) -> String {
     let (header, rows) = table1_grid(models, paper);
     markdown_table(&header, &rows)
 }
 
 /// The same table as [`table1_markdown`], as aligned plain text for the terminal.
-pub fn table1_text(
-    models: &[(&str, [ErrorStats; 3])],
-    paper: Option<&[(&str, [ErrorStats; 3])]>,
-) -> String {
+pub fn table1_text(models: &[(&str, [ErrorStats; 3])], paper: Option<&[(&str, [ErrorStats; 3])]>) -> String {
     let (header, rows) = table1_grid(models, paper);
     text_table(&header, &rows)
 }
@@ -186,9 +177,7 @@ pub fn markdown_table<S: AsRef<str>>(header: &[S], rows: &[Vec<String>]) -> Stri
     let mut out = String::new();
     let head: Vec<String> = header.iter().map(|h| md_cell(h.as_ref())).collect();
     let _ = writeln!(out, "| {} |", head.join(" | "));
-    let rule: Vec<&str> = (0..n)
-        .map(|i| if i < 2 { ":---" } else { "---:" })
-        .collect();
+    let rule: Vec<&str> = (0..n).map(|i| if i < 2 { ":---" } else { "---:" }).collect();
     let _ = writeln!(out, "|{}|", rule.join("|"));
     for row in rows {
         let cells: Vec<String> = (0..n)
@@ -222,9 +211,7 @@ pub fn text_table<S: AsRef<str>>(header: &[S], rows: &[Vec<String>]) -> String {
         padded.join("  ").trim_end().to_string()
     };
     let mut out = String::new();
-    out.push_str(&line(
-        header.iter().map(|h| h.as_ref().to_string()).collect(),
-    ));
+    out.push_str(&line(header.iter().map(|h| h.as_ref().to_string()).collect()));
     out.push('\n');
     let total = widths.iter().sum::<usize>() + 2 * n.saturating_sub(1);
     out.push_str(&"-".repeat(total));
@@ -384,26 +371,12 @@ mod tests {
         let avg_vehicle: Vec<&str> = lines[2].split_whitespace().collect();
         assert_eq!(
             avg_vehicle,
-            [
-                "Error_avg",
-                "F_vehicle",
-                "11018.17",
-                "11314.74",
-                "328.40",
-                "55.72"
-            ]
+            ["Error_avg", "F_vehicle", "11018.17", "11314.74", "328.40", "55.72"]
         );
         let max_x: Vec<&str> = lines[6].split_whitespace().collect();
         assert_eq!(
             max_x,
-            [
-                "Error_max",
-                "F_buck,x0",
-                "4372.93",
-                "946.42",
-                "1074.77",
-                "63.96"
-            ]
+            ["Error_max", "F_buck,x0", "4372.93", "946.42", "1074.77", "63.96"]
         );
     }
 

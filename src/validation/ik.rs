@@ -260,11 +260,7 @@ impl<'a> InverseKinematics<'a> {
 
     /// The joint and drive motion realising the planned tip state `target`, Newton
     /// started from joint position `guess`. Checks the strokes.
-    pub fn solve_target(
-        &self,
-        target: &TipTarget,
-        guess: Vector3<f64>,
-    ) -> Result<IkSample, IkError> {
+    pub fn solve_target(&self, target: &TipTarget, guess: Vector3<f64>) -> Result<IkSample, IkError> {
         let t = target.t;
         let eval = |source| IkError::Eval { t, source };
         let pose = Vector3::new(target.pos[0], target.pos[1], target.attitude);
@@ -316,12 +312,7 @@ impl<'a> InverseKinematics<'a> {
     }
 
     /// The planned state at time `t` solved from `guess` (see [`Self::solve_target`]).
-    pub fn solve_at(
-        &self,
-        plan: &TrajectoryParams,
-        t: f64,
-        guess: Vector3<f64>,
-    ) -> Result<IkSample, IkError> {
+    pub fn solve_at(&self, plan: &TrajectoryParams, t: f64, guess: Vector3<f64>) -> Result<IkSample, IkError> {
         self.solve_target(&tip_target(plan, t), guess)
     }
 

@@ -32,8 +32,7 @@ use crate::reference::{AppliedLoad, DriveSample, ReferenceError, ReferenceModel}
 use crate::report::{error_stats, ErrorStats, ReportError};
 use crate::runtime::{Estimate, EvalError, Linkage, Variant};
 use crate::trajectory::{
-    load_force, load_magnitude, sample_times, LoadParams, LoadProfile, TrajectoryError,
-    TrajectoryParams,
+    load_force, load_magnitude, sample_times, LoadParams, LoadProfile, TrajectoryError, TrajectoryParams,
 };
 
 pub use ik::{IkError, IkSample, InverseKinematics, Stroke};
@@ -151,21 +150,17 @@ impl Setup {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         let linkage = crate::generated::linkage(&stem).ok_or_else(|| {
-            let names: Vec<&str> = crate::generated::LINKAGES
-                .iter()
-                .map(|l| l.name())
-                .collect();
+            let names: Vec<&str> = crate::generated::LINKAGES.iter().map(|l| l.name()).collect();
             ValidationError::LinkageNotCompiled {
                 stem: stem.clone(),
                 path: path.to_path_buf(),
                 available: names.join(", "),
             }
         })?;
-        let reference =
-            ReferenceModel::new(&spec).map_err(|source| ValidationError::Reference {
-                stage: "building the model".into(),
-                source,
-            })?;
+        let reference = ReferenceModel::new(&spec).map_err(|source| ValidationError::Reference {
+            stage: "building the model".into(),
+            source,
+        })?;
         let setup = Setup {
             spec_path: path.to_path_buf(),
             spec,
@@ -200,9 +195,7 @@ impl Setup {
                 .linkage
                 .point(&drive, &p.name)
                 .map_err(|e| mismatch(format!("point {} does not evaluate: {e}", p.name)))?
-                .ok_or_else(|| {
-                    mismatch(format!("point {} is not in the generated code", p.name))
-                })?;
+                .ok_or_else(|| mismatch(format!("point {} is not in the generated code", p.name)))?;
             let d = (got - Vector2::new(p.at[0], p.at[1])).amax();
             // NaN counts as a mismatch.
             if d.is_nan() || d > 1e-9 {
@@ -272,12 +265,7 @@ impl ValidationConfig {
         let tp = TrajectoryParams::default();
         let lp = LoadParams::default();
         let (zeta, t_max, attitude_peak, trajectory) = match &spec.trajectory {
-            Some(t) => (
-                t.zeta,
-                t.t_max,
-                t.attitude_peak,
-                "spec [trajectory]".to_string(),
-            ),
+            Some(t) => (t.zeta, t.t_max, t.attitude_peak, "spec [trajectory]".to_string()),
             None => (
                 tp.zeta,
                 tp.t_max,
@@ -467,10 +455,7 @@ pub struct ClaimCheck {
 impl ClaimCheck {
     /// The F_vehicle claim holds against every model.
     pub fn vehicle_met(&self) -> bool {
-        self.rows
-            .iter()
-            .filter(|r| r.force == "F_vehicle")
-            .all(ClaimRow::met)
+        self.rows.iter().filter(|r| r.force == "F_vehicle").all(ClaimRow::met)
     }
     /// The bucket-force claim holds against every model, over the meaningful components.
     pub fn bucket_met(&self) -> bool {
@@ -484,10 +469,7 @@ impl ClaimCheck {
 impl DynamicRun {
     /// The Table 1 rows: (label, [F_vehicle, F_buck,x0, F_buck,y0] stats) per variant.
     pub fn table1(&self) -> Vec<(&str, [ErrorStats; 3])> {
-        self.variants
-            .iter()
-            .map(|v| (v.label.as_str(), v.stats))
-            .collect()
+        self.variants.iter().map(|v| (v.label.as_str(), v.stats)).collect()
     }
 
     pub fn variant(&self, name: &str) -> Option<&VariantRun> {
@@ -497,23 +479,16 @@ impl DynamicRun {
     /// The paper's claim, or why it cannot be checked (a variant not in the run).
     pub fn claim_check(&self) -> Result<ClaimCheck, String> {
         let need = ["model_1", "model_2", "model_3", "model_n"];
-        let missing: Vec<&str> = need
-            .iter()
-            .copied()
-            .filter(|n| self.variant(n).is_none())
-            .collect();
+        let missing: Vec<&str> = need.iter().copied().filter(|n| self.variant(n).is_none()).collect();
         if !missing.is_empty() {
-            return Err(format!(
-                "needs variants {need:?}; not in this run: {missing:?}"
-            ));
+            return Err(format!("needs variants {need:?}; not in this run: {missing:?}"));
         }
         let n = self.variant("model_n").expect("checked above");
         let mut rows = Vec::new();
         for (k, force) in crate::report::TABLE1_FORCES.iter().enumerate() {
             let limit = if k == 0 { CLAIM_VEHICLE } else { CLAIM_BUCKET };
-            let meaningful = k == 0
-                || self.applied.iter().map(|a| a[k].abs()).fold(0.0, f64::max)
-                    > 1e-9 * self.peak_force;
+            let meaningful =
+                k == 0 || self.applied.iter().map(|a| a[k].abs()).fold(0.0, f64::max) > 1e-9 * self.peak_force;
             for other in &need[..3] {
                 let o = self.variant(other).expect("checked above");
                 rows.push(ClaimRow {
@@ -576,10 +551,7 @@ impl Validation {
     }
 }
 
-fn selected_variants(
-    setup: &Setup,
-    names: &[String],
-) -> Result<Vec<&'static dyn Variant>, ValidationError> {
+fn selected_variants(setup: &Setup, names: &[String]) -> Result<Vec<&'static dyn Variant>, ValidationError> {
     let all = setup.linkage.variants();
     if names.is_empty() {
         return Ok(all.to_vec());
@@ -587,13 +559,14 @@ fn selected_variants(
     names
         .iter()
         .map(|n| {
-            all.iter().copied().find(|v| v.name() == n).ok_or_else(|| {
-                ValidationError::UnknownVariant {
+            all.iter()
+                .copied()
+                .find(|v| v.name() == n)
+                .ok_or_else(|| ValidationError::UnknownVariant {
                     given: n.clone(),
                     linkage: setup.linkage.name().to_string(),
                     available: all.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
-                }
-            })
+                })
         })
         .collect()
 }
@@ -618,9 +591,11 @@ pub fn compute(
     let spec = &setup.spec;
     let tip_name = spec.markers.tip.as_str();
     let bottom_name = spec.markers.bottom.as_str();
-    let load_name = spec.markers.load.as_deref().ok_or_else(|| {
-        ValidationError::Parameter("the spec's [markers] has no `load` point R".into())
-    })?;
+    let load_name = spec
+        .markers
+        .load
+        .as_deref()
+        .ok_or_else(|| ValidationError::Parameter("the spec's [markers] has no `load` point R".into()))?;
 
     // 1. Plan and inverse kinematics.
     let ikin = InverseKinematics::new(setup.linkage, spec)?;
@@ -645,10 +620,7 @@ pub fn compute(
     let mut runs = Vec::with_capacity(config.phi_r.len());
     for &phi_r in &config.phi_r {
         let name = format!("dynamic run, φ_R = {:.1}°", phi_r.to_degrees());
-        progress(Progress::Stage {
-            name: &name,
-            steps: n,
-        });
+        progress(Progress::Stage { name: &name, steps: n });
         runs.push(dynamic_run(
             setup, config, &variants, &motion, load_name, phi_r, progress,
         )?);
@@ -708,15 +680,10 @@ fn kinematic_check(
 ) -> Result<KinematicCheck, ValidationError> {
     let rm = &setup.reference;
     let stage = "kinematic validation";
-    let unknown =
-        |p: &str| ValidationError::Parameter(format!("the reference model has no point `{p}`"));
+    let unknown = |p: &str| ValidationError::Parameter(format!("the reference model has no point `{p}`"));
     let angle = |c: &crate::reference::Configuration| -> Result<f64, ValidationError> {
-        let tip = rm
-            .point_position(c, tip_name)
-            .ok_or_else(|| unknown(tip_name))?;
-        let bot = rm
-            .point_position(c, bottom_name)
-            .ok_or_else(|| unknown(bottom_name))?;
+        let tip = rm.point_position(c, tip_name).ok_or_else(|| unknown(tip_name))?;
+        let bot = rm.point_position(c, bottom_name).ok_or_else(|| unknown(bottom_name))?;
         let d = tip - bot;
         Ok(d.y.atan2(d.x))
     };
@@ -742,12 +709,8 @@ fn kinematic_check(
         let p = rm
             .point_position(&r.config, tip_name)
             .ok_or_else(|| unknown(tip_name))?;
-        let v = rm
-            .point_velocity(&r, tip_name)
-            .ok_or_else(|| unknown(tip_name))?;
-        let a = rm
-            .point_acceleration(&r, tip_name)
-            .ok_or_else(|| unknown(tip_name))?;
+        let v = rm.point_velocity(&r, tip_name).ok_or_else(|| unknown(tip_name))?;
+        let a = rm.point_acceleration(&r, tip_name).ok_or_else(|| unknown(tip_name))?;
         let mut dth = angle(&r.config)? - angle_ref;
         dth -= tau * (dth / tau).round();
         let att = plan.attitude_start + dth;
@@ -786,11 +749,9 @@ fn dynamic_run(
     let rm = &setup.reference;
     let stage = format!("dynamic run, phi_R = {phi_r} rad");
     let lp = config.load_params(phi_r);
-    let template: AppliedLoad = rm.load_at(load_name, Vector2::zeros()).ok_or_else(|| {
-        ValidationError::Parameter(format!(
-            "the reference model has no load point `{load_name}`"
-        ))
-    })?;
+    let template: AppliedLoad = rm
+        .load_at(load_name, Vector2::zeros())
+        .ok_or_else(|| ValidationError::Parameter(format!("the reference model has no load point `{load_name}`")))?;
     let mut run = DynamicRun {
         phi_r,
         applied: Vec::with_capacity(motion.len()),
@@ -828,11 +789,8 @@ fn dynamic_run(
                     t,
                     source,
                 })?;
-            vr.errors.push([
-                e.f_vehicle - r.f_vehicle,
-                e.f_buck_x0 - f[0],
-                e.f_buck_y0 - f[1],
-            ]);
+            vr.errors
+                .push([e.f_vehicle - r.f_vehicle, e.f_buck_x0 - f[0], e.f_buck_y0 - f[1]]);
             vr.estimates.push(e);
         }
         run.peak_force = run.peak_force.max(r.f_vehicle.abs()).max(mag.abs());

@@ -6,13 +6,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::report::{
-    multi_panel_plot, table1_markdown, write_csv, xy_plot, ErrorStats, MarkdownDoc, Panel, Series,
-    PAPER_TABLE1,
+    multi_panel_plot, table1_markdown, write_csv, xy_plot, ErrorStats, MarkdownDoc, Panel, Series, PAPER_TABLE1,
 };
 
-use super::{
-    direction_tag, DynamicRun, Progress, Validation, ValidationError, CLAIM_BUCKET, CLAIM_VEHICLE,
-};
+use super::{direction_tag, DynamicRun, Progress, Validation, ValidationError, CLAIM_BUCKET, CLAIM_VEHICLE};
 
 /// What [`write_outputs`] writes besides report.md, the CSV files and summary.json.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,10 +52,7 @@ pub fn write_outputs(
     let mut figures = Vec::new();
     if opts.plots {
         let steps = KINEMATIC_FIGURES + RUN_FIGURES * v.runs.len() as u64;
-        progress(Progress::Stage {
-            name: "figures",
-            steps,
-        });
+        progress(Progress::Stage { name: "figures", steps });
         figures = write_figures(v, out, progress)?;
         for f in &figures {
             files.push(out.join(format!("{f}.png")));
@@ -202,11 +196,7 @@ fn forces_csv_name(run: &DynamicRun) -> String {
     format!("forces_{}.csv", direction_tag(run.phi_r))
 }
 
-fn write_forces_csv(
-    v: &Validation,
-    run: &DynamicRun,
-    out: &Path,
-) -> Result<PathBuf, ValidationError> {
+fn write_forces_csv(v: &Validation, run: &DynamicRun, out: &Path) -> Result<PathBuf, ValidationError> {
     let [c0, c1] = &v.cylinder_names;
     let mut header: Vec<String> = ["t", "F_buck", "F_buck_x0", "F_buck_y0", "F_vehicle_ref"]
         .iter()
@@ -254,10 +244,7 @@ struct Stats {
 
 impl From<ErrorStats> for Stats {
     fn from(s: ErrorStats) -> Self {
-        Stats {
-            avg: s.avg,
-            max: s.max,
-        }
+        Stats { avg: s.avg, max: s.max }
     }
 }
 
@@ -349,17 +336,13 @@ fn write_summary_json(v: &Validation, out: &Path) -> Result<PathBuf, ValidationE
             })
             .collect(),
     };
-    let text = serde_json::to_string_pretty(&summary)
-        .map_err(|e| ValidationError::Parameter(format!("summary.json: {e}")))?;
+    let text =
+        serde_json::to_string_pretty(&summary).map_err(|e| ValidationError::Parameter(format!("summary.json: {e}")))?;
     let path = out.join("summary.json");
     let tmp = out.join(format!(".summary.json.{}.tmp", std::process::id()));
     let io = |action, path: &Path| {
         let path = path.to_path_buf();
-        move |source| ValidationError::Io {
-            action,
-            path,
-            source,
-        }
+        move |source| ValidationError::Io { action, path, source }
     };
     std::fs::write(&tmp, text).map_err(io("writing", &tmp))?;
     std::fs::rename(&tmp, &path).map_err(io("renaming into", &path))?;
@@ -412,11 +395,7 @@ fn write_figures(
 
     let k = &v.kinematics;
     let stem = "fig10_tip_path".to_string();
-    let planned: Vec<(f64, f64)> = v
-        .motion
-        .iter()
-        .map(|s| (s.target.pos[0], s.target.pos[1]))
-        .collect();
+    let planned: Vec<(f64, f64)> = v.motion.iter().map(|s| (s.target.pos[0], s.target.pos[1])).collect();
     let calc: Vec<(f64, f64)> = k.calculated.iter().map(|c| (c[0], c[1])).collect();
     xy_plot(
         &out.join(&stem),
@@ -485,13 +464,7 @@ fn write_figures(
         progress(Progress::Step);
 
         let figs = [
-            (
-                14,
-                "vehicle_force",
-                "F_vehicle",
-                "vehicle driving force",
-                "reference",
-            ),
+            (14, "vehicle_force", "F_vehicle", "vehicle driving force", "reference"),
             (
                 15,
                 "bucket_force_x0",
@@ -622,15 +595,18 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         "Kinematic validation (Section 5.1): the reference simulator, driven by the inverse-kinematics \
          drive motion, follows the planned tip path with x0 error avg {:.2e} m / max {:.2e} m and y0 \
          error avg {:.2e} m / max {:.2e} m (paper, ADAMS: x0 {:.2e} / {:.2e} m, y0 {:.2e} / {:.2e} m).",
-        k.stats_x.avg, k.stats_x.max, k.stats_y.avg, k.stats_y.max,
-        PAPER_KINEMATIC[0], PAPER_KINEMATIC[1], PAPER_KINEMATIC[2], PAPER_KINEMATIC[3]
+        k.stats_x.avg,
+        k.stats_x.max,
+        k.stats_y.avg,
+        k.stats_y.max,
+        PAPER_KINEMATIC[0],
+        PAPER_KINEMATIC[1],
+        PAPER_KINEMATIC[2],
+        PAPER_KINEMATIC[3]
     )];
     for (i, run) in v.runs.iter().enumerate() {
         let main = if i == 0 { "main run" } else { "second run" };
-        let mut s = format!(
-            "Dynamic validation, {main}, φ_R = {}: ",
-            fmt_angle(run.phi_r)
-        );
+        let mut s = format!("Dynamic validation, {main}, φ_R = {}: ", fmt_angle(run.phi_r));
         match run.claim_check() {
             Ok(cc) => {
                 let _ = write!(
@@ -669,11 +645,7 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         .collect();
     let dirs: Vec<String> = c.phi_r.iter().map(|p| fmt_angle(*p)).collect();
     let rows = vec![
-        vec![
-            "spec".into(),
-            format!("`{}`", v.spec_path.display()),
-            "--spec".into(),
-        ],
+        vec!["spec".into(), format!("`{}`", v.spec_path.display()), "--spec".into()],
         vec![
             "linkage (compiled)".into(),
             format!("`{}`", v.linkage),
@@ -684,16 +656,8 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
             variants.join(", "),
             "--variants (default: all)".into(),
         ],
-        vec![
-            "ζ (Eq. 43)".into(),
-            format!("{} m", c.zeta),
-            sp.trajectory.clone(),
-        ],
-        vec![
-            "t_max".into(),
-            format!("{} s", c.t_max),
-            sp.trajectory.clone(),
-        ],
+        vec!["ζ (Eq. 43)".into(), format!("{} m", c.zeta), sp.trajectory.clone()],
+        vec!["t_max".into(), format!("{} s", c.t_max), sp.trajectory.clone()],
         vec![
             "θ_tip1 (attitude at t_max/2)".into(),
             format!("{} rad", c.attitude_peak),
@@ -791,8 +755,17 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
          ({j0}, {j1}, {j2}) = ({:.6} m, {:.6} rad, {:.6} rad). The tip there is the cardioid's start \
          (x0, y0) = ({:.6}, {:.6}) m, attitude θ_tip0 = {:.3e} rad. Newton used at most {} iterations per \
          sample; the generated tip pose matches the plan to {:.2e} (m or rad, max over samples).",
-        v.cylinder_names[0], v.cylinder_names[1], rd[0], rd[1], rd[2], rj[0], rj[1], rj[2],
-        v.plan.start[0], v.plan.start[1], v.plan.attitude_start,
+        v.cylinder_names[0],
+        v.cylinder_names[1],
+        rd[0],
+        rd[1],
+        rd[2],
+        rj[0],
+        rj[1],
+        rj[2],
+        v.plan.start[0],
+        v.plan.start[1],
+        v.plan.attitude_start,
         v.motion.iter().map(|s| s.iterations).max().unwrap_or(0),
         k.max_ik_residual
     ));
@@ -823,10 +796,7 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         &stroke_rows,
     );
     if figures.iter().any(|f| f.starts_with("fig09")) {
-        doc.image(
-            "Fig. 9: drive accelerations",
-            "fig09_drive_accelerations.png",
-        );
+        doc.image("Fig. 9: drive accelerations", "fig09_drive_accelerations.png");
     }
 
     // ---------------------------------------------------------- kinematics
@@ -867,10 +837,7 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         k.max_attitude_error, k.max_velocity_error, k.max_acceleration_error
     ));
     if figures.iter().any(|f| f.starts_with("fig10")) {
-        doc.image(
-            "Fig. 10: planned vs calculated tip path",
-            "fig10_tip_path.png",
-        );
+        doc.image("Fig. 10: planned vs calculated tip path", "fig10_tip_path.png");
         doc.image("Fig. 11: tip path errors", "fig11_tip_errors.png");
     }
 
@@ -909,23 +876,13 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         doc.paragraph(&format!("**The paper's claim.** {text}"));
         if !rows.is_empty() {
             doc.table(
-                &[
-                    "force",
-                    "Model N vs",
-                    "avg ratio",
-                    "max ratio",
-                    "claim",
-                    "verdict",
-                ],
+                &["force", "Model N vs", "avg ratio", "max ratio", "claim", "verdict"],
                 &rows,
             );
         }
         let has = |prefix: &str| figures.iter().any(|f| *f == format!("{prefix}_{tag}"));
         for (prefix, alt) in [
-            (
-                "fig13_driving_forces",
-                "Fig. 13: driving forces (reference)",
-            ),
+            ("fig13_driving_forces", "Fig. 13: driving forces (reference)"),
             ("fig14_vehicle_force", "Fig. 14: vehicle driving force"),
             ("fig15_bucket_force_x0", "Fig. 15: bucket force x0"),
             ("fig16_bucket_force_y0", "Fig. 16: bucket force y0"),
@@ -943,10 +900,7 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         .iter()
         .map(|vi| vec![format!("`{}`", vi.name), vi.label.clone(), vi.title.clone()])
         .collect();
-    doc.table(
-        &["variant", "Table 1 name", "assumptions (spec title)"],
-        &rows,
-    );
+    doc.table(&["variant", "Table 1 name", "assumptions (spec title)"], &rows);
 
     // ---------------------------------------------------------- files
     doc.heading(2, "Files");
@@ -970,11 +924,7 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
     if !figures.is_empty() {
         list.push(format!(
             "figures (PNG and SVG): {}",
-            figures
-                .iter()
-                .map(|f| format!("`{f}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
+            figures.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")
         ));
     }
     doc.bullets(&list);
