@@ -97,11 +97,8 @@ fn fmt_value(v: f64) -> String {
     }
 }
 
-fn column(header: String, stats: Option<&[ErrorStats; 3]>) -> Column {
-    let cell = |i: usize, avg: bool| match stats {
-        Some(s) => fmt_value(if avg { s[i].avg } else { s[i].max }),
-        None => "—".to_string(),
-    };
+fn column(header: String, s: &[ErrorStats; 3]) -> Column {
+    let cell = |i: usize, avg: bool| fmt_value(if avg { s[i].avg } else { s[i].max });
     Column {
         header,
         cells: [
@@ -116,19 +113,20 @@ fn column(header: String, stats: Option<&[ErrorStats; 3]>) -> Column {
 }
 
 /// The columns: each model, followed by its paper value (matched by name) when `paper`
-/// is given; then the paper's models that match none of ours.
+/// is given and has the model (Model F and user variants have none: no empty column);
+/// then the paper's models that match none of ours.
 fn table1_columns(models: &[ModelStats<'_>], paper: Option<&[ModelStats<'_>]>) -> Vec<Column> {
     let mut cols = Vec::new();
     for (name, stats) in models {
-        cols.push(column(name.to_string(), Some(stats)));
-        if let Some(paper) = paper {
-            let p = paper.iter().find(|(n, _)| n == name).map(|(_, s)| s);
+        cols.push(column(name.to_string(), stats));
+        let p = paper.and_then(|paper| paper.iter().find(|(n, _)| n == name));
+        if let Some((_, p)) = p {
             cols.push(column(format!("{name} (paper)"), p));
         }
     }
     for (name, stats) in paper.unwrap_or(&[]) {
         if !models.iter().any(|(n, _)| n == name) {
-            cols.push(column(format!("{name} (paper)"), Some(stats)));
+            cols.push(column(format!("{name} (paper)"), stats));
         }
     }
     cols
@@ -350,12 +348,13 @@ mod tests {
     }
 
     #[test]
-    fn table1_unmatched_model_has_dash_for_paper() {
+    fn table1_unmatched_model_has_no_paper_column() {
         let md = table1_markdown(&[("Model X", ours()[0].1)], Some(&PAPER_TABLE1));
         let rows = md_rows(&md);
-        assert_eq!(rows[0][3], "Model X (paper)");
-        assert_eq!(rows[2][3], "—");
-        assert_eq!(rows[0].len(), 2 + 2 + 4);
+        assert_eq!(rows[0][2], "Model X");
+        // Next come the paper's four models, which match none of ours.
+        assert_eq!(rows[0][3], "Model 1 (paper)");
+        assert_eq!(rows[0].len(), 2 + 1 + 4);
     }
 
     #[test]
