@@ -40,13 +40,15 @@ def main(argv=None):
         from tape import NameClash
 
         try:
-            out = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
+            out, warnings = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
         except NameClash as clash:
             raise specmod.SpecError(a.spec, "names", f"two spec names give the same generated name '{clash}' "
                                                      "(e.g. a cylinder 'lift' and one 'lift_d'); rename one") from None
     except specmod.SpecError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
     tmp = a.out + ".tmp"
     with open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write(dump(out))

@@ -257,7 +257,7 @@ fn print_summary(v: &Validation) {
     }
     for (i, run) in v.runs.iter().enumerate() {
         println!(
-            "\nTable 1, φ_R = {:.6} rad ({:.1}°){}: absolute errors (N), ours beside the paper's",
+            "\nTable 1, φ_R = {:.6} rad ({:.1}°){}: absolute errors (N), ours beside the paper's (for the paper's own loader and path)",
             run.phi_r,
             run.phi_r.to_degrees(),
             if i == 0 { ", main run" } else { "" }

@@ -362,6 +362,42 @@ fn stroke_that_cannot_assemble_at_the_reference() {
     expect_error(&t, "cylinder.lift", &["cannot assemble at the reference configuration"]);
 }
 
+#[test]
+fn stroke_end_that_never_assembles() {
+    // At l_tilt = 2.8 m the tilt triangle O4-B1-B0 is open for every lift length
+    // (|O4 B0| + |O4 B1| is shorter): the cylinder can never reach that end.
+    let t = edit(&default_spec(), "stroke = [1.80, 2.25]", "stroke = [1.80, 2.8]");
+    expect_error(
+        &t,
+        "cylinder.tilt",
+        &[
+            "max end 2.8 m never assembles",
+            "triangle O4-B1-B0",
+            "lift [1.225, 1.994]",
+        ],
+    );
+}
+
+#[test]
+fn stroke_box_that_assembles_only_in_part_warns() {
+    // l_tilt up to 2.4 m: reachable with the boom raised, but with the boom low the
+    // link triangle O3-O6-O5 opens. Generation succeeds and says where it fails.
+    let t = edit(&default_spec(), "stroke = [1.80, 2.25]", "stroke = [1.80, 2.4]");
+    let (_dir, path, r) = generate(&t, "reverse_six_bar.toml");
+    let g = r.unwrap_or_else(|e| panic!("a partly assembling stroke box is not an error: {e}"));
+    assert_eq!(g.warnings.len(), 1, "{:?}", g.warnings);
+    let w = &g.warnings[0];
+    assert!(w.starts_with(&format!("{}: cylinder strokes: ", path.display())), "{w}");
+    assert!(
+        w.contains("4 of 49 grid points fail") && w.contains("triangle O3-O6-O5"),
+        "{w}"
+    );
+    assert!(
+        w.contains("l_lift = 1.225 m, l_tilt = 2.3 m") && w.contains("NoAssembly"),
+        "{w}"
+    );
+}
+
 // ------------------------------------------------------------------ identifiers
 
 #[test]

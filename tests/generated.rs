@@ -62,6 +62,8 @@ fn generated_code_matches_the_specs() {
     });
     for ((spec, dir), g) in specs.iter().zip(generated) {
         let g = g.unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
+        // Every shipped linkage assembles over its whole stroke box.
+        assert!(g.warnings.is_empty(), "{}: {:?}", spec.display(), g.warnings);
         std::fs::create_dir_all(dir).unwrap();
         let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
         let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);

@@ -324,13 +324,16 @@ fn cli_errors_are_clear_and_non_zero() {
         "{err}"
     );
 
-    // A valid spec whose stem is not a compiled linkage.
-    let copy = dir.path().join("my_loader.toml");
+    // A valid spec whose stem is not a compiled linkage (not the README's example
+    // name `my_loader`, which a user following the README does compile).
+    let stem = "linkgen_test_uncompiled";
+    assert!(linkgen::generated::linkage(stem).is_none());
+    let copy = dir.path().join(format!("{stem}.toml"));
     std::fs::copy(spec_path(), &copy).unwrap();
     let (code, err) = run(&["validate", "--spec", copy.to_str().unwrap()]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
-        err.contains("my_loader") && err.contains("model/") && err.contains("rebuild"),
+        err.contains(stem) && err.contains("model/") && err.contains("rebuild"),
         "{err}"
     );
 

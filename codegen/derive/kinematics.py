@@ -214,3 +214,68 @@ def require_closed(spec, kin, subs_list):
             raise SpecError(spec.path, f"point.{q}",
                             f"loop cannot close: the point as carried by body '{body}' misses its solved "
                             f"position by {r:.3g} m when the drives move (over-constrained loop)")
+
+
+# Grid points per cylinder for the stroke-box check (the ends included).
+STROKE_GRID = 7
+
+
+def first_failing_triangle(tape, checks, subs):
+    """The label of the first triangle of Phi_k2 that does not assemble at the drive
+    lengths `subs`, or None. Checks are visited in solution order, so a triangle
+    that depends on an unassembled one is never evaluated."""
+    vals = dict(subs)
+    for c in checks:
+        try:
+            for s in tape.closure([c]):
+                if s not in vals:
+                    e = tape.defs[s]
+                    vals[s] = float(e.xreplace({k: sp.Float(v) for k, v in vals.items() if k in e.free_symbols}))
+            v = vals[c] if c in vals else float(c.xreplace({k: sp.Float(x) for k, x in vals.items()}))
+        except (TypeError, ValueError, ZeroDivisionError):
+            return tape.checks[c][0]
+        label, strict, _ = tape.checks[c]
+        if not (v > 0 if strict else v >= 0):
+            return label
+    return None
+
+
+def stroke_box(spec, tape, checks, s_v, cyl_syms):
+    """Does Phi_k2 assemble over the whole box of cylinder strokes?
+
+    A STROKE_GRID^n grid over the drive cylinders' strokes is solved numerically
+    (s_v does not enter the loop). A stroke end at which the linkage assembles for
+    no length of the other cylinders is a spec error: the cylinder can never get
+    there. Other failures (corners of the box that no real machine reaches either)
+    are returned as warnings; at run time those states return NoAssembly."""
+    names = list(cyl_syms)
+    grids = []
+    for n in names:
+        lo, hi = spec.cylinder(n).stroke
+        grids.append([lo + (hi - lo) * k / (STROKE_GRID - 1) for k in range(STROKE_GRID)])
+    points = [[]]
+    for g in grids:
+        points = [p + [x] for p in points for x in g]
+    fails = []
+    for p in points:
+        subs = {s_v: 0.0, **{cyl_syms[n]: x for n, x in zip(names, p)}}
+        label = first_failing_triangle(tape, checks, subs)
+        if label is not None:
+            fails.append((p, label))
+    failed = {tuple(p) for p, _ in fails}
+    for i, n in enumerate(names):
+        for end, which in ((grids[i][0], "min"), (grids[i][-1], "max")):
+            at_end = [p for p in points if p[i] == end]
+            if at_end and all(tuple(p) in failed for p in at_end):
+                label = next(lab for p, lab in fails if p[i] == end)
+                others = ", ".join(f"{m} {list(spec.cylinder(m).stroke)}" for m in names if m != n)
+                raise SpecError(spec.path, f"cylinder.{n}",
+                                f"the stroke's {which} end {end:.6g} m never assembles (triangle {label} fails "
+                                f"for every length of {others}); shorten the stroke or fix the geometry")
+    if not fails:
+        return []
+    p, label = fails[0]
+    at = ", ".join(f"l_{n} = {x:.6g} m" for n, x in zip(names, p))
+    return [f"{spec.path}: cylinder strokes: the linkage does not assemble over the whole stroke box: "
+            f"{len(fails)} of {len(points)} grid points fail, first triangle {label} at {at}; "
+            f"there the generated code returns NoAssembly"]

@@ -71,12 +71,15 @@ class Derivation:
         self.phi_r = t.input("phi_r")
         self.forces = [t.input(f"f_{c}") for c in cyl]
         # Drive-space kinematics first (Phi_k2), then joint-space.
+        before = set(t.checks)
         self.k2 = kinematics.Kinematics(t, spec, topology.plan(spec, "drive"), self.s_v, dict(zip(cyl, self.l)))
+        self.k2_checks = [c for c in t.order if c in t.checks and c not in before]
         self.k2_angles = self.k2.joint_angles()
         # rename: drive-space angles are outputs, joint-space angles are inputs
         self.kj = kinematics.Kinematics(t, spec, topology.plan(spec, "joint"), self.s_v,
                                         {c.name: s for c, s in zip(spec.joint_coords[1:], self.th)})
         self.check_closures()
+        self.warnings = kinematics.stroke_box(spec, t, self.k2_checks, self.s_v, dict(zip(cyl, self.l)))
 
     # ------------------------------------------------------------ checks
     def check_closures(self):
@@ -414,6 +417,6 @@ def derive(spec, spec_hash, use_cse=True):
         "variants": [{"name": v["name"], "title": v["title"], "functions": [f.build(use_cse) for f in v["functions"]]}
                      for v in variants],
     }
-    return out
+    return out, d.warnings
 
 

@@ -69,11 +69,19 @@ fn bring(root: &Path, spec: &Path, generated_dir: &Path, out_dir: &Path) -> Resu
     }
     match generate(root, spec, &out_dir.join("ir")) {
         Ok(g) => {
+            let state = if committed.exists() {
+                "is stale"
+            } else {
+                "does not exist yet"
+            };
             println!(
-                "cargo:warning={} is stale for {}: building from fresh output; review and accept it with `cargo insta test --accept`",
+                "cargo:warning={} {state} for {}: building from fresh output; review and accept it with `cargo insta test --accept`",
                 committed.display(),
                 spec.display()
             );
+            for w in &g.warnings {
+                println!("cargo:warning={w}");
+            }
             std::fs::write(&target, g.code).map_err(|e| e.to_string())?;
             Ok(name)
         }

@@ -99,6 +99,9 @@ pub struct Generated {
     pub ir: String,
     pub hash: String,
     pub ops: Vec<(String, OpCounts)>,
+    /// The derivation's warnings (e.g. a stroke box that does not assemble
+    /// everywhere), one line each, for build.rs to pass on as cargo warnings.
+    pub warnings: Vec<String>,
 }
 
 /// The Python interpreter: `LINKGEN_PYTHON`, else `python3`.
@@ -117,7 +120,7 @@ pub fn run_derive(
     name: &str,
     hash: &str,
     ir_path: &Path,
-) -> Result<(), EmitError> {
+) -> Result<Vec<String>, EmitError> {
     let script = root.join("codegen/derive.py");
     let out = Command::new(python)
         .arg(&script)
@@ -133,10 +136,14 @@ pub fn run_derive(
         .env("PYTHONDONTWRITEBYTECODE", "1")
         .output()
         .map_err(|e| EmitError::NoPython(format!("cannot run `{python}` ({e}): {INSTALL}")))?;
-    if out.status.success() {
-        return Ok(());
-    }
     let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        let warnings = stderr
+            .lines()
+            .filter_map(|l| l.strip_prefix("warning: "))
+            .map(str::to_string);
+        return Ok(warnings.collect());
+    }
     if stderr.contains("No module named 'sympy'") || stderr.contains("No module named 'tomllib'") {
         return Err(EmitError::NoPython(format!(
             "`{python}` lacks SymPy or tomllib: {INSTALL}"
@@ -167,7 +174,7 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
     let hash = input_hash(root, spec)?;
     std::fs::create_dir_all(scratch).map_err(io(scratch))?;
     let ir_path = scratch.join(format!("{name}.ir.json"));
-    run_derive(python, root, spec, &name, &hash, &ir_path)?;
+    let warnings = run_derive(python, root, spec, &name, &hash, &ir_path)?;
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
     let ir: ir::Ir =
         serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
@@ -184,6 +191,7 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
         ir: ir_text,
         hash,
         ops: em.ops,
+        warnings,
     })
 }
 

@@ -351,10 +351,12 @@ pub fn directions(main: f64) -> Vec<f64> {
 }
 
 /// "Model 1" … "Model N", "Model F" for `model_1` … `model_n`, `model_f` (the names
-/// of the paper's Table 1); any other name is kept as it is.
+/// of the paper's Table 1); any other name (`model_n_link`, `my_model`) is kept as it is.
 pub fn display_name(variant: &str) -> String {
     match variant.strip_prefix("model_") {
-        Some(s) if !s.is_empty() => format!("Model {}", s.to_uppercase()),
+        Some(s) if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric()) => {
+            format!("Model {}", s.to_uppercase())
+        }
         _ => variant.to_string(),
     }
 }
@@ -806,4 +808,26 @@ fn dynamic_run(
         }
     }
     Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{direction_tag, display_name};
+
+    #[test]
+    fn paper_names_only_for_the_papers_models() {
+        assert_eq!(display_name("model_1"), "Model 1");
+        assert_eq!(display_name("model_n"), "Model N");
+        assert_eq!(display_name("model_f"), "Model F");
+        // A user variant keeps its own name.
+        assert_eq!(display_name("model_n_link"), "model_n_link");
+        assert_eq!(display_name("model_"), "model_");
+        assert_eq!(display_name("light"), "light");
+    }
+
+    #[test]
+    fn direction_tags_are_file_names() {
+        assert_eq!(direction_tag(4.0 * std::f64::consts::PI / 3.0), "phi_r_240deg");
+        assert_eq!(direction_tag(4.0), "phi_r_229p18deg");
+    }
 }

@@ -854,7 +854,8 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         let which = if i == 0 { "main run" } else { "second run" };
         doc.heading(3, &format!("φ_R = {} ({which})", fmt_angle(run.phi_r)));
         doc.paragraph(&format!(
-            "Table 1 (absolute errors, N) of this run, each model beside the paper's value. Peak force \
+            "Table 1 (absolute errors, N) of this run, each model beside the paper's value (the paper's figures are \
+             for its own loader and path, not for this spec). Peak force \
              (max of |F_vehicle,ref| and |F_buck|) {:.1} N.",
             run.peak_force
         ));
