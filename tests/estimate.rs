@@ -112,6 +112,22 @@ struct Truth {
     loads: [f64; 4],
 }
 
+impl Truth {
+    /// The sensor sample a perfect machine would log at this instant.
+    fn sample(&self) -> Sample {
+        Sample {
+            t: self.t,
+            s_v: self.d.q[0],
+            l_lift: self.d.q[1],
+            l_tilt: self.d.q[2],
+            f_lift: self.f_cyl[0],
+            f_tilt: self.f_cyl[1],
+            phi0: 0.0,
+            phi_r: PHI_R,
+        }
+    }
+}
+
 fn simulate(
     rm: &ReferenceModel,
     ts: &[f64],
@@ -671,19 +687,7 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         },
     )
     .unwrap();
-    let samples: Vec<Sample> = truth
-        .iter()
-        .map(|x| Sample {
-            t: x.t,
-            s_v: x.d.q[0],
-            l_lift: x.d.q[1],
-            l_tilt: x.d.q[2],
-            f_lift: x.f_cyl[0],
-            f_tilt: x.f_cyl[1],
-            phi0: 0.0,
-            phi_r: PHI_R,
-        })
-        .collect();
+    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
     let before = ALLOCS.with(|c| c.get());
     let outs: Vec<Option<linkgen::estimate::Output>> = {
         let mut v = Vec::with_capacity(samples.len());
@@ -733,17 +737,7 @@ fn streaming_end_point_has_no_delay_and_is_close() {
     .unwrap();
     let mut worst: f64 = 0.0;
     for x in &truth {
-        let s = Sample {
-            t: x.t,
-            s_v: x.d.q[0],
-            l_lift: x.d.q[1],
-            l_tilt: x.d.q[2],
-            f_lift: x.f_cyl[0],
-            f_tilt: x.f_cyl[1],
-            phi0: 0.0,
-            phi_r: PHI_R,
-        };
-        if let Some(o) = est.push(&s) {
+        if let Some(o) = est.push(&x.sample()) {
             assert_eq!(o.t, x.t);
             let e = o.estimate.unwrap();
             worst = worst.max((e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]));
