@@ -220,14 +220,15 @@ def require_closed(spec, kin, subs_list):
 STROKE_GRID = 7
 
 
-def first_failing_triangle(tape, checks, subs):
+def first_failing_triangle(tape, cones, subs):
     """The label of the first triangle of Phi_k2 that does not assemble at the drive
-    lengths `subs`, or None. Checks are visited in solution order, so a triangle
-    that depends on an unassembled one is never evaluated."""
+    lengths `subs`, or None. `cones` pairs each check with the staged symbols it
+    needs (tape.closure), in solution order, so a triangle that depends on an
+    unassembled one is never evaluated."""
     vals = dict(subs)
-    for c in checks:
+    for c, cone in cones:
         try:
-            for s in tape.closure([c]):
+            for s in cone:
                 if s not in vals:
                     e = tape.defs[s]
                     vals[s] = float(e.xreplace({k: sp.Float(v) for k, v in vals.items() if k in e.free_symbols}))
@@ -256,10 +257,11 @@ def stroke_box(spec, tape, checks, s_v, cyl_syms):
     points = [[]]
     for g in grids:
         points = [p + [x] for p in points for x in g]
+    cones = [(c, tape.closure([c])) for c in checks]
     fails = []
     for p in points:
         subs = {s_v: 0.0, **{cyl_syms[n]: x for n, x in zip(names, p)}}
-        label = first_failing_triangle(tape, checks, subs)
+        label = first_failing_triangle(tape, cones, subs)
         if label is not None:
             fails.append((p, label))
     failed = {tuple(p) for p, _ in fails}
