@@ -364,16 +364,17 @@ fn stroke_that_cannot_assemble_at_the_reference() {
 
 #[test]
 fn stroke_end_that_never_assembles() {
-    // At l_tilt = 2.8 m the tilt triangle O4-B1-B0 is open for every lift length
-    // (|O4 B0| + |O4 B1| is shorter): the cylinder can never reach that end.
+    // At l_tilt = 2.8 m the linkage assembles for no lift length: with the boom
+    // low the tilt triangle O4-B1-B0 cannot close, higher up the link triangle
+    // O3-O6-O5 cannot. The cylinder can never reach that end.
     let t = edit(&default_spec(), "stroke = [1.80, 2.25]", "stroke = [1.80, 2.8]");
     expect_error(
         &t,
         "cylinder.tilt",
         &[
             "max end 2.8 m never assembles",
-            "triangle O4-B1-B0",
-            "lift [1.225, 1.994]",
+            "at none of 61 lengths of lift [1.225, 1.994]",
+            "O3-O6-O5 at 56, O4-B1-B0 at 5",
         ],
     );
 }

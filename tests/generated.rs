@@ -47,6 +47,9 @@ fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
     false
 }
 
+/// The linkages this repository ships (model/ and tests/fixtures/).
+const SHIPPED: [&str; 4] = ["reverse_six_bar", "tp_linkage", "boom_mounted_tilt", "four_bar_bucket"];
+
 #[test]
 fn generated_code_matches_the_specs() {
     let scratch = tempfile::tempdir().unwrap();
@@ -62,8 +65,11 @@ fn generated_code_matches_the_specs() {
     });
     for ((spec, dir), g) in specs.iter().zip(generated) {
         let g = g.unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
-        // Every shipped linkage assembles over its whole stroke box.
-        assert!(g.warnings.is_empty(), "{}: {:?}", spec.display(), g.warnings);
+        // The linkages we ship assemble over their whole stroke box. A user's spec
+        // may not (a build warning), and must still be accepted.
+        if SHIPPED.contains(&g.name.as_str()) {
+            assert!(g.warnings.is_empty(), "{}: {:?}", spec.display(), g.warnings);
+        }
         std::fs::create_dir_all(dir).unwrap();
         let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
         let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);
@@ -115,9 +121,10 @@ fn generation_is_deterministic() {
 #[test]
 fn compiled_code_is_the_committed_code() {
     // build.rs reuses generated/ when its hash matches; the compiled module's
-    // hash must then be the committed header's. Under `cargo insta test --accept`
-    // (INSTA_FORCE_PASS) the freshness test may be rewriting generated/ at this
-    // moment, so only the comparison with the current inputs below is made.
+    // hash must then be the committed header's. Under `cargo insta test` (which
+    // sets INSTA_FORCE_PASS, with or without --accept) the freshness test may be
+    // rewriting generated/ at this moment, so only the comparison with the
+    // current inputs below is made.
     let accepting = std::env::var_os("INSTA_FORCE_PASS").is_some();
     for l in linkgen::generated::LINKAGES.iter() {
         if !accepting {

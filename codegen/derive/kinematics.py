@@ -11,6 +11,7 @@ staging of each body's pose on its parent's.
 """
 
 import math
+from collections import Counter
 
 import sympy as sp
 
@@ -216,8 +217,22 @@ def require_closed(spec, kin, subs_list):
                             f"position by {r:.3g} m when the drives move (over-constrained loop)")
 
 
-# Grid points per cylinder for the stroke-box check (the ends included).
+# Grid points per cylinder for the stroke-box check (the ends included), and the
+# finer grid over the other cylinders before a stroke end is declared unreachable.
 STROKE_GRID = 7
+STROKE_GRID_FINE = 61
+
+
+def grid(lo, hi, n):
+    """n points from lo to hi, both ends exact."""
+    return [lo] + [lo + (hi - lo) * k / (n - 1) for k in range(1, n - 1)] + [hi]
+
+
+def product(grids):
+    points = [[]]
+    for g in grids:
+        points = [p + [x] for p in points for x in g]
+    return points
 
 
 def first_failing_triangle(tape, cones, subs):
@@ -246,34 +261,36 @@ def stroke_box(spec, tape, checks, s_v, cyl_syms):
 
     A STROKE_GRID^n grid over the drive cylinders' strokes is solved numerically
     (s_v does not enter the loop). A stroke end at which the linkage assembles for
-    no length of the other cylinders is a spec error: the cylinder can never get
-    there. Other failures (corners of the box that no real machine reaches either)
-    are returned as warnings; at run time those states return NoAssembly."""
+    no length of the other cylinders (on the finer STROKE_GRID_FINE grid) is a spec
+    error: the cylinder can never get there. Other failures (corners of the box
+    that no real machine reaches either) are returned as warnings; at run time
+    those states return NoAssembly."""
     names = list(cyl_syms)
-    grids = []
-    for n in names:
-        lo, hi = spec.cylinder(n).stroke
-        grids.append([lo + (hi - lo) * k / (STROKE_GRID - 1) for k in range(STROKE_GRID)])
-    points = [[]]
-    for g in grids:
-        points = [p + [x] for p in points for x in g]
+    strokes = [spec.cylinder(n).stroke for n in names]
     cones = [(c, tape.closure([c])) for c in checks]
-    fails = []
-    for p in points:
+
+    def failing(p):
         subs = {s_v: 0.0, **{cyl_syms[n]: x for n, x in zip(names, p)}}
-        label = first_failing_triangle(tape, cones, subs)
-        if label is not None:
-            fails.append((p, label))
+        return first_failing_triangle(tape, cones, subs)
+
+    points = product([grid(lo, hi, STROKE_GRID) for lo, hi in strokes])
+    fails = [(p, lab) for p, lab in ((p, failing(p)) for p in points) if lab is not None]
     failed = {tuple(p) for p, _ in fails}
     for i, n in enumerate(names):
-        for end, which in ((grids[i][0], "min"), (grids[i][-1], "max")):
-            at_end = [p for p in points if p[i] == end]
-            if at_end and all(tuple(p) in failed for p in at_end):
-                label = next(lab for p, lab in fails if p[i] == end)
-                others = ", ".join(f"{m} {list(spec.cylinder(m).stroke)}" for m in names if m != n)
-                raise SpecError(spec.path, f"cylinder.{n}",
-                                f"the stroke's {which} end {end:.6g} m never assembles (triangle {label} fails "
-                                f"for every length of {others}); shorten the stroke or fix the geometry")
+        for end, which in ((strokes[i][0], "min"), (strokes[i][1], "max")):
+            if not all(tuple(p) in failed for p in points if p[i] == end):
+                continue
+            fine = [grid(lo, hi, STROKE_GRID_FINE) if k != i else [end] for k, (lo, hi) in enumerate(strokes)]
+            labels = [failing(p) for p in product(fine)]
+            if any(lab is None for lab in labels):
+                continue  # assembles between the coarse grid's points
+            counts = Counter(labels)
+            tri = ", ".join(f"{lab} at {k}" for lab, k in sorted(counts.items(), key=lambda x: (-x[1], x[0])))
+            others = ", ".join(f"{m} {list(strokes[k])}" for k, m in enumerate(names) if k != i)
+            raise SpecError(spec.path, f"cylinder.{n}",
+                            f"the stroke's {which} end {end:.6g} m never assembles: at none of {len(labels)} "
+                            f"lengths of {others} (failing triangles: {tri}); shorten the stroke or fix the "
+                            f"geometry")
     if not fails:
         return []
     p, label = fails[0]

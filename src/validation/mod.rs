@@ -351,12 +351,11 @@ pub fn directions(main: f64) -> Vec<f64> {
 }
 
 /// "Model 1" … "Model N", "Model F" for `model_1` … `model_n`, `model_f` (the names
-/// of the paper's Table 1); any other name (`model_n_link`, `my_model`) is kept as it is.
+/// of the paper's Table 1, and ours); any other name (`model_n_link`, `model_light`)
+/// is kept as it is.
 pub fn display_name(variant: &str) -> String {
     match variant.strip_prefix("model_") {
-        Some(s) if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric()) => {
-            format!("Model {}", s.to_uppercase())
-        }
+        Some(s @ ("1" | "2" | "3" | "n" | "f")) => format!("Model {}", s.to_uppercase()),
         _ => variant.to_string(),
     }
 }
@@ -821,6 +820,8 @@ mod tests {
         assert_eq!(display_name("model_f"), "Model F");
         // A user variant keeps its own name.
         assert_eq!(display_name("model_n_link"), "model_n_link");
+        assert_eq!(display_name("model_light"), "model_light");
+        assert_eq!(display_name("model_N"), "model_N");
         assert_eq!(display_name("model_"), "model_");
         assert_eq!(display_name("light"), "light");
     }
