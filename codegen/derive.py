@@ -48,7 +48,7 @@ def main(argv=None):
         print(f"error: {e}", file=sys.stderr)
         return 2
     for w in warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(f"warning: {a.spec}: {w}", file=sys.stderr)
     tmp = a.out + ".tmp"
     with open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write(dump(out))

@@ -397,6 +397,8 @@ fn stroke_box_that_assembles_only_in_part_warns() {
         w.contains("l_lift = 1.225 m, l_tilt = 2.3 m") && w.contains("NoAssembly"),
         "{w}"
     );
+    // Recorded in the header, where review sees it and build.rs finds it again.
+    assert_eq!(linkgen_codegen::header_warnings(&g.code), vec![w.as_str()]);
 }
 
 // ------------------------------------------------------------------ identifiers

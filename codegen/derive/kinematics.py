@@ -263,8 +263,8 @@ def stroke_box(spec, tape, checks, s_v, cyl_syms):
     (s_v does not enter the loop). A stroke end at which the linkage assembles for
     no length of the other cylinders (on the finer STROKE_GRID_FINE grid) is a spec
     error: the cylinder can never get there. Other failures (corners of the box
-    that no real machine reaches either) are returned as warnings; at run time
-    those states return NoAssembly."""
+    that no real machine reaches either) are returned as warnings ("ENTRY: REASON",
+    the caller adds the file); at run time those states return NoAssembly."""
     names = list(cyl_syms)
     strokes = [spec.cylinder(n).stroke for n in names]
     cones = [(c, tape.closure([c])) for c in checks]
@@ -295,6 +295,6 @@ def stroke_box(spec, tape, checks, s_v, cyl_syms):
         return []
     p, label = fails[0]
     at = ", ".join(f"l_{n} = {x:.6g} m" for n, x in zip(names, p))
-    return [f"{spec.path}: cylinder strokes: the linkage does not assemble over the whole stroke box: "
+    return [f"cylinder strokes: the linkage does not assemble over the whole stroke box: "
             f"{len(fails)} of {len(points)} grid points fail, first triangle {label} at {at}; "
             f"there the generated code returns NoAssembly"]

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::{generate, generator_files, header_hash, input_hash, EmitError};
+use crate::{generate, generator_files, header_hash, header_warnings, input_hash, EmitError};
 
 /// The `*.toml` specs in `dir`, sorted.
 pub fn specs_in(dir: &Path) -> Result<Vec<PathBuf>, String> {
@@ -63,6 +63,9 @@ fn bring(root: &Path, spec: &Path, generated_dir: &Path, out_dir: &Path) -> Resu
     let target = out_dir.join(format!("{name}.rs"));
     if let Ok(text) = std::fs::read_to_string(&committed) {
         if header_hash(&text) == Some(hash.as_str()) {
+            for w in header_warnings(&text) {
+                println!("cargo:warning={w}");
+            }
             std::fs::write(&target, text).map_err(|e| e.to_string())?;
             return Ok(name);
         }

@@ -294,8 +294,17 @@ fn find<'a>(fs: &'a [Function], name: &str) -> Result<&'a Function, EmitError> {
         .ok_or_else(|| EmitError::Ir(format!("IR lacks function {name}")))
 }
 
-/// The whole module text for one linkage.
-pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Result<Emitted, EmitError> {
+/// Header line prefix of a derivation warning recorded in a generated module.
+pub const WARNING_PREFIX: &str = "// warning: ";
+
+/// The whole module text for one linkage; `warnings` are recorded in its header.
+pub fn module(
+    ir: &Ir,
+    spec_rel: &str,
+    input_hash: &str,
+    spec_hash: &str,
+    warnings: &[String],
+) -> Result<Emitted, EmitError> {
     if !(spec_hash.len() == 64 && spec_hash.chars().all(|c| c.is_ascii_hexdigit())) {
         return Err(EmitError::Ir(format!("bad spec hash '{spec_hash}'")));
     }
@@ -436,6 +445,11 @@ pub fn module(ir: &Ir, spec_rel: &str, input_hash: &str, spec_hash: &str) -> Res
     );
     header.push_str(&format!("// linkgen-input-hash: {input_hash}\n"));
     header.push_str(&format!("// ir-version: {}\n", ir.ir_version));
+    // The derivation's warnings stay visible in review and on every build that
+    // reuses this file (build.rs prints them as cargo warnings).
+    for w in warnings {
+        header.push_str(&format!("{WARNING_PREFIX}{}\n", w.replace('\n', " ")));
+    }
     header.push_str("// Operation counts per function: add mul div sqrt trig inverse-trig (total)\n");
     for (n, o) in &all_ops {
         header.push_str(&format!(

@@ -92,6 +92,14 @@ pub fn header_hash(text: &str) -> Option<&str> {
         .map(str::trim)
 }
 
+/// The derivation warnings recorded in a generated module's header.
+pub fn header_warnings(text: &str) -> Vec<&str> {
+    text.lines()
+        .take_while(|l| l.starts_with("//"))
+        .filter_map(|l| l.strip_prefix(emit::WARNING_PREFIX))
+        .collect()
+}
+
 /// The output of one linkage's generation.
 pub struct Generated {
     pub name: String,
@@ -184,7 +192,17 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
         .to_string_lossy()
         .replace('\\', "/");
     let spec_text = std::fs::read_to_string(spec).map_err(io(spec))?;
-    let em = emit::module(&ir, &rel, &hash, &linkgen_spec::spec_hash(&spec_text))?;
+    // The warnings as "SPEC: ENTRY: REASON" with the spec path relative to the
+    // workspace, so that the header that records them is the same on any machine.
+    let from = format!("{}: ", spec.display());
+    let warnings: Vec<String> = warnings
+        .iter()
+        .map(|w| {
+            w.strip_prefix(&from)
+                .map_or_else(|| w.clone(), |rest| format!("{rel}: {rest}"))
+        })
+        .collect();
+    let em = emit::module(&ir, &rel, &hash, &linkgen_spec::spec_hash(&spec_text), &warnings)?;
     Ok(Generated {
         name,
         code: em.code,
