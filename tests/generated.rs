@@ -47,9 +47,6 @@ fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
     false
 }
 
-/// The linkages this repository ships (model/ and tests/fixtures/).
-const SHIPPED: [&str; 4] = ["reverse_six_bar", "tp_linkage", "boom_mounted_tilt", "four_bar_bucket"];
-
 #[test]
 fn generated_code_matches_the_specs() {
     let scratch = tempfile::tempdir().unwrap();
@@ -65,11 +62,6 @@ fn generated_code_matches_the_specs() {
     });
     for ((spec, dir), g) in specs.iter().zip(generated) {
         let g = g.unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
-        // The linkages we ship assemble over their whole stroke box. A user's spec
-        // may not (a build warning), and must still be accepted.
-        if SHIPPED.contains(&g.name.as_str()) {
-            assert!(g.warnings.is_empty(), "{}: {:?}", spec.display(), g.warnings);
-        }
         std::fs::create_dir_all(dir).unwrap();
         let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
         let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);
@@ -80,6 +72,24 @@ fn generated_code_matches_the_specs() {
     }
     let forced = std::env::var_os("INSTA_FORCE_PASS").is_some();
     assert!(stale.is_empty() || forced, "generated/ was stale for {stale:?}");
+}
+
+#[test]
+fn shipped_linkages_assemble_over_their_whole_stroke_box() {
+    // The derivation records a partly assembling stroke box as a header warning
+    // (a user's spec may have one and is still accepted); the linkages shipped
+    // here must have none.
+    for path in [
+        "generated/reverse_six_bar.rs",
+        "generated/tp_linkage.rs",
+        "generated/fixtures/boom_mounted_tilt.rs",
+        "generated/fixtures/four_bar_bucket.rs",
+    ] {
+        let text = std::fs::read_to_string(root().join(path)).unwrap();
+        assert!(text.starts_with("// @generated"), "{path} is not a generated module");
+        let w = linkgen_codegen::header_warnings(&text);
+        assert!(w.is_empty(), "{path}: {w:?}");
+    }
 }
 
 #[test]
