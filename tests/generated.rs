@@ -47,24 +47,63 @@ fn ensure_file_contents(path: &Path, fresh: &str) -> bool {
     false
 }
 
+/// One derivation of every spec per test run, shared by every test here: the
+/// derivation is the slow part (seconds of SymPy per spec), so no test derives a
+/// spec a second time except the determinism test's one deliberate re-run.
+struct Derived {
+    spec: PathBuf,
+    dir: PathBuf,
+    generated: Result<linkgen_codegen::Generated, String>,
+}
+
+fn derived() -> &'static [Derived] {
+    static DERIVED: std::sync::OnceLock<(tempfile::TempDir, Vec<Derived>)> = std::sync::OnceLock::new();
+    &DERIVED
+        .get_or_init(|| {
+            let scratch = tempfile::tempdir().unwrap();
+            let specs = specs();
+            // Derive every spec concurrently (one Python process each).
+            let all = std::thread::scope(|s| {
+                let handles: Vec<_> = specs
+                    .iter()
+                    .map(|(spec, _)| {
+                        let dir = scratch.path().to_path_buf();
+                        s.spawn(move || linkgen_codegen::generate(&root(), spec, &dir).map_err(|e| e.to_string()))
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
+            });
+            let v = specs
+                .into_iter()
+                .zip(all)
+                .map(|((spec, dir), generated)| Derived { spec, dir, generated })
+                .collect();
+            (scratch, v)
+        })
+        .1
+}
+
+fn derived_default() -> &'static linkgen_codegen::Generated {
+    let d = derived()
+        .iter()
+        .find(|d| d.spec.ends_with("model/reverse_six_bar.toml"))
+        .expect("the default spec is in model/");
+    d.generated
+        .as_ref()
+        .unwrap_or_else(|e| panic!("{}: {e}", d.spec.display()))
+}
+
 #[test]
 fn generated_code_matches_the_specs() {
-    let scratch = tempfile::tempdir().unwrap();
     let mut stale = Vec::new();
-    let specs = specs();
-    // Derive every spec concurrently (one Python process each).
-    let generated: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = specs
-            .iter()
-            .map(|(spec, _)| s.spawn(|| linkgen_codegen::generate(&root(), spec, scratch.path())))
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    for ((spec, dir), g) in specs.iter().zip(generated) {
-        let g = g.unwrap_or_else(|e| panic!("generation failed for {}: {e}", spec.display()));
-        std::fs::create_dir_all(dir).unwrap();
-        let ok_rs = ensure_file_contents(&dir.join(format!("{}.rs", g.name)), &g.code);
-        let ok_ir = ensure_file_contents(&dir.join(format!("{}.ir.json", g.name)), &g.ir);
+    for d in derived() {
+        let g = d
+            .generated
+            .as_ref()
+            .unwrap_or_else(|e| panic!("generation failed for {}: {e}", d.spec.display()));
+        std::fs::create_dir_all(&d.dir).unwrap();
+        let ok_rs = ensure_file_contents(&d.dir.join(format!("{}.rs", g.name)), &g.code);
+        let ok_ir = ensure_file_contents(&d.dir.join(format!("{}.ir.json", g.name)), &g.ir);
         if !(ok_rs && ok_ir) {
             stale.push(g.name.clone());
         }
@@ -79,13 +118,10 @@ fn shipped_linkages_assemble_over_their_whole_stroke_box() {
     // The derivation records a partly assembling stroke box as a header warning
     // (a user's spec may have one and is still accepted); the linkages shipped
     // here must have none.
-    for path in [
-        "generated/reverse_six_bar.rs",
-        "generated/tp_linkage.rs",
-        "generated/fixtures/boom_mounted_tilt.rs",
-        "generated/fixtures/four_bar_bucket.rs",
-    ] {
-        let text = std::fs::read_to_string(root().join(path)).unwrap();
+    for (spec, dir) in specs() {
+        let file = dir.join(format!("{}.rs", spec.file_stem().unwrap().to_string_lossy()));
+        let path = file.display();
+        let text = std::fs::read_to_string(&file).unwrap();
         assert!(text.starts_with("// @generated"), "{path} is not a generated module");
         let w = linkgen_codegen::header_warnings(&text);
         assert!(w.is_empty(), "{path}: {w:?}");
@@ -94,38 +130,46 @@ fn shipped_linkages_assemble_over_their_whole_stroke_box() {
 
 #[test]
 fn generation_is_deterministic() {
-    // Two runs in separate scratch folders give byte-identical output.
+    // A second derivation of the default spec, in another scratch folder and
+    // with another Python hash seed than the shared one (generate() pins the
+    // seed to 0), gives a byte-identical IR; emitting that IR again gives
+    // byte-identical Rust.
+    let ga = derived_default();
     let spec = root().join("model/reverse_six_bar.toml");
-    let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
-    let ga = linkgen_codegen::generate(&root(), &spec, a.path()).unwrap();
-    let gb = linkgen_codegen::generate(&root(), &spec, b.path()).unwrap();
-    assert!(ga.code == gb.code, "emitted Rust differs between two runs");
-    assert!(ga.ir == gb.ir, "IR differs between two runs");
-    // Python's hash seed must not matter either (generate() pins it to 0).
-    for seed in ["1", "4242"] {
-        let out = a.path().join(format!("seed{seed}.ir.json"));
-        let status = std::process::Command::new(linkgen_codegen::python())
-            .arg(root().join("codegen/derive.py"))
-            .arg(&spec)
-            .args([
-                "--out",
-                out.to_str().unwrap(),
-                "--hash",
-                &ga.hash,
-                "--name",
-                "reverse_six_bar",
-            ])
-            .env("PYTHONHASHSEED", seed)
-            .env("PYTHONDONTWRITEBYTECODE", "1")
-            .status()
-            .unwrap();
-        assert!(status.success());
-        assert!(
-            std::fs::read_to_string(&out).unwrap() == ga.ir,
-            "IR depends on PYTHONHASHSEED={seed}"
-        );
-    }
+    let out = b.path().join("seed4242.ir.json");
+    let status = std::process::Command::new(linkgen_codegen::python())
+        .arg(root().join("codegen/derive.py"))
+        .arg(&spec)
+        .args([
+            "--out",
+            out.to_str().unwrap(),
+            "--hash",
+            &ga.hash,
+            "--name",
+            "reverse_six_bar",
+        ])
+        .env("PYTHONHASHSEED", "4242")
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let ir_b = std::fs::read_to_string(&out).unwrap();
+    assert!(ir_b == ga.ir, "IR differs between two runs (PYTHONHASHSEED 0 and 4242)");
+    let ir: linkgen_codegen::ir::Ir = serde_json::from_str(&ir_b).unwrap();
+    let spec_text = std::fs::read_to_string(&spec).unwrap();
+    let em = linkgen_codegen::emit::module(
+        &ir,
+        "model/reverse_six_bar.toml",
+        &ga.hash,
+        &linkgen_spec::spec_hash(&spec_text),
+        &ga.warnings,
+    )
+    .unwrap();
+    assert!(
+        em.code == ga.code,
+        "emitted Rust differs between two emissions of the same IR"
+    );
 }
 
 #[test]
