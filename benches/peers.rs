@@ -12,7 +12,8 @@
 //! only): `LINKGEN_PYTHON`, else `python3`.
 //!
 //! `cargo bench --bench peers` gives `peers/linkgen_scalar/model_f` and
-//! `peers/sympy_c/model_f` (ns per state, criterion's throughput line).
+//! `peers/sympy_c/model_f` (ns per state, criterion's throughput line), and
+//! `peers/reference/model_f`: the numeric reference simulator on the same states.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -144,8 +145,12 @@ fn literal(v: &serde_json::Value) -> f64 {
 
 /// Valid states spread uniformly over the stroke box, with rates, accelerations
 /// and forces of the size a loader sees; a state that does not assemble is drawn again.
+fn spec() -> linkgen::spec::Spec {
+    linkgen::spec::Spec::from_path(&root().join(format!("model/{LINKAGE}.toml"))).expect("the spec")
+}
+
 fn states(variant: &dyn Variant) -> Vec<State> {
-    let spec = linkgen::spec::Spec::from_path(&root().join(format!("model/{LINKAGE}.toml"))).expect("the spec");
+    let spec = spec();
     let strokes: Vec<[f64; 2]> = spec.drive_cylinders().iter().map(|c| c.stroke).collect();
     let mut rng = rand::rngs::StdRng::seed_from_u64(20261216);
     let mut out = Vec::with_capacity(STATES);
@@ -246,6 +251,41 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(states.len() as u64));
     g.bench_function(format!("linkgen_scalar/{VARIANT}"), |b| b.iter(|| black_box(ours())));
     g.bench_function(format!("sympy_c/{VARIANT}"), |b| b.iter(|| black_box(theirs())));
+    // The numeric reference simulator (src/reference/) on the same states, each
+    // solved from scratch (no warm start: the states are not a time series),
+    // with the bucket load the states' φ_R points along.
+    let model = linkgen::reference::ReferenceModel::new(&spec()).expect("the reference model builds");
+    let marker = spec()
+        .markers
+        .load
+        .clone()
+        .expect("the default loader has a load marker");
+    let drives: Vec<_> = states
+        .iter()
+        .map(|s| {
+            let d = linkgen::reference::DriveSample {
+                q: s.motion.q.into(),
+                qd: s.motion.qd.into(),
+                qdd: s.motion.qdd.into(),
+            };
+            let load = model
+                .load_at(&marker, Vector2::new(s.phi_r.cos(), s.phi_r.sin()) * 2.0e4)
+                .expect("the load marker resolves");
+            (d, load, s.phi0)
+        })
+        .collect();
+    let reference = |n: usize| {
+        let mut ok = 0usize;
+        for (d, load, phi0) in drives.iter().take(n) {
+            ok += usize::from(model.solve(0.0, black_box(d), load, *phi0, None).is_ok());
+        }
+        ok
+    };
+    const REFERENCE_STATES: usize = 256;
+    g.throughput(Throughput::Elements(REFERENCE_STATES as u64));
+    g.bench_function(format!("reference/{VARIANT}"), |b| {
+        b.iter(|| black_box(reference(REFERENCE_STATES)))
+    });
     g.finish();
 
     // The ratio from interleaved rounds in this same run.
@@ -258,13 +298,19 @@ fn bench(c: &mut Criterion) {
         black_box(theirs());
         t_theirs += t.elapsed().as_secs_f64();
     }
+    let t = Instant::now();
+    let solved = reference(REFERENCE_STATES);
+    let t_reference = t.elapsed().as_secs_f64() / REFERENCE_STATES as f64;
     let per = |t: f64| t / (20.0 * states.len() as f64) * 1e9;
     eprintln!(
         "peers ratio (same run): linkgen scalar {:.0} ns, SymPy C (-O3 -march=native) {:.0} ns per state; \
-         SymPy-C / linkgen = {:.2}",
+         SymPy-C / linkgen = {:.2}; reference solver {:.0} ns per state ({solved}/{REFERENCE_STATES} solved), \
+         reference / linkgen scalar = {:.0}",
         per(t_ours),
         per(t_theirs),
-        t_theirs / t_ours
+        t_theirs / t_ours,
+        t_reference * 1e9,
+        t_reference * 1e9 / per(t_ours)
     );
 }
 

@@ -614,25 +614,3 @@ fn bad_specs_are_rejected_with_the_entry() {
         Err(ReferenceError::BadSpec { .. })
     ));
 }
-
-// ---------------------------------------------------------------- timing
-
-#[test]
-#[ignore = "timing; run with --release --ignored --nocapture"]
-fn solve_timing() {
-    let spec = default_spec();
-    let model = default_model();
-    let n = 10_000;
-    let start = std::time::Instant::now();
-    let run = model
-        .simulate(
-            (0..n).map(|k| {
-                let t = 8.0 * k as f64 / n as f64;
-                (t, smooth_drive(t), bucket_load(&model, &spec, t))
-            }),
-            0.1,
-        )
-        .expect("run");
-    let per = start.elapsed().as_secs_f64() / n as f64;
-    eprintln!("{} solves, {:.1} us per solve", run.len(), per * 1e6);
-}
