@@ -12,5 +12,6 @@ pub mod generated;
 pub mod reference;
 pub mod report;
 pub mod runtime;
+pub mod safe_output;
 pub mod trajectory;
 pub mod validation;

@@ -115,18 +115,30 @@ struct ValidateArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C / SIGTERM remove the temporary outputs (exit 128 + signal).
+    linkgen::safe_output::install_signal_cleanup();
     let result = match cli.command {
-        None => validate(&cli.validate),
-        Some(Command::Validate(args)) => validate(&args),
+        None => validate(&cli.validate).map(|()| None),
+        Some(Command::Validate(args)) => validate(&args).map(|()| None),
         Some(Command::Estimate(args)) => linkgen::estimate::run_estimate(&args)
-            .map(|summary| println!("{summary}"))
+            .map(|summary| {
+                report(&summary, &args.output);
+                summary.shortfall()
+            })
             .map_err(AnyError::from),
         Some(Command::Weigh(args)) => linkgen::estimate::run_weigh(&args)
-            .map(|summary| println!("{summary}"))
+            .map(|summary| {
+                report(&summary, &args.output);
+                summary.shortfall()
+            })
             .map_err(AnyError::from),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(None) => ExitCode::SUCCESS,
+        Ok(Some(shortfall)) => {
+            eprintln!("error: {shortfall}");
+            ExitCode::from(shortfall.exit_code())
+        }
         Err(e) => {
             eprintln!("error: {e}");
             let mut src = std::error::Error::source(e.as_ref());
@@ -143,6 +155,15 @@ fn main() -> ExitCode {
 }
 
 type AnyError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Prints a summary: to stdout, or to stderr when the output itself streams to stdout.
+fn report(summary: &dyn std::fmt::Display, output: &std::path::Path) {
+    if linkgen::safe_output::is_stdio(output) {
+        eprintln!("{summary}");
+    } else {
+        println!("{summary}");
+    }
+}
 
 fn config_from(args: &ValidateArgs, setup: &Setup) -> Result<ValidationConfig, AnyError> {
     let mut c = ValidationConfig::from_spec(&setup.spec)?;

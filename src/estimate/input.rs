@@ -23,6 +23,16 @@ pub const DERIVATIVES: [[&str; 2]; 3] = [
 ];
 const PRESSURES: [[&str; 2]; 2] = [[P_LIFT_HEAD, P_LIFT_ROD], [P_TILT_HEAD, P_TILT_ROD]];
 
+/// The first non-empty header name that appears twice: (name, first and second
+/// 1-based column numbers). An ambiguous column is refused, not guessed.
+pub fn duplicate_column(h: &StringRecord) -> Option<(String, usize, usize)> {
+    let names: Vec<&str> = h.iter().map(str::trim).collect();
+    names.iter().enumerate().skip(1).find_map(|(j, n)| {
+        let i = names[..j].iter().position(|m| m == n)?;
+        (!n.is_empty()).then(|| (n.to_string(), i + 1, j + 1))
+    })
+}
+
 /// How the vehicle's travel is logged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Travel {

@@ -22,14 +22,17 @@
 
 pub mod eval;
 pub mod input;
+pub mod outcome;
+pub mod output;
 pub mod pipeline;
+pub mod sanity;
 pub mod savgol;
 pub mod streaming;
 pub mod weigh;
 
 use std::fmt;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, IsTerminal, Write};
+use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -42,10 +45,14 @@ pub use eval::{InputCovariance, Status, Strokes};
 pub use input::Areas;
 pub use pipeline::NoiseSd;
 pub use streaming::{Output, Sample, StreamingConfig, StreamingEstimator};
+pub use outcome::{FailureTally, Shortfall};
+pub use output::rejects_path;
 pub use weigh::{run_weigh, Cycle, WeighArgs, WeighSummary};
 
 use input::{CellError, Layout, RowDefaults, Travel};
+use output::{with_outputs, Dest};
 use pipeline::{Engine, FilterConfig, Item, Sink};
+use sanity::{Evidence, Limits};
 
 /// Why `estimate` or `weigh` failed. Every message names the file and, for bad
 /// input, the line (1-based, the header is line 1) and the column.
@@ -113,6 +120,24 @@ pub enum EstimateError {
         found: usize,
         expected: usize,
     },
+    #[error("`{}` line {line}: the last line has {found} of {expected} fields and no newline at its end: the file looks cut short (still being written, or truncated)", path.display())]
+    Truncated {
+        path: PathBuf,
+        line: u64,
+        found: usize,
+        expected: usize,
+    },
+    #[error("`{}` line 1: column `{column}` appears twice (columns {first} and {second}); rename or drop one", path.display())]
+    DuplicateColumn {
+        path: PathBuf,
+        column: String,
+        first: usize,
+        second: usize,
+    },
+    #[error("`{}`: {hint}", path.display())]
+    Units { path: PathBuf, hint: String },
+    #[error(transparent)]
+    Output(#[from] crate::safe_output::OutputError),
 }
 
 pub use crate::trajectory::parse_angle;
@@ -132,11 +157,11 @@ pub struct LogArgs {
     #[arg(long, value_name = "FILE")]
     pub spec: Option<PathBuf>,
 
-    /// Model variant whose Phi_d2 is evaluated (model_1, model_2, model_3, model_n, model_f).
-    #[arg(long, value_name = "NAME", default_value = "model_f")]
+    /// Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names.
+    #[arg(long, value_name = "NAME", default_value = "model_f", long_help = variant_help())]
     pub variant: String,
 
-    /// The sensor log (CSV with a header; columns in docs/estimate.md).
+    /// The sensor log (CSV with a header; columns in docs/estimate.md); `-` reads stdin.
     #[arg(long, value_name = "LOG.csv")]
     pub input: PathBuf,
 
@@ -148,43 +173,76 @@ pub struct LogArgs {
     #[arg(long, value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
     pub phi0: Option<f64>,
 
-    /// Load direction φ_R in O0, rad (e.g. 4pi/3), for a log without a `phi_r` column.
-    /// Default: the spec's [load].phi_r. (`weigh` always uses the direction of gravity.)
-    #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    /// φ_R for `estimate` (its `--phi-r` flag); `weigh` takes the load along gravity.
+    #[arg(skip)]
     pub phi_r: Option<f64>,
 
     /// Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3).
-    #[arg(long, value_name = "N", default_value_t = 21)]
+    #[arg(long, value_name = "N", default_value_t = 21, allow_negative_numbers = true)]
     pub window: usize,
 
     /// Savitzky–Golay polynomial order, 2 or 3.
-    #[arg(long, value_name = "P", default_value_t = 3)]
+    #[arg(long, value_name = "P", default_value_t = 3, allow_negative_numbers = true)]
     pub order: usize,
 
     /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
-    #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma)]
+    #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub sigma_length: Option<f64>,
 
     /// 1σ white noise of each pressure sensor, Pa (bar with --bar).
-    #[arg(long = "sigma-pressure", value_name = "P", value_parser = parse_sigma)]
+    #[arg(long = "sigma-pressure", value_name = "P", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub sigma_pressure: Option<f64>,
 
     /// 1σ white noise of the force columns f_lift, f_tilt, N.
-    #[arg(long = "sigma-force", value_name = "N", value_parser = parse_sigma)]
+    #[arg(long = "sigma-force", value_name = "N", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub sigma_force: Option<f64>,
 
     /// 1σ white noise of s_v (m), or of v_vehicle (m/s) when the travel is logged as a speed.
-    #[arg(long = "sigma-sv", value_name = "M", value_parser = parse_sigma)]
+    #[arg(long = "sigma-sv", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub sigma_sv: Option<f64>,
 
     /// 1σ of φ0, rad: per row for a `phi0` column, one common error for a constant φ0.
-    #[arg(long = "sigma-phi0", value_name = "RAD", value_parser = parse_sigma)]
+    #[arg(long = "sigma-phi0", value_name = "RAD", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub sigma_phi0: Option<f64>,
 
     /// Keep going past bad lines: write the good rows and list every rejected line
     /// (line number, reason) in <output>.rejects.csv.
     #[arg(long = "keep-going")]
     pub keep_going: bool,
+
+    /// Exit with code 4 when more than this share of the rows has no estimate
+    /// (a fraction, or a percentage such as 5%). Code 3 is for no estimate at all.
+    #[arg(long = "max-failed-share", value_name = "SHARE", default_value = "100%",
+          value_parser = outcome::parse_share, allow_hyphen_values = true)]
+    pub max_failed_share: f64,
+
+    /// Plausible pressure limit, bar: a pressure above it (or below −1 bar), or a
+    /// force beyond what the cylinder gives at it, makes the row bad_input:<column>.
+    #[arg(long = "max-pressure", value_name = "BAR", default_value_t = sanity::DEFAULT_MAX_PRESSURE_BAR,
+          value_parser = parse_max_pressure, allow_hyphen_values = true)]
+    pub max_pressure: f64,
+}
+
+fn parse_max_pressure(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a pressure > 0 bar")),
+    }
+}
+
+/// `--variant`'s help: the variants of every compiled linkage.
+fn variant_help() -> String {
+    let per_linkage: Vec<String> = crate::generated::LINKAGES
+        .iter()
+        .map(|l| {
+            let v: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
+            format!("  {}: {}", l.name(), v.join(", "))
+        })
+        .collect();
+    format!(
+        "Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names. Compiled:\n{}",
+        per_linkage.join("\n")
+    )
 }
 
 /// `linkgen estimate`: loads from a sensor log.
@@ -193,9 +251,15 @@ pub struct EstimateArgs {
     #[command(flatten)]
     pub log: LogArgs,
 
-    /// Output CSV: t, f_vehicle, f_buck_x0, f_buck_y0, m_buck3, status [, sd_*].
+    /// Output CSV: t, f_vehicle, f_buck_x0, f_buck_y0, m_buck3, status [, sd_*]; `-`
+    /// streams it to stdout (the summary then goes to stderr).
     #[arg(long, value_name = "LOADS.csv")]
     pub output: PathBuf,
+
+    /// Load direction φ_R in O0, rad (e.g. 4pi/3), for a log without a `phi_r` column.
+    /// Default: the spec's [load].phi_r.
+    #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub phi_r: Option<f64>,
 }
 
 /// What was resolved from the spec and the flags.
@@ -355,20 +419,26 @@ pub(crate) fn process(
     mut rejects: Option<&mut Rejects>,
 ) -> Result<ReadStats, EstimateError> {
     let path = &args.input;
-    let file = File::open(path).map_err(|source| EstimateError::Io {
-        action: "opening",
-        path: path.clone(),
-        source,
-    })?;
-    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-    if size == 0 {
-        return Err(EstimateError::Empty { path: path.clone() });
-    }
+    // `-` is stdin, of unknown size (no progress bar).
+    let (source, size): (Box<dyn Read + Send>, Option<u64>) = if crate::safe_output::is_stdio(path) {
+        (Box::new(std::io::stdin()), None)
+    } else {
+        let file = File::open(path).map_err(|source| EstimateError::Io {
+            action: "opening",
+            path: path.clone(),
+            source,
+        })?;
+        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+        if size == 0 {
+            return Err(EstimateError::Empty { path: path.clone() });
+        }
+        (Box::new(file), Some(size))
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .buffer_capacity(1 << 16)
-        .from_reader(BufReader::with_capacity(1 << 16, file));
+        .from_reader(Tail::new(BufReader::with_capacity(1 << 16, source)));
     let csv_err = |source| EstimateError::Csv {
         path: path.clone(),
         source,
@@ -376,6 +446,14 @@ pub(crate) fn process(
     let headers = rdr.headers().map_err(csv_err)?.clone();
     if headers.iter().all(|h| h.trim().is_empty()) {
         return Err(EstimateError::Empty { path: path.clone() });
+    }
+    if let Some((column, first, second)) = input::duplicate_column(&headers) {
+        return Err(EstimateError::DuplicateColumn {
+            path: path.clone(),
+            column,
+            first,
+            second,
+        });
     }
     let layout = Layout::from_headers(&headers).map_err(|e| EstimateError::MissingColumns {
         path: path.clone(),
@@ -466,8 +544,9 @@ pub(crate) fn process(
         .collect();
     let mut engine = Engine::new(s.variant, s.strokes.clone(), cfg)?;
 
+    let limits = Limits::new(&s.areas, &s.strokes, args.max_pressure, pressure_scale);
     let mut rdr = rdr;
-    let pb = if std::io::stderr().is_terminal() {
+    let pb = if let (true, Some(size)) = (std::io::stderr().is_terminal(), size) {
         let pb = ProgressBar::with_draw_target(Some(size), ProgressDrawTarget::stderr());
         pb.set_style(
             ProgressStyle::with_template("{spinner} {bytes}/{total_bytes} [{bar:40}] {bytes_per_sec} eta {eta}")
@@ -489,10 +568,11 @@ pub(crate) fn process(
         defaults,
         keep_going,
         weigh_mode,
+        limits: &limits,
     };
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
     let pb_ref = pb.as_ref();
-    let lines = std::thread::scope(|scope| -> Result<u64, EstimateError> {
+    let (lines, evidence) = std::thread::scope(|scope| -> Result<(u64, Evidence), EstimateError> {
         let reader = scope.spawn(move || read_lines(&mut rdr, &ctx, pb_ref, &tx));
         let consumed = (|| -> Result<(), EstimateError> {
             for batch in rx.iter() {
@@ -508,6 +588,12 @@ pub(crate) fn process(
                             if let Some(r) = rejects.as_deref_mut() {
                                 r.push(line, &format!("column `{column}`: `{value}` is not a finite number"))
                                     .map_err(csv_err)?;
+                            }
+                            engine.push_bad(line, t, Status::BadInput(column), sink)?;
+                        }
+                        Parsed::OutOfRange { line, t, column, reason } => {
+                            if let Some(r) = rejects.as_deref_mut() {
+                                r.push(line, &format!("column `{column}`: {reason}")).map_err(csv_err)?;
                             }
                             engine.push_bad(line, t, Status::BadInput(column), sink)?;
                         }
@@ -531,14 +617,42 @@ pub(crate) fn process(
     if lines == 0 {
         return Err(EstimateError::NoRows { path: path.clone() });
     }
+    if let Some(hint) = evidence.diagnose(&limits, &s.areas, args.bar) {
+        return Err(EstimateError::Units {
+            path: path.clone(),
+            hint,
+        });
+    }
     Ok(ReadStats {
         lines,
         rejected: rejects.map_or(0, |r| r.count),
         uneven_windows: engine.uneven_windows,
         filtered,
         notes,
-        bytes: size,
+        bytes: size.unwrap_or(0),
     })
+}
+
+/// Remembers the last byte read, so that a last line without a newline is known.
+struct Tail<R> {
+    inner: R,
+    last: Option<u8>,
+}
+
+impl<R> Tail<R> {
+    fn new(inner: R) -> Self {
+        Tail { inner, last: None }
+    }
+}
+
+impl<R: Read> Read for Tail<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if n > 0 {
+            self.last = Some(buf[n - 1]);
+        }
+        Ok(n)
+    }
 }
 
 /// One checked line from the reader thread.
@@ -556,6 +670,14 @@ enum Parsed {
         line: u64,
         reason: String,
     },
+    /// A value beyond its plausibility limit (sanity.rs): a `bad_input` row, in
+    /// every mode (a sensor glitch, not a broken file).
+    OutOfRange {
+        line: u64,
+        t: f64,
+        column: &'static str,
+        reason: String,
+    },
 }
 
 struct ReadCtx<'a> {
@@ -565,31 +687,53 @@ struct ReadCtx<'a> {
     defaults: RowDefaults,
     keep_going: bool,
     weigh_mode: bool,
+    limits: &'a Limits,
 }
 
 const BATCH: usize = 4096;
 
 /// Reads every line, checks fields, numbers and time order, and sends batches.
-/// Returns the number of data lines read (0 after a fatal error, which is sent).
+/// Returns the number of data lines read (0 after a fatal error, which is sent)
+/// and the log-wide unit evidence.
 fn read_lines<R: std::io::Read>(
-    rdr: &mut csv::Reader<R>,
+    rdr: &mut csv::Reader<Tail<R>>,
     c: &ReadCtx<'_>,
     pb: Option<&ProgressBar>,
     tx: &std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>,
-) -> u64 {
+) -> (u64, Evidence) {
     let path = c.path;
     let n_fields = c.layout.headers.len();
     let mut rec = ByteRecord::new();
     let mut lines = 0u64;
     let mut last_t: Option<(f64, u64)> = None;
     let mut batch = Vec::with_capacity(BATCH);
+    let mut evidence = Evidence::default();
+    // The last record, if it had too few fields: (line, fields).
+    let mut short_last: Option<(u64, usize)> = None;
     let fail = |e: EstimateError| {
         let _ = tx.send(Err(e));
-        0
+        (0, Evidence::default())
+    };
+    // A short last record without a newline after it: a file cut short.
+    let truncated = |rdr: &csv::Reader<Tail<R>>, short: Option<(u64, usize)>| match short {
+        Some((line, found)) if rdr.get_ref().last.is_some_and(|b| b != b'\n' && b != b'\r') => {
+            Some(EstimateError::Truncated {
+                path: path.into(),
+                line,
+                found,
+                expected: n_fields,
+            })
+        }
+        _ => None,
     };
     loop {
         match rdr.read_byte_record(&mut rec) {
-            Ok(false) => break,
+            Ok(false) => {
+                if let Some(e) = truncated(rdr, short_last) {
+                    return fail(e);
+                }
+                break;
+            }
             Ok(true) => {}
             Err(e) => {
                 // An I/O or quoting problem: reject the record or stop.
@@ -613,7 +757,17 @@ fn read_lines<R: std::io::Read>(
         }
         lines += 1;
         let line = rec.position().map(|p| p.line()).unwrap_or(lines + 1);
+        short_last = (rec.len() < n_fields).then_some((line, rec.len()));
         if rec.len() != n_fields {
+            if !c.keep_going && short_last.is_some() {
+                // Look ahead: is this the file's cut-short end?
+                let mut next = ByteRecord::new();
+                if let Ok(false) = rdr.read_byte_record(&mut next) {
+                    if let Some(e) = truncated(rdr, short_last) {
+                        return fail(e);
+                    }
+                }
+            }
             if c.keep_going {
                 batch.push(Parsed::Reject {
                     line,
@@ -664,7 +818,15 @@ fn read_lines<R: std::io::Read>(
                                     if c.weigh_mode {
                                         row.phi_r = weigh::gravity_direction(row.phi0);
                                     }
-                                    batch.push(Parsed::Good(row));
+                                    match c.limits.check(c.layout, &rec, &row, &mut evidence) {
+                                        None => batch.push(Parsed::Good(row)),
+                                        Some(o) => batch.push(Parsed::OutOfRange {
+                                            line,
+                                            t,
+                                            column: o.column,
+                                            reason: o.reason,
+                                        }),
+                                    }
                                 }
                                 Err(e) if c.keep_going => batch.push(Parsed::BadCell {
                                     line,
@@ -687,14 +849,14 @@ fn read_lines<R: std::io::Read>(
                 .send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))))
                 .is_err()
             {
-                return lines; // the consumer stopped
+                return (lines, evidence); // the consumer stopped
             }
         }
     }
     if !batch.is_empty() {
         let _ = tx.send(Ok(batch));
     }
-    lines
+    (lines, evidence)
 }
 
 fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {
@@ -704,74 +866,6 @@ fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {
         column: e.column.to_string(),
         value: e.value.clone(),
     }
-}
-
-/// A unique hidden sibling of `path` for writing before the rename.
-pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
-    let n = N.fetch_add(1, Ordering::Relaxed);
-    let name = path
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
-}
-
-/// `<output>.rejects.csv`.
-pub fn rejects_path(output: &Path) -> PathBuf {
-    let mut s = output.as_os_str().to_owned();
-    s.push(".rejects.csv");
-    PathBuf::from(s)
-}
-
-/// Creates `path`'s temporary sibling and runs `body` on it; renames into place
-/// only on success (with the rejects file, when `keep_going`), else removes both.
-pub(crate) fn with_outputs<T>(
-    output: &Path,
-    keep_going: bool,
-    body: impl FnOnce(&Path, Option<&mut Rejects>) -> Result<T, EstimateError>,
-) -> Result<T, EstimateError> {
-    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| EstimateError::Io {
-            action: "creating folder",
-            path: dir.into(),
-            source,
-        })?;
-    }
-    let tmp = temp_sibling(output);
-    let rpath = rejects_path(output);
-    let rtmp = temp_sibling(&rpath);
-    let cleanup = || {
-        let _ = std::fs::remove_file(&tmp);
-        let _ = std::fs::remove_file(&rtmp);
-    };
-    let result = (|| {
-        let mut rejects = if keep_going {
-            Some(Rejects::create(&rtmp)?)
-        } else {
-            None
-        };
-        let v = body(&tmp, rejects.as_mut())?;
-        if let Some(r) = rejects {
-            r.finish(&rtmp)?;
-            std::fs::rename(&rtmp, &rpath).map_err(|source| EstimateError::Io {
-                action: "renaming into",
-                path: rpath.clone(),
-                source,
-            })?;
-        }
-        std::fs::rename(&tmp, output).map_err(|source| EstimateError::Io {
-            action: "renaming into",
-            path: output.into(),
-            source,
-        })?;
-        Ok(v)
-    })();
-    if result.is_err() {
-        cleanup();
-    }
-    result
 }
 
 /// Counts of output statuses.
@@ -814,6 +908,16 @@ pub struct Summary {
     pub window: usize,
     pub order: usize,
     pub seconds: f64,
+    /// Rows without an estimate, by reason.
+    pub failures: FailureTally,
+    pub max_failed_share: f64,
+}
+
+impl Summary {
+    /// Why the run should exit non-zero (outcome.rs), if it should.
+    pub fn shortfall(&self) -> Option<Shortfall> {
+        outcome::judge(&self.failures, self.max_failed_share)
+    }
 }
 
 impl fmt::Display for Summary {
@@ -839,6 +943,7 @@ impl fmt::Display for Summary {
             "  status: ok {}, out_of_stroke {}, no_assembly {}, singular {}, bad_input {}",
             s.ok, s.out_of_stroke, s.no_assembly, s.singular, s.bad_input
         )?;
+        writeln!(f, "  {}", self.failures)?;
         if self.read.filtered.is_empty() {
             writeln!(f, "  derivatives: all logged")?;
         } else {
@@ -998,15 +1103,12 @@ impl Sink for ChannelSink {
 
 /// The writer thread: formats and writes every row, then flushes and syncs.
 fn write_output(
-    tmp: &Path,
+    dest: &Dest,
     with_sd: bool,
     rx: std::sync::mpsc::Receiver<Vec<OutRec>>,
 ) -> Result<(u64, StatusCounts), EstimateError> {
-    let f = File::create(tmp).map_err(|source| EstimateError::Io {
-        action: "creating",
-        path: tmp.into(),
-        source,
-    })?;
+    let tmp = dest.label();
+    let f = dest.open()?;
     let csv_err = |source| EstimateError::Csv {
         path: tmp.into(),
         source,
@@ -1023,15 +1125,11 @@ fn write_output(
         path: tmp.into(),
         source: std::io::Error::other(e.to_string()),
     })?;
-    let f = w.into_inner().map_err(|e| EstimateError::Io {
+    // The commit syncs a file before its rename.
+    w.into_inner().map_err(|e| EstimateError::Io {
         action: "writing",
         path: tmp.into(),
         source: e.into_error(),
-    })?;
-    f.sync_all().map_err(|source| EstimateError::Io {
-        action: "syncing",
-        path: tmp.into(),
-        source,
     })?;
     Ok((rows, counts))
 }
@@ -1041,8 +1139,10 @@ fn write_output(
 /// Three threads: reading and parsing, filter and Phi_d2, formatting and writing.
 pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     let start = Instant::now();
-    let s = Session::new(&args.log)?;
-    let log = &args.log;
+    let mut log = args.log.clone();
+    log.phi_r = args.phi_r;
+    let log = &log;
+    let s = Session::new(log)?;
     let with_sd = [
         log.sigma_length,
         log.sigma_pressure,
@@ -1052,17 +1152,23 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     ]
     .iter()
     .any(|x| x.is_some());
-    let (read, rows, status) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+    let inputs = [log.input.as_path(), s.spec_path.as_path()];
+    let ((mut read, rows, status, failures), stale) = with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
         std::thread::scope(|scope| {
-            let writer = scope.spawn(move || write_output(tmp, with_sd, rx));
+            let writer = scope.spawn(move || write_output(dest, with_sd, rx));
             let mut sink = ChannelSink {
                 batch: Vec::with_capacity(BATCH),
                 tx,
             };
-            let read = process(&s, log, false, &mut sink, rejects).and_then(|r| {
+            let mut tally = outcome::TallySink {
+                inner: &mut sink,
+                tally: FailureTally::default(),
+            };
+            let read = process(&s, log, false, &mut tally, rejects).and_then(|r| {
+                let failures = std::mem::take(&mut tally.tally);
                 sink.send()?;
-                Ok(r)
+                Ok((r, failures))
             });
             drop(sink);
             let written = writer
@@ -1071,10 +1177,11 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
             match (read, written) {
                 (_, Err(e)) => Err(e),
                 (Err(e), _) => Err(e),
-                (Ok(read), Ok((rows, counts))) => Ok((read, rows, counts)),
+                (Ok((read, failures)), Ok((rows, counts))) => Ok((read, rows, counts, failures)),
             }
         })
     })?;
+    read.notes.extend(stale);
     Ok(Summary {
         input: log.input.clone(),
         output: args.output.clone(),
@@ -1088,5 +1195,7 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
         window: log.window,
         order: log.order,
         seconds: start.elapsed().as_secs_f64(),
+        failures,
+        max_failed_share: log.max_failed_share,
     })
 }

@@ -25,7 +25,6 @@
 
 use std::collections::VecDeque;
 use std::fmt;
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
@@ -33,7 +32,9 @@ use nalgebra::Vector2;
 
 use super::eval::Status;
 use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
-use super::{process, rejects_path, with_outputs, EstimateError, LogArgs, ReadStats, Session};
+use super::outcome::{FailureTally, Shortfall, TallySink};
+use super::output::{rejects_path, with_outputs};
+use super::{process, EstimateError, LogArgs, ReadStats, Session};
 use crate::runtime::Variant;
 
 /// The load direction of a payload's weight in O0 at pitch φ0: gravity is
@@ -100,6 +101,33 @@ pub struct WeighSummary {
     /// Lift-rate runs shorter than --min-duration.
     pub short_runs: u64,
     pub read: ReadStats,
+    /// Rows without an estimate, by reason.
+    pub failures: FailureTally,
+    pub max_failed_share: f64,
+}
+
+impl WeighSummary {
+    /// Why the run should exit non-zero: no row estimated, too many failed, or no
+    /// cycle weighed (with the reasons).
+    pub fn shortfall(&self) -> Option<Shortfall> {
+        if let Some(s) = super::outcome::judge(&self.failures, self.max_failed_share) {
+            return Some(s);
+        }
+        self.cycles.is_empty().then(|| Shortfall::Nothing(self.why_no_cycle()))
+    }
+
+    /// Why no cycle was weighed: the lift phases seen and the rows that broke them.
+    pub fn why_no_cycle(&self) -> String {
+        let mut why = format!(
+            "no cycle weighed: {} lift phase(s) below --min-payload, {} lift run(s) shorter than --min-duration",
+            self.empty_lifts, self.short_runs
+        );
+        if self.empty_lifts == 0 && self.short_runs == 0 {
+            why.push_str(" (no row with status ok and l_lift rate >= --min-rate)");
+        }
+        why.push_str(&format!("; {}", self.failures));
+        why
+    }
 }
 
 impl fmt::Display for WeighSummary {
@@ -131,17 +159,23 @@ impl fmt::Display for WeighSummary {
             .map(|c| c.sd_kg.map(|s| s * s))
             .sum::<Option<f64>>()
             .map(f64::sqrt);
-        writeln!(
-            f,
-            "{} cycles, total {:.1} kg{}; {} empty lifts, {} short lift runs skipped",
-            self.cycles.len(),
-            total,
-            sd_total.map_or(String::new(), |s| format!(
-                " ± {s:.1} kg (1σ, sensor noise; cycles independent)"
-            )),
-            self.empty_lifts,
-            self.short_runs
-        )?;
+        if self.cycles.is_empty() {
+            // No total: an empty sum would print as a meaningless `-0.0 kg`.
+            writeln!(f, "0 cycles: {}", self.why_no_cycle())?;
+        } else {
+            writeln!(
+                f,
+                "{} cycles, total {:.1} kg{}; {} empty lifts, {} short lift runs skipped",
+                self.cycles.len(),
+                total,
+                sd_total.map_or(String::new(), |s| format!(
+                    " ± {s:.1} kg (1σ, sensor noise; cycles independent)"
+                )),
+                self.empty_lifts,
+                self.short_runs
+            )?;
+            writeln!(f, "{}", self.failures)?;
+        }
         if self.cycles.iter().any(|c| c.sd_kg.is_none()) {
             writeln!(
                 f,
@@ -450,23 +484,28 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
     }
     let s = Session::new(&args.log)?;
     let log = &args.log;
-    let (read, sink_out) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+    let inputs = [log.input.as_path(), s.spec_path.as_path()];
+    let ((mut read, sink_out), stale) = with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
         let mut sink = WeighSink::new(s.variant, s.gravity, args);
-        let read = process(&s, log, true, &mut sink, rejects)?;
+        let mut tally = TallySink {
+            inner: &mut sink,
+            tally: FailureTally::default(),
+        };
+        let read = process(&s, log, true, &mut tally, rejects)?;
+        let failures = std::mem::take(&mut tally.tally);
         sink.finish();
-        let f = File::create(tmp).map_err(|source| EstimateError::Io {
-            action: "creating",
-            path: tmp.into(),
-            source,
+        let tmp = dest.label();
+        write_cycles(BufWriter::new(dest.open()?), &sink.cycles, s.variant.name()).map_err(|source| {
+            EstimateError::Io {
+                action: "writing",
+                path: tmp.into(),
+                source,
+            }
         })?;
-        write_cycles(BufWriter::new(f), &sink.cycles, s.variant.name()).map_err(|source| EstimateError::Io {
-            action: "writing",
-            path: tmp.into(),
-            source,
-        })?;
-        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs)))
+        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs, failures)))
     })?;
-    let (cycles, empty_lifts, short_runs) = sink_out;
+    read.notes.extend(stale);
+    let (cycles, empty_lifts, short_runs, failures) = sink_out;
     Ok(WeighSummary {
         input: log.input.clone(),
         output: args.output.clone(),
@@ -477,6 +516,8 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         empty_lifts,
         short_runs,
         read,
+        failures,
+        max_failed_share: log.max_failed_share,
     })
 }
 

@@ -1,73 +1,31 @@
-//! Write-then-rename helpers: a file appears under its final name only when complete.
+//! Write-then-rename for report files, through the shared [`crate::safe_output`]:
+//! a file appears under its final name only when complete, and only over a
+//! regular file.
 
-use std::ffi::OsString;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
 
 use super::ReportError;
+use crate::safe_output::PendingFile;
 
-/// Distinguishes temporary files of concurrent writers within one process.
-static COUNTER: AtomicU64 = AtomicU64::new(0);
-
-/// A unique hidden sibling of `path` that keeps its extension
-/// (`dir/.name.<pid>-<n>.tmp.ext`), since the PNG encoder picks its format from it.
-pub(crate) fn temp_sibling(path: &Path) -> PathBuf {
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
-    let mut name = OsString::from(format!(".{stem}.{}-{n}.tmp", std::process::id()));
-    if let Some(ext) = path.extension() {
-        name.push(".");
-        name.push(ext);
-    }
-    path.with_file_name(name)
-}
-
-/// Creates the parent folder of `path` if it is missing.
-pub(crate) fn ensure_parent(path: &Path) -> Result<(), ReportError> {
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
-            action: "creating folder",
-            path: dir.to_path_buf(),
-            source,
-        }),
-        _ => Ok(()),
-    }
-}
-
-/// Runs `write` on a temporary sibling of `path`, then renames it to `path`. On any
-/// error the temporary file is removed and `path` is left as it was.
+/// Runs `write` on a temporary sibling of `path` (same extension), then renames it
+/// to `path`. On any error the temporary file is removed and `path` is left as it was.
+/// A temporary file left by a killed earlier run is removed and reported on stderr.
 pub(crate) fn write_atomically<F>(path: &Path, write: F) -> Result<(), ReportError>
 where
     F: FnOnce(&Path) -> Result<(), ReportError>,
 {
-    ensure_parent(path)?;
-    let tmp = temp_sibling(path);
-    let result = write(&tmp).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|source| ReportError::Io {
-            action: "renaming into",
-            path: path.to_path_buf(),
-            source,
-        })
-    });
-    if result.is_err() {
-        // Best effort: the file may never have been created.
-        let _ = std::fs::remove_file(&tmp);
+    let pending = PendingFile::create(path)?;
+    for stale in pending.stale_removed() {
+        eprintln!("note: removed `{}`, left by an interrupted run", stale.display());
     }
-    result
+    write(pending.path())?;
+    pending.commit()?;
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn temp_sibling_keeps_folder_and_extension() {
-        let a = temp_sibling(Path::new("/x/y/fig9.png"));
-        let b = temp_sibling(Path::new("/x/y/fig9.png"));
-        assert_ne!(a, b);
-        assert_eq!(a.parent(), Some(Path::new("/x/y")));
-        assert_eq!(a.extension().and_then(|e| e.to_str()), Some("png"));
-    }
 
     #[test]
     fn failed_write_leaves_nothing() {
@@ -79,5 +37,26 @@ mod tests {
         });
         assert!(res.is_err());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_symlink_at_the_path_is_not_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("real.md");
+        std::fs::write(&target, "keep").unwrap();
+        let link = dir.path().join("report.md");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let res = write_atomically(&link, |tmp| {
+            std::fs::write(tmp, "new").map_err(|source| ReportError::Io {
+                action: "writing",
+                path: tmp.into(),
+                source,
+            })
+        });
+        assert!(res.unwrap_err().to_string().contains("symbolic link"));
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 }

@@ -55,4 +55,7 @@ pub enum ReportError {
     /// The caller passed inconsistent input (e.g. a row of the wrong length).
     #[error("invalid input: {0}")]
     InvalidInput(String),
+    /// The output path was refused or its temporary file failed.
+    #[error(transparent)]
+    Output(#[from] crate::safe_output::OutputError),
 }

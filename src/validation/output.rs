@@ -131,21 +131,31 @@ fn write_motion_csv(v: &Validation, out: &Path) -> Result<PathBuf, ValidationErr
     let [j0, j1, j2] = &v.joint_names;
     let [c0, c1] = &v.cylinder_names;
     let drive = [j0.clone(), format!("l_{c0}"), format!("l_{c1}")];
+    // The names `linkgen estimate` reads (`s_v_dot`, `l_lift_ddot`, `f_lift`, `phi0`,
+    // `phi_r`), so that this file is a complete estimate input: the main run's
+    // reference cylinder forces ride along.
     let mut header = vec!["t".to_string()];
-    for suffix in ["", "_d", "_dd"] {
+    for suffix in ["", "_dot", "_ddot"] {
         header.extend(drive.iter().map(|d| format!("{d}{suffix}")));
     }
-    for suffix in ["", "_d", "_dd"] {
+    for suffix in ["", "_dot", "_ddot"] {
         header.extend([j1, j2].iter().map(|j| format!("{j}{suffix}")));
     }
     header.push("newton_iterations".into());
-    let rows = v.motion.iter().map(|s| {
+    let main = v.runs.first();
+    if main.is_some() {
+        header.extend([format!("f_{c0}"), format!("f_{c1}"), "phi0".into(), "phi_r".into()]);
+    }
+    let rows = v.motion.iter().enumerate().map(|(i, s)| {
         let d = &s.drive;
         let j = &s.joint;
         let mut r = vec![s.t];
         r.extend(d.q.iter().chain(d.qd.iter()).chain(d.qdd.iter()));
         r.extend([j.q[1], j.q[2], j.qd[1], j.qd[2], j.qdd[1], j.qdd[2]]);
         r.push(s.iterations as f64);
+        if let Some(run) = main {
+            r.extend([run.reference[i][1], run.reference[i][2], v.config.phi0, run.phi_r]);
+        }
         r
     });
     let path = out.join("motion.csv");
@@ -906,8 +916,9 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
     // ---------------------------------------------------------- files
     doc.heading(2, "Files");
     let mut list: Vec<String> = vec![
-        "`motion.csv`: t, drive (s_v, l_lift, l_tilt) with first and second derivatives, joint angles \
-         with rates, Newton iterations"
+        "`motion.csv`: t, drive (s_v, l_lift, l_tilt) with first and second derivatives (`_dot`, \
+         `_ddot`), joint angles with rates, Newton iterations, and the main run's reference cylinder \
+         forces with φ0 and φ_R: a complete `linkgen estimate --input` log"
             .into(),
         "`tip_path.csv`: planned tip (x, y, attitude), calculated by the reference, errors, and the \
          generated tip at the IK solution"

@@ -1,0 +1,102 @@
+//! Where `estimate` and `weigh` write: a file through [`crate::safe_output`]
+//! (checked against the inputs, written to a temporary sibling, renamed on
+//! success) or stdout (`--output -`, streamed, no rename), with the
+//! `--keep-going` rejects file beside a file output.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use super::{EstimateError, Rejects};
+use crate::safe_output::{check_target, is_stdio, PendingFile};
+
+/// The open destination of the main output.
+pub(crate) enum Dest {
+    Stdout,
+    File(PendingFile),
+}
+
+impl Dest {
+    /// The path written to (the temporary file, or `-`), for messages.
+    pub fn label(&self) -> &Path {
+        match self {
+            Dest::Stdout => Path::new("-"),
+            Dest::File(p) => p.path(),
+        }
+    }
+
+    /// A writer on the destination; a file is synced by the commit, not here.
+    pub fn open(&self) -> Result<Box<dyn Write + Send>, EstimateError> {
+        match self {
+            Dest::Stdout => Ok(Box::new(std::io::stdout())),
+            Dest::File(p) => std::fs::OpenOptions::new()
+                .write(true)
+                .truncate(true)
+                .open(p.path())
+                .map(|f| Box::new(f) as Box<dyn Write + Send>)
+                .map_err(|source| EstimateError::Io {
+                    action: "opening",
+                    path: p.path().into(),
+                    source,
+                }),
+        }
+    }
+}
+
+/// `<output>.rejects.csv`.
+pub fn rejects_path(output: &Path) -> PathBuf {
+    let mut s = output.as_os_str().to_owned();
+    s.push(".rejects.csv");
+    PathBuf::from(s)
+}
+
+/// Checks `output` (and its rejects file) against `inputs`, opens the destination and
+/// runs `body` on it. A file output (with its rejects file, when `keep_going`) is
+/// renamed into place only when `body` succeeds, else removed, so the output path
+/// holds the previous file or the complete new one. Returns `body`'s value and notes
+/// on temporary files of killed earlier runs that were removed.
+pub(crate) fn with_outputs<T>(
+    output: &Path,
+    inputs: &[&Path],
+    keep_going: bool,
+    body: impl FnOnce(&Dest, Option<&mut Rejects>) -> Result<T, EstimateError>,
+) -> Result<(T, Vec<String>), EstimateError> {
+    let rpath = rejects_path(output);
+    if is_stdio(output) && keep_going {
+        return Err(EstimateError::Args(
+            "--keep-going writes <output>.rejects.csv beside the output: give --output a file, not `-`".into(),
+        ));
+    }
+    check_target(output, inputs)?;
+    if keep_going {
+        check_target(&rpath, inputs)?;
+    }
+    let dest = if is_stdio(output) {
+        Dest::Stdout
+    } else {
+        Dest::File(PendingFile::create(output)?)
+    };
+    let rpending = keep_going.then(|| PendingFile::create(&rpath)).transpose()?;
+    let mut notes: Vec<String> = [dest_stale(&dest), rpending.as_ref().map_or(&[][..], |p| p.stale_removed())]
+        .concat()
+        .iter()
+        .map(|p| format!("removed `{}`, a temporary file left by an interrupted run", p.display()))
+        .collect();
+    notes.dedup();
+    let mut rejects = rpending.as_ref().map(|p| Rejects::create(p.path())).transpose()?;
+    let v = body(&dest, rejects.as_mut())?;
+    if let (Some(r), Some(p)) = (rejects, rpending) {
+        r.finish(p.path())?;
+        p.commit()?;
+    }
+    if let Dest::File(p) = dest {
+        p.commit()?;
+    }
+    Ok((v, notes))
+}
+
+fn dest_stale(d: &Dest) -> &[PathBuf] {
+    match d {
+        Dest::Stdout => &[],
+        Dest::File(p) => p.stale_removed(),
+    }
+}
