@@ -80,6 +80,9 @@ pub enum ValidationError {
     },
     #[error("invalid parameter: {0}")]
     Parameter(String),
+    /// A spec value the build would refuse too: `FILE: ENTRY: REASON`.
+    #[error("{0}")]
+    BadSpec(String),
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
     #[error("inverse kinematics: {0}")]
@@ -157,8 +160,9 @@ impl Setup {
                 available: names.join(", "),
             }
         })?;
+        check_body_numbers(path, &spec)?;
         let reference = ReferenceModel::new(&spec).map_err(|source| ValidationError::Reference {
-            stage: "building the model".into(),
+            stage: format!("building the model from `{}`", path.display()),
             source,
         })?;
         let setup = Setup {
@@ -339,6 +343,28 @@ impl ValidationConfig {
             phi_r,
         }
     }
+}
+
+/// The bodies' numbers with the build's rule and wording (`FILE: body.NAME: mass must
+/// be > 0`), so that `validate` names the file and entry as the build does.
+fn check_body_numbers(path: &Path, spec: &linkgen_spec::Spec) -> Result<(), ValidationError> {
+    for b in &spec.bodies {
+        let bad = if !(b.mass.is_finite() && b.mass > 0.0) {
+            Some(format!("mass must be finite and > 0 (got {})", b.mass))
+        } else if !(b.izz.is_finite() && b.izz >= 0.0) {
+            Some(format!("izz must be finite and >= 0 (got {})", b.izz))
+        } else {
+            None
+        };
+        if let Some(reason) = bad {
+            return Err(ValidationError::BadSpec(format!(
+                "{}: body.{}: {reason}",
+                path.display(),
+                b.name
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// [main, 3π/2] without a duplicate.
