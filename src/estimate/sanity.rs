@@ -152,7 +152,9 @@ impl Evidence {
                 self.max_pressure / BAR
             ));
         }
-        if bar && most(self.high_pressure_rows, self.pressure_rows) && self.max_pressure / BAR <= limits.p_max {
+        // Pa read as bar is 1e5 too large: far beyond the limit, yet plausible once divided.
+        let pa_as_bar = self.max_pressure > 1e3 * limits.p_max && self.max_pressure / BAR <= limits.p_max;
+        if bar && most(self.high_pressure_rows, self.pressure_rows) && pa_as_bar {
             return Some(format!(
                 "pressures look like Pa, not bar: with --bar {} of {} rows exceed {} bar; drop --bar",
                 self.high_pressure_rows,
