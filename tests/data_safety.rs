@@ -410,8 +410,9 @@ fn implausible_values_are_bad_input_rows() {
     let o = estimate(&in_bar, &out, &["--bar"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("bad_input:p_tilt_rod 1 (first on line 7)"), "{}", stdout(&o));
-    // A lower limit catches it too: 300 bar is below this log's peaks.
-    let o = estimate(&in_bar, &out, &["--bar", "--max-pressure", "1"]);
+    // --max-pressure moves the limit: at 1 bar, every row of a clean log is beyond it.
+    let clean = pressure_log(dir.path(), "clean.csv", 1e5);
+    let o = estimate(&clean, &out, &["--bar", "--max-pressure", "1"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
 }
 
