@@ -351,6 +351,9 @@ fn spec_edit() -> impl Strategy<Value = SpecEdit> {
 
 fn apply(text: &str, e: &SpecEdit) -> String {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    if lines.is_empty() {
+        return format!("{text}\n");
+    }
     match e {
         SpecEdit::DeleteLine(i) => {
             lines.remove(i % lines.len());
