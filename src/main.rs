@@ -46,10 +46,17 @@ enum Command {
     Validate(ValidateArgs),
     /// Estimate loads from a logged CSV (streaming): F_vehicle, F_buck, 3M_buck per row with
     /// a status and optional 1-sigma columns (docs/estimate.md).
+    #[command(after_help = EXIT_CODES)]
     Estimate(linkgen::estimate::EstimateArgs),
     /// Weigh the payload of every lift phase in a logged CSV, with its 1-sigma (docs/estimate.md).
+    #[command(after_help = EXIT_CODES)]
     Weigh(linkgen::estimate::WeighArgs),
 }
+
+/// The exit codes of `estimate` and `weigh` (src/estimate/outcome.rs).
+const EXIT_CODES: &str = "Exit codes: 0 success; 1 error (bad input or arguments, refused output, unit mistake, I/O); \
+2 usage error; 3 no row has an estimate (weigh: no cycle weighed); 4 more than --max-failed-share of the rows \
+failed; 128+n stopped by signal n (temporary files removed).";
 
 #[derive(Debug, Clone, Default, Args)]
 struct ValidateArgs {

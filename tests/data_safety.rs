@@ -510,6 +510,7 @@ fn small_confusions_are_cleared() {
     assert!(weigh_help.contains("--max-failed-share"));
     let est_help = stdout(&run(&["estimate", "--help"]));
     assert!(est_help.contains("--phi-r"));
+    assert!(est_help.contains("Exit codes: 0 success") && weigh_help.contains("3 no row has an estimate"));
     for l in linkgen::generated::LINKAGES {
         let names: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
         assert!(est_help.contains(&format!("{}: {}", l.name(), names.join(", "))), "{est_help}");
