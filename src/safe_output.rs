@@ -373,7 +373,7 @@ mod tests {
             std::fs::write(f, "partial").unwrap();
         }
         let p = PendingFile::create(&target).unwrap();
-        assert_eq!(p.stale_removed(), [dead.clone()]);
+        assert_eq!(p.stale_removed(), std::slice::from_ref(&dead));
         assert!(!dead.exists() && mine.exists() && other.exists());
     }
 

@@ -267,7 +267,7 @@ fn sigterm_and_sigint_remove_the_temporary_file_and_keep_the_old_output() {
     let out = dir.path().join("loads.csv");
     for (sig, code) in [("TERM", 143), ("INT", 130)] {
         std::fs::write(&out, "previous\n").unwrap();
-        let mut child = Command::new(BIN)
+        let child = Command::new(BIN)
             .args(["estimate", "--input", log.to_str().unwrap(), "--output", out.to_str().unwrap()])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())

@@ -26,7 +26,7 @@ pub const BAR: f64 = 1e5;
 /// The default `--max-pressure`, bar.
 pub const DEFAULT_MAX_PRESSURE_BAR: f64 = 700.0;
 /// Gauge pressure cannot be below vacuum.
-const MIN_PRESSURE: f64 = -1.0 * BAR;
+const MIN_PRESSURE: f64 = -BAR;
 const PRESSURE_NAMES: [[&str; 2]; 2] = [[P_LIFT_HEAD, P_LIFT_ROD], [P_TILT_HEAD, P_TILT_ROD]];
 const FORCE_NAMES: [&str; 2] = [super::input::F_LIFT, super::input::F_TILT];
 const LENGTH_NAMES: [&str; 2] = [super::input::L_LIFT, super::input::L_TILT];
