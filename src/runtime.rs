@@ -169,4 +169,27 @@ pub trait Linkage: Sync {
     fn body_state(&self, m: &DriveMotion, body: &str) -> Result<Option<BodyState>, EvalError>;
     /// A point's state from the joint motion (Eqs. 6-7).
     fn point_state(&self, j: &JointMotion, name: &str) -> Result<Option<PointState>, EvalError>;
+    /// The run-time parameters' names (the generated `Params` fields), in order.
+    fn param_names(&self) -> &'static [&'static str];
+    /// The spec's parameter values, in [`Linkage::param_names`] order.
+    fn default_param_values(&self) -> Vec<f64>;
+    /// A variant with other parameter values (in [`Linkage::param_names`]
+    /// order); None for an unknown variant or a wrong count.
+    fn variant_with_params(&self, variant: &str, values: &[f64]) -> Option<Box<dyn Variant>>;
+    /// The standard inertial parameters pi, the regressor's columns: per body
+    /// m, m c_x, m c_y, izz_o in the body frame (the ground frame at the
+    /// reference configuration, carried by the body; izz_o about its origin).
+    fn standard_names(&self) -> &'static [&'static str];
+    /// The base parameters of the cylinder forces, found at build time.
+    fn base_names(&self) -> &'static [&'static str];
+    /// pi_b = base_map pi, row-major (base x standard).
+    fn base_map(&self) -> &'static [f64];
+    /// Standard parameters no cylinder force depends on.
+    fn unidentifiable(&self) -> &'static [&'static str];
+    /// The regressor Y, row-major 3 x standard: (F_vehicle, F_lift, F_tilt) =
+    /// Y pi with no external load, at the spec's gravity. Fills as much of
+    /// `out` as it holds (3 * standard_names().len() entries).
+    fn regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError>;
+    /// The base regressor, row-major 2 x base: (F_lift, F_tilt) = Y_b pi_b.
+    fn base_regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError>;
 }

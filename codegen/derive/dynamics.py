@@ -207,3 +207,87 @@ def bucket_origin(spec):
         if b in (x, y):
             return at
     return spec.tip
+
+
+# ---------------------------------------------------------------- regressor
+# The standard inertial parameters of one body, in its body frame: the ground
+# frame O0 at the reference configuration, carried by the body (a body point
+# X0 is at R X0 + t, so the frame's origin is the body point that sits at O0 at
+# the reference configuration; for the vehicle it moves with s_v). m c_x and
+# m c_y are the first moments, izz_o = Izz + m (c_x^2 + c_y^2) the moment of
+# inertia about that origin (parallel-axis theorem).
+STANDARD = ("m", "mx", "my", "izz_o")
+
+
+def standard_names(spec):
+    return [f"{k}_{lower(b.name)}" for b in spec.bodies for k in STANDARD]
+
+
+class Regressor:
+    """Eq. 28 with every body's full energies (Model F's assumptions), written
+    linear in the standard parameters pi: Q = Y_q(q, q', q'', phi0) pi.
+
+    Per body, with o the frame origin, w its angular velocity and R' = dR/dphi,
+      E_k = 1/2 m |o'|^2 + w o'.(R' (m c)) + 1/2 izz_o w^2   (Eq. 20 about o),
+      E_p = g (m h(o) + h(R (m c)))                            (Eq. 22),
+    both linear in (m, m c_x, m c_y, izz_o). Each parameter's column is the
+    Lagrange operator (Eqs. 17-19) of its coefficient energies,
+      Y_q[i, k] = d/dt dE_k,k/dq'_i - dE_k,k/dq_i + dE_p,k/dq_i,
+    taken symbolically on the tape (never by finite differences)."""
+
+    def __init__(self, js, g):
+        t, spec, qd = js.tape, js.spec, js.qd
+        self.js = js
+        self.names = standard_names(spec)
+        self.joint = []  # per standard parameter: [Q_s_v, Q_theta2, Q_theta3]
+        for b in spec.bodies:
+            bn = lower(b.name)
+            pose = js.kin.poses[b.name]
+            ox, oy = pose.tx + js.q[0], pose.ty
+            jx, jy = js.jac(ox), js.jac(oy)
+            jw = [t.let(f"jw{i}_{bn}", e) for i, e in enumerate(js.rot_jac(b.name))]
+            vx = sum(jx[i] * qd[i] for i in range(3))
+            vy = sum(jy[i] * qd[i] for i in range(3))
+            w = sum(jw[i] * qd[i] for i in range(3))
+            m, mx, my, io = sp.symbols("pi_m pi_mx pi_my pi_io", real=True)  # never reach generated code
+            rx, ry = -pose.s * mx - pose.c * my, pose.c * mx - pose.s * my
+            ek = m * (vx * vx + vy * vy) / 2 + w * (vx * rx + vy * ry) + io * w * w / 2
+            hx, hy = pose.c * mx - pose.s * my, pose.s * mx + pose.c * my
+            ep = F(g) * (m * (ox * js.s0 + oy * js.c0) + hx * js.s0 + hy * js.c0)
+            for k, p in zip(STANDARD, (m, mx, my, io)):
+                tk = sp.expand(sp.diff(ek, p))
+                vk = sp.expand(sp.diff(ep, p))
+                col = []
+                for i in range(3):
+                    e = t.d(sp.diff(tk, qd[i]), js.dt) - t.d(tk, js.dirs[i]) + t.d(vk, js.dirs[i])
+                    col.append(t.let(f"yq{i}_{k}_{bn}", e) if e != 0 else sp.Integer(0))
+                self.joint.append(col)
+
+    def joint_matrix(self):
+        """Y_q, 3 x 4 n_bodies, row-major."""
+        return [self.joint[k][i] for i in range(3) for k in range(len(self.joint))]
+
+    def drive(self, lengths):
+        """Y in drive space: (F_vehicle, F_cyl1, F_cyl2) = Y pi with no external
+        load. Virtual work gives Q = (dl/dq)^T F_drive (s_v is both a drive and
+        a joint coordinate), so the cylinder forces solve the 2x2 system of
+        rows 2-3 and F_vehicle = Q_1 - sum_c dl_c/ds_v F_c."""
+        js, t = self.js, self.js.tape
+        a = [js.jac(l) for l in lengths]  # a[c][i] = d l_c / d q_i
+        det = t.let("cyl_det", a[0][1] * a[1][2] - a[1][1] * a[0][2])
+        scale = (a[0][1] ** 2 + a[0][2] ** 2) * (a[1][1] ** 2 + a[1][2] ** 2)
+        sing = t.let("cyl_singular", det * det - F(1e-12) * scale)
+        t.check(sing, "cylinder lengths do not determine the joint angles (singular dl/dq)", strict=True,
+                kind="singular")
+        inv = t.let("inv_cyl_det", 1 / det)
+        t.guard(inv, sing)
+        rows = [[], [], []]
+        for k, (q0, q1, q2) in enumerate(self.joint):
+            n = self.names[k]
+            f1 = t.let(f"y1_{n}", (q1 * a[1][2] - q2 * a[1][1]) * inv) if (q1, q2) != (0, 0) else sp.Integer(0)
+            f2 = t.let(f"y2_{n}", (a[0][1] * q2 - a[0][2] * q1) * inv) if (q1, q2) != (0, 0) else sp.Integer(0)
+            f0 = q0 - a[0][0] * f1 - a[1][0] * f2
+            rows[0].append(t.let(f"y0_{n}", f0) if f0 != 0 else sp.Integer(0))
+            rows[1].append(f1)
+            rows[2].append(f2)
+        return rows

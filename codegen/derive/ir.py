@@ -13,7 +13,7 @@ import sympy as sp
 
 sys.setrecursionlimit(100000)
 
-IR_VERSION = 1
+IR_VERSION = 2
 
 
 def num(v):

@@ -9,6 +9,7 @@ import random
 
 import sympy as sp
 
+import base
 import dynamics
 import ir
 import kinematics
@@ -371,6 +372,59 @@ class Derivation:
         return out
 
 
+    def regressor_functions(self):
+        """The regressor Y (F_drive = Y pi without external load), its joint-space
+        form Y_q (Q = Y_q pi, Eq. 28) and the base regressor of the cylinder
+        forces, with the base parameters' record for the IR."""
+        spec, t = self.spec, self.tape
+        js = self.joint_space()
+        reg = dynamics.Regressor(js, spec.gravity)
+        p = len(reg.names)
+        dm, jm = ref(named("DriveMotion")), ref(named("JointMotion"))
+        fns = []
+        f = ir.Function(t, "regressor_joint", "The joint-space regressor Y_q (3 x 4 bodies): Q = (F1, tau2, tau3) of "
+                        "Eq. 28 with every body's full energies is Y_q pi, pi the standard parameters (STANDARD_NAMES), "
+                        "at the spec's gravity, from the joint-space motion on pitch phi0.",
+                        [["joint", jm], ["phi0", ["f64"]]], ["mat", 3, p])
+        self.bind_joint(f, "joint")
+        f.bind(self.phi0, "phi0")
+        f.value = ["mat", 3, p, reg.joint_matrix()]
+        fns.append(f)
+        rows = reg.drive(js.cylinder_lengths())
+        f = ir.Function(t, "regressor", "The regressor Y (3 x 4 bodies): (F_vehicle, F_lift, F_tilt) = Y pi with no "
+                        "external load, pi the standard parameters (STANDARD_NAMES), at the spec's gravity, from the "
+                        "drive-space motion on pitch phi0. An external load adds terms that do not depend on pi.",
+                        [["motion", dm], ["phi0", ["f64"]]], ["mat", 3, p])
+        self.bind_drive(f, "motion")
+        f.bind(self.phi0, "phi0")
+        self.alias_joint_from_drive(f)
+        f.value = ["mat", 3, p, [e for r in rows for e in r]]
+        fns.append(f)
+        weights = [max(b.mass, 1e-9) for b in spec.bodies for _ in dynamics.STANDARD]
+        kept, combos, unident = base.base_parameters(reg.names, base.sample_rows(self, reg), weights)
+        order = sorted(range(len(kept)), key=lambda i: kept[i])
+        kept = [kept[i] for i in order]
+        combos = [combos[i][:1] + sorted(combos[i][1:]) for i in order]  # the kept one first
+        f = ir.Function(t, "base_regressor", "The base regressor of the cylinder forces (2 x BASE_NAMES): (F_lift, "
+                        "F_tilt) = Y_b pi_b with no external load, pi_b = BASE_MAP pi the base parameters, at the "
+                        "spec's gravity, from the drive-space motion on pitch phi0.",
+                        [["motion", dm], ["phi0", ["f64"]]], ["mat", 2, len(kept)])
+        self.bind_drive(f, "motion")
+        f.bind(self.phi0, "phi0")
+        self.alias_joint_from_drive(f)
+        f.value = ["mat", 2, len(kept), [rows[r][k] for r in (1, 2) for k in kept]]
+        fns.append(f)
+        record = {
+            "standard": [{"name": n, "body": b.name, "kind": k} for (b, k), n in
+                         zip([(b, k) for b in spec.bodies for k in dynamics.STANDARD], reg.names)],
+            "samples": base.SAMPLES,
+            "base": [{"name": reg.names[j], "combination": [[reg.names[c], ir.num(v)] for c, v in combo]}
+                     for j, combo in zip(kept, combos)],
+            "unidentifiable": [reg.names[c] for c in sorted(unident)],
+        }
+        return fns, record
+
+
 def transfer_name(d):
     return "gamma_" + d.label.replace("-", "_").lower()
 
@@ -401,6 +455,8 @@ def derive(spec, spec_hash, use_cse=True):
     variants = []
     for v in spec.variants:
         variants.append({"name": v.name, "title": v.title, "functions": d.variant_functions(v)})
+    reg_fns, inertial = d.regressor_functions()
+    linkage_fns += reg_fns
     out = {
         "ir_version": ir.IR_VERSION,
         "generator_version": GENERATOR_VERSION,
@@ -413,6 +469,7 @@ def derive(spec, spec_hash, use_cse=True):
         "drive_coordinates": spec.drive,
         "params": [{"name": n, "value": ir.num(v), "doc": doc} for n, v, doc in d.param_list],
         "structs": structs(spec, d.k2),
+        "inertial": inertial,
         "functions": [f.build(use_cse) for f in linkage_fns],
         "variants": [{"name": v["name"], "title": v["title"], "functions": [f.build(use_cse) for f in v["functions"]]}
                      for v in variants],

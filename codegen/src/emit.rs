@@ -252,13 +252,19 @@ fn structs(ir: &Ir) -> Result<TokenStream, EmitError> {
 fn params(ir: &Ir) -> Result<TokenStream, EmitError> {
     let mut fields = Vec::new();
     let mut inits = Vec::new();
+    let mut names = Vec::new();
+    let mut ids = Vec::new();
     for p in &ir.params {
         let id = ident(&p.name)?;
         let d = format!(" {}", p.doc);
         fields.push(quote!(#[doc = #d] pub #id: f64));
         let v = number_value(&p.value)?;
         inits.push(quote!(#id: #v));
+        names.push(p.name.clone());
+        ids.push(id);
     }
+    let n = Literal::usize_unsuffixed(names.len());
+    let idx: Vec<Literal> = (0..names.len()).map(Literal::usize_unsuffixed).collect();
     Ok(quote! {
         /// Mass properties and gravity, from the spec; override them at run time (e.g. after a calibration).
         #[derive(Debug, Clone, Copy, PartialEq)]
@@ -270,7 +276,154 @@ fn params(ir: &Ir) -> Result<TokenStream, EmitError> {
         impl Default for Params {
             fn default() -> Self { Self::DEFAULT }
         }
+        impl Params {
+            /// The field names, in order (the names a params file uses).
+            pub const NAMES: [&'static str; #n] = [#(#names),*];
+            /// The values in [`Params::NAMES`] order.
+            pub fn values(&self) -> [f64; #n] { [#(self.#ids),*] }
+            /// Parameters from values in [`Params::NAMES`] order; None for a wrong count.
+            pub fn from_values(v: &[f64]) -> Option<Params> {
+                if v.len() != #n { return None; }
+                Some(Params { #(#ids: v[#idx]),* })
+            }
+            /// A field by name, None for an unknown name.
+            pub fn get(&self, name: &str) -> Option<f64> {
+                match name { #(#names => Some(self.#ids),)* _ => None }
+            }
+        }
     })
+}
+
+/// The standard and base inertial parameters: names, the base map, the
+/// conversions between [`Params`] and pi, and the header lines recording them.
+fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
+    let inr = &ir.inertial;
+    let std_names: Vec<&str> = inr.standard.iter().map(|p| p.name.as_str()).collect();
+    let p = std_names.len();
+    if p != 4 * ir.bodies.len() {
+        return Err(EmitError::Ir(format!(
+            "{p} standard parameters for {} bodies",
+            ir.bodies.len()
+        )));
+    }
+    let mut map = vec![0.0f64; inr.base.len() * p];
+    let mut header = vec![format!(
+        "// Base parameters of the cylinder forces ({} of {p}; pivoted QR of the regressor over {} seeded samples):",
+        inr.base.len(),
+        inr.samples
+    )];
+    for (i, b) in inr.base.iter().enumerate() {
+        let mut terms = Vec::new();
+        for (name, v) in &b.combination {
+            let k = std_names
+                .iter()
+                .position(|n| n == name)
+                .ok_or_else(|| EmitError::Ir(format!("base parameter {} names unknown {name}", b.name)))?;
+            let c = number_f64(v)?;
+            map[i * p + k] = c;
+            terms.push(if c == 1.0 {
+                name.clone()
+            } else {
+                format!("{c:+} {name}")
+            });
+        }
+        header.push(format!(
+            "//   {} = {}",
+            b.name,
+            terms.join(" ").replace(" +", " + ").replace(" -", " - ")
+        ));
+    }
+    header.push(format!(
+        "//   not identifiable from the cylinder forces: {}",
+        if inr.unidentifiable.is_empty() {
+            "none".to_string()
+        } else {
+            inr.unidentifiable.join(", ")
+        }
+    ));
+    let r = inr.base.len();
+    let base_names: Vec<&str> = inr.base.iter().map(|b| b.name.as_str()).collect();
+    let unident: Vec<&str> = inr.unidentifiable.iter().map(String::as_str).collect();
+    let (pl, rl, ul) = (
+        Literal::usize_unsuffixed(p),
+        Literal::usize_unsuffixed(r),
+        Literal::usize_unsuffixed(unident.len()),
+    );
+    let rp = Literal::usize_unsuffixed(r * p);
+    let map_lits: Vec<TokenStream> = map
+        .iter()
+        .map(|v| {
+            let l = literal(&format!("{:?}", v.abs()))?;
+            Ok(if *v < 0.0 { quote!(-#l) } else { quote!(#l) })
+        })
+        .collect::<Result<_, EmitError>>()?;
+    let mut to_pi = Vec::new();
+    let mut from_pi = Vec::new();
+    for (bi, body) in ir.bodies.iter().enumerate() {
+        let b = body.to_lowercase();
+        let m = ident(&format!("m_{b}"))?;
+        let cx = ident(&format!("com_{b}_x"))?;
+        let cy = ident(&format!("com_{b}_y"))?;
+        let izz = ident(&format!("izz_{b}"))?;
+        to_pi.push(quote!(params.#m));
+        to_pi.push(quote!(params.#m * params.#cx));
+        to_pi.push(quote!(params.#m * params.#cy));
+        to_pi.push(quote!(params.#izz + params.#m * (params.#cx * params.#cx + params.#cy * params.#cy)));
+        let k: Vec<Literal> = (0..4).map(|j| Literal::usize_unsuffixed(4 * bi + j)).collect();
+        let (k0, k1, k2, k3) = (&k[0], &k[1], &k[2], &k[3]);
+        from_pi.push(quote! {
+            p.#m = pi[#k0];
+            if pi[#k0] > 0.0 {
+                p.#cx = pi[#k1] / pi[#k0];
+                p.#cy = pi[#k2] / pi[#k0];
+                p.#izz = pi[#k3] - pi[#k0] * (p.#cx * p.#cx + p.#cy * p.#cy);
+            }
+        });
+    }
+    let tokens = quote! {
+        /// The standard inertial parameters pi, the regressor's columns: per body
+        /// (spec order) m, m c_x, m c_y and izz_o, in the body frame, which is the
+        /// ground frame O0 at the reference configuration carried by the body;
+        /// izz_o is the moment of inertia about that frame's origin (the body
+        /// point at O0 at the reference configuration), Izz + m |c|^2.
+        pub const STANDARD_NAMES: [&str; #pl] = [#(#std_names),*];
+        /// The base parameters of the cylinder forces, each named after the
+        /// standard parameter it keeps: pi_b = BASE_MAP pi.
+        pub const BASE_NAMES: [&str; #rl] = [#(#base_names),*];
+        /// pi_b = BASE_MAP pi, row-major (base parameters x standard parameters).
+        pub const BASE_MAP: [f64; #rp] = [#(#map_lits),*];
+        /// Standard parameters that no cylinder force depends on.
+        pub const UNIDENTIFIABLE: [&str; #ul] = [#(#unident),*];
+        /// The standard parameters pi of a parameter set (see [`STANDARD_NAMES`]).
+        pub fn standard_parameters(params: &Params) -> SMatrix<f64, #pl, 1> {
+            SMatrix::<f64, #pl, 1>::from_column_slice(&[#(#to_pi),*])
+        }
+        /// The parameter set with the standard parameters pi, other fields from
+        /// `base`. A body whose mass is not positive keeps `base`'s centre of
+        /// mass and Izz (they are undefined for it).
+        pub fn params_from_standard(pi: &SMatrix<f64, #pl, 1>, base: &Params) -> Params {
+            let mut p = *base;
+            #(#from_pi)*
+            p
+        }
+    };
+    Ok((tokens, header))
+}
+
+fn number_f64(v: &Value) -> Result<f64, EmitError> {
+    let a = v.as_array().ok_or_else(|| EmitError::Ir("bad number".into()))?;
+    match a.first().and_then(Value::as_str) {
+        Some("num") => a
+            .get(1)
+            .and_then(Value::as_str)
+            .and_then(|t| t.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| EmitError::Ir("bad number".into())),
+        Some("neg") => Ok(-number_f64(
+            a.get(1).ok_or_else(|| EmitError::Ir("bad number".into()))?,
+        )?),
+        _ => Err(EmitError::Ir("bad number".into())),
+    }
 }
 
 fn number_value(v: &Value) -> Result<TokenStream, EmitError> {
@@ -322,6 +475,9 @@ pub fn module(
         "poses",
         "joint_kinematics",
         "phi_k2_bodies",
+        "regressor",
+        "regressor_joint",
+        "base_regressor",
     ] {
         find(&ir.functions, name)?;
     }
@@ -385,6 +541,11 @@ pub fn module(
         statics.push(quote!(&#m::MODEL));
     }
     let nv = Literal::usize_unsuffixed(statics.len());
+    let mut with_params = Vec::new();
+    for v in &ir.variants {
+        let (m, vname) = (ident(&v.name)?, &v.name);
+        with_params.push(quote!(#vname => Some(Box::new(#m::Model { params }))));
+    }
     let tokens = quote! {
         use crate::runtime::{BodyState, DriveMotion, Energy, Estimate, EstimateJacobian, EvalError, JointMotion, Linkage, PointState, Pose, TipState, Variant};
         use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
@@ -404,9 +565,11 @@ pub fn module(
     };
     let p = params(ir)?;
     let s = structs(ir)?;
+    let (inr, inertial_header) = inertial(ir)?;
     let tokens = quote! {
         #tokens
         #p
+        #inr
         #s
         #fns
         #variant_mods
@@ -430,6 +593,26 @@ pub fn module(
             fn pose(&self, drive: &Vector3<f64>, body: &str) -> Result<Option<Pose>, EvalError> { poses(drive).map(|p| p.get(body)) }
             fn body_state(&self, m: &DriveMotion, body: &str) -> Result<Option<BodyState>, EvalError> { phi_k2_bodies(m).map(|b| b.get(body)) }
             fn point_state(&self, j: &JointMotion, name: &str) -> Result<Option<PointState>, EvalError> { joint_kinematics(j).map(|k| k.points.get(name)) }
+            fn param_names(&self) -> &'static [&'static str] { &Params::NAMES }
+            fn default_param_values(&self) -> Vec<f64> { Params::DEFAULT.values().to_vec() }
+            fn variant_with_params(&self, variant: &str, values: &[f64]) -> Option<Box<dyn Variant>> {
+                let params = Params::from_values(values)?;
+                match variant { #(#with_params,)* _ => None }
+            }
+            fn standard_names(&self) -> &'static [&'static str] { &STANDARD_NAMES }
+            fn base_names(&self) -> &'static [&'static str] { &BASE_NAMES }
+            fn base_map(&self) -> &'static [f64] { &BASE_MAP }
+            fn unidentifiable(&self) -> &'static [&'static str] { &UNIDENTIFIABLE }
+            fn regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError> {
+                let y = regressor(m, phi0)?.transpose();
+                out.iter_mut().zip(y.iter()).for_each(|(o, v)| *o = *v);
+                Ok(())
+            }
+            fn base_regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError> {
+                let y = base_regressor(m, phi0)?.transpose();
+                out.iter_mut().zip(y.iter()).for_each(|(o, v)| *o = *v);
+                Ok(())
+            }
         }
     };
     let file: syn::File =
@@ -449,6 +632,10 @@ pub fn module(
     // reuses this file (build.rs prints them as cargo warnings).
     for w in warnings {
         header.push_str(&format!("{WARNING_PREFIX}{}\n", w.replace('\n', " ")));
+    }
+    for line in &inertial_header {
+        header.push_str(line);
+        header.push('\n');
     }
     header.push_str("// Operation counts per function: add mul div sqrt trig inverse-trig (total)\n");
     for (n, o) in &all_ops {

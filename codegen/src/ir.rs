@@ -1,4 +1,4 @@
-//! The IR that `derive.py` writes, as serde types (IR version 1, docs/ir.md).
+//! The IR that `derive.py` writes, as serde types (IR version 2, docs/ir.md).
 //!
 //! Expression trees stay `serde_json::Value` here and are checked while the
 //! emitter walks them, so a malformed IR fails with the function it was in.
@@ -7,7 +7,7 @@ use serde::Deserialize;
 use serde_json::Value;
 
 /// The IR version this emitter reads.
-pub const IR_VERSION: u32 = 1;
+pub const IR_VERSION: u32 = 2;
 
 #[derive(Debug, Deserialize)]
 pub struct Ir {
@@ -22,6 +22,7 @@ pub struct Ir {
     pub drive_coordinates: Vec<String>,
     pub params: Vec<Param>,
     pub structs: Vec<StructDef>,
+    pub inertial: Inertial,
     pub functions: Vec<Function>,
     pub variants: Vec<VariantIr>,
 }
@@ -87,4 +88,32 @@ pub enum Stmt {
         kind: String,
         label: String,
     },
+}
+
+/// The regressor's parameters: the standard inertial parameters and the base
+/// parameters found at build time.
+#[derive(Debug, Deserialize)]
+pub struct Inertial {
+    pub standard: Vec<StandardParam>,
+    /// How many random samples of the stroke box were stacked.
+    pub samples: u32,
+    pub base: Vec<BaseParam>,
+    /// Standard parameters that no cylinder force depends on.
+    pub unidentifiable: Vec<String>,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct StandardParam {
+    pub name: String,
+    pub body: String,
+    /// `m`, `mx`, `my` or `izz_o`.
+    pub kind: String,
+}
+
+#[derive(Debug, Deserialize)]
+pub struct BaseParam {
+    /// Named after its kept standard parameter.
+    pub name: String,
+    /// `[standard name, coefficient]`: pi_b = sum coefficient * pi_standard.
+    pub combination: Vec<(String, Value)>,
 }
