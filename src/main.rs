@@ -49,6 +49,9 @@ enum Command {
     Estimate(linkgen::estimate::EstimateArgs),
     /// Weigh the payload of every lift phase in a logged CSV, with its 1-sigma (docs/estimate.md).
     Weigh(linkgen::estimate::WeighArgs),
+    /// Calibrate the masses, centres of mass and inertias from logs without a load: base
+    /// parameters by robust least squares, written as a params file for --params (README).
+    Identify(linkgen::identify::IdentifyArgs),
 }
 
 #[derive(Debug, Clone, Default, Args)]
@@ -122,6 +125,9 @@ fn main() -> ExitCode {
             .map(|summary| println!("{summary}"))
             .map_err(AnyError::from),
         Some(Command::Weigh(args)) => linkgen::estimate::run_weigh(&args)
+            .map(|summary| println!("{summary}"))
+            .map_err(AnyError::from),
+        Some(Command::Identify(args)) => linkgen::identify::run_identify(&args)
             .map(|summary| println!("{summary}"))
             .map_err(AnyError::from),
     };

@@ -185,6 +185,11 @@ pub struct LogArgs {
     /// (line number, reason) in <output>.rejects.csv.
     #[arg(long = "keep-going")]
     pub keep_going: bool,
+
+    /// Parameter file (e.g. from `linkgen identify`) applied on top of the spec's
+    /// masses, centres of mass and inertias.
+    #[arg(long, value_name = "PARAMS.toml")]
+    pub params: Option<PathBuf>,
 }
 
 /// `linkgen estimate`: loads from a sensor log.
@@ -258,6 +263,14 @@ impl Session {
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
+        // A calibrated parameter set lives as long as the command: leaked once, not per row.
+        let variant: &'static dyn Variant = match &args.params {
+            None => variant,
+            Some(p) => Box::leak(
+                crate::identify::params_file::variant_with_file(p, linkage, variant.name())
+                    .map_err(EstimateError::Args)?,
+            ),
+        };
         let bad_spec = || {
             EstimateError::Args(format!(
                 "`{}`: the drive needs exactly two cylinders",

@@ -1,0 +1,650 @@
+//! `linkgen identify` against logs made by the independent reference simulator
+//! (src/reference, which never calls generated code) on machines whose true
+//! parameters differ from the spec's: bucket +12 %, boom −8 %, link +20 %,
+//! centres of mass moved by 3–5 cm, Izz ±15 %.
+//!
+//! `cargo test --test identify -- --nocapture` prints the measured numbers;
+//! the long (3-minute, 100 Hz) logs and the weighing run are `#[ignore]`d.
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use linkgen::estimate::Areas;
+use linkgen::identify::{run_identify, standard_of, IdentifyArgs, IdentifyError, IdentifySummary};
+use linkgen::reference::{DriveSample, ReferenceModel};
+use linkgen::runtime::Linkage;
+use linkgen::spec::Spec;
+use rand::{Rng, SeedableRng};
+
+#[derive(Parser)]
+struct Cli {
+    #[command(flatten)]
+    a: IdentifyArgs,
+}
+
+fn spec_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("model/{name}.toml"))
+}
+
+fn linkage(name: &str) -> &'static dyn Linkage {
+    linkgen::generated::linkage(name).unwrap()
+}
+
+/// The true machine: the spec with its mass properties changed (by role: the
+/// boom is the body of the second spec entry, the bucket is named `bucket`, the
+/// link is the last body).
+fn true_spec(name: &str) -> Spec {
+    let mut s = Spec::from_path(&spec_path(name)).unwrap();
+    let n = s.bodies.len();
+    let moves = [[0.04, -0.03], [-0.05, 0.03], [0.03, 0.04], [0.0, -0.035], [0.035, 0.0]];
+    for (i, b) in s.bodies.iter_mut().enumerate().skip(1) {
+        let factor = if b.name == "bucket" {
+            1.12
+        } else if i == 1 {
+            0.92
+        } else if i == n - 1 {
+            1.20
+        } else {
+            1.05
+        };
+        b.mass *= factor;
+        b.com[0] += moves[i % 5][0];
+        b.com[1] += moves[i % 5][1];
+        b.izz *= if i % 2 == 0 { 1.15 } else { 0.85 };
+    }
+    s
+}
+
+/// Varied motion: two incommensurate sinusoids per cylinder inside 12–88 % of
+/// its stroke, and travel back and forth; exact derivatives.
+fn motion(spec: &Spec, t: f64) -> DriveSample {
+    let cyl = spec.drive_cylinders();
+    let mut d = DriveSample::default();
+    let (w, a) = (0.5, 2.0);
+    d.q[0] = a * (w * t).sin();
+    d.qd[0] = a * w * (w * t).cos();
+    d.qdd[0] = -a * w * w * (w * t).sin();
+    let freqs = [[0.53, 1.31], [0.79, 1.73]];
+    for (i, c) in cyl.iter().enumerate() {
+        let mid = 0.5 * (c.stroke[0] + c.stroke[1]);
+        let amp = 0.38 * (c.stroke[1] - c.stroke[0]);
+        let [f1, f2] = freqs[i];
+        let (p1, p2) = (0.6 * amp, 0.4 * amp);
+        d.q[i + 1] = mid + p1 * (f1 * t).sin() + p2 * (f2 * t + 1.0).sin();
+        d.qd[i + 1] = p1 * f1 * (f1 * t).cos() + p2 * f2 * (f2 * t + 1.0).cos();
+        d.qdd[i + 1] = -p1 * f1 * f1 * (f1 * t).sin() - p2 * f2 * f2 * (f2 * t + 1.0).sin();
+    }
+    d
+}
+
+struct Truth {
+    t: f64,
+    d: DriveSample,
+    f: [f64; 2],
+}
+
+fn simulate(truth: &Spec, ts: impl Iterator<Item = f64>, phi0: f64) -> Vec<Truth> {
+    let rm = ReferenceModel::new(truth).unwrap();
+    let mut guess = None;
+    ts.map(|t| {
+        let d = motion(truth, t);
+        let s = rm.solve(t, &d, &rm.no_load(), phi0, guess.as_ref()).unwrap();
+        guess = Some(s.config.clone());
+        Truth { t, d, f: s.f_cyl }
+    })
+    .collect()
+}
+
+/// How a log is written.
+#[derive(Clone, Copy)]
+enum Log {
+    /// Forces and exact derivative columns.
+    Exact,
+    /// Positions only, pressures in bar; 1σ noise on lengths (m) and pressures (bar).
+    Noisy { sd_l: f64, sd_p_bar: f64, seed: u64 },
+}
+
+fn write_log(path: &Path, spec: &Spec, rows: &[Truth], how: Log) {
+    let mut s = String::new();
+    match how {
+        Log::Exact => {
+            s.push_str(
+                "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n",
+            );
+            for r in rows {
+                let d = &r.d;
+                writeln!(
+                    s,
+                    "{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                    r.t,
+                    d.q[0],
+                    d.q[1],
+                    d.q[2],
+                    d.qd[0],
+                    d.qdd[0],
+                    d.qd[1],
+                    d.qdd[1],
+                    d.qd[2],
+                    d.qdd[2],
+                    r.f[0],
+                    r.f[1]
+                )
+                .unwrap();
+            }
+        }
+        Log::Noisy { sd_l, sd_p_bar, seed } => {
+            let areas = Areas::from_spec(spec).unwrap();
+            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+            let mut gauss = move |sd: f64| {
+                // Box–Muller.
+                let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+                let u2: f64 = rng.gen_range(0.0..1.0);
+                sd * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+            };
+            s.push_str("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
+            for r in rows {
+                write!(
+                    s,
+                    "{:e},{:e},{:e},{:e}",
+                    r.t,
+                    r.d.q[0],
+                    r.d.q[1] + gauss(sd_l),
+                    r.d.q[2] + gauss(sd_l)
+                )
+                .unwrap();
+                for c in 0..2 {
+                    // A rod-side pressure of 20 bar; the head side carries the rest.
+                    let p_rod = 20.0;
+                    let p_head = (r.f[c] + p_rod * 1e5 * areas.a[c][1]) / areas.a[c][0] / 1e5;
+                    write!(s, ",{:e},{:e}", p_head + gauss(sd_p_bar), p_rod + gauss(sd_p_bar)).unwrap();
+                }
+                s.push('\n');
+            }
+        }
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn identify(name: &str, inputs: &[&Path], output: &Path, extra: &[&str]) -> Result<IdentifySummary, IdentifyError> {
+    let mut v: Vec<String> = vec![
+        "x".into(),
+        "--spec".into(),
+        spec_path(name).display().to_string(),
+        "--input".into(),
+    ];
+    v.extend(inputs.iter().map(|p| p.display().to_string()));
+    v.extend(["--output".into(), output.display().to_string()]);
+    v.extend(extra.iter().map(|s| s.to_string()));
+    run_identify(&Cli::parse_from(v).a)
+}
+
+/// K π of a spec's mass properties: the true base parameters.
+fn base_of_spec(l: &dyn Linkage, s: &Spec) -> Vec<f64> {
+    let names = l.param_names();
+    let mut values = l.default_param_values();
+    for b in &s.bodies {
+        let n = b.name.to_lowercase();
+        for (k, v) in [
+            (format!("m_{n}"), b.mass),
+            (format!("com_{n}_x"), b.com[0]),
+            (format!("com_{n}_y"), b.com[1]),
+            (format!("izz_{n}"), b.izz),
+        ] {
+            values[names.iter().position(|x| *x == k).unwrap()] = v;
+        }
+    }
+    let pi = standard_of(l, &values);
+    let (p, r, k) = (pi.len(), l.base_names().len(), l.base_map());
+    (0..r).map(|i| (0..p).map(|j| k[i * p + j] * pi[j]).sum()).collect()
+}
+
+#[test]
+fn exact_derivatives_recover_the_true_base_parameters() {
+    for name in ["reverse_six_bar", "tp_linkage"] {
+        let l = linkage(name);
+        let truth = true_spec(name);
+        let rows = simulate(&truth, (0..300).map(|k| k as f64 * 0.1), 0.03);
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("log.csv");
+        write_log(&log, &truth, &rows, Log::Exact);
+        let out = dir.path().join("params.toml");
+        let s = identify(name, &[&log], &out, &["--phi0", "0.03"]).unwrap();
+        println!("{s}");
+        let want = base_of_spec(l, &truth);
+        let spec = base_of_spec(l, &Spec::from_path(&spec_path(name)).unwrap());
+        for (i, b) in s.base.iter().enumerate() {
+            // Relative to the parameter, or to its spec value for one near zero.
+            let scale = want[i].abs().max(1e-3 * spec[i].abs());
+            let rel = (b.written - want[i]).abs() / scale;
+            println!(
+                "{name} {:<14} true {:>14.6e} identified {:>14.6e} rel {rel:.1e}",
+                b.name, want[i], b.written
+            );
+            assert!(
+                rel <= 1e-6,
+                "{name}: {} = {} vs true {} (rel {rel:.2e})",
+                b.name,
+                b.written,
+                want[i]
+            );
+        }
+        assert!(
+            s.rms_after[0] < 1e-6 * s.rms_before[0],
+            "{name}: residual {:?} vs {:?}",
+            s.rms_after,
+            s.rms_before
+        );
+        assert!(out.is_file());
+    }
+}
+
+/// Model error of the cylinder forces against the noise-free truth, RMS per
+/// cylinder: the base regressor at the exact motion times π_b, minus the
+/// reference simulator's forces.
+fn model_error(l: &dyn Linkage, rows: &[Truth], pib: &[f64], phi0: f64) -> [f64; 2] {
+    let r = pib.len();
+    let mut yb = vec![0.0; 2 * r];
+    let mut s = [0.0; 2];
+    for t in rows {
+        let m = linkgen::runtime::DriveMotion {
+            q: t.d.q.into(),
+            qd: t.d.qd.into(),
+            qdd: t.d.qdd.into(),
+        };
+        l.base_regressor_into(&m, phi0, &mut yb).unwrap();
+        for c in 0..2 {
+            let f: f64 = (0..r).map(|i| yb[c * r + i] * pib[i]).sum();
+            s[c] += (f - t.f[c]).powi(2);
+        }
+    }
+    let n = rows.len() as f64;
+    [(s[0] / n).sqrt(), (s[1] / n).sqrt()]
+}
+
+/// Positions only at 100 Hz, 0.1 mm and 0.5 bar noise: every base parameter
+/// within 3σ of the truth, and the cylinder-force model error down ≥ 10×.
+fn noisy_case(name: &str, seconds: f64, seed: u64) {
+    let l = linkage(name);
+    let truth = true_spec(name);
+    let n = (seconds * 100.0) as usize;
+    let rows = simulate(&truth, (0..n).map(|k| k as f64 * 0.01), 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    write_log(
+        &log,
+        &truth,
+        &rows,
+        Log::Noisy {
+            sd_l: 1e-4,
+            sd_p_bar: 0.5,
+            seed,
+        },
+    );
+    let out = dir.path().join("params.toml");
+    let s = identify(name, &[&log], &out, &["--bar"]).unwrap();
+    println!("{s}");
+    let want = base_of_spec(l, &truth);
+    // z of the least-squares values and of the written ones (after the
+    // physical projection, which is what identify outputs).
+    let (mut worst, mut worst_ls): (f64, f64) = (0.0, 0.0);
+    for (i, b) in s.base.iter().enumerate() {
+        let z_ls = (b.identified - want[i]) / b.sd;
+        let z = (b.written - want[i]) / b.sd;
+        worst = worst.max(z.abs());
+        worst_ls = worst_ls.max(z_ls.abs());
+        println!(
+            "{name} {:<14} true {:>12.5e} least squares {:>12.5e} (z {z_ls:+.2}) written {:>12.5e} ± {:>9.2e} (z {z:+.2})",
+            b.name, want[i], b.identified, b.written, b.sd
+        );
+    }
+    let pib_spec: Vec<f64> = s.base.iter().map(|b| b.spec).collect();
+    let pib_out: Vec<f64> = s.base.iter().map(|b| b.written).collect();
+    let before = model_error(l, &rows, &pib_spec, 0.0);
+    let after = model_error(l, &rows, &pib_out, 0.0);
+    println!(
+        "{name}, {seconds} s: worst |z| written {worst:.2}, least squares {worst_ls:.2}; model error RMS F_lift {:.1} -> {:.1} N ({:.0}x), F_tilt {:.1} -> {:.1} N ({:.0}x); residual RMS vs the noisy log {:?} -> {:?}",
+        before[0], after[0], before[0] / after[0], before[1], after[1], before[1] / after[1], s.rms_before, s.rms_after
+    );
+    assert!(worst <= 3.0, "{name}: a base parameter is {worst:.2} σ from the truth");
+    for c in 0..2 {
+        assert!(
+            after[c] * 10.0 <= before[c],
+            "{name}: model error {:?} -> {:?} is not 10x smaller",
+            before,
+            after
+        );
+    }
+}
+
+#[test]
+fn noisy_positions_only_one_minute() {
+    noisy_case("reverse_six_bar", 60.0, 2023);
+}
+
+#[test]
+#[ignore = "long logs: 3 minutes at 100 Hz per linkage (run once for the README's figures)"]
+fn noisy_positions_only_three_minutes_both_linkages() {
+    noisy_case("reverse_six_bar", 180.0, 2024);
+    noisy_case("tp_linkage", 180.0, 2025);
+}
+
+#[test]
+fn a_log_without_motion_is_not_excited_and_writes_nothing() {
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let rm = ReferenceModel::new(&truth).unwrap();
+    let q = [0.0, 1.6, 2.0];
+    let s = rm.solve(0.0, &DriveSample::still(q), &rm.no_load(), 0.0, None).unwrap();
+    let rows: Vec<Truth> = (0..200)
+        .map(|k| Truth {
+            t: k as f64 * 0.01,
+            d: DriveSample::still(q),
+            f: s.f_cyl,
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("still.csv");
+    write_log(&log, &truth, &rows, Log::Exact);
+    let out = dir.path().join("params.toml");
+    let e = identify(name, &[&log], &out, &[]).unwrap_err();
+    let msg = e.to_string();
+    println!("{msg}");
+    assert!(matches!(e, IdentifyError::NotExcited { .. }), "{msg}");
+    assert!(
+        msg.contains("do not excite") && msg.contains("no params file written"),
+        "{msg}"
+    );
+    // It names base parameters.
+    assert!(linkage(name).base_names().iter().any(|n| msg.contains(n)), "{msg}");
+    assert!(!out.exists());
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "only the log: no temp file left"
+    );
+}
+
+#[test]
+fn csv_errors_carry_line_numbers_and_leave_an_existing_params_file_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("bad.csv");
+    std::fs::write(
+        &log,
+        "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.6,2.0,1,2\n0.01,0,abc,2.0,1,2\n",
+    )
+    .unwrap();
+    let out = dir.path().join("params.toml");
+    std::fs::write(&out, "keep me").unwrap();
+    let msg = identify("reverse_six_bar", &[&log], &out, &[]).unwrap_err().to_string();
+    assert!(
+        msg.contains("line 3") && msg.contains("l_lift") && msg.contains("abc"),
+        "{msg}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me");
+    std::fs::write(
+        &log,
+        "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.6,2.0,1,2\n0.01,0,1.6,2.0\n",
+    )
+    .unwrap();
+    let msg = identify("reverse_six_bar", &[&log], &out, &[]).unwrap_err().to_string();
+    assert!(msg.contains("line 3"), "{msg}");
+    std::fs::write(&log, "t,s_v,l_lift,f_lift,f_tilt\n0,0,1.6,1,2\n").unwrap();
+    let msg = identify("reverse_six_bar", &[&log], &out, &[]).unwrap_err().to_string();
+    assert!(msg.contains("missing column") && msg.contains("l_tilt"), "{msg}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me");
+}
+
+/// The params file identify writes, applied with `--params`, makes Model F see
+/// no load in a load-free log of the true machine (with the spec's parameters
+/// it sees a phantom load).
+#[test]
+fn identified_params_file_applies_through_params() {
+    let name = "reverse_six_bar";
+    let l = linkage(name);
+    let truth = true_spec(name);
+    let rows = simulate(&truth, (0..200).map(|k| 0.5 + k as f64 * 0.15), 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    write_log(&log, &truth, &rows, Log::Exact);
+    let out = dir.path().join("params.toml");
+    identify(name, &[&log], &out, &[]).unwrap();
+    let calibrated = linkgen::identify::params_file::variant_with_file(&out, l, "model_f").unwrap();
+    let spec_f = l.variants().iter().copied().find(|v| v.name() == "model_f").unwrap();
+    let (mut worst_cal, mut worst_spec) = (0.0f64, 0.0f64);
+    for r in &rows {
+        let m = linkgen::runtime::DriveMotion {
+            q: r.d.q.into(),
+            qd: r.d.qd.into(),
+            qdd: r.d.qdd.into(),
+        };
+        let f = nalgebra::Vector2::new(r.f[0], r.f[1]);
+        let a = calibrated.phi_d2(&m, &f, 1.5 * PI, 0.0).unwrap();
+        let b = spec_f.phi_d2(&m, &f, 1.5 * PI, 0.0).unwrap();
+        worst_cal = worst_cal.max(a.f_buck_y0.abs());
+        worst_spec = worst_spec.max(b.f_buck_y0.abs());
+    }
+    println!("phantom vertical bucket load: spec's parameters {worst_spec:.1} N, identified {worst_cal:.2e} N");
+    assert!(
+        worst_spec > 500.0,
+        "the true machine should differ visibly from the spec ({worst_spec} N)"
+    );
+    assert!(worst_cal < 1e-6 * worst_spec, "calibrated phantom load {worst_cal} N");
+    // A params file for another linkage, or with an unknown name, is refused with the file named.
+    std::fs::write(&out, "linkage = \"tp_linkage\"\n[params]\nm_bucket = 1.0\n").unwrap();
+    let e = linkgen::identify::params_file::variant_with_file(&out, l, "model_f")
+        .err()
+        .unwrap();
+    assert!(e.contains("tp_linkage") && e.contains("params.toml"), "{e}");
+    std::fs::write(&out, "linkage = \"reverse_six_bar\"\n[params]\nm_buckt = 1.0\n").unwrap();
+    let e = linkgen::identify::params_file::variant_with_file(&out, l, "model_f")
+        .err()
+        .unwrap();
+    assert!(e.contains("m_buckt"), "{e}");
+    std::fs::write(&out, "linkage = \"reverse_six_bar\"\n[params]\nm_bucket = \"x\"\n").unwrap();
+    let e = linkgen::identify::params_file::variant_with_file(&out, l, "model_f")
+        .err()
+        .unwrap();
+    assert!(e.contains("line 3"), "{e}");
+}
+
+// ------------------------------------------------------------------ weighing on a calibrated machine
+
+/// A lift cycle as in tests/estimate.rs: hold, smooth ramp to a steady lift
+/// rate, steady lift, ramp down, hold, then the same down; the payload is in
+/// the bucket during the way up.
+struct CycleShape {
+    t_hold: f64,
+    t_ramp: f64,
+    t_lift: f64,
+    l0: f64,
+    rate: f64,
+}
+
+impl CycleShape {
+    fn duration(&self) -> f64 {
+        2.0 * (2.0 * self.t_hold + 2.0 * self.t_ramp + self.t_lift)
+    }
+    fn lift(&self, tau: f64) -> [f64; 3] {
+        let half = self.duration() / 2.0;
+        let (sgn, tt, base) = if tau < half {
+            (1.0, tau, self.l0)
+        } else {
+            (-1.0, tau - half, self.l0 + self.rate * (self.t_lift + self.t_ramp))
+        };
+        let [x, v, a] = self.profile(tt);
+        [base + sgn * x, sgn * v, sgn * a]
+    }
+    fn profile(&self, t: f64) -> [f64; 3] {
+        let (th, tr, tl, v) = (self.t_hold, self.t_ramp, self.t_lift, self.rate);
+        let ramp = |u: f64| -> [f64; 3] {
+            let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
+            let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
+            let a = v / tr * (1.0 - (2.0 * PI * u).cos());
+            [x, s, a]
+        };
+        let x_ramp = v * tr / 2.0;
+        if t < th {
+            [0.0, 0.0, 0.0]
+        } else if t < th + tr {
+            ramp((t - th) / tr)
+        } else if t < th + tr + tl {
+            [x_ramp + v * (t - th - tr), v, 0.0]
+        } else if t < th + 2.0 * tr + tl {
+            let [x, s, a] = ramp(1.0 - (t - th - tr - tl) / tr);
+            [x_ramp + v * tl + (x_ramp - x), s, -a]
+        } else {
+            [2.0 * x_ramp + v * tl, 0.0, 0.0]
+        }
+    }
+    fn loaded(&self, tau: f64) -> bool {
+        tau < self.duration() / 2.0 + self.t_hold * 0.5
+    }
+}
+
+/// Payload bias of `weigh` over 200 noisy cycles of the true machine, with the
+/// spec's parameters and with the ones `identify` found from a 3-minute
+/// load-free log of the same machine.
+#[test]
+#[ignore = "long: a 3-minute calibration log and 200 weighing cycles (run once for the README's figures)"]
+fn weighing_bias_on_a_calibrated_machine() {
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let dir = tempfile::tempdir().unwrap();
+    // 1. Calibrate.
+    let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
+    let log = dir.path().join("calib.csv");
+    write_log(
+        &log,
+        &truth,
+        &rows,
+        Log::Noisy {
+            sd_l: 1e-4,
+            sd_p_bar: 0.5,
+            seed: 77,
+        },
+    );
+    let params = dir.path().join("params.toml");
+    let s = identify(name, &[&log], &params, &["--bar"]).unwrap();
+    println!("{s}");
+    // 2. Weighing cycles of the true machine (forces linear in the payload at a fixed motion).
+    let rm = ReferenceModel::new(&truth).unwrap();
+    let areas = Areas::from_spec(&truth).unwrap();
+    let shape = CycleShape {
+        t_hold: 0.6,
+        t_ramp: 0.4,
+        t_lift: 3.0,
+        l0: 1.30,
+        rate: 0.08,
+    };
+    let n = (shape.duration() / 0.01).round() as usize;
+    let drive = |t: f64| {
+        let [l, ld, ldd] = shape.lift(t);
+        DriveSample {
+            q: [0.0, l, 2.05],
+            qd: [0.0, ld, 0.0],
+            qdd: [0.0, ldd, 0.0],
+        }
+    };
+    let solve = |f: nalgebra::Vector2<f64>| -> Vec<[f64; 2]> {
+        let mut guess = None;
+        (0..n)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let smp = rm
+                    .solve(t, &drive(t), &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref())
+                    .unwrap();
+                guess = Some(smp.config.clone());
+                smp.f_cyl
+            })
+            .collect()
+    };
+    let zero = solve(nalgebra::Vector2::zeros());
+    let unit = solve(nalgebra::Vector2::new(0.0, -1.0));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2023);
+    let gauss = |sd: f64, rng: &mut rand::rngs::StdRng| {
+        let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+        let u2: f64 = rng.gen_range(0.0..1.0);
+        sd * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    };
+    let mut text = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
+    let mut payloads = Vec::new();
+    for c in 0..200 {
+        let payload: f64 = rng.gen_range(1000.0..6000.0);
+        payloads.push(payload);
+        for k in 0..n {
+            let tau = k as f64 * 0.01;
+            let d = drive(tau);
+            let w = if shape.loaded(tau) { payload * 9.81 } else { 0.0 };
+            write!(
+                text,
+                "{:.6},{:e},{:e},{:e}",
+                c as f64 * shape.duration() + tau,
+                d.q[0],
+                d.q[1] + gauss(1e-4, &mut rng),
+                d.q[2] + gauss(1e-4, &mut rng)
+            )
+            .unwrap();
+            for cyl in 0..2 {
+                let f = zero[k][cyl] + w * (unit[k][cyl] - zero[k][cyl]);
+                let p_rod = 8e5;
+                let p_head = (f + p_rod * areas.a[cyl][1]) / areas.a[cyl][0];
+                write!(
+                    text,
+                    ",{:e},{:e}",
+                    p_head / 1e5 + gauss(0.5, &mut rng),
+                    p_rod / 1e5 + gauss(0.5, &mut rng)
+                )
+                .unwrap();
+            }
+            text.push('\n');
+        }
+    }
+    let log = dir.path().join("cycles.csv");
+    std::fs::write(&log, text).unwrap();
+    #[derive(Parser)]
+    struct W {
+        #[command(flatten)]
+        a: linkgen::estimate::WeighArgs,
+    }
+    let weigh = |extra: &[&str]| {
+        let mut v: Vec<String> = ["x", "--spec"].iter().map(|s| s.to_string()).collect();
+        v.push(spec_path(name).display().to_string());
+        v.extend(["--input".into(), log.display().to_string(), "--output".into()]);
+        v.push(dir.path().join("out.csv").display().to_string());
+        v.extend(
+            ["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"]
+                .iter()
+                .map(|s| s.to_string()),
+        );
+        v.extend(extra.iter().map(|s| s.to_string()));
+        let sum = linkgen::estimate::run_weigh(&W::parse_from(v).a).unwrap();
+        assert_eq!(sum.cycles.len(), 200);
+        let err: Vec<f64> = sum
+            .cycles
+            .iter()
+            .zip(&payloads)
+            .map(|(c, m)| c.payload_kg - m)
+            .collect();
+        let mean = err.iter().sum::<f64>() / 200.0;
+        let sd = (err.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / 199.0).sqrt();
+        let sigma = sum.cycles.iter().map(|c| c.sd_kg.unwrap()).sum::<f64>() / 200.0;
+        (mean, sd / 200f64.sqrt(), sigma)
+    };
+    let (bias_spec, sem_spec, sig_spec) = weigh(&[]);
+    let p = params.display().to_string();
+    let (bias_cal, sem_cal, sig_cal) = weigh(&["--params", &p]);
+    println!(
+        "payload bias over 200 cycles: spec's parameters {bias_spec:+.2} ± {sem_spec:.2} kg (per-cycle σ {sig_spec:.2} kg); \
+         calibrated {bias_cal:+.2} ± {sem_cal:.2} kg (per-cycle σ {sig_cal:.2} kg)"
+    );
+    assert!(
+        bias_spec.abs() > 10.0 * sig_spec,
+        "the uncalibrated machine should be visibly biased"
+    );
+    assert!(
+        bias_cal.abs() <= sig_cal,
+        "calibrated bias {bias_cal} kg vs per-cycle σ {sig_cal} kg"
+    );
+}
