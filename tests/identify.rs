@@ -648,3 +648,72 @@ fn weighing_bias_on_a_calibrated_machine() {
         "calibrated bias {bias_cal} kg vs per-cycle σ {sig_cal} kg"
     );
 }
+
+/// Writes a 1M-row noisy log (the 3-minute log tiled in time) to
+/// `$LINKGEN_MILLION_LOG`, for timing `linkgen identify` on 1M rows.
+#[test]
+#[ignore = "writes an 80 MB file for the throughput figure"]
+fn million_row_log() {
+    let Some(path) = std::env::var_os("LINKGEN_MILLION_LOG") else { return };
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let one = dir.path().join("one.csv");
+    write_log(&one, &truth, &rows, Log::Noisy { sd_l: 1e-4, sd_p_bar: 0.5, seed: 5 });
+    let text = std::fs::read_to_string(&one).unwrap();
+    let (header, body) = text.split_once('\n').unwrap();
+    let mut out = String::with_capacity(90 << 20);
+    out.push_str(header);
+    out.push('\n');
+    let mut n = 0;
+    'tiles: for tile in 0.. {
+        for line in body.lines() {
+            let (t, rest) = line.split_once(',').unwrap();
+            let t: f64 = t.parse().unwrap();
+            writeln!(out, "{:.2},{rest}", t + 180.0 * tile as f64).unwrap();
+            n += 1;
+            if n == 1_000_000 {
+                break 'tiles;
+            }
+        }
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+/// A load on the bucket in a log declared load-free is reported: three logs,
+/// the third with a 5 kN push at R for half of it.
+#[test]
+fn an_undeclared_load_is_reported() {
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let rm = ReferenceModel::new(&truth).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut logs = Vec::new();
+    for k in 0..3 {
+        let mut guess = None;
+        let rows: Vec<Truth> = (0..200)
+            .map(|i| {
+                let t = 30.0 * k as f64 + i as f64 * 0.1;
+                let d = motion(&truth, t);
+                let f = if k == 2 && i % 100 < 50 { nalgebra::Vector2::new(-5000.0, 0.0) } else { nalgebra::Vector2::zeros() };
+                let s = rm.solve(t, &d, &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref()).unwrap();
+                guess = Some(s.config.clone());
+                Truth { t, d, f: s.f_cyl }
+            })
+            .collect();
+        let p = dir.path().join(format!("log{k}.csv"));
+        write_log(&p, &truth, &rows, Log::Exact);
+        logs.push(p);
+    }
+    let out = dir.path().join("params.toml");
+    let refs: Vec<&Path> = logs.iter().map(|p| p.as_path()).collect();
+    let s = identify(name, &refs, &out, &[]).unwrap();
+    println!("{s}");
+    assert!(
+        s.warnings.iter().any(|w| w.contains("log2.csv") && w.contains("load on the bucket")),
+        "{:?}",
+        s.warnings
+    );
+    assert!(!s.warnings.iter().any(|w| w.contains("log0.csv") || w.contains("log1.csv")), "{:?}", s.warnings);
+}
