@@ -654,13 +654,24 @@ fn weighing_bias_on_a_calibrated_machine() {
 #[test]
 #[ignore = "writes an 80 MB file for the throughput figure"]
 fn million_row_log() {
-    let Some(path) = std::env::var_os("LINKGEN_MILLION_LOG") else { return };
+    let Some(path) = std::env::var_os("LINKGEN_MILLION_LOG") else {
+        return;
+    };
     let name = "reverse_six_bar";
     let truth = true_spec(name);
     let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
     let dir = tempfile::tempdir().unwrap();
     let one = dir.path().join("one.csv");
-    write_log(&one, &truth, &rows, Log::Noisy { sd_l: 1e-4, sd_p_bar: 0.5, seed: 5 });
+    write_log(
+        &one,
+        &truth,
+        &rows,
+        Log::Noisy {
+            sd_l: 1e-4,
+            sd_p_bar: 0.5,
+            seed: 5,
+        },
+    );
     let text = std::fs::read_to_string(&one).unwrap();
     let (header, body) = text.split_once('\n').unwrap();
     let mut out = String::with_capacity(90 << 20);
@@ -696,8 +707,14 @@ fn an_undeclared_load_is_reported() {
             .map(|i| {
                 let t = 30.0 * k as f64 + i as f64 * 0.1;
                 let d = motion(&truth, t);
-                let f = if k == 2 && i % 100 < 50 { nalgebra::Vector2::new(-5000.0, 0.0) } else { nalgebra::Vector2::zeros() };
-                let s = rm.solve(t, &d, &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref()).unwrap();
+                let f = if k == 2 && i % 100 < 50 {
+                    nalgebra::Vector2::new(-5000.0, 0.0)
+                } else {
+                    nalgebra::Vector2::zeros()
+                };
+                let s = rm
+                    .solve(t, &d, &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref())
+                    .unwrap();
                 guess = Some(s.config.clone());
                 Truth { t, d, f: s.f_cyl }
             })
@@ -711,9 +728,17 @@ fn an_undeclared_load_is_reported() {
     let s = identify(name, &refs, &out, &[]).unwrap();
     println!("{s}");
     assert!(
-        s.warnings.iter().any(|w| w.contains("log2.csv") && w.contains("load on the bucket")),
+        s.warnings
+            .iter()
+            .any(|w| w.contains("log2.csv") && w.contains("load on the bucket")),
         "{:?}",
         s.warnings
     );
-    assert!(!s.warnings.iter().any(|w| w.contains("log0.csv") || w.contains("log1.csv")), "{:?}", s.warnings);
+    assert!(
+        !s.warnings
+            .iter()
+            .any(|w| w.contains("log0.csv") || w.contains("log1.csv")),
+        "{:?}",
+        s.warnings
+    );
 }

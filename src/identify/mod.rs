@@ -301,7 +301,11 @@ pub fn run_identify(args: &IdentifyArgs) -> Result<IdentifySummary, IdentifyErro
             "the least-squares parameters are not physically possible (a mass or an inertia about the centre of mass \
              not positive); projected back by a constrained solve (closest consistent set in the metric of the fit's \
              information matrix); moved by more than 1σ: {}",
-            if moved.is_empty() { "none".to_string() } else { moved.join(", ") }
+            if moved.is_empty() {
+                "none".to_string()
+            } else {
+                moved.join(", ")
+            }
         ));
     }
     let base_out = physical::base_of(k, n_base, &pi_out);

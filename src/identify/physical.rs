@@ -83,7 +83,13 @@ fn body_constraints(pi: &[f64], spec: &[f64], b: usize) -> [(f64, [f64; 4], [[f6
 ///   ½ (K π − π̂_b)ᵀ H (K π − π̂_b) + ½ ε |Ω⁻¹ (π − π_s)|²
 /// subject to every body's constraints, by a log-barrier Newton method started
 /// inside the feasible set. Returns (π, whether the constraints were active).
-pub fn constrained(k: &[f64], n_base: usize, pi_spec: &[f64], pib: &[f64], h: &DMatrix<f64>) -> Option<(Vec<f64>, bool)> {
+pub fn constrained(
+    k: &[f64],
+    n_base: usize,
+    pi_spec: &[f64],
+    pib: &[f64],
+    h: &DMatrix<f64>,
+) -> Option<(Vec<f64>, bool)> {
     let p = pi_spec.len();
     let nb = p / 4;
     let omega: Vec<f64> = (0..p).map(|j| pi_spec[4 * (j / 4)].abs().max(1e-9)).collect();
