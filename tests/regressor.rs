@@ -7,7 +7,8 @@
 //! - for random π, the base regressor times BASE_MAP π equals the cylinder
 //!   rows of Y π (the dropped parameters really are combinations), and the
 //!   stacked base regressor has full column rank (none is redundant);
-//! each on a grid over the stroke box with seeded random rates, accelerations
+//!
+//! Each on a grid over the stroke box with seeded random rates, accelerations
 //! and pitch, to 1e-10 relative (1e-9 for the base map's 10 printed digits).
 
 use linkgen::generated::{reverse_six_bar, tp_linkage, LINKAGES};

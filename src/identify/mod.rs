@@ -195,11 +195,11 @@ pub fn values_of(linkage: &dyn Linkage, pi: &[f64], base: &[f64]) -> Vec<f64> {
     v
 }
 
-fn log_args(args: &IdentifyArgs, input: &PathBuf, variant: &str) -> LogArgs {
+fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: &str) -> LogArgs {
     LogArgs {
         spec: args.spec.clone(),
         variant: variant.to_string(),
-        input: input.clone(),
+        input: input.to_path_buf(),
         bar: args.bar,
         phi0: args.phi0,
         phi_r: None,

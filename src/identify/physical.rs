@@ -117,7 +117,7 @@ pub fn constrained(
         let mut s = f(x);
         for b in 0..nb {
             for (c, _, _) in body_constraints(&pi, pi_spec, b) {
-                if !(c > 0.0) {
+                if c.is_nan() || c <= 0.0 {
                     return None;
                 }
                 s -= mu * c.ln();

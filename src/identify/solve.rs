@@ -168,7 +168,7 @@ fn solve(h: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
     // Jacobi scaling before Cholesky: the columns' units differ (kg, kg m, kg m²).
     let n = h.nrows();
     let d: Vec<f64> = (0..n).map(|i| h[(i, i)].sqrt()).collect();
-    if d.iter().any(|x| !(*x > 0.0)) {
+    if d.iter().any(|x| x.is_nan() || *x <= 0.0) {
         return None;
     }
     let hs = DMatrix::from_fn(n, n, |i, j| h[(i, j)] / (d[i] * d[j]));
