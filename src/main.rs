@@ -51,6 +51,9 @@ enum Command {
     /// Weigh the payload of every lift phase in a logged CSV, with its 1-sigma (docs/estimate.md).
     #[command(after_help = EXIT_CODES)]
     Weigh(linkgen::estimate::WeighArgs),
+    /// Calibrate the masses, centres of mass and inertias from logs without a load: base
+    /// parameters by robust least squares, written as a params file for --params (README).
+    Identify(linkgen::identify::IdentifyArgs),
 }
 
 /// The exit codes of `estimate` and `weigh` (src/estimate/outcome.rs).
@@ -137,6 +140,12 @@ fn main() -> ExitCode {
             .map(|summary| {
                 report(&summary, &args.output);
                 summary.shortfall()
+            })
+            .map_err(AnyError::from),
+        Some(Command::Identify(args)) => linkgen::identify::run_identify(&args)
+            .map(|summary| {
+                println!("{summary}");
+                None
             })
             .map_err(AnyError::from),
     };

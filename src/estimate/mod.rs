@@ -221,6 +221,11 @@ pub struct LogArgs {
     #[arg(long = "max-pressure", value_name = "BAR", default_value_t = sanity::DEFAULT_MAX_PRESSURE_BAR,
           value_parser = parse_max_pressure, allow_hyphen_values = true)]
     pub max_pressure: f64,
+
+    /// Parameter file (e.g. from `linkgen identify`) applied on top of the spec's
+    /// masses, centres of mass and inertias.
+    #[arg(long, value_name = "PARAMS.toml")]
+    pub params: Option<PathBuf>,
 }
 
 fn parse_max_pressure(s: &str) -> Result<f64, String> {
@@ -322,6 +327,14 @@ impl Session {
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
+        // A calibrated parameter set lives as long as the command: leaked once, not per row.
+        let variant: &'static dyn Variant = match &args.params {
+            None => variant,
+            Some(p) => Box::leak(
+                crate::identify::params_file::variant_with_file(p, linkage, variant.name())
+                    .map_err(EstimateError::Args)?,
+            ),
+        };
         let bad_spec = || {
             EstimateError::Args(format!(
                 "`{}`: the drive needs exactly two cylinders",
