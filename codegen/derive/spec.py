@@ -150,7 +150,7 @@ def unique(path, kind, names):
 # `relativ_to` must fail, not silently change the model.
 KEYS = {
     "top": {"schema", "name", "title", "gravity", "body", "point", "joint", "cylinder", "markers",
-            "coordinates", "trajectory", "load", "variant"},
+            "coordinates", "trajectory", "load", "payload", "variant"},
     "body": {"name", "paper_body", "mass", "com", "izz", "inertia", "note"},
     "point": {"name", "at", "on", "note"},
     "joint": {"name", "kind", "at", "bodies", "body", "axis", "note"},
@@ -160,6 +160,7 @@ KEYS = {
     "coordinates.joint": {"name", "joint", "body", "from", "to", "relative_to"},
     "trajectory": {"zeta", "t_max", "attitude_peak"},
     "load": {"xi", "profile", "phi_r", "note"},
+    "payload": {"com", "com_sd", "gyration", "note"},
     "variant": {"name", "title", "kinetic", "potential", "inertia_coordinates", "cylinders"},
 }
 
@@ -193,10 +194,16 @@ def validate(path, raw):
     known_keys(path, "file", raw, "top")
     if raw.get("schema") != 1:
         raise SpecError(path, "schema", f"unsupported schema {raw.get('schema')!r} (expected 1)")
-    for key, kind in (("trajectory", "trajectory"), ("load", "load"), ("markers", "markers"),
-                      ("coordinates", "coordinates")):
+    for key, kind in (("trajectory", "trajectory"), ("load", "load"), ("payload", "payload"),
+                      ("markers", "markers"), ("coordinates", "coordinates")):
         if key in raw:
             known_keys(path, key, raw[key], kind)
+    if "payload" in raw:
+        # Read by the runtime's `weigh` only; checked here so a bad entry fails the build.
+        pl = raw["payload"]
+        vec2(path, "payload", require(path, "payload", pl, "com"), "com")
+        number(path, "payload", require(path, "payload", pl, "com_sd"), "com_sd", nonneg=True)
+        number(path, "payload", require(path, "payload", pl, "gyration"), "gyration", nonneg=True)
     name = rust_ident(path, "name", require(path, "name", raw, "name"))
     g = number(path, "gravity", raw.get("gravity", 9.81), "gravity", positive=True)
 

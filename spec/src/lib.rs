@@ -36,6 +36,9 @@ pub struct Spec {
     pub trajectory: Option<TrajectorySpec>,
     #[serde(default)]
     pub load: Option<LoadSpec>,
+    /// The payload as a rigid body in the bucket (`linkgen weigh`).
+    #[serde(default)]
+    pub payload: Option<PayloadSpec>,
     #[serde(rename = "variant", default)]
     pub variants: Vec<Variant>,
     /// [`spec_hash`] of the file this spec was read from (empty when parsed from a string).
@@ -207,6 +210,22 @@ pub struct LoadSpec {
     pub note: String,
 }
 
+/// The payload: a rigid body carried by the bucket (the body of `markers.tip`).
+/// Its mass is what `weigh` estimates; the rest is nominal.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    /// Nominal centre of mass in the bucket's frame (ground coordinates at the
+    /// reference configuration, carried by the bucket), m.
+    pub com: [f64; 2],
+    /// 1σ of each coordinate of that centre of mass (material settles differently), m.
+    pub com_sd: f64,
+    /// Radius of gyration about the payload's own centre of mass, m.
+    pub gyration: f64,
+    #[serde(default)]
+    pub note: String,
+}
+
 /// A model variant: named modelling assumptions (Section 5.2).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -272,6 +291,15 @@ impl Spec {
     fn check(&self) -> Result<(), (String, String)> {
         if self.schema != 1 {
             return Err(("schema".into(), format!("unsupported schema {}", self.schema)));
+        }
+        if let Some(pl) = &self.payload {
+            let finite = pl.com.iter().all(|x| x.is_finite());
+            if !(finite && pl.com_sd.is_finite() && pl.com_sd >= 0.0 && pl.gyration.is_finite() && pl.gyration >= 0.0) {
+                return Err((
+                    "payload".into(),
+                    "com must be finite, com_sd and gyration finite and >= 0".into(),
+                ));
+            }
         }
         for p in &self.points {
             if let Some(b) = &p.on {
