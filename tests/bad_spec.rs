@@ -503,3 +503,26 @@ fn two_names_that_generate_the_same_identifier_are_rejected() {
         .replace("cylinders = [\"lift\", \"tilt\"]", "cylinders = [\"lift\", \"lift_d\"]");
     expect_error(&t, "names", &["same generated name 'l_lift_d'"]);
 }
+
+// ------------------------------------------------------------------ the payload
+
+#[test]
+fn payload_with_an_unknown_key_or_a_negative_sd() {
+    let t = edit(&default_spec(), "com_sd = 0.03", "com_sd = 0.03\ncom_sigma = 0.03");
+    expect_error(&t, "payload", &["unknown key com_sigma"]);
+    let t = edit(&default_spec(), "com_sd = 0.03", "com_sd = -0.03");
+    expect_error(&t, "payload", &["com_sd must be >= 0"]);
+    let t = edit(&default_spec(), "gyration = 0.45\n", "");
+    expect_error(&t, "payload", &["missing 'gyration'"]);
+}
+
+#[test]
+fn payload_is_read_by_the_runtime_reader_too() {
+    let text = default_spec();
+    let s: linkgen_spec::Spec = toml::from_str(&text).unwrap();
+    let p = s.payload.expect("the shipped spec has a [payload]");
+    assert_eq!((p.com, p.com_sd, p.gyration), ([3.30, 0.50], 0.03, 0.45));
+    let bad = edit(&text, "com_sd = 0.03", "com_sd = 0.03\ncom_sigma = 0.03");
+    let e = toml::from_str::<linkgen_spec::Spec>(&bad).unwrap_err().to_string();
+    assert!(e.contains("com_sigma"), "{e}");
+}

@@ -490,7 +490,8 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
     let sum = run_weigh(&weigh_args(
         &input,
         &output,
-        &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"],
+        // These logs load the bucket with a weight at R (no inertia): the weight method's own model.
+        &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5", "--method", "weight"],
     ))
     .unwrap();
     let (h, rows) = read_output(&output);

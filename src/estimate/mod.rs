@@ -26,6 +26,7 @@ pub mod pipeline;
 pub mod savgol;
 pub mod streaming;
 pub mod weigh;
+pub mod weigh_body;
 
 use std::fmt;
 use std::fs::File;
@@ -43,6 +44,7 @@ pub use input::Areas;
 pub use pipeline::NoiseSd;
 pub use streaming::{Output, Sample, StreamingConfig, StreamingEstimator};
 pub use weigh::{run_weigh, Cycle, WeighArgs, WeighSummary};
+pub use weigh_body::{BodyFit, Method, PayloadModel};
 
 use input::{CellError, Layout, RowDefaults, Travel};
 use pipeline::{Engine, FilterConfig, Item, Sink};
@@ -207,6 +209,9 @@ pub(crate) struct Session {
     pub areas: Areas,
     pub phi_r_default: Option<f64>,
     pub gravity: f64,
+    /// The spec's `[payload]` and the body that carries it (that of `markers.tip`).
+    pub payload: Option<linkgen_spec::PayloadSpec>,
+    pub payload_body: Option<String>,
 }
 
 pub(crate) fn default_spec_path() -> PathBuf {
@@ -288,6 +293,8 @@ impl Session {
             areas,
             phi_r_default: spec.load.as_ref().map(|l| l.phi_r),
             gravity: spec.gravity(),
+            payload: spec.payload.clone(),
+            payload_body: spec.bodies_of_point(&spec.markers.tip).first().map(|b| b.to_string()),
         })
     }
 }

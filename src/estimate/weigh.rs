@@ -67,6 +67,15 @@ pub struct WeighArgs {
     /// Least payload of a loaded lift, kg; lighter phases are empty lifts.
     #[arg(long = "min-payload", value_name = "KG", default_value_t = 100.0)]
     pub min_payload: f64,
+
+    /// The payload model: `body` (a rigid body in the bucket, fitted on both
+    /// cylinder equations with its inertia) or `weight` (a force along gravity).
+    #[arg(long, value_enum, default_value_t = super::weigh_body::Method::Body)]
+    pub method: super::weigh_body::Method,
+
+    /// Body method: flag a cycle whose fit residual √(χ²/dof) exceeds this (≈ 1 with noise only).
+    #[arg(long = "max-residual", value_name = "RATIO", default_value_t = 1.5)]
+    pub max_residual: f64,
 }
 
 /// One weighed lift.
@@ -84,6 +93,8 @@ pub struct Cycle {
     /// 1σ from the sensor noise (None without noise flags).
     pub sd_kg: Option<f64>,
     pub mean_lift_rate: f64,
+    /// The body method's fit (residual, flag, centre-of-mass shift); None for the weight method.
+    pub fit: Option<super::weigh_body::BodyFit>,
 }
 
 /// The outcome of `linkgen weigh` (its Display is the summary table).
@@ -118,9 +129,13 @@ impl fmt::Display for WeighSummary {
         )?;
         for c in &self.cycles {
             let sd = c.sd_kg.map_or("-".to_string(), |s| format!("{s:.1}"));
+            let flag = match c.fit {
+                Some(fit) if fit.flagged => format!("  flagged: fit residual {:.2}", fit.residual.unwrap_or(0.0)),
+                _ => String::new(),
+            };
             writeln!(
                 f,
-                "{:>5}  {:>10.3}  {:>10.3}  {:>7}  {:>12.1}  {:>9}",
+                "{:>5}  {:>10.3}  {:>10.3}  {:>7}  {:>12.1}  {:>9}{flag}",
                 c.index, c.t_start, c.t_end, c.samples, c.payload_kg, sd
             )?;
         }
@@ -137,7 +152,8 @@ impl fmt::Display for WeighSummary {
             self.cycles.len(),
             total,
             sd_total.map_or(String::new(), |s| format!(
-                " ± {s:.1} kg (1σ, sensor noise; cycles independent)"
+                " ± {s:.1} kg (1σ, sensor noise{}; cycles independent)",
+                if self.cycles.iter().any(|c| c.fit.is_some()) { " and payload position" } else { "" }
             )),
             self.empty_lifts,
             self.short_runs
@@ -406,6 +422,7 @@ impl<'a> WeighSink<'a> {
             payload_kg: payload,
             sd_kg: self.noise.map(|_| acc.var.max(0.0).sqrt() / k),
             mean_lift_rate: acc.sum_rate / k,
+            fit: None,
         });
     }
 
@@ -447,6 +464,9 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
             "--min-duration ({} s) must exceed twice --trim ({} s), or nothing is left to average",
             args.min_duration, args.trim
         )));
+    }
+    if args.method == super::weigh_body::Method::Body {
+        return super::weigh_body::run_weigh_body(args);
     }
     let s = Session::new(&args.log)?;
     let log = &args.log;

@@ -1,0 +1,757 @@
+//! `linkgen weigh --method body` (the default): the payload weighed as a rigid
+//! body in the bucket, its inertia and weight through the generated regressor.
+//!
+//! Model. The drive forces are linear in the standard parameters π (per body m,
+//! m c_x, m c_y, izz_o in the body frame): (F_vehicle, F_lift, F_tilt) = Y(motion, φ0) π.
+//! A payload of mass m_p whose centre of mass is at c (bucket frame) with radius of
+//! gyration k adds m_p (1, c_x, c_y, |c|² + k²) to the bucket's four parameters, so
+//! F_cyl = Y π_spec + m_p y_p(c), y_p = Y_bucket (1, c_x, c_y, |c|² + k²): the same
+//! generated Y, never a second derivation. With c = c_nom + δc and θ = (m_p, m_p δc_x,
+//! m_p δc_y) this is linear in θ to first order in δc:
+//! F_cyl − Y π_spec = A θ, A = Y_bucket [u_m u_x u_y], u_m = (1, c_x, c_y, |c|² + k²),
+//! u_x = (0, 1, 0, 2 c_x), u_y = (0, 0, 1, 2 c_y) at c_nom.
+//!
+//! Fit. Over the averaged span of a lift phase (the same phase rule and trims as the
+//! weight method), θ̂ = (Σ Aᵀ W A + P)⁻¹ Σ Aᵀ W r on both cylinder equations, with
+//! r = F_cyl − Y π_spec from the filtered motion, W the per-row inverse noise variance
+//! of each equation, and the prior P = diag(0, p, p), p = 1/(m̂ σ_c)², that holds δc
+//! to the spec's `com_sd` where the lift does not tell it.
+//!
+//! σ. θ̂ − θ = H⁻¹ (Σ Aᵀ W δr − P θ_δc), H = Σ AᵀWA + P, to first order. δr carries
+//! every sample's sensor noise through the filter windows (the same exact accounting
+//! as the weight method: per raw sample, its weight through every row whose window
+//! holds it), the force noise and φ0; θ_δc has covariance P⁻¹. So
+//! cov θ̂ = H⁻¹ (S + P) H⁻¹, S the noise part. The Jacobian of the predicted forces
+//! with respect to the motion, needed for δr, is a central difference of Y (Y is
+//! exact; the step error is far below the σ it scales).
+//!
+//! Residual. χ²/dof of the weighted fit, ≈ 1 when only sensor noise is left; a
+//! cycle above `--max-residual` is flagged: the payload moved, the machine hit a
+//! bump, or the bucket dug while lifting.
+//!
+//! Not in σ: the differentiator's bias (its bound needs max|q⁽⁴⁾|, which a log does
+//! not give), a sensor's calibration bias, the radius of gyration's error (second
+//! order through the bucket's angular acceleration) and δc beyond first order.
+
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::eval::Status;
+use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
+use super::weigh::{Cycle, WeighArgs, WeighSummary};
+use super::{process, rejects_path, with_outputs, EstimateError, Session};
+use crate::runtime::{DriveMotion, Linkage};
+
+/// How `weigh` models the payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Method {
+    /// A rigid body in the bucket: its weight and inertia through the generated
+    /// regressor, fitted on both cylinder equations.
+    #[default]
+    Body,
+    /// A force along gravity without inertia (m = F_buck · ĝ / g per row, averaged).
+    Weight,
+}
+
+/// What the body fit adds to a weighed cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyFit {
+    /// √(χ²/dof) of the weighted fit (≈ 1 with sensor noise only); None without noise flags.
+    pub residual: Option<f64>,
+    /// RMS of the unweighted residuals of the lift and tilt equations, N.
+    pub rms_n: [f64; 2],
+    /// `residual` above `--max-residual`.
+    pub flagged: bool,
+    /// Fitted shift of the payload's centre of mass from the nominal, bucket frame, m.
+    pub com_shift: [f64; 2],
+    /// The parts of the 1σ: sensor noise, and the centre of mass's uncertainty, kg.
+    pub sd_noise_kg: Option<f64>,
+    pub sd_com_kg: Option<f64>,
+}
+
+/// The payload model of one compiled linkage: the spec's standard parameters,
+/// the bucket's columns of Y and the nominal payload.
+#[derive(Debug, Clone)]
+pub struct PayloadModel {
+    n_std: usize,
+    pi_spec: Vec<f64>,
+    /// Columns of (m, m c_x, m c_y, izz_o) of the bucket in Y.
+    bucket: [usize; 4],
+    /// u_m, u_x, u_y (see the module doc).
+    u: [[f64; 4]; 3],
+    com_sd: f64,
+}
+
+impl PayloadModel {
+    /// From a compiled linkage, the body carrying the payload and the `[payload]` entry.
+    pub fn new(linkage: &dyn Linkage, body: &str, payload: &linkgen_spec::PayloadSpec) -> Result<Self, String> {
+        let names = linkage.standard_names();
+        let values = linkage.default_param_values();
+        let pnames = linkage.param_names();
+        let param = |n: String| -> Result<f64, String> {
+            pnames
+                .iter()
+                .position(|p| *p == n)
+                .map(|i| values[i])
+                .ok_or_else(|| format!("the compiled linkage has no parameter `{n}`"))
+        };
+        let mut pi_spec = Vec::with_capacity(names.len());
+        for n in names {
+            // π per body from the spec's m, com and izz about the com (izz_o = izz + m |c|²).
+            let v = if let Some(b) = n.strip_prefix("izz_o_") {
+                let (m, cx, cy) = (param(format!("m_{b}"))?, param(format!("com_{b}_x"))?, param(format!("com_{b}_y"))?);
+                param(format!("izz_{b}"))? + m * (cx * cx + cy * cy)
+            } else if let Some(b) = n.strip_prefix("mx_") {
+                param(format!("m_{b}"))? * param(format!("com_{b}_x"))?
+            } else if let Some(b) = n.strip_prefix("my_") {
+                param(format!("m_{b}"))? * param(format!("com_{b}_y"))?
+            } else if let Some(b) = n.strip_prefix("m_") {
+                param(format!("m_{b}"))?
+            } else {
+                return Err(format!("unexpected standard parameter `{n}`"));
+            };
+            pi_spec.push(v);
+        }
+        let col = |p: &str| -> Result<usize, String> {
+            let want = format!("{p}_{body}");
+            names
+                .iter()
+                .position(|n| *n == want)
+                .ok_or_else(|| format!("the regressor has no column `{want}`"))
+        };
+        let bucket = [col("m")?, col("mx")?, col("my")?, col("izz_o")?];
+        let [cx, cy] = payload.com;
+        let k = payload.gyration;
+        Ok(PayloadModel {
+            n_std: names.len(),
+            pi_spec,
+            bucket,
+            u: [
+                [1.0, cx, cy, cx * cx + cy * cy + k * k],
+                [0.0, 1.0, 0.0, 2.0 * cx],
+                [0.0, 0.0, 1.0, 2.0 * cy],
+            ],
+            com_sd: payload.com_sd,
+        })
+    }
+
+    /// The number of fitted parameters: m_p alone when the position is exact.
+    fn n_theta(&self) -> usize {
+        if self.com_sd > 0.0 {
+            3
+        } else {
+            1
+        }
+    }
+
+    /// From a row-major 3 × n_std Y: the predicted cylinder forces without payload
+    /// (rows F_lift, F_tilt) and A (2 × 3).
+    fn split(&self, y: &[f64]) -> ([f64; 2], [[f64; 3]; 2]) {
+        let n = self.n_std;
+        let mut f0 = [0.0; 2];
+        let mut a = [[0.0; 3]; 2];
+        for i in 0..2 {
+            let row = &y[(1 + i) * n..(2 + i) * n];
+            f0[i] = row.iter().zip(&self.pi_spec).map(|(y, p)| y * p).sum();
+            for (p, u) in self.u.iter().enumerate() {
+                a[i][p] = (0..4).map(|l| row[self.bucket[l]] * u[l]).sum();
+            }
+        }
+        (f0, a)
+    }
+}
+
+/// Per-row gradients of the predicted forces: ∂F0/∂x and ∂A[·][0]/∂x (the m_p column,
+/// which carries the payload's own dependence on the motion), x = 9 motion inputs + φ0.
+struct RowModel {
+    f0: [f64; 2],
+    a: [[f64; 3]; 2],
+    g0: [[f64; 10]; 2],
+    gm: [[f64; 10]; 2],
+}
+
+/// Fixed scratch for Y and its perturbations (allocated once per run).
+struct Scratch {
+    y: Vec<f64>,
+    yp: Vec<f64>,
+    ym: Vec<f64>,
+}
+
+fn row_model(
+    linkage: &dyn Linkage,
+    model: &PayloadModel,
+    m: &DriveMotion,
+    phi0: f64,
+    with_phi0: bool,
+    s: &mut Scratch,
+) -> Option<RowModel> {
+    linkage.regressor_into(m, phi0, &mut s.y).ok()?;
+    let (f0, a) = model.split(&s.y);
+    let mut g0 = [[0.0; 10]; 2];
+    let mut gm = [[0.0; 10]; 2];
+    let n_x = if with_phi0 { 10 } else { 9 };
+    for x in 0..n_x {
+        // Central steps per input kind (q, q̇, q̈, φ0): Y is quadratic in q̇ and linear in q̈,
+        // so those are exact; for q and φ0 the step error is O(h²).
+        let h = [1e-6, 1e-6, 1e-5, 1e-7][x / 3];
+        let (mut mp, mut mm) = (*m, *m);
+        let (mut pp, mut pm) = (phi0, phi0);
+        match x {
+            0..=2 => {
+                mp.q[x] += h;
+                mm.q[x] -= h;
+            }
+            3..=5 => {
+                mp.qd[x - 3] += h;
+                mm.qd[x - 3] -= h;
+            }
+            6..=8 => {
+                mp.qdd[x - 6] += h;
+                mm.qdd[x - 6] -= h;
+            }
+            _ => {
+                pp += h;
+                pm -= h;
+            }
+        }
+        linkage.regressor_into(&mp, pp, &mut s.yp).ok()?;
+        linkage.regressor_into(&mm, pm, &mut s.ym).ok()?;
+        let (fp, ap) = model.split(&s.yp);
+        let (fm, am) = model.split(&s.ym);
+        for i in 0..2 {
+            g0[i][x] = (fp[i] - fm[i]) / (2.0 * h);
+            gm[i][x] = (ap[i][0] - am[i][0]) / (2.0 * h);
+        }
+    }
+    let finite = f0.iter().chain(a.iter().flatten()).all(|v| v.is_finite());
+    finite.then_some(RowModel { f0, a, g0, gm })
+}
+
+/// A row waiting `trim` seconds before it may join the fit.
+struct Pending {
+    t: f64,
+    rate: f64,
+    a: [[f64; 3]; 2],
+    w: [f64; 2],
+    r: [f64; 2],
+    /// First good-row index of its window and the window's length.
+    start: u64,
+    len: usize,
+    /// Per raw sample j of the window: for each channel c, the θ-numerator's
+    /// sensitivity split as e0 + m_p e1 (3 + 3 numbers): 18 per sample.
+    e: Vec<[f64; 18]>,
+    /// Force noise: ∂(numerator)/∂F_i = w_i A_i.
+    /// φ0: the numerator's sensitivity, e0 + m_p e1.
+    g_phi0: [[f64; 3]; 2],
+}
+
+type Sym3 = Matrix3<f64>;
+
+#[derive(Default)]
+struct Accum {
+    k: u64,
+    sum_rate: f64,
+    t_lo: f64,
+    t_hi: f64,
+    n: Sym3,
+    b: Vector3<f64>,
+    rr: f64,
+    /// Unweighted residual bookkeeping: Σ r_i², Σ r_i A_i, Σ A_i A_iᵀ per equation.
+    raw_rr: [f64; 2],
+    raw_ra: [Vector3<f64>; 2],
+    raw_aa: [Sym3; 2],
+    a_base: u64,
+    a: VecDeque<[f64; 18]>,
+    /// The noise part S = S00 + m (S01 + S01ᵀ) + m² S11.
+    s00: Sym3,
+    s01: Sym3,
+    s11: Sym3,
+    g_phi0_sum: [Vector3<f64>; 2],
+}
+
+impl Accum {
+    fn flush(&mut self, e: &[f64; 18], noise: &NoiseSd) {
+        for c in 0..3 {
+            let v = noise.channel[c] * noise.channel[c];
+            if v == 0.0 {
+                continue;
+            }
+            let e0 = Vector3::new(e[6 * c], e[6 * c + 1], e[6 * c + 2]);
+            let e1 = Vector3::new(e[6 * c + 3], e[6 * c + 4], e[6 * c + 5]);
+            self.s00 += v * e0 * e0.transpose();
+            self.s01 += v * e0 * e1.transpose();
+            self.s11 += v * e1 * e1.transpose();
+        }
+    }
+}
+
+struct Phase {
+    t_first: f64,
+    t_last: f64,
+    delay: VecDeque<Pending>,
+    acc: Accum,
+}
+
+/// The body method's sink: lift phases, the per-phase fit and its σ.
+pub(crate) struct BodySink<'a> {
+    linkage: &'a dyn Linkage,
+    model: PayloadModel,
+    noise: Option<NoiseSd>,
+    min_rate: f64,
+    min_duration: f64,
+    trim: f64,
+    min_payload: f64,
+    max_residual: f64,
+    phase: Option<Phase>,
+    pub cycles: Vec<Cycle>,
+    pub empty_lifts: u64,
+    pub short_runs: u64,
+    /// Phases whose fit had no solution (singular normal equations).
+    pub unfitted: u64,
+    pool: Vec<Vec<[f64; 18]>>,
+    scratch: Scratch,
+}
+
+impl<'a> BodySink<'a> {
+    pub fn new(linkage: &'a dyn Linkage, model: PayloadModel, args: &WeighArgs) -> Self {
+        let n = 3 * model.n_std;
+        BodySink {
+            linkage,
+            model,
+            noise: None,
+            min_rate: args.min_rate,
+            min_duration: args.min_duration,
+            trim: args.trim,
+            min_payload: args.min_payload,
+            max_residual: args.max_residual,
+            phase: None,
+            cycles: Vec::new(),
+            empty_lifts: 0,
+            short_runs: 0,
+            unfitted: 0,
+            pool: Vec::new(),
+            scratch: Scratch {
+                y: vec![0.0; n],
+                yp: vec![0.0; n],
+                ym: vec![0.0; n],
+            },
+        }
+    }
+
+    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
+        let noise = e.config.noise;
+        let with_phi0 = noise.is_some_and(|n| n.phi0 > 0.0);
+        let rm = row_model(self.linkage, &self.model, &e.motion, e.row.phi0, with_phi0, &mut self.scratch)?;
+        let r = [e.row.f[0] - rm.f0[0], e.row.f[1] - rm.f0[1]];
+        // A quick m_p of this row (lift equation, nominal position) for the weights only.
+        let m_row = if rm.a[0][0] != 0.0 { (r[0] / rm.a[0][0]).max(0.0) } else { 0.0 };
+        let cfg = e.config;
+        let filter = e.window_len > 0;
+        let len = if filter { e.window_len } else { 1 };
+        let start = if filter { e.window_start } else { e.index };
+        let i_row = (e.index - start) as usize;
+        let [c0, c1, c2] = e.coeffs;
+        // Effective coefficients of raw sample j on each equation's residual, per channel:
+        // ∂r_i/∂y_j = −Σ_d G[i][d·3 + c] C[d][j] (the row's own filter window).
+        let eff = |g: &[f64; 10], c: usize, j: usize| -> f64 {
+            let (gq, gd, gdd) = (g[c], g[3 + c], g[6 + c]);
+            if cfg.given[c] {
+                if j == i_row {
+                    gq
+                } else {
+                    0.0
+                }
+            } else if c == 0 && cfg.travel_velocity {
+                gd * c0[j] + gdd * c1[j]
+            } else {
+                gq * c0[j] + gd * c1[j] + gdd * c2[j]
+            }
+        };
+        // Weights: the inverse of each equation's noise variance (force noise plus the
+        // motion noise through the window, at this row's quick m_p). Unit without noise flags.
+        let mut w = [1.0; 2];
+        if let Some(nz) = noise {
+            for (i, wi) in w.iter_mut().enumerate() {
+                let mut g = [0.0; 10];
+                for x in 0..10 {
+                    g[x] = rm.g0[i][x] + m_row * rm.gm[i][x];
+                }
+                let mut var = nz.force[i] * nz.force[i] + (g[9] * nz.phi0).powi(2);
+                for c in 0..3 {
+                    let s = (0..len).map(|j| eff(&g, c, j).powi(2)).sum::<f64>();
+                    var += nz.channel[c] * nz.channel[c] * s;
+                }
+                *wi = if var > 0.0 { 1.0 / var } else { 1.0 };
+            }
+        }
+        let mut ev = self.pool.pop().unwrap_or_default();
+        ev.clear();
+        let mut g_phi0 = [[0.0; 3]; 2];
+        if noise.is_some() {
+            ev.resize(len, [0.0; 18]);
+            for i in 0..2 {
+                for p in 0..3 {
+                    let wa = w[i] * rm.a[i][p];
+                    for (j, slot) in ev.iter_mut().enumerate() {
+                        for c in 0..3 {
+                            slot[6 * c + p] -= wa * eff(&rm.g0[i], c, j);
+                            slot[6 * c + 3 + p] -= wa * eff(&rm.gm[i], c, j);
+                        }
+                    }
+                    g_phi0[0][p] -= wa * rm.g0[i][9];
+                    g_phi0[1][p] -= wa * rm.gm[i][9];
+                }
+            }
+        }
+        Some(Pending {
+            t: e.row.t,
+            rate: e.motion.qd[1],
+            a: rm.a,
+            w,
+            r,
+            start,
+            len,
+            e: ev,
+            g_phi0,
+        })
+    }
+
+    fn commit(&mut self, p: Pending) {
+        let noise = self.noise.unwrap_or_default();
+        let Some(ph) = self.phase.as_mut() else { return };
+        let acc = &mut ph.acc;
+        if acc.k == 0 {
+            acc.t_lo = p.t;
+            acc.a_base = p.start;
+            acc.a.clear();
+        }
+        acc.k += 1;
+        acc.sum_rate += p.rate;
+        acc.t_hi = p.t;
+        for i in 0..2 {
+            let a = Vector3::new(p.a[i][0], p.a[i][1], p.a[i][2]);
+            acc.n += p.w[i] * a * a.transpose();
+            acc.b += p.w[i] * p.r[i] * a;
+            acc.rr += p.w[i] * p.r[i] * p.r[i];
+            acc.raw_rr[i] += p.r[i] * p.r[i];
+            acc.raw_ra[i] += p.r[i] * a;
+            acc.raw_aa[i] += a * a.transpose();
+            // Force noise on this row's equation i: ∂(numerator)/∂F_i = w_i A_i.
+            let gf = p.w[i] * a;
+            acc.s00 += (noise.force[i] * noise.force[i]) * gf * gf.transpose();
+        }
+        if !p.e.is_empty() {
+            // Flush raw samples no later row can reach (windows only move forward).
+            while acc.a_base < p.start {
+                if let Some(a) = acc.a.pop_front() {
+                    acc.flush(&a, &noise);
+                }
+                acc.a_base += 1;
+            }
+            let off = (p.start - acc.a_base) as usize;
+            while acc.a.len() < off + p.len {
+                acc.a.push_back([0.0; 18]);
+            }
+            for (j, e) in p.e.iter().enumerate() {
+                for (dst, src) in acc.a[off + j].iter_mut().zip(e) {
+                    *dst += src;
+                }
+            }
+            let g0 = Vector3::from(p.g_phi0[0]);
+            let g1 = Vector3::from(p.g_phi0[1]);
+            if noise.phi0_constant {
+                acc.g_phi0_sum[0] += g0;
+                acc.g_phi0_sum[1] += g1;
+            } else {
+                let v = noise.phi0 * noise.phi0;
+                acc.s00 += v * g0 * g0.transpose();
+                acc.s01 += v * g0 * g1.transpose();
+                acc.s11 += v * g1 * g1.transpose();
+            }
+        }
+        self.pool.push(p.e);
+    }
+
+    fn row(&mut self, e: &Evaluated<'_>) {
+        self.noise = e.config.noise;
+        let in_phase = e.eval.status == Status::Ok && e.motion.qd[1] >= self.min_rate;
+        if !in_phase {
+            self.end_phase();
+            return;
+        }
+        let Some(p) = self.pending_of(e) else {
+            self.end_phase();
+            return;
+        };
+        let t = p.t;
+        let ph = self.phase.get_or_insert_with(|| Phase {
+            t_first: t,
+            t_last: t,
+            delay: VecDeque::new(),
+            acc: Accum::default(),
+        });
+        ph.t_last = t;
+        ph.delay.push_back(p);
+        while let Some(ph) = self.phase.as_mut() {
+            if !ph.delay.front().is_some_and(|q| q.t <= t - self.trim) {
+                break;
+            }
+            let Some(q) = ph.delay.pop_front() else { break };
+            if q.t >= ph.t_first + self.trim {
+                self.commit(q);
+            } else {
+                self.pool.push(q.e);
+            }
+        }
+    }
+
+    fn end_phase(&mut self) {
+        let Some(mut ph) = self.phase.take() else { return };
+        for q in ph.delay.drain(..) {
+            self.pool.push(q.e);
+        }
+        let duration = ph.t_last - ph.t_first;
+        if duration < self.min_duration || ph.acc.k == 0 {
+            self.short_runs += 1;
+            return;
+        }
+        let noise = self.noise.unwrap_or_default();
+        let acc = &mut ph.acc;
+        while let Some(a) = acc.a.pop_front() {
+            acc.flush(&a, &noise);
+        }
+        let Some(fit) = solve(acc, &self.model, self.noise.map(|_| noise)) else {
+            self.unfitted += 1;
+            return;
+        };
+        if fit.m < self.min_payload {
+            self.empty_lifts += 1;
+            return;
+        }
+        let k = acc.k as f64;
+        let residual = fit.chi2_dof.map(f64::sqrt);
+        self.cycles.push(Cycle {
+            index: self.cycles.len() + 1,
+            t_start: ph.t_first,
+            t_end: ph.t_last,
+            t_avg_start: acc.t_lo,
+            t_avg_end: acc.t_hi,
+            samples: acc.k,
+            payload_kg: fit.m,
+            sd_kg: fit.sd.map(|s| s[0]),
+            mean_lift_rate: acc.sum_rate / k,
+            fit: Some(BodyFit {
+                residual,
+                rms_n: fit.rms_n,
+                flagged: residual.is_some_and(|r| r > self.max_residual),
+                com_shift: fit.com_shift,
+                sd_noise_kg: fit.sd.map(|s| s[1]),
+                sd_com_kg: fit.sd.map(|s| s[2]),
+            }),
+        });
+    }
+
+    pub fn finish(&mut self) {
+        self.end_phase();
+    }
+}
+
+impl Sink for BodySink<'_> {
+    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
+        match item {
+            Item::Good(e) => self.row(&e),
+            Item::Bad { .. } => self.end_phase(),
+        }
+        Ok(())
+    }
+}
+
+struct Fit {
+    m: f64,
+    com_shift: [f64; 2],
+    /// Total, noise and centre-of-mass parts of the 1σ of m_p.
+    sd: Option<[f64; 3]>,
+    chi2_dof: Option<f64>,
+    rms_n: [f64; 2],
+}
+
+/// θ̂ = H⁻¹ b with H = N + P; P's strength follows m̂ (a few fixed-point steps,
+/// starting from the fit with the nominal position).
+fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>) -> Option<Fit> {
+    let n_theta = model.n_theta();
+    if !(acc.n[(0, 0)] > 0.0) {
+        return None;
+    }
+    let mut m = acc.b[0] / acc.n[(0, 0)];
+    let mut theta = Vector3::new(m, 0.0, 0.0);
+    let mut h_inv = Sym3::zeros();
+    h_inv[(0, 0)] = 1.0 / acc.n[(0, 0)];
+    let mut p = 0.0;
+    if n_theta == 3 {
+        for _ in 0..4 {
+            // A floor of 1 kg keeps P finite for an empty lift.
+            p = 1.0 / (m.abs().max(1.0) * model.com_sd).powi(2);
+            let h = acc.n + Sym3::from_diagonal(&Vector3::new(0.0, p, p));
+            h_inv = h.try_inverse()?;
+            theta = h_inv * acc.b;
+            m = theta[0];
+        }
+    }
+    if !theta.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let dof = (2 * acc.k) as f64 - n_theta as f64;
+    let chi2 = acc.rr - 2.0 * theta.dot(&acc.b) + (theta.transpose() * acc.n * theta)[0];
+    let rms_n = std::array::from_fn(|i| {
+        let ss = acc.raw_rr[i] - 2.0 * theta.dot(&acc.raw_ra[i]) + (theta.transpose() * acc.raw_aa[i] * theta)[0];
+        (ss.max(0.0) / acc.k as f64).sqrt()
+    });
+    let sd = noise.map(|nz| {
+        let mut s = acc.s00 + m * (acc.s01 + acc.s01.transpose()) + m * m * acc.s11;
+        if nz.phi0_constant {
+            let g = acc.g_phi0_sum[0] + m * acc.g_phi0_sum[1];
+            s += nz.phi0 * nz.phi0 * g * g.transpose();
+        }
+        let prior = Sym3::from_diagonal(&Vector3::new(0.0, p, p));
+        let part = |x: &Sym3| (h_inv * x * h_inv)[(0, 0)].max(0.0).sqrt();
+        [part(&(s + prior)), part(&s), part(&prior)]
+    });
+    let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
+    Some(Fit {
+        m,
+        com_shift: [safe(theta[1]), safe(theta[2])],
+        sd,
+        chi2_dof: noise.map(|_| chi2.max(0.0) / dof.max(1.0)),
+        rms_n,
+    })
+}
+
+/// `linkgen weigh` with the body method.
+pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
+    if !(args.max_residual.is_finite() && args.max_residual > 0.0) {
+        return Err(EstimateError::Args(format!(
+            "--max-residual must be finite and > 0, got {}",
+            args.max_residual
+        )));
+    }
+    let s = Session::new(&args.log)?;
+    let log = &args.log;
+    let no_payload = || {
+        EstimateError::Args(format!(
+            "`{}` has no [payload] entry: `weigh --method body` needs the payload's nominal centre of mass \
+             (docs/spec-schema.md), or use --method weight",
+            s.spec_path.display()
+        ))
+    };
+    let (payload, body) = match (&s.payload, &s.payload_body) {
+        (Some(p), Some(b)) => (p, b.as_str()),
+        _ => return Err(no_payload()),
+    };
+    let model = PayloadModel::new(s.linkage, body, payload)
+        .map_err(|e| EstimateError::Args(format!("`{}`: {e}", s.spec_path.display())))?;
+    let (mut read, sink_out) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+        let mut sink = BodySink::new(s.linkage, model, args);
+        let read = process(&s, log, true, &mut sink, rejects)?;
+        sink.finish();
+        let f = File::create(tmp).map_err(|source| EstimateError::Io {
+            action: "creating",
+            path: tmp.into(),
+            source,
+        })?;
+        write_body_cycles(BufWriter::new(f), &sink.cycles).map_err(|source| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source,
+        })?;
+        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs, sink.unfitted)))
+    })?;
+    let (cycles, empty_lifts, short_runs, unfitted) = sink_out;
+    read.notes.retain(|n| !n.starts_with("phi_r ignored"));
+    read.notes.push(format!(
+        "method body: the payload is a rigid body in `{body}` (Model F's regressor); flagged cycles have a fit \
+         residual above {}",
+        args.max_residual
+    ));
+    if log.variant != "model_f" {
+        read.notes.push(format!("--variant {} ignored by --method body", log.variant));
+    }
+    if unfitted > 0 {
+        read.notes.push(format!("{unfitted} lift phases had no fit (singular normal equations)"));
+    }
+    Ok(WeighSummary {
+        input: log.input.clone(),
+        output: args.output.clone(),
+        rejects: log.keep_going.then(|| rejects_path(&args.output)),
+        linkage: s.linkage.name().into(),
+        variant: "model_f (body)".into(),
+        cycles,
+        empty_lifts,
+        short_runs,
+        read,
+    })
+}
+
+fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
+    let mut wtr = csv::Writer::from_writer(w);
+    let io = |e: csv::Error| std::io::Error::other(e.to_string());
+    wtr.write_record([
+        "cycle",
+        "t_start",
+        "t_end",
+        "duration",
+        "t_avg_start",
+        "t_avg_end",
+        "samples",
+        "payload_kg",
+        "sd_payload_kg",
+        "mean_lift_rate",
+        "method",
+        "residual",
+        "flag",
+        "rms_lift_n",
+        "rms_tilt_n",
+        "com_shift_x",
+        "com_shift_y",
+        "sd_noise_kg",
+        "sd_com_kg",
+    ])
+    .map_err(io)?;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |s| s.to_string());
+    for c in cycles {
+        let f = c.fit.unwrap_or(BodyFit {
+            residual: None,
+            rms_n: [f64::NAN; 2],
+            flagged: false,
+            com_shift: [f64::NAN; 2],
+            sd_noise_kg: None,
+            sd_com_kg: None,
+        });
+        wtr.write_record([
+            c.index.to_string(),
+            c.t_start.to_string(),
+            c.t_end.to_string(),
+            (c.t_end - c.t_start).to_string(),
+            c.t_avg_start.to_string(),
+            c.t_avg_end.to_string(),
+            c.samples.to_string(),
+            c.payload_kg.to_string(),
+            opt(c.sd_kg),
+            c.mean_lift_rate.to_string(),
+            "body".to_string(),
+            opt(f.residual),
+            if f.flagged { "residual" } else { "ok" }.to_string(),
+            f.rms_n[0].to_string(),
+            f.rms_n[1].to_string(),
+            f.com_shift[0].to_string(),
+            f.com_shift[1].to_string(),
+            opt(f.sd_noise_kg),
+            opt(f.sd_com_kg),
+        ])
+        .map_err(io)?;
+    }
+    let mut w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
+    w.flush()
+}
