@@ -90,7 +90,8 @@ pub struct Cycle {
     pub t_avg_end: f64,
     pub samples: u64,
     pub payload_kg: f64,
-    /// 1σ from the sensor noise (None without noise flags).
+    /// 1σ from the sensor noise, and for the body method also from the payload's
+    /// position (None without noise flags).
     pub sd_kg: Option<f64>,
     pub mean_lift_rate: f64,
     /// The body method's fit (residual, flag, centre-of-mass shift); None for the weight method.
