@@ -220,7 +220,7 @@ fn log_cycle(out: &mut String, base: &Spec, c: &LoadingCycle, t0: f64, rng: &mut
     }
 }
 
-/// Seeded cycles in the ranges: 1.5–5 t, ±5 cm, ±4°, 1–1.5 m/s².
+/// Seeded realistic cycles: 1.5–5 t, ±5 cm, ±4°, 1–1.5 m/s².
 fn random_cycles(n: usize, seed: u64) -> Vec<LoadingCycle> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     (0..n)
@@ -411,7 +411,7 @@ fn a_sliding_payload_is_flagged() {
     assert!(mb.rows[1].3, "the sliding payload is not flagged:\n{body}");
 }
 
-/// The table: 24 loaded cycles and 2 empty lifts, seeded (not chosen).
+/// The weighing table of README and docs/estimate.md: 24 loaded cycles and 2 empty lifts, seeded (not chosen).
 #[test]
 #[ignore]
 fn full_table_26_lifts() {
