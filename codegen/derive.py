@@ -10,6 +10,8 @@ Stages, in the paper's order (one module each under codegen/derive/):
   dynamics.py    energies, Lagrange matrices, Newton-Euler mapping (Eqs. 17-42)
   ir.py          CSE and the IR the Rust emitter reads
 Usage: derive.py SPEC --out IR.json --hash HEX
+       derive.py SPEC --check   (the spec, topology, loop-closure and stroke-box
+                                 checks only: no dynamics, no IR; for fast tests)
 Exit status 2 with "error: FILE: ENTRY: REASON" on a bad spec.
 """
 
@@ -26,11 +28,16 @@ import spec as specmod  # noqa: E402  (tomllib only: bad specs fail fast, before
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec")
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
+    ap.add_argument("--check", action="store_true",
+                    help="run every check that can reject the spec (names, numbers, topology, loop closure, "
+                         "stroke box) and stop before the dynamics; writes no IR")
     ap.add_argument("--hash", default="")
     ap.add_argument("--name", default=None, help="expected linkage name (the spec file's stem)")
     ap.add_argument("--no-cse", action="store_true")
     a = ap.parse_args(argv)
+    if not a.check and not a.out:
+        ap.error("--out is required unless --check is given")
     try:
         spec = specmod.load(a.spec)
         if a.name is not None and spec.name != a.name:
@@ -40,7 +47,12 @@ def main(argv=None):
         from tape import NameClash
 
         try:
-            out, warnings = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
+            if a.check:
+                # The kinematic stages run in Derivation's constructor; every spec
+                # error is raised there or before.
+                warnings = pipeline.Derivation(spec).warnings
+            else:
+                out, warnings = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
         except NameClash as clash:
             raise specmod.SpecError(a.spec, "names", f"two spec names give the same generated name '{clash}' "
                                                      "(e.g. a cylinder 'lift' and one 'lift_d'); rename one") from None
@@ -49,6 +61,8 @@ def main(argv=None):
         return 2
     for w in warnings:
         print(f"warning: {a.spec}: {w}", file=sys.stderr)
+    if a.check:
+        return 0
     tmp = a.out + ".tmp"
     with open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write(dump(out))

@@ -68,27 +68,24 @@ fn pin(name: &str, a: &str, b: &str) -> String {
     format!("\n[[joint]]\nname = \"{name}\"\nkind = \"revolute\"\nat = \"{name}\"\nbodies = [\"{a}\", \"{b}\"]\n")
 }
 
-/// Writes `text` as `dir/file_name` and generates it.
-fn generate(
-    text: &str,
-    file_name: &str,
-) -> (
-    tempfile::TempDir,
-    PathBuf,
-    Result<linkgen_codegen::Generated, EmitError>,
-) {
+/// Writes `text` as `dir/file_name` and runs the derivation's checks on it
+/// (`linkgen_codegen::check`: everything that can reject a spec, without the
+/// dynamics). Only a spec that passes them is derived in full, so that an error
+/// raised later would still be found; the full derivation of a good spec is
+/// tests/generated.rs's, once per run.
+fn generate(text: &str, file_name: &str) -> (tempfile::TempDir, PathBuf, Result<Vec<String>, EmitError>) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join(file_name);
     std::fs::write(&path, text).unwrap();
-    let scratch = dir.path().join("scratch");
-    let r = linkgen_codegen::generate(&root(), &path, &scratch);
+    let r = linkgen_codegen::check(&root(), &path);
     (dir, path, r)
 }
 
 /// Generation fails with "PATH: ENTRY: REASON", ENTRY one of `entries`, and
 /// REASON containing every one of `reasons`. Returns the message.
 fn expect_error_in(text: &str, file_name: &str, entries: &[&str], reasons: &[&str]) -> String {
-    let (_dir, path, r) = generate(text, file_name);
+    let (dir, path, r) = generate(text, file_name);
+    let r = r.and_then(|_| linkgen_codegen::generate(&root(), &path, &dir.path().join("scratch")).map(|_| ()));
     let msg = match r {
         Err(EmitError::Spec(msg)) => msg,
         Err(e) => panic!("expected EmitError::Spec naming {entries:?}, got another error: {e:?}"),
@@ -123,9 +120,10 @@ fn expect_error(text: &str, entry: &str, reasons: &[&str]) -> String {
 #[test]
 fn control_an_unmodified_copy_generates() {
     // The edits below are the only reason the cases fail.
+    // (Its full derivation is tests/generated.rs's; here it passes every check.)
     let (_dir, _path, r) = generate(&default_spec(), "reverse_six_bar.toml");
-    let g = r.unwrap_or_else(|e| panic!("the default spec, copied, must generate: {e}"));
-    assert_eq!(g.name, "reverse_six_bar");
+    let warnings = r.unwrap_or_else(|e| panic!("the default spec, copied, must pass the checks: {e}"));
+    assert!(warnings.is_empty(), "{warnings:?}");
 }
 
 // ------------------------------------------------------------------ names that do not resolve
@@ -385,9 +383,9 @@ fn stroke_box_that_assembles_only_in_part_warns() {
     // link triangle O3-O6-O5 opens. Generation succeeds and says where it fails.
     let t = edit(&default_spec(), "stroke = [1.80, 2.25]", "stroke = [1.80, 2.4]");
     let (_dir, path, r) = generate(&t, "reverse_six_bar.toml");
-    let g = r.unwrap_or_else(|e| panic!("a partly assembling stroke box is not an error: {e}"));
-    assert_eq!(g.warnings.len(), 1, "{:?}", g.warnings);
-    let w = &g.warnings[0];
+    let warnings = r.unwrap_or_else(|e| panic!("a partly assembling stroke box is not an error: {e}"));
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let w = &warnings[0];
     assert!(w.starts_with(&format!("{}: cylinder strokes: ", path.display())), "{w}");
     assert!(
         w.contains("4 of 49 grid points fail") && w.contains("triangle O3-O6-O5"),
@@ -397,8 +395,13 @@ fn stroke_box_that_assembles_only_in_part_warns() {
         w.contains("l_lift = 1.225 m, l_tilt = 2.3 m") && w.contains("NoAssembly"),
         "{w}"
     );
-    // Recorded in the header, where review sees it and build.rs finds it again.
-    assert_eq!(linkgen_codegen::header_warnings(&g.code), vec![w.as_str()]);
+    // Recorded in the header, where review sees it and build.rs finds it again:
+    // emitted here from the committed IR (the emitter is pure), with the warning.
+    let ir_text = std::fs::read_to_string(root().join("generated/reverse_six_bar.ir.json")).unwrap();
+    let ir: linkgen_codegen::ir::Ir = serde_json::from_str(&ir_text).unwrap();
+    let hash = "0".repeat(64);
+    let em = linkgen_codegen::emit::module(&ir, "model/reverse_six_bar.toml", &hash, &hash, &[w.clone()]).unwrap();
+    assert_eq!(linkgen_codegen::header_warnings(&em.code), vec![w.as_str()]);
 }
 
 // ------------------------------------------------------------------ identifiers

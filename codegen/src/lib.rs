@@ -129,16 +129,27 @@ pub fn run_derive(
     hash: &str,
     ir_path: &Path,
 ) -> Result<Vec<String>, EmitError> {
+    let mut args: Vec<&std::ffi::OsStr> = vec!["--out".as_ref(), ir_path.as_os_str()];
+    args.extend(["--hash".as_ref(), hash.as_ref(), "--name".as_ref(), name.as_ref()]);
+    derive_py(python, root, spec, &args)
+}
+
+/// Every check that can reject a spec (names, numbers, topology, loop closure,
+/// the stroke box), without the dynamics and without writing an IR: the spec's
+/// warnings, or the same located error [`generate`] gives. Seconds instead of the
+/// full derivation's tens of seconds, for tests of bad specs.
+pub fn check(root: &Path, spec: &Path) -> Result<Vec<String>, EmitError> {
+    let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+    derive_py(&python(), root, spec, &["--check".as_ref(), "--name".as_ref(), name.as_ref()])
+}
+
+/// Runs `derive.py SPEC ARGS…`; its warnings, or its located spec error.
+fn derive_py(python: &str, root: &Path, spec: &Path, args: &[&std::ffi::OsStr]) -> Result<Vec<String>, EmitError> {
     let script = root.join("codegen/derive.py");
     let out = Command::new(python)
         .arg(&script)
         .arg(spec)
-        .arg("--out")
-        .arg(ir_path)
-        .arg("--hash")
-        .arg(hash)
-        .arg("--name")
-        .arg(name)
+        .args(args)
         // Deterministic hashing in Python, and no __pycache__ in the source tree.
         .env("PYTHONHASHSEED", "0")
         .env("PYTHONDONTWRITEBYTECODE", "1")
