@@ -1,5 +1,7 @@
-//! One instant: status checks, the generated Phi_d2 (Eq. 42) and first-order
-//! uncertainty propagation Σ_out = J Σ_in Jᵀ through `phi_d2_jacobian`.
+//! One instant: status checks, the generated Phi_d2 (Eq. 42), its conditioning
+//! figure, and first-order uncertainty propagation through `phi_d2_jacobian`:
+//! Σ_out = J Σ_in Jᵀ for the noise, plus the differentiator's bias bound carried
+//! through |J|.
 
 use std::fmt;
 
@@ -18,6 +20,9 @@ pub enum Status {
     NoAssembly(&'static str),
     /// The estimate is singular (or not finite) here.
     Singular,
+    /// Values are written, but the row is past the conditioning threshold (near the
+    /// estimator's singular load direction, or its 1σ above the user's limit).
+    IllConditioned,
     /// The row's input is unusable: the column name, or `too_few_rows` (no
     /// polynomial fit possible), `time_not_increasing`, `non_finite`.
     BadInput(&'static str),
@@ -35,6 +40,7 @@ impl Status {
             Status::OutOfStroke(_) => "out_of_stroke",
             Status::NoAssembly(_) => "no_assembly",
             Status::Singular => "singular",
+            Status::IllConditioned => "ill_conditioned",
             Status::BadInput(_) => "bad_input",
         }
     }
@@ -47,6 +53,7 @@ impl fmt::Display for Status {
             Status::OutOfStroke(c) => write!(f, "out_of_stroke:{c}"),
             Status::NoAssembly(t) => write!(f, "no_assembly:{t}"),
             Status::Singular => f.write_str("singular"),
+            Status::IllConditioned => f.write_str("ill_conditioned"),
             Status::BadInput(w) => write!(f, "bad_input:{w}"),
         }
     }
@@ -87,10 +94,12 @@ impl Strokes {
 
 /// Input covariance, block by block: per drive channel (s_v, l_lift, l_tilt) the
 /// 3×3 covariance of (q, q̇, q̈); the cylinder-force variances; the pitch variance.
-/// Channels are independent of each other.
+/// Channels are independent of each other. `bias` is the differentiator's bias
+/// bound on (q, q̇, q̈) per channel, not a variance: it is added through |J|.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct InputCovariance {
     pub channel: [[[f64; 3]; 3]; 3],
+    pub bias: [[f64; 3]; 3],
     pub force: [f64; 2],
     pub phi0: f64,
 }
@@ -103,6 +112,8 @@ pub struct Evaluation {
     /// 4×12 Jacobian (present whenever a covariance was given and the status is ok).
     pub jacobian: Option<SMatrix<f64, 4, 12>>,
     pub sd: Option<[f64; 4]>,
+    /// Conditioning figure κ = 1/|sin(φ_R − θ_s)| (≥ 1; NaN when there is no estimate).
+    pub cond: f64,
 }
 
 impl Evaluation {
@@ -112,7 +123,59 @@ impl Evaluation {
             estimate: None,
             jacobian: None,
             sd: None,
+            cond: f64::NAN,
         }
+    }
+}
+
+/// When a row with values is `ill_conditioned`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Conditioning {
+    /// Largest conditioning figure κ still `ok`.
+    pub max_cond: f64,
+    /// Largest 1σ of |F_buck| (N) still `ok`, when σ is computed.
+    pub max_sd_buck: Option<f64>,
+}
+
+/// Default largest κ: within asin(1/4) ≈ 14.5° of the singular load direction a row
+/// is ill-conditioned.
+pub const DEFAULT_MAX_COND: f64 = 4.0;
+
+impl Default for Conditioning {
+    fn default() -> Self {
+        Conditioning {
+            max_cond: DEFAULT_MAX_COND,
+            max_sd_buck: None,
+        }
+    }
+}
+
+/// The conditioning figure of Eq. 40. The load is solved for along u(φ_R), and only
+/// that column of the solve depends on φ_R, linearly in (cos φ_R, sin φ_R); so for any
+/// linkage |F_buck(φ)| = |N| / (D |sin(φ − θ_s)|), with N and D free of φ and θ_s the
+/// singular direction (θ2 for the paper's Z-bar). One more evaluation at φ_R + π/2
+/// gives |cot(φ_R − θ_s)| = |F_buck(φ_R)| / |F_buck(φ_R + π/2)|, and
+/// κ = 1/|sin(φ_R − θ_s)| = √(1 + cot²). With no net load at these forces (N = 0) the
+/// ratio is taken at zero cylinder forces, where gravity loads the numerator instead.
+pub fn conditioning(
+    variant: &dyn Variant,
+    m: &DriveMotion,
+    f: &Vector2<f64>,
+    phi_r: f64,
+    phi0: f64,
+    e: &Estimate,
+) -> f64 {
+    let mag = |e: &Estimate| e.f_buck_x0.hypot(e.f_buck_y0);
+    let quarter = phi_r + std::f64::consts::FRAC_PI_2;
+    let ratio = |a: f64, b: f64| (1.0 + (a / b).powi(2)).sqrt();
+    let (a, b) = (mag(e), variant.phi_d2(m, f, quarter, phi0).map(|x| mag(&x)).unwrap_or(f64::NAN));
+    if b > 0.0 && a.is_finite() && b.is_finite() {
+        return ratio(a, b);
+    }
+    let zero = Vector2::zeros();
+    match (variant.phi_d2(m, &zero, phi_r, phi0), variant.phi_d2(m, &zero, quarter, phi0)) {
+        (Ok(x), Ok(y)) if mag(&y) > 0.0 => ratio(mag(&x), mag(&y)),
+        _ => f64::INFINITY,
     }
 }
 
@@ -162,7 +225,24 @@ pub fn propagate(j: &SMatrix<f64, 4, 12>, cov: &InputCovariance) -> [[f64; 4]; 4
     rank_one(9, cov.force[0]);
     rank_one(10, cov.force[1]);
     rank_one(11, cov.phi0);
+    // Bias bound: the worst case adds up through |J|, then joins the noise in quadrature.
+    for r in 0..4 {
+        let b: f64 = (0..3)
+            .flat_map(|c| (0..3).map(move |d| (c, d)))
+            .map(|(c, d)| j[(r, 3 * d + c)].abs() * cov.bias[c][d])
+            .sum();
+        out[r][r] += b * b;
+    }
     out
+}
+
+fn status_of(k: f64, sd_buck: Option<f64>, c: &Conditioning) -> Status {
+    let sd_past = matches!((sd_buck, c.max_sd_buck), (Some(s), Some(m)) if !(s <= m));
+    if !(k <= c.max_cond) || sd_past {
+        Status::IllConditioned
+    } else {
+        Status::Ok
+    }
 }
 
 /// The full evaluation of one instant: stroke check, Phi_d2 (its Jacobian and
@@ -175,6 +255,7 @@ pub fn evaluate(
     phi_r: f64,
     phi0: f64,
     cov: Option<&InputCovariance>,
+    cond: &Conditioning,
 ) -> Evaluation {
     let finite_in = m.q.iter().chain(m.qd.iter()).chain(m.qdd.iter()).all(|x| x.is_finite())
         && f.iter().all(|x| x.is_finite())
@@ -191,12 +272,16 @@ pub fn evaluate(
         None => match variant.phi_d2(m, &fv, phi_r, phi0) {
             Err(e) => Evaluation::failed(eval_error(e)),
             Ok(e) if !finite_estimate(&e) => Evaluation::failed(Status::Singular),
-            Ok(e) => Evaluation {
-                status: Status::Ok,
-                estimate: Some(e),
-                jacobian: None,
-                sd: None,
-            },
+            Ok(e) => {
+                let k = conditioning(variant, m, &fv, phi_r, phi0, &e);
+                Evaluation {
+                    status: status_of(k, None, cond),
+                    estimate: Some(e),
+                    jacobian: None,
+                    sd: None,
+                    cond: k,
+                }
+            }
         },
         Some(cov) => match variant.phi_d2_jacobian(m, &fv, phi_r, phi0) {
             Err(e) => Evaluation::failed(eval_error(e)),
@@ -209,11 +294,13 @@ pub fn evaluate(
                 if !sd.iter().all(|x| x.is_finite()) {
                     return Evaluation::failed(Status::Singular);
                 }
+                let k = conditioning(variant, m, &fv, phi_r, phi0, &ej.estimate);
                 Evaluation {
-                    status: Status::Ok,
+                    status: status_of(k, Some(sd[1].hypot(sd[2])), cond),
                     estimate: Some(ej.estimate),
                     jacobian: Some(ej.jacobian),
                     sd: Some(sd),
+                    cond: k,
                 }
             }
         },

@@ -20,6 +20,7 @@
     clippy::manual_is_multiple_of
 )]
 
+pub mod bandwidth;
 pub mod eval;
 pub mod input;
 pub mod pipeline;
@@ -38,14 +39,14 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::runtime::{Linkage, Variant};
 
-pub use eval::{InputCovariance, Status, Strokes};
+pub use eval::{Conditioning, InputCovariance, Status, Strokes};
 pub use input::Areas;
-pub use pipeline::NoiseSd;
+pub use pipeline::{Bandwidth, NoiseSd};
 pub use streaming::{Output, Sample, StreamingConfig, StreamingEstimator};
 pub use weigh::{run_weigh, Cycle, WeighArgs, WeighSummary};
 
 use input::{CellError, Layout, RowDefaults, Travel};
-use pipeline::{Engine, FilterConfig, Item, Sink};
+use pipeline::{Engine, FilterConfig, FilterStats, Item, Sink};
 
 /// Why `estimate` or `weigh` failed. Every message names the file and, for bad
 /// input, the line (1-based, the header is line 1) and the column.
@@ -117,6 +118,13 @@ pub enum EstimateError {
 
 pub use crate::trajectory::parse_angle;
 
+fn parse_cond(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v >= 1.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a conditioning figure >= 1 (inf: never flag)")),
+    }
+}
+
 fn parse_sigma(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
@@ -153,13 +161,30 @@ pub struct LogArgs {
     #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
     pub phi_r: Option<f64>,
 
-    /// Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3).
-    #[arg(long, value_name = "N", default_value_t = 21)]
-    pub window: usize,
+    /// A fixed Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3),
+    /// instead of the window chosen per channel and row from the data. With --order
+    /// alone: 21.
+    #[arg(long, value_name = "N")]
+    pub window: Option<usize>,
 
-    /// Savitzky–Golay polynomial order, 2 or 3.
-    #[arg(long, value_name = "P", default_value_t = 3)]
-    pub order: usize,
+    /// Polynomial order of the fixed window, 2 or 3 (default 3; implies --window 21 if alone).
+    #[arg(long, value_name = "P")]
+    pub order: Option<usize>,
+
+    /// Write the 1σ columns even without --sigma-* flags (the noise of every channel
+    /// without a flag is then estimated from the log's high-frequency residual).
+    #[arg(long)]
+    pub sd: bool,
+
+    /// Largest conditioning figure κ = 1/|sin(φ_R − θ_s)| of an `ok` row; rows above
+    /// it are `ill_conditioned` (values still written).
+    #[arg(long = "max-cond", value_name = "K", default_value_t = eval::DEFAULT_MAX_COND, value_parser = parse_cond)]
+    pub max_cond: f64,
+
+    /// Largest 1σ of F_buck (N) of an `ok` row, when σ is computed; rows above it
+    /// are `ill_conditioned` (values still written).
+    #[arg(long = "max-sd-buck", value_name = "N", value_parser = parse_sigma)]
+    pub max_sd_buck: Option<f64>,
 
     /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
     #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma)]
@@ -207,6 +232,7 @@ pub(crate) struct Session {
     pub areas: Areas,
     pub phi_r_default: Option<f64>,
     pub gravity: f64,
+    pub bandwidth: pipeline::Bandwidth,
 }
 
 pub(crate) fn default_spec_path() -> PathBuf {
@@ -266,20 +292,24 @@ impl Session {
         };
         let strokes = Strokes::from_spec(&spec).ok_or_else(bad_spec)?;
         let areas = Areas::from_spec(&spec).ok_or_else(bad_spec)?;
-        if args.order != 2 && args.order != 3 {
-            return Err(EstimateError::Args(format!(
-                "--order must be 2 or 3, got {}",
-                args.order
-            )));
-        }
-        if args.window % 2 == 0 || args.window < args.order + 1 || args.window > 2001 {
-            return Err(EstimateError::Args(format!(
-                "--window must be odd, at least {} for order {} and at most 2001; got {}",
-                if args.order == 2 { 3 } else { 5 },
-                args.order,
-                args.window
-            )));
-        }
+        let bandwidth = match (args.window, args.order) {
+            (None, None) => pipeline::Bandwidth::Auto,
+            (w, o) => {
+                let (window, order) = (w.unwrap_or(21), o.unwrap_or(3));
+                if order != 2 && order != 3 {
+                    return Err(EstimateError::Args(format!("--order must be 2 or 3, got {order}")));
+                }
+                if window % 2 == 0 || window < order + 1 || window > 2001 {
+                    return Err(EstimateError::Args(format!(
+                        "--window must be odd, at least {} for order {} and at most 2001; got {}",
+                        if order == 2 { 3 } else { 5 },
+                        order,
+                        window
+                    )));
+                }
+                pipeline::Bandwidth::Fixed { window, order }
+            }
+        };
         Ok(Session {
             variant,
             linkage,
@@ -288,6 +318,7 @@ impl Session {
             areas,
             phi_r_default: spec.load.as_ref().map(|l| l.phi_r),
             gravity: spec.gravity(),
+            bandwidth,
         })
     }
 }
@@ -338,8 +369,9 @@ pub struct ReadStats {
     pub lines: u64,
     /// Lines rejected (only with --keep-going).
     pub rejected: u64,
-    /// Rows whose fit window was unevenly sampled (fit in actual times).
-    pub uneven_windows: u64,
+    /// Rows whose fit window was unevenly sampled (fit in actual times), segments,
+    /// the windows chosen and the noise used.
+    pub filter: FilterStats,
     /// Derivative channels estimated by the filter (names), and the rest given.
     pub filtered: Vec<&'static str>,
     pub notes: Vec<String>,
@@ -430,26 +462,35 @@ pub(crate) fn process(
         args.sigma_phi0,
     ]
     .iter()
-    .any(|x| x.is_some());
-    let noise = any_noise.then(|| {
-        let sl = args.sigma_length.unwrap_or(0.0);
-        let force = match args.sigma_pressure {
-            Some(sp) => [
-                s.areas.force_sd(0, sp * pressure_scale),
-                s.areas.force_sd(1, sp * pressure_scale),
-            ],
-            None => [args.sigma_force.unwrap_or(0.0); 2],
-        };
-        NoiseSd {
-            channel: [args.sigma_sv.unwrap_or(0.0), sl, sl],
-            force,
-            phi0: args.sigma_phi0.unwrap_or(0.0),
-            phi0_constant: layout.phi0.is_none(),
-        }
+    .any(|x| x.is_some())
+        || args.sd;
+    let force_sd = match args.sigma_pressure {
+        Some(sp) => [
+            Some(s.areas.force_sd(0, sp * pressure_scale)),
+            Some(s.areas.force_sd(1, sp * pressure_scale)),
+        ],
+        None => [args.sigma_force; 2],
+    };
+    let stated = [
+        args.sigma_sv,
+        args.sigma_length,
+        args.sigma_length,
+        force_sd[0],
+        force_sd[1],
+    ];
+    let noise = any_noise.then(|| NoiseSd {
+        channel: [0.0; 3],
+        force: [0.0; 2],
+        phi0: args.sigma_phi0.unwrap_or(0.0),
+        phi0_constant: layout.phi0.is_none(),
     });
     let cfg = FilterConfig {
-        window: args.window,
-        order: args.order,
+        bandwidth: s.bandwidth,
+        stated,
+        conditioning: eval::Conditioning {
+            max_cond: args.max_cond,
+            max_sd_buck: args.max_sd_buck,
+        },
         given: [
             layout.given[0].is_some(),
             layout.given[1].is_some(),
@@ -534,7 +575,7 @@ pub(crate) fn process(
     Ok(ReadStats {
         lines,
         rejected: rejects.map_or(0, |r| r.count),
-        uneven_windows: engine.uneven_windows,
+        filter: engine.stats.clone(),
         filtered,
         notes,
         bytes: size,
@@ -781,6 +822,7 @@ pub struct StatusCounts {
     pub out_of_stroke: u64,
     pub no_assembly: u64,
     pub singular: u64,
+    pub ill_conditioned: u64,
     pub bad_input: u64,
 }
 
@@ -791,12 +833,105 @@ impl StatusCounts {
             Status::OutOfStroke(_) => self.out_of_stroke += 1,
             Status::NoAssembly(_) => self.no_assembly += 1,
             Status::Singular => self.singular += 1,
+            Status::IllConditioned => self.ill_conditioned += 1,
             Status::BadInput(_) => self.bad_input += 1,
         }
     }
     pub fn total(&self) -> u64 {
-        self.ok + self.out_of_stroke + self.no_assembly + self.singular + self.bad_input
+        self.ok + self.out_of_stroke + self.no_assembly + self.singular + self.ill_conditioned + self.bad_input
     }
+}
+
+/// The time spans of consecutive `ill_conditioned` rows, (first t, last t).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Spans {
+    pub spans: Vec<(f64, f64)>,
+    open: bool,
+}
+
+impl Spans {
+    pub fn add(&mut self, t: f64, flagged: bool) {
+        match (flagged, self.open) {
+            (true, true) => {
+                if let Some(s) = self.spans.last_mut() {
+                    s.1 = t;
+                }
+            }
+            (true, false) => self.spans.push((t, t)),
+            _ => {}
+        }
+        self.open = flagged;
+    }
+}
+
+impl fmt::Display for Spans {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        const SHOWN: usize = 8;
+        let list: Vec<String> = self
+            .spans
+            .iter()
+            .take(SHOWN)
+            .map(|(a, b)| format!("{a}–{b} s"))
+            .collect();
+        write!(f, "{}", list.join(", "))?;
+        if self.spans.len() > SHOWN {
+            write!(f, " and {} more", self.spans.len() - SHOWN)?;
+        }
+        Ok(())
+    }
+}
+
+/// The summary line of the derivative filter.
+pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, bandwidth: &Bandwidth) -> fmt::Result {
+    if read.filtered.is_empty() {
+        return writeln!(f, "  derivatives: all logged");
+    }
+    let st = &read.filter;
+    match bandwidth {
+        Bandwidth::Fixed { window, order } => writeln!(
+            f,
+            "  derivatives of {}: Savitzky–Golay, fixed window {window}, order {order} (central; one-sided in the first/last {} rows of a segment)",
+            read.filtered.join(", "),
+            window / 2
+        )?,
+        Bandwidth::Auto => {
+            writeln!(
+                f,
+                "  derivatives of {}: Savitzky–Golay order 3, window chosen per channel and row (windows {:?})",
+                read.filtered.join(", "),
+                bandwidth::LADDER
+            )?;
+            for (c, name) in ["s_v", "l_lift", "l_tilt"].iter().enumerate() {
+                let n: u64 = st.window_counts[c].iter().sum();
+                if n > 0 {
+                    let share: Vec<String> = st.window_counts[c]
+                        .iter()
+                        .zip(bandwidth::LADDER)
+                        .filter(|(k, _)| **k > 0)
+                        .map(|(k, w)| format!("{w}: {:.1} %", 100.0 * *k as f64 / n as f64))
+                        .collect();
+                    writeln!(f, "    {name}: {}", share.join(", "))?;
+                }
+            }
+        }
+    }
+    if let Some(n) = st.noise {
+        let names = ["s_v", "l_lift", "l_tilt", "f_lift", "f_tilt"];
+        let list: Vec<String> = names
+            .iter()
+            .zip(n)
+            .zip(st.estimated)
+            .map(|((name, v), e)| format!("{name} {v:.3e}{}", if e { " (estimated)" } else { "" }))
+            .collect();
+        writeln!(f, "  noise 1σ: {}", list.join(", "))?;
+    }
+    if st.uneven_windows > 0 {
+        writeln!(f, "  {} fits in actual times (uneven sampling, gaps or a short log)", st.uneven_windows)?;
+    }
+    if st.segments > 1 {
+        writeln!(f, "  {} segments: gaps longer than half the widest window split the log", st.segments)?;
+    }
+    Ok(())
 }
 
 /// The outcome of `linkgen estimate` (printable).
@@ -811,8 +946,9 @@ pub struct Summary {
     pub rows_written: u64,
     pub status: StatusCounts,
     pub with_sd: bool,
-    pub window: usize,
-    pub order: usize,
+    pub bandwidth: Bandwidth,
+    /// Time spans of the `ill_conditioned` rows.
+    pub ill_conditioned: Spans,
     pub seconds: f64,
 }
 
@@ -836,26 +972,17 @@ impl fmt::Display for Summary {
         let s = &self.status;
         writeln!(
             f,
-            "  status: ok {}, out_of_stroke {}, no_assembly {}, singular {}, bad_input {}",
-            s.ok, s.out_of_stroke, s.no_assembly, s.singular, s.bad_input
+            "  status: ok {}, ill_conditioned {}, out_of_stroke {}, no_assembly {}, singular {}, bad_input {}",
+            s.ok, s.ill_conditioned, s.out_of_stroke, s.no_assembly, s.singular, s.bad_input
         )?;
-        if self.read.filtered.is_empty() {
-            writeln!(f, "  derivatives: all logged")?;
-        } else {
+        if s.ill_conditioned > 0 {
             writeln!(
                 f,
-                "  derivatives of {}: Savitzky–Golay, window {}, order {} (central; one-sided in the first/last {} rows){}",
-                self.read.filtered.join(", "),
-                self.window,
-                self.order,
-                self.window / 2,
-                if self.read.uneven_windows > 0 {
-                    format!("; {} rows fitted in actual times (uneven sampling, gaps or a short log)", self.read.uneven_windows)
-                } else {
-                    String::new()
-                }
+                "  ill_conditioned (values written, not to be trusted): {} rows over {}",
+                s.ill_conditioned, self.ill_conditioned
             )?;
         }
+        describe_filter(f, &self.read, &self.bandwidth)?;
         if let Some(r) = &self.rejects {
             writeln!(
                 f,
@@ -888,6 +1015,7 @@ struct CsvSink<W: Write> {
     buf: ryu::Buffer,
     with_sd: bool,
     counts: StatusCounts,
+    spans: Spans,
     rows: u64,
     status_buf: String,
 }
@@ -899,6 +1027,7 @@ impl<W: Write> CsvSink<W> {
         if with_sd {
             h.extend(["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
         }
+        h.push("cond");
         wtr.write_record(&h)?;
         Ok(CsvSink {
             wtr,
@@ -906,6 +1035,7 @@ impl<W: Write> CsvSink<W> {
             buf: ryu::Buffer::new(),
             with_sd,
             counts: StatusCounts::default(),
+            spans: Spans::default(),
             rows: 0,
             status_buf: String::new(),
         })
@@ -917,6 +1047,7 @@ impl<W: Write> CsvSink<W> {
         status: &Status,
         est: Option<[f64; 4]>,
         sd: Option<[f64; 4]>,
+        cond: f64,
     ) -> Result<(), csv::Error> {
         use std::fmt::Write as _;
         self.rec.clear();
@@ -938,7 +1069,13 @@ impl<W: Write> CsvSink<W> {
                 None => (0..4).for_each(|_| self.rec.push_field(b"")),
             }
         }
+        if cond.is_finite() {
+            push_f64(&mut self.rec, &mut self.buf, cond);
+        } else {
+            self.rec.push_field(if cond.is_nan() { b"" } else { b"inf" });
+        }
         self.counts.add(status);
+        self.spans.add(t, *status == Status::IllConditioned);
         self.rows += 1;
         self.wtr.write_byte_record(&self.rec)
     }
@@ -951,6 +1088,7 @@ struct OutRec {
     status: Status,
     est: Option<[f64; 4]>,
     sd: Option<[f64; 4]>,
+    cond: f64,
 }
 
 /// The engine's sink for `estimate`: batches rows for the writer thread.
@@ -980,12 +1118,14 @@ impl Sink for ChannelSink {
                     .estimate
                     .map(|x| [x.f_vehicle, x.f_buck_x0, x.f_buck_y0, x.m_buck3]),
                 sd: e.eval.sd,
+                cond: e.eval.cond,
             },
             Item::Bad { t, status, .. } => OutRec {
                 t,
                 status,
                 est: None,
                 sd: None,
+                cond: f64::NAN,
             },
         };
         self.batch.push(r);
@@ -1001,7 +1141,7 @@ fn write_output(
     tmp: &Path,
     with_sd: bool,
     rx: std::sync::mpsc::Receiver<Vec<OutRec>>,
-) -> Result<(u64, StatusCounts), EstimateError> {
+) -> Result<(u64, StatusCounts, Spans), EstimateError> {
     let f = File::create(tmp).map_err(|source| EstimateError::Io {
         action: "creating",
         path: tmp.into(),
@@ -1014,10 +1154,12 @@ fn write_output(
     let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 16, f), with_sd).map_err(csv_err)?;
     for batch in rx {
         for r in batch {
-            sink.write(r.t, &r.status, r.est, r.sd).map_err(csv_err)?;
+            sink.write(r.t, &r.status, r.est, r.sd, r.cond).map_err(csv_err)?;
         }
     }
-    let CsvSink { wtr, rows, counts, .. } = sink;
+    let CsvSink {
+        wtr, rows, counts, spans, ..
+    } = sink;
     let w = wtr.into_inner().map_err(|e| EstimateError::Io {
         action: "writing",
         path: tmp.into(),
@@ -1033,7 +1175,7 @@ fn write_output(
         path: tmp.into(),
         source,
     })?;
-    Ok((rows, counts))
+    Ok((rows, counts, spans))
 }
 
 /// `linkgen estimate`: reads `--input` row by row, writes `--output` (via a
@@ -1051,8 +1193,9 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
         log.sigma_phi0,
     ]
     .iter()
-    .any(|x| x.is_some());
-    let (read, rows, status) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
+    .any(|x| x.is_some())
+        || log.sd;
+    let (read, rows, status, spans) = with_outputs(&args.output, log.keep_going, |tmp, rejects| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
         std::thread::scope(|scope| {
             let writer = scope.spawn(move || write_output(tmp, with_sd, rx));
@@ -1071,7 +1214,7 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
             match (read, written) {
                 (_, Err(e)) => Err(e),
                 (Err(e), _) => Err(e),
-                (Ok(read), Ok((rows, counts))) => Ok((read, rows, counts)),
+                (Ok(read), Ok((rows, counts, spans))) => Ok((read, rows, counts, spans)),
             }
         })
     })?;
@@ -1085,8 +1228,8 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
         rows_written: rows,
         status,
         with_sd,
-        window: log.window,
-        order: log.order,
+        bandwidth: s.bandwidth,
+        ill_conditioned: spans,
         seconds: start.elapsed().as_secs_f64(),
     })
 }

@@ -1,14 +1,17 @@
-//! The offline engine: rows in, one windowed Savitzky–Golay fit per row (central,
-//! one-sided at the ends), Phi_d2 per row, results out in input order. Memory is
-//! O(window): a window of rows and the queue of rows waiting for their window.
+//! The offline engine: rows in, one windowed Savitzky–Golay fit per row and channel
+//! (window chosen by the data, or fixed; central, one-sided at segment ends), Phi_d2
+//! per row, results out in input order. A gap longer than half the widest window
+//! splits the log into segments that no fit bridges. Memory is O(window): a window
+//! of rows and the queue of rows waiting for their window.
 
 use std::collections::VecDeque;
 
 use crate::runtime::{DriveMotion, Variant};
 
-use super::eval::{evaluate, Evaluation, InputCovariance, Status, Strokes};
+use super::bandwidth::{noise_from_residual, place, ChannelFit, Differentiator, LADDER};
+use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, Status, Strokes};
 use super::input::Row;
-use super::savgol::{covariance, fit_coefficients, scale_cct, uniform_step, UniformTable};
+use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
 
 /// Relative tolerance under which a window counts as uniformly sampled (and the
@@ -29,33 +32,49 @@ pub struct NoiseSd {
     pub phi0_constant: bool,
 }
 
+
+/// How the derivative filter's bandwidth is set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bandwidth {
+    /// Per channel and row, a window from the ladder chosen by the data (the default).
+    Auto,
+    /// One window (odd, samples) and polynomial order for every channel and row.
+    Fixed { window: usize, order: usize },
+}
+
+/// Rows of the log's first segment used to estimate unstated noise.
+pub const NOISE_ROWS: usize = 1000;
+
 /// How each drive channel is differentiated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterConfig {
-    /// Window length (odd) and polynomial order of the Savitzky–Golay fit.
-    pub window: usize,
-    pub order: usize,
+    pub bandwidth: Bandwidth,
     /// Channels whose derivatives are logged (used as given).
     pub given: [bool; 3],
     /// The travel is logged as v_vehicle (integrated for s_v).
     pub travel_velocity: bool,
+    /// The noise model of the σ columns (None: no σ). Entries not stated in
+    /// `stated` are replaced by the residual estimate once it is made.
     pub noise: Option<NoiseSd>,
+    /// Stated 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt); None: estimated from the log.
+    pub stated: [Option<f64>; 5],
+    pub conditioning: Conditioning,
 }
 
 impl FilterConfig {
     pub fn needs_filter(&self) -> bool {
         self.given.iter().any(|g| !g)
     }
-    fn effective_window(&self) -> usize {
-        if self.needs_filter() {
-            self.window
-        } else {
-            1
-        }
+    /// Whether some noise figure must come from the log's residual.
+    fn needs_noise_estimate(&self) -> bool {
+        let ladder = self.needs_filter() && self.bandwidth == Bandwidth::Auto;
+        let filtered_unstated = (0..3).any(|c| !self.given[c] && self.stated[c].is_none());
+        let force_unstated = self.stated[3].is_none() || self.stated[4].is_none();
+        (ladder && filtered_unstated) || (self.noise.is_some() && (filtered_unstated || force_unstated))
     }
 }
 
-/// A good row with its loads and the filter that produced its derivatives.
+/// A good row with its loads and the filters that produced its derivatives.
 #[derive(Debug)]
 pub struct Evaluated<'a> {
     pub row: &'a Row,
@@ -63,11 +82,10 @@ pub struct Evaluated<'a> {
     pub index: u64,
     pub motion: DriveMotion,
     pub eval: Evaluation,
-    /// First good-row index of the fit window, its length, and the row's position in it.
-    pub window_start: u64,
-    pub window_len: usize,
-    /// Coefficient rows c_0, c_1, c_2 at the actual spacing (empty without a filter).
-    pub coeffs: [&'a [f64]; 3],
+    /// Per channel: first good-row index of its fit window and its length (0: no fit).
+    pub windows: [(u64, usize); 3],
+    /// Per channel: coefficient rows c_0, c_1, c_2 at the actual spacing (`windows[c].1` long).
+    pub coeffs: [[&'a [f64]; 3]; 3],
     /// How the channels were differentiated, and the noise model.
     pub config: &'a FilterConfig,
 }
@@ -94,61 +112,152 @@ enum Pending {
     Bad { line: u64, t: f64, status: Status },
 }
 
+/// What the engine saw, for the summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FilterStats {
+    /// Rows fitted in actual (uneven) times.
+    pub uneven_windows: u64,
+    /// Segments (1 + the gaps that split the log).
+    pub segments: u64,
+    /// Per filtered channel: rows per ladder window (auto bandwidth).
+    pub window_counts: [[u64; LADDER.len()]; 3],
+    /// The noise 1σ used per (s_v, l_lift, l_tilt, f_lift, f_tilt), and whether each was estimated.
+    pub noise: Option<[f64; 5]>,
+    pub estimated: [bool; 5],
+}
+
 /// The windowed engine.
 pub struct Engine<'v> {
     variant: &'v dyn Variant,
     strokes: Strokes,
     cfg: FilterConfig,
-    table: Option<UniformTable>,
+    diff: Differentiator,
     window: VecDeque<Row>,
     base: u64,
     received: u64,
+    /// First good-row index of the current segment, and its time.
+    seg_base: u64,
+    seg_t0: f64,
     pending: VecDeque<Pending>,
-    tau: Vec<f64>,
     coeffs: Vec<f64>,
     last_v: Option<(f64, f64)>,
     s_int: f64,
-    /// Rows whose window was not uniformly sampled (fit in actual times).
-    pub uneven_windows: u64,
+    /// Noise 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt) once known.
+    sigma: Option<[f64; 5]>,
+    pub stats: FilterStats,
 }
 
 impl<'v> Engine<'v> {
     pub fn new(variant: &'v dyn Variant, strokes: Strokes, cfg: FilterConfig) -> Result<Self, EstimateError> {
-        let table = if cfg.needs_filter() {
-            Some(UniformTable::new(cfg.window, cfg.order).ok_or_else(|| {
-                EstimateError::Args(format!(
-                    "a window of {} samples cannot carry an order-{} fit",
-                    cfg.window, cfg.order
-                ))
-            })?)
-        } else {
-            None
+        let fixed = match cfg.bandwidth {
+            Bandwidth::Auto => None,
+            Bandwidth::Fixed { window, order } => Some((window, order)),
         };
-        let n = cfg.effective_window();
-        Ok(Engine {
+        let diff = Differentiator::new(fixed).ok_or_else(|| {
+            let (w, o) = fixed.unwrap_or((0, 0));
+            EstimateError::Args(format!("a window of {w} samples cannot carry an order-{o} fit"))
+        })?;
+        let n = if cfg.needs_filter() { diff.max_window() } else { 1 };
+        let coeffs = vec![0.0; 9 * diff.max_window()];
+        let sigma = (!cfg.needs_noise_estimate()).then(|| cfg.stated.map(|s| s.unwrap_or(0.0)));
+        let mut e = Engine {
             variant,
             strokes,
             cfg,
-            table,
+            diff,
             // Room beyond the window so that keeping it contiguous (make_contiguous)
             // rotates only once every few thousand rows.
             window: VecDeque::with_capacity(n + 4096),
             base: 0,
             received: 0,
+            seg_base: 0,
+            seg_t0: 0.0,
             pending: VecDeque::with_capacity(n + 2),
-            tau: vec![0.0; n],
-            coeffs: vec![0.0; 3 * n],
+            coeffs,
             last_v: None,
             s_int: 0.0,
-            uneven_windows: 0,
-        })
+            sigma: None,
+            stats: FilterStats {
+                segments: 1,
+                ..FilterStats::default()
+            },
+        };
+        if let Some(s) = sigma {
+            e.set_sigma(s, [false; 5]);
+        }
+        Ok(e)
     }
 
     pub fn config(&self) -> &FilterConfig {
         &self.cfg
     }
 
+    /// The widest window a row can use (1 without a filter).
+    fn span(&self) -> u64 {
+        if self.cfg.needs_filter() {
+            self.diff.max_window() as u64
+        } else {
+            1
+        }
+    }
+
+    fn set_sigma(&mut self, s: [f64; 5], estimated: [bool; 5]) {
+        self.sigma = Some(s);
+        self.stats.noise = Some(s);
+        self.stats.estimated = estimated;
+        if let Some(n) = self.cfg.noise.as_mut() {
+            n.channel = [s[0], s[1], s[2]];
+            n.force = [s[3], s[4]];
+        }
+    }
+
+    /// Estimates the unstated noise from the rows of the first segment held so far.
+    fn estimate_noise(&mut self) {
+        let rows = &self.window;
+        let mut s = [0.0; 5];
+        let mut est = [false; 5];
+        for (i, v) in s.iter_mut().enumerate() {
+            match self.cfg.stated[i] {
+                Some(x) => *v = x,
+                None => {
+                    est[i] = true;
+                    *v = if i < 3 {
+                        noise_from_residual(rows.iter().map(|r| r.y[i]))
+                    } else {
+                        noise_from_residual(rows.iter().map(|r| r.f[i - 3]))
+                    };
+                }
+            }
+        }
+        self.set_sigma(s, est);
+    }
+
+    /// Whether `t` opens a new segment: a step longer than half the widest window at
+    /// the segment's mean step so far.
+    fn is_gap(&self, t: f64) -> bool {
+        let n = self.received - self.seg_base;
+        if n < 2 || !self.cfg.needs_filter() {
+            return false;
+        }
+        let Some(last) = self.window.back() else {
+            return false;
+        };
+        let mean = (last.t - self.seg_t0) / (n - 1) as f64;
+        let half = (self.diff.max_window() / 2).max(1) as f64;
+        t - last.t > half * mean
+    }
+
     pub fn push_good(&mut self, mut row: Row, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        if self.is_gap(row.t) {
+            // Close the segment: its last rows get one-sided fits; nothing bridges the gap.
+            self.drain(true, sink)?;
+            self.seg_base = self.received;
+            self.stats.segments += 1;
+            self.last_v = None;
+        }
+        if self.received == self.seg_base {
+            self.seg_t0 = row.t;
+        }
         if self.cfg.travel_velocity {
             if let Some((t0, v0)) = self.last_v {
                 self.s_int += 0.5 * (v0 + row.y[0]) * (row.t - t0);
@@ -172,13 +281,14 @@ impl<'v> Engine<'v> {
         self.drain(true, sink)
     }
 
-    fn ready(&self, k: u64, eof: bool) -> bool {
-        let n = self.cfg.effective_window() as u64;
-        let h = n / 2;
-        eof || self.received > (k + h).max(n - 1)
+    /// Row k can be evaluated once every window it may use is final: the segment
+    /// has closed, or it holds half the widest window past k and a whole window.
+    fn ready(&self, k: u64, seg_closed: bool) -> bool {
+        let n = self.span();
+        seg_closed || self.received > (k + n / 2).max(self.seg_base + n - 1)
     }
 
-    fn drain(&mut self, eof: bool, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+    fn drain(&mut self, seg_closed: bool, sink: &mut dyn Sink) -> Result<(), EstimateError> {
         while let Some(front) = self.pending.front() {
             match *front {
                 Pending::Bad { line, t, status } => {
@@ -186,8 +296,14 @@ impl<'v> Engine<'v> {
                     sink.item(Item::Bad { line, t, status })?;
                 }
                 Pending::Good(k) => {
-                    if !self.ready(k, eof) {
+                    if !self.ready(k, seg_closed) {
                         break;
+                    }
+                    if self.sigma.is_none() {
+                        if !seg_closed && ((self.received - self.seg_base) as usize) < NOISE_ROWS {
+                            break;
+                        }
+                        self.estimate_noise();
                     }
                     self.pending.pop_front();
                     self.evaluate(k, sink)?;
@@ -199,8 +315,15 @@ impl<'v> Engine<'v> {
     }
 
     fn trim(&mut self, next: u64) {
-        let n = self.cfg.effective_window() as u64;
-        let keep_from = next.saturating_sub(n / 2).min(self.received.saturating_sub(n));
+        let n = self.span();
+        let keep_from = next
+            .saturating_sub(n / 2)
+            .min(self.received.saturating_sub(n))
+            .max(self.seg_base);
+        // Until the noise is known, the first segment's rows are kept for its estimate.
+        if self.sigma.is_none() {
+            return;
+        }
         while self.base < keep_from && !self.window.is_empty() {
             self.window.pop_front();
             self.base += 1;
@@ -208,99 +331,93 @@ impl<'v> Engine<'v> {
     }
 
     fn evaluate(&mut self, k: u64, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        let n_eff = self.cfg.effective_window() as u64;
-        let len = n_eff.min(self.received);
-        let start = k.saturating_sub(n_eff / 2).min(self.received - len);
-        let (len, i) = (len as usize, (k - start) as usize);
-        let off = (start - self.base) as usize;
-        self.window.make_contiguous();
-        let rows = &self.window.as_slices().0[off..off + len];
-        let row = rows[i];
         let cfg = self.cfg;
-        let mut cct = [[0.0; 3]; 3];
+        let sigma = self.sigma.unwrap_or_default();
+        // Rows before `first` are either in an earlier segment or trimmed (no window
+        // of a row still to come reaches them), so positions are counted from it.
+        let first = self.base.max(self.seg_base);
+        let seg = (self.received - first) as usize;
+        let kr = (k - first) as usize;
+        self.window.make_contiguous();
+        let off = (first - self.base) as usize;
+        let rows = &self.window.as_slices().0[off..off + seg];
+        let row = rows[kr];
+        let nmax = self.diff.max_window();
+        let want_sd = cfg.noise.is_some();
+        // Uniform sampling over the widest window: every narrower one lies inside it.
+        let dt = if cfg.needs_filter() {
+            let (s, _) = place(kr, nmax.min(seg), seg);
+            uniform_step(rows[s..s + nmax.min(seg)].iter().map(|r| r.t), UNIFORM_TOL)
+        } else {
+            None
+        };
+        let mut fits = [ChannelFit::default(); 3];
         let mut fit_ok = true;
-        let mut clen = 0;
-        if cfg.needs_filter() {
-            clen = len;
-            let dt = if len == cfg.window {
-                uniform_step(rows.iter().map(|r| r.t), UNIFORM_TOL)
-            } else {
-                None
-            };
-            let (c0, rest) = self.coeffs[..3 * len].split_at_mut(len);
-            let (c1, c2) = rest.split_at_mut(len);
-            match (dt, &self.table) {
-                (Some(dt), Some(table)) => {
-                    let (u0, u1, u2) = table.rows(i);
-                    let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
-                    c0.copy_from_slice(u0);
-                    for j in 0..len {
-                        c1[j] = u1[j] * s1;
-                        c2[j] = u2[j] * s2;
-                    }
-                    if cfg.noise.is_some() {
-                        cct = scale_cct(table.cct(i), dt);
-                    }
-                }
-                _ => {
-                    self.uneven_windows += 1;
-                    for (tau, r) in self.tau.iter_mut().zip(rows) {
-                        *tau = r.t - row.t;
-                    }
-                    fit_ok = fit_coefficients(&self.tau[..len], cfg.order, c0, c1, c2);
-                    if fit_ok && cfg.noise.is_some() {
-                        cct = covariance(c0, c1, c2);
-                    }
-                }
-            }
-        }
-        let (c0, rest) = self.coeffs[..3 * clen].split_at(clen);
-        let (c1, c2) = rest.split_at(clen);
-        // All nine sums Σ_j c_d[j] y_c[j] in one pass over the window.
-        let mut sums = [[0.0f64; 3]; 3];
-        if fit_ok {
-            for (j, r) in rows.iter().take(clen).enumerate() {
-                let w = [c0[j], c1[j], c2[j]];
-                for d in 0..3 {
-                    for c in 0..3 {
-                        sums[d][c] += w[d] * r.y[c];
-                    }
-                }
-            }
-        }
         let mut motion = DriveMotion::default();
         let mut cov = InputCovariance::default();
-        let noise = cfg.noise.unwrap_or_default();
         for c in 0..3 {
-            let var = noise.channel[c] * noise.channel[c];
+            let var = sigma[c] * sigma[c];
             if cfg.given[c] {
                 motion.q[c] = if c == 0 { row.s } else { row.y[c] };
                 motion.qd[c] = row.given[c][0];
                 motion.qdd[c] = row.given[c][1];
                 cov.channel[c][0][0] = var;
-            } else if fit_ok {
-                if c == 0 && cfg.travel_velocity {
-                    motion.q[0] = row.s;
-                    motion.qd[0] = sums[0][0];
-                    motion.qdd[0] = sums[1][0];
-                    for a in 0..2 {
-                        for b in 0..2 {
-                            cov.channel[0][a + 1][b + 1] = var * cct[a][b];
-                        }
-                    }
-                } else {
-                    motion.q[c] = sums[0][c];
-                    motion.qd[c] = sums[1][c];
-                    motion.qdd[c] = sums[2][c];
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            cov.channel[c][a][b] = var * cct[a][b];
-                        }
-                    }
+                continue;
+            }
+            let out = &mut self.coeffs[3 * nmax * c..][..3 * nmax];
+            let Some(fit) = self.diff.fit(
+                |j| rows[j].t,
+                |j| rows[j].y[c],
+                kr,
+                seg,
+                dt,
+                sigma[c],
+                want_sd,
+                out,
+            ) else {
+                fit_ok = false;
+                break;
+            };
+            fits[c] = fit;
+            if fit.uneven {
+                self.stats.uneven_windows += 1;
+            }
+            if cfg.bandwidth == Bandwidth::Auto {
+                if let Some(m) = LADDER.iter().position(|&n| n == fit.len) {
+                    self.stats.window_counts[c][m] += 1;
                 }
             }
+            let (c0, rest) = out.split_at(nmax);
+            let (c1, c2) = rest.split_at(nmax);
+            let (c0, c1, c2) = (&c0[..fit.len], &c1[..fit.len], &c2[..fit.len]);
+            let w = &rows[fit.start..fit.start + fit.len];
+            let dot = |cf: &[f64]| cf.iter().zip(w).map(|(a, r)| a * r.y[c]).sum::<f64>();
+            let cct = if want_sd { covariance(c0, c1, c2) } else { [[0.0; 3]; 3] };
+            if c == 0 && cfg.travel_velocity {
+                // The filtered samples are speeds: q̇ = c_0·v, q̈ = c_1·v.
+                motion.q[0] = row.s;
+                motion.qd[0] = dot(c0);
+                motion.qdd[0] = dot(c1);
+                for a in 0..2 {
+                    for b in 0..2 {
+                        cov.channel[0][a + 1][b + 1] = var * cct[a][b];
+                    }
+                }
+                cov.bias[0] = [0.0, fit.bias[0], fit.bias[1]];
+            } else {
+                motion.q[c] = dot(c0);
+                motion.qd[c] = dot(c1);
+                motion.qdd[c] = dot(c2);
+                for a in 0..3 {
+                    for b in 0..3 {
+                        cov.channel[c][a][b] = var * cct[a][b];
+                    }
+                }
+                cov.bias[c] = fit.bias;
+            }
         }
-        cov.force = [noise.force[0].powi(2), noise.force[1].powi(2)];
+        cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
+        let noise = cfg.noise.unwrap_or_default();
         cov.phi0 = noise.phi0 * noise.phi0;
         let eval = if fit_ok {
             evaluate(
@@ -311,18 +428,26 @@ impl<'v> Engine<'v> {
                 row.phi_r,
                 row.phi0,
                 cfg.noise.as_ref().map(|_| &cov),
+                &cfg.conditioning,
             )
         } else {
             Evaluation::failed(Status::BadInput("too_few_rows"))
         };
+        let seg_base = first;
+        let coeffs: [[&[f64]; 3]; 3] = std::array::from_fn(|c| {
+            let out = &self.coeffs[3 * nmax * c..][..3 * nmax];
+            let len = if fit_ok { fits[c].len } else { 0 };
+            [&out[..len], &out[nmax..nmax + len], &out[2 * nmax..2 * nmax + len]]
+        });
+        let windows: [(u64, usize); 3] =
+            std::array::from_fn(|c| (seg_base + fits[c].start as u64, if fit_ok { fits[c].len } else { 0 }));
         let ev = Evaluated {
             row: &row,
             index: k,
             motion,
             eval,
-            window_start: start,
-            window_len: clen,
-            coeffs: [c0, c1, c2],
+            windows,
+            coeffs,
             config: &self.cfg,
         };
         sink.item(Item::Good(ev))

@@ -9,17 +9,24 @@
 //! command (delay (N − 1)/2 samples, i.e. the same numbers as `linkgen estimate`
 //! away from the ends). Until `N` samples have arrived `push` returns `None` (warmup).
 //!
+//! [`StreamingEstimator::new_auto`] (the recommended default) is the fixed-lag form of
+//! the data-chosen bandwidth of [`super::bandwidth`]: per channel and sample, a ladder
+//! window of at most `N` samples around the delayed sample, picked by the same rule as
+//! the offline command, with the stated noise or a running estimate of it from the
+//! sixth differences of the newest samples. [`StreamingEstimator::new`] fits all `N`.
+//!
 //! Uniform sampling (within 1e-6 of the window's mean step) uses the coefficients
 //! precomputed at construction, scaled by the step; otherwise the fit is made in
-//! the actual times, in fixed-size arrays. A sample with a non-finite value or a
+//! the actual times, in arrays sized at construction. A sample with a non-finite value or a
 //! time not after the previous one is not taken into the window; `push` returns an
 //! output for it with `bad_input:t` or `bad_input:non_finite` and no loads.
 
 use crate::runtime::{DriveMotion, Estimate, Variant};
 
-use super::eval::{evaluate, InputCovariance, Status, Strokes};
+use super::bandwidth::Differentiator;
+use super::eval::{evaluate, Conditioning, InputCovariance, Status, Strokes};
 use super::pipeline::{NoiseSd, UNIFORM_TOL};
-use super::savgol::{covariance, fit_coefficients, scale_cct, uniform_step, UniformTable};
+use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
 
 /// One sample of the sensors, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder
@@ -47,12 +54,15 @@ pub struct Output {
     pub sd: Option<[f64; 4]>,
     /// The filtered drive motion the loads come from.
     pub motion: DriveMotion,
+    /// Conditioning figure κ (see [`super::eval::conditioning`]); NaN without loads.
+    pub cond: f64,
 }
 
 /// Filter settings of a [`StreamingEstimator`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamingConfig {
-    /// Polynomial order, 2 or 3.
+    /// Polynomial order, 2 or 3 (the fixed window of [`StreamingEstimator::new`];
+    /// the ladder of `new_auto` is of order 3).
     pub order: usize,
     /// Output delay in samples, 0..N.
     pub delay: usize,
@@ -60,56 +70,78 @@ pub struct StreamingConfig {
     pub noise: Option<NoiseSd>,
 }
 
-/// Sample-by-sample Phi_d2 with a causal Savitzky–Golay differentiator over `N` samples.
+/// Samples of the running noise estimate before it is used by the ladder.
+const NOISE_WARMUP: u64 = 64;
+
+/// Sample-by-sample Phi_d2 with a causal Savitzky–Golay differentiator over at most `N` samples.
 pub struct StreamingEstimator<'v, const N: usize> {
     variant: &'v dyn Variant,
     strokes: Strokes,
     cfg: StreamingConfig,
+    conditioning: Conditioning,
+    diff: Differentiator,
+    auto: bool,
     ring: [Sample; N],
     count: usize,
     head: usize,
-    unit: [[f64; N]; 3],
-    unit_cct: [[f64; 3]; 3],
-    tau: [f64; N],
-    c: [[f64; N]; 3],
+    c: Vec<f64>,
     last_t: f64,
+    /// Running mean of |Δ⁶y| per channel and its sample count (noise estimate).
+    d6: [f64; 3],
+    d6_n: u64,
 }
 
 impl<'v, const N: usize> StreamingEstimator<'v, N> {
-    /// Precomputes the unit-spaced coefficients; fails when `N` cannot carry the
-    /// fit or `delay ≥ N`.
+    /// A fixed window of all `N` samples and `cfg.order`; fails when `N` cannot carry
+    /// the fit or `delay ≥ N`.
     pub fn new(variant: &'v dyn Variant, strokes: Strokes, cfg: StreamingConfig) -> Result<Self, EstimateError> {
+        Self::build(variant, strokes, cfg, false)
+    }
+
+    /// The data-chosen window (ladder windows of at most `N` samples, order 3) around
+    /// the sample `cfg.delay` back; `cfg.order` is ignored. Noise: `cfg.noise` when
+    /// given (then with σ), else a running estimate from the samples.
+    pub fn new_auto(variant: &'v dyn Variant, strokes: Strokes, cfg: StreamingConfig) -> Result<Self, EstimateError> {
+        Self::build(variant, strokes, cfg, true)
+    }
+
+    fn build(variant: &'v dyn Variant, strokes: Strokes, cfg: StreamingConfig, auto: bool) -> Result<Self, EstimateError> {
         if cfg.delay >= N {
             return Err(EstimateError::Args(format!(
                 "delay {} must be below the window {N}",
                 cfg.delay
             )));
         }
-        let table = UniformTable::new(N, cfg.order).ok_or_else(|| {
+        if auto && N < 5 {
+            return Err(EstimateError::Args(format!("a ring of {N} samples is below the narrowest window (5)")));
+        }
+        let diff = Differentiator::new((!auto).then_some((N, cfg.order))).ok_or_else(|| {
             EstimateError::Args(format!(
                 "a window of {N} samples cannot carry an order-{} fit",
                 cfg.order
             ))
         })?;
-        let i = N - 1 - cfg.delay;
-        let (u0, u1, u2) = table.rows(i);
-        let mut unit = [[0.0; N]; 3];
-        unit[0].copy_from_slice(u0);
-        unit[1].copy_from_slice(u1);
-        unit[2].copy_from_slice(u2);
+        let c = vec![0.0; 3 * diff.max_window()];
         Ok(StreamingEstimator {
             variant,
             strokes,
             cfg,
+            conditioning: Conditioning::default(),
+            diff,
+            auto,
             ring: [Sample::default(); N],
             count: 0,
             head: 0,
-            unit,
-            unit_cct: *table.cct(i),
-            tau: [0.0; N],
-            c: [[0.0; N]; 3],
+            c,
             last_t: f64::NEG_INFINITY,
+            d6: [0.0; 3],
+            d6_n: 0,
         })
+    }
+
+    /// Sets the thresholds of the `ill_conditioned` status (default: κ ≤ 4).
+    pub fn set_conditioning(&mut self, c: Conditioning) {
+        self.conditioning = c;
     }
 
     /// The output delay in samples.
@@ -130,6 +162,25 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         &self.ring[(self.head + j) % N]
     }
 
+    /// Updates the running |Δ⁶y| means with the newest seven samples.
+    fn track_noise(&mut self) {
+        if self.count < 7 {
+            return;
+        }
+        const W: [f64; 7] = [1.0, -6.0, 15.0, -20.0, 15.0, -6.0, 1.0];
+        self.d6_n += 1;
+        let w = 1.0 / (self.d6_n.min(1024) as f64);
+        for c in 0..3 {
+            let d: f64 = (0..7)
+                .map(|j| {
+                    let s = self.at(self.count - 7 + j);
+                    W[j] * [s.s_v, s.l_lift, s.l_tilt][c]
+                })
+                .sum();
+            self.d6[c] += w * (d.abs() - self.d6[c]);
+        }
+    }
+
     /// Takes one sample; returns the loads `delay` samples back once the window is full.
     pub fn push(&mut self, s: &Sample) -> Option<Output> {
         let vals = [s.t, s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt, s.phi0, s.phi_r];
@@ -140,6 +191,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
                 estimate: None,
                 sd: None,
                 motion: DriveMotion::default(),
+                cond: f64::NAN,
             })
         };
         if !vals.iter().all(|x| x.is_finite()) {
@@ -149,61 +201,64 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             return bad(Status::BadInput("t"));
         }
         self.last_t = s.t;
-        self.ring[self.head] = *s;
-        self.head = (self.head + 1) % N;
-        self.count = (self.count + 1).min(N);
+        if self.count == N {
+            self.head = (self.head + 1) % N;
+        } else {
+            self.count += 1;
+        }
+        let newest = (self.head + self.count - 1) % N;
+        self.ring[newest] = *s;
+        if self.auto && self.cfg.noise.is_none() {
+            self.track_noise();
+        }
         if self.count < N {
             return None;
         }
         let i = N - 1 - self.cfg.delay;
         let row = *self.at(i);
-        let times = (0..N).map(|j| self.at(j).t);
-        let mut cct = [[0.0; 3]; 3];
-        match uniform_step(times, UNIFORM_TOL) {
-            Some(dt) => {
-                let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
-                for j in 0..N {
-                    self.c[0][j] = self.unit[0][j];
-                    self.c[1][j] = self.unit[1][j] * s1;
-                    self.c[2][j] = self.unit[2][j] * s2;
-                }
-                if self.cfg.noise.is_some() {
-                    cct = scale_cct(&self.unit_cct, dt);
-                }
-            }
-            None => {
-                for j in 0..N {
-                    self.tau[j] = self.ring[(self.head + j) % N].t - row.t;
-                }
-                let [c0, c1, c2] = &mut self.c;
-                if !fit_coefficients(&self.tau, self.cfg.order, c0, c1, c2) {
-                    return bad(Status::BadInput("too_few_rows"));
-                }
-                if self.cfg.noise.is_some() {
-                    cct = covariance(c0, c1, c2);
-                }
-            }
-        }
+        let dt = uniform_step((0..N).map(|j| self.at(j).t), UNIFORM_TOL);
+        let noise = self.cfg.noise;
+        // Mean |x| of white noise is σ √(2/π); Δ⁶ has variance 924 σ².
+        let running = |d: f64| d * (std::f64::consts::PI / 2.0).sqrt() / 924f64.sqrt();
         let mut m = DriveMotion::default();
-        for j in 0..N {
-            let x = self.ring[(self.head + j) % N];
-            let y = [x.s_v, x.l_lift, x.l_tilt];
-            for c in 0..3 {
-                m.q[c] += self.c[0][j] * y[c];
-                m.qd[c] += self.c[1][j] * y[c];
-                m.qdd[c] += self.c[2][j] * y[c];
+        let mut cov = InputCovariance::default();
+        let width = self.diff.max_window();
+        for c in 0..3 {
+            let sigma = match noise {
+                Some(n) => n.channel[c],
+                None if self.d6_n >= NOISE_WARMUP => running(self.d6[c]),
+                None => 0.0,
+            };
+            let (ring, head) = (&self.ring, self.head);
+            let y = |j: usize| {
+                let x = &ring[(head + j) % N];
+                [x.s_v, x.l_lift, x.l_tilt][c]
+            };
+            let t = |j: usize| ring[(head + j) % N].t;
+            let Some(fit) = self.diff.fit(t, y, i, N, dt, sigma, noise.is_some(), &mut self.c) else {
+                return bad(Status::BadInput("too_few_rows"));
+            };
+            let (c0, rest) = self.c.split_at(width);
+            let (c1, c2) = rest.split_at(width);
+            let (c0, c1, c2) = (&c0[..fit.len], &c1[..fit.len], &c2[..fit.len]);
+            for j in 0..fit.len {
+                let v = y(fit.start + j);
+                m.q[c] += c0[j] * v;
+                m.qd[c] += c1[j] * v;
+                m.qdd[c] += c2[j] * v;
             }
-        }
-        let cov = self.cfg.noise.map(|n| {
-            let mut cov = InputCovariance::default();
-            for c in 0..3 {
-                let v = n.channel[c] * n.channel[c];
+            if noise.is_some() {
+                let cct = covariance(c0, c1, c2);
+                let v = sigma * sigma;
                 for a in 0..3 {
                     for b in 0..3 {
                         cov.channel[c][a][b] = v * cct[a][b];
                     }
                 }
+                cov.bias[c] = fit.bias;
             }
+        }
+        let cov = noise.map(|n| {
             cov.force = [n.force[0] * n.force[0], n.force[1] * n.force[1]];
             cov.phi0 = n.phi0 * n.phi0;
             cov
@@ -216,6 +271,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             row.phi_r,
             row.phi0,
             cov.as_ref(),
+            &self.conditioning,
         );
         Some(Output {
             t: row.t,
@@ -223,6 +279,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             estimate: e.estimate,
             sd: e.sd,
             motion: m,
+            cond: e.cond,
         })
     }
 }

@@ -99,6 +99,8 @@ pub struct WeighSummary {
     pub empty_lifts: u64,
     /// Lift-rate runs shorter than --min-duration.
     pub short_runs: u64,
+    /// Lift-phase rows left out of the averages because they are `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
     pub read: ReadStats,
 }
 
@@ -142,6 +144,13 @@ impl fmt::Display for WeighSummary {
             self.empty_lifts,
             self.short_runs
         )?;
+        if self.ill_conditioned_skipped > 0 {
+            writeln!(
+                f,
+                "{} ill_conditioned rows inside lift phases left out of the averages",
+                self.ill_conditioned_skipped
+            )?;
+        }
         if self.cycles.iter().any(|c| c.sd_kg.is_none()) {
             writeln!(
                 f,
@@ -205,6 +214,8 @@ pub(crate) struct WeighSink<'a> {
     pub cycles: Vec<Cycle>,
     pub empty_lifts: u64,
     pub short_runs: u64,
+    /// Lift-phase rows left out of the averages as `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
     pool: Vec<Vec<f64>>,
 }
 
@@ -222,6 +233,7 @@ impl<'a> WeighSink<'a> {
             cycles: Vec::new(),
             empty_lifts: 0,
             short_runs: 0,
+            ill_conditioned_skipped: 0,
             pool: Vec::new(),
         }
     }
@@ -245,7 +257,7 @@ impl<'a> WeighSink<'a> {
             t: e.row.t,
             m,
             rate: e.motion.qd[1],
-            start: e.window_start,
+            start: e.index,
             len: 0,
             e: Vec::new(),
             g_force: [0.0; 2],
@@ -266,31 +278,35 @@ impl<'a> WeighSink<'a> {
         }
         p.g_force = [grad[9], grad[10]];
         p.g_phi0 = g_phi0;
-        // Coefficients over the fit window; a log without a filter has a window of one row.
-        let filter = e.window_len > 0;
-        let len = if filter { e.window_len } else { 1 };
-        if !filter {
-            p.start = e.index;
+        // Coefficients over the union of the channels' fit windows (each channel has
+        // its own window); the row itself for a channel without a filter.
+        let (mut lo, mut hi) = (e.index, e.index + 1);
+        for &(start, len) in e.windows.iter().filter(|w| w.1 > 0) {
+            lo = lo.min(start);
+            hi = hi.max(start + len as u64);
         }
-        let i = (e.index - p.start) as usize;
+        p.start = lo;
+        let len = (hi - lo) as usize;
+        let i = (e.index - lo) as usize;
         let mut ev = self.pool.pop().unwrap_or_default();
         ev.clear();
         ev.resize(3 * len, 0.0);
-        let [c0, c1, c2] = e.coeffs;
         for c in 0..3 {
             let g = [grad[c], grad[3 + c], grad[6 + c]];
             let out = &mut ev[c * len..(c + 1) * len];
+            let [c0, c1, c2] = e.coeffs[c];
+            let off = (e.windows[c].0.max(lo) - lo) as usize;
             if cfg.given[c] {
                 // The position as logged; logged derivatives carry no noise model.
                 out[i] += g[0];
             } else if c == 0 && cfg.travel_velocity {
                 // The filtered samples are speeds: q̇ = c_0·v, q̈ = c_1·v (s_v itself: see docs).
-                for jx in 0..len {
-                    out[jx] = g[1] * c0[jx] + g[2] * c1[jx];
+                for jx in 0..c0.len() {
+                    out[off + jx] = g[1] * c0[jx] + g[2] * c1[jx];
                 }
             } else {
-                for jx in 0..len {
-                    out[jx] = g[0] * c0[jx] + g[1] * c1[jx] + g[2] * c2[jx];
+                for jx in 0..c0.len() {
+                    out[off + jx] = g[0] * c0[jx] + g[1] * c1[jx] + g[2] * c2[jx];
                 }
             }
         }
@@ -341,9 +357,15 @@ impl<'a> WeighSink<'a> {
 
     fn row(&mut self, e: &Evaluated<'_>) {
         self.noise = e.config.noise;
-        let in_phase = e.eval.status == Status::Ok && e.motion.qd[1] >= self.min_rate;
+        let has_values = matches!(e.eval.status, Status::Ok | Status::IllConditioned);
+        let in_phase = has_values && e.motion.qd[1] >= self.min_rate;
         if !in_phase {
             self.end_phase();
+            return;
+        }
+        if e.eval.status == Status::IllConditioned {
+            // Still lifting, but its load is not to be trusted: left out of the average.
+            self.ill_conditioned_skipped += 1;
             return;
         }
         let Some(p) = self.pending_of(e) else {
@@ -464,9 +486,12 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
             path: tmp.into(),
             source,
         })?;
-        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs)))
+        Ok((
+            read,
+            (sink.cycles, sink.empty_lifts, sink.short_runs, sink.ill_conditioned_skipped),
+        ))
     })?;
-    let (cycles, empty_lifts, short_runs) = sink_out;
+    let (cycles, empty_lifts, short_runs, ill_conditioned_skipped) = sink_out;
     Ok(WeighSummary {
         input: log.input.clone(),
         output: args.output.clone(),
@@ -476,6 +501,7 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         cycles,
         empty_lifts,
         short_runs,
+        ill_conditioned_skipped,
         read,
     })
 }

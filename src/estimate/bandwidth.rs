@@ -1,0 +1,384 @@
+//! The differentiator's bandwidth, chosen by the data: per channel and per row, a
+//! Savitzky–Golay window picked from a ladder of candidates, its bias bound, and the
+//! sensor-noise estimate from the high-frequency residual when no σ is stated.
+//!
+//! - **Selection** (intersection of confidence intervals, ICI): the acceleration
+//!   estimates ŷ''_m of the ladder's windows N_0 < N_1 < … are compared with their
+//!   noise 1σ s_m = σ ‖c_2,m‖. The chosen window is the widest m whose intervals
+//!   [ŷ''_i − Γ s_i, ŷ''_i + Γ s_i], i ≤ m, still share a point: a wider window is
+//!   taken only while its bias stays within the noise of the narrower ones. With no
+//!   noise the narrowest window wins (its bias is the smallest).
+//! - **Bias bound** (the remainder of the fit, see [`super::savgol::error_bound_factor`]):
+//!   |ŷ^(d) − y^(d)| ≤ max|y''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!. The fourth derivative is
+//!   estimated from two ladder windows at the same row: to leading order ŷ''_m − y'' =
+//!   β_m y'''' with β_m = Σ_j c_2,m[j] τ_j⁴ / 4!, so y'''' ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b).
+//!   Only its part above twice its own noise counts ("significant"), times a safety
+//!   factor for the maximum over the window.
+//! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
+//!   difference Δ⁶y, whose variance is C(12, 6) σ² = 924 σ²; a smooth motion adds
+//!   y⁽⁶⁾ dt⁶, negligible at 50–200 Hz. σ = 1.4826 · median|Δ⁶y| / √924.
+
+use super::savgol::{fit_coefficients, UniformTable};
+
+/// Candidate windows (samples), all of order 3, narrowest first.
+pub const LADDER: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
+/// Widest candidate window.
+pub const MAX_WINDOW: usize = 51;
+/// Polynomial order of every ladder window.
+pub const LADDER_ORDER: usize = 3;
+/// Confidence-interval half-width of the ICI rule, in noise σ.
+pub const ICI_GAMMA: f64 = 2.0;
+/// Factor on the estimated |y''''| for its maximum over the window.
+pub const BIAS_SAFETY: f64 = 1.5;
+
+/// One window length's unit-spaced coefficients and the figures the selection needs,
+/// for every evaluation position (the centre, and one-sided positions at segment ends).
+#[derive(Debug, Clone)]
+pub struct Rung {
+    pub table: UniformTable,
+    /// Per position: ‖c_2‖ (noise gain of the acceleration), unit spacing.
+    norm2: Vec<f64>,
+    /// Per position: β = Σ_j c_2[j] τ_j⁴ / 4! (signed leading bias of the acceleration).
+    beta: Vec<f64>,
+    /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!.
+    bound: Vec<[f64; 3]>,
+}
+
+impl Rung {
+    pub fn new(n: usize, order: usize) -> Option<Self> {
+        let table = UniformTable::new(n, order)?;
+        let k = order as i32 + 1;
+        let fact: f64 = (1..=k).map(f64::from).product();
+        let (mut norm2, mut beta, mut bound) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            let (c0, c1, c2) = table.rows(i);
+            let tau = |j: usize| j as f64 - i as f64;
+            norm2.push(c2.iter().map(|c| c * c).sum::<f64>().sqrt());
+            beta.push((0..n).map(|j| c2[j] * tau(j).powi(4)).sum::<f64>() / 24.0);
+            let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
+            bound.push([b(c0), b(c1), b(c2)]);
+        }
+        Some(Rung {
+            table,
+            norm2,
+            beta,
+            bound,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.table.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+}
+
+/// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
+/// shifted inward at the segment's ends. Returns (start, position of k).
+#[inline]
+pub fn place(k: usize, n: usize, seg: usize) -> (usize, usize) {
+    let start = k.saturating_sub(n / 2).min(seg - n);
+    (start, k - start)
+}
+
+/// How one channel of one row was differentiated.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ChannelFit {
+    /// First row of the window (segment-relative) and its length; 0 when no fit.
+    pub start: usize,
+    pub len: usize,
+    /// Bias bound of (ŷ, ŷ', ŷ'').
+    pub bias: [f64; 3],
+    /// Whether the fit was solved in the actual (uneven) times.
+    pub uneven: bool,
+}
+
+/// Scratch and tables of the differentiator, built once; `fit` allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Differentiator {
+    /// The ladder (always built: it also serves the fourth-derivative pilot).
+    ladder: Vec<Rung>,
+    /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
+    fixed: Option<Rung>,
+    tau: Vec<f64>,
+    /// Uneven fits of every candidate: per candidate c_0, c_1, c_2.
+    scratch: Vec<f64>,
+}
+
+/// Results per candidate: acceleration estimate, its noise σ, and β.
+#[derive(Clone, Copy, Default)]
+struct Cand {
+    a: f64,
+    s: f64,
+    beta: f64,
+}
+
+impl Differentiator {
+    /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
+    pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
+        let ladder = LADDER.iter().map(|&n| Rung::new(n, LADDER_ORDER)).collect::<Option<Vec<_>>>()?;
+        let fixed = match fixed {
+            Some((n, p)) => Some(Rung::new(n, p)?),
+            None => None,
+        };
+        let nmax = fixed.as_ref().map_or(0, |r| r.len()).max(MAX_WINDOW);
+        Some(Differentiator {
+            ladder,
+            fixed,
+            tau: vec![0.0; nmax],
+            scratch: vec![0.0; 3 * nmax * (LADDER.len() + 1)],
+        })
+    }
+
+    /// Widest window any row can use (the engine's look-ahead is half of it).
+    pub fn max_window(&self) -> usize {
+        self.fixed.as_ref().map_or(MAX_WINDOW, |r| r.len())
+    }
+
+    pub fn is_fixed(&self) -> bool {
+        self.fixed.is_some()
+    }
+
+    /// Order of the fixed window (the ladder's is 3).
+    pub fn order(&self) -> usize {
+        self.fixed.as_ref().map_or(LADDER_ORDER, |r| r.table.order())
+    }
+
+    /// Differentiates row `k` of a segment of `seg` rows with times `t(j)` and values
+    /// `y(j)`; `dt` is Some(step) when the whole neighbourhood is uniformly sampled.
+    /// Writes c_0, c_1, c_2 (actual spacing, `fit.len` each) into `out` (3 × max_window).
+    /// `sigma`: the channel's white-noise 1σ. `want_bias`: compute the bias bound.
+    /// Returns None when no fit is possible (too few rows or clustered times).
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit(
+        &mut self,
+        t: impl Fn(usize) -> f64,
+        y: impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+        want_bias: bool,
+        out: &mut [f64],
+    ) -> Option<ChannelFit> {
+        let nmax = self.max_window();
+        let fixed_n = self.fixed.as_ref().map(|r| r.len());
+        // Candidates that fit in the segment.
+        let rungs = LADDER.iter().take_while(|&&n| n <= seg).count();
+        let mut cand = [Cand::default(); LADDER.len()];
+        let mut computed = 0;
+        let mut chosen: Option<usize> = None;
+        let need_ladder = fixed_n.is_none() || want_bias;
+        if need_ladder {
+            let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+            let mut open = fixed_n.is_none();
+            for m in 0..rungs {
+                let c = self.candidate(&t, &y, k, seg, dt, m, sigma)?;
+                cand[m] = c;
+                computed = m + 1;
+                if open {
+                    lo = lo.max(c.a - ICI_GAMMA * c.s);
+                    hi = hi.min(c.a + ICI_GAMMA * c.s);
+                    if lo > hi {
+                        open = false;
+                    } else {
+                        chosen = Some(m);
+                    }
+                }
+                // Two candidates past the choice serve the fourth-derivative pilot.
+                let pilot_from = if fixed_n.is_some() { 0 } else { chosen.unwrap_or(0) };
+                if !open && m >= pilot_from + 2 {
+                    break;
+                }
+            }
+        }
+        // The window used.
+        let (n, rung): (usize, Option<&Rung>) = match (fixed_n, chosen) {
+            (Some(n), _) => (n.min(seg), self.fixed.as_ref().filter(|_| n <= seg)),
+            (None, Some(m)) => (LADDER[m], Some(&self.ladder[m])),
+            // A segment shorter than the narrowest rung: fit all of it.
+            (None, None) => (seg, None),
+        };
+        let order = self.order();
+        if n < order + 1 {
+            return None;
+        }
+        let (start, i) = place(k, n, seg);
+        let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
+        let (c1, c2) = rest.split_at_mut(nmax);
+        let (bound, uneven) = match (dt, rung) {
+            (Some(dt), Some(r)) => {
+                let (u0, u1, u2) = r.table.rows(i);
+                let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
+                c0[..n].copy_from_slice(u0);
+                for j in 0..n {
+                    c1[j] = u1[j] * s1;
+                    c2[j] = u2[j] * s2;
+                }
+                let b = r.bound[i];
+                let p1 = (order + 1) as i32;
+                (
+                    [b[0] * dt.powi(p1), b[1] * dt.powi(p1 - 1), b[2] * dt.powi(p1 - 2)],
+                    false,
+                )
+            }
+            _ => {
+                let t0 = t(start + i);
+                for j in 0..n {
+                    self.tau[j] = t(start + j) - t0;
+                }
+                if !fit_coefficients(&self.tau[..n], order, &mut c0[..n], &mut c1[..n], &mut c2[..n]) {
+                    return None;
+                }
+                let tau = &self.tau[..n];
+                let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
+                ([b(&c0[..n]), b(&c1[..n]), b(&c2[..n])], true)
+            }
+        };
+        let mut bias = [0.0; 3];
+        if want_bias && order == LADDER_ORDER && computed >= 2 {
+            // Pilot pair: the chosen rung and two wider (or the narrowest three for a fixed window).
+            let a = if fixed_n.is_some() { 0 } else { chosen.unwrap_or(0) };
+            let b = (a + 2).min(computed - 1);
+            let (a, b) = if a == b { (b - 1, b) } else { (a, b) };
+            let (ca, cb) = (cand[a], cand[b]);
+            let db = ca.beta - cb.beta;
+            if db.abs() > 0.0 {
+                let m4 = ((ca.a - cb.a) / db).abs();
+                let sd = ca.s.hypot(cb.s) / db.abs();
+                let m4 = BIAS_SAFETY * (m4 - 2.0 * sd).max(0.0);
+                bias = bound.map(|f| f * m4);
+            }
+        }
+        Some(ChannelFit {
+            start,
+            len: n,
+            bias,
+            uneven,
+        })
+    }
+
+    /// Acceleration estimate of ladder rung `m` at row `k`, with its noise σ and β.
+    #[allow(clippy::too_many_arguments)]
+    fn candidate(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        m: usize,
+        sigma: f64,
+    ) -> Option<Cand> {
+        let r = &self.ladder[m];
+        let n = r.len();
+        let (start, i) = place(k, n, seg);
+        match dt {
+            Some(dt) => {
+                let (_, _, u2) = r.table.rows(i);
+                let s2 = 1.0 / (dt * dt);
+                let a: f64 = (0..n).map(|j| u2[j] * y(start + j)).sum::<f64>() * s2;
+                Some(Cand {
+                    a,
+                    s: sigma * r.norm2[i] * s2,
+                    beta: r.beta[i] * dt * dt,
+                })
+            }
+            None => {
+                let t0 = t(start + i);
+                for j in 0..n {
+                    self.tau[j] = t(start + j) - t0;
+                }
+                let nmax = self.tau.len();
+                let base = 3 * nmax * m;
+                let block = &mut self.scratch[base..base + 3 * n];
+                let (c0, rest) = block.split_at_mut(n);
+                let (c1, c2) = rest.split_at_mut(n);
+                if !fit_coefficients(&self.tau[..n], LADDER_ORDER, c0, c1, c2) {
+                    return None;
+                }
+                let a: f64 = (0..n).map(|j| c2[j] * y(start + j)).sum();
+                let norm = c2.iter().map(|c| c * c).sum::<f64>().sqrt();
+                let beta = (0..n).map(|j| c2[j] * self.tau[j].powi(4)).sum::<f64>() / 24.0;
+                Some(Cand {
+                    a,
+                    s: sigma * norm,
+                    beta,
+                })
+            }
+        }
+    }
+}
+
+/// White-noise 1σ of a sampled channel from its sixth differences (module doc);
+/// 0 for fewer than 7 samples.
+pub fn noise_from_residual(y: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = y.collect();
+    if v.len() < 7 {
+        return 0.0;
+    }
+    // Binomial weights of Δ⁶: 1, −6, 15, −20, 15, −6, 1.
+    const W: [f64; 7] = [1.0, -6.0, 15.0, -20.0, 15.0, -6.0, 1.0];
+    let mut d: Vec<f64> = v
+        .windows(7)
+        .map(|w| w.iter().zip(W).map(|(a, b)| a * b).sum::<f64>().abs())
+        .collect();
+    let mid = d.len() / 2;
+    let (_, med, _) = d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    1.4826 * *med / 924f64.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_estimate_recovers_white_noise_on_a_smooth_signal() {
+        // A deterministic pseudo-random sequence (LCG, Box–Muller) on a 1 Hz sine at 100 Hz.
+        let mut s: u64 = 12345;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let sigma = 1e-4;
+        let y = (0..4000).map(|k| {
+            let t = k as f64 * 0.01;
+            let n = (-2.0 * u().ln()).sqrt() * (2.0 * std::f64::consts::PI * u()).cos();
+            0.02 * (2.0 * std::f64::consts::PI * t).sin() + sigma * n
+        });
+        let est = noise_from_residual(y.collect::<Vec<_>>().into_iter());
+        assert!((est / sigma - 1.0).abs() < 0.05, "estimate {est}");
+        let clean = (0..4000).map(|k| 0.02 * (2.0 * std::f64::consts::PI * k as f64 * 0.01).sin());
+        assert!(noise_from_residual(clean) < 1e-8);
+    }
+
+    #[test]
+    fn without_noise_the_narrowest_window_wins_and_its_bias_bound_holds() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let w = 2.0 * std::f64::consts::PI;
+        let y = |j: usize| 0.02 * (w * j as f64 * dt).sin();
+        let t = |j: usize| j as f64 * dt;
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        for k in [2usize, 40, 97] {
+            let f = d.fit(t, y, k, 100, Some(dt), 0.0, true, &mut out).unwrap();
+            assert_eq!(f.len, 5);
+            let acc: f64 = (0..5).map(|j| out[2 * MAX_WINDOW + j] * y(f.start + j)).sum();
+            let truth = -0.02 * w * w * (w * k as f64 * dt).sin();
+            assert!((acc - truth).abs() <= f.bias[2], "k {k}: error {} bound {}", acc - truth, f.bias[2]);
+            assert!(f.bias[2] < 5.0 * (acc - truth).abs().max(1e-4), "bound not tight");
+        }
+    }
+
+    #[test]
+    fn with_noise_a_gentle_signal_takes_a_wide_window() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let y = |j: usize| 1.6 + 0.3 * (0.5 * j as f64 * dt).sin();
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        let f = d.fit(|j| j as f64 * dt, y, 200, 400, Some(dt), 1e-4, true, &mut out).unwrap();
+        assert_eq!(f.len, MAX_WINDOW);
+    }
+}
