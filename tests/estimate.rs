@@ -207,7 +207,7 @@ fn exact_derivatives_give_model_f_loads() {
     let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
     eprintln!("{sum}");
     let (h, rows) = read_output(&output);
-    assert_eq!(h, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"]);
+    assert_eq!(h, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]);
     assert_eq!(rows.len(), truth.len());
     let peak = truth.iter().flat_map(|x| x.loads).fold(0.0f64, |m, v| m.max(v.abs()));
     let mut worst = [0.0f64; 4];
@@ -230,7 +230,7 @@ fn exact_derivatives_give_model_f_loads() {
 
 // ------------------------------------------------------------------ done-when 2
 
-/// Positions only at 100 Hz, derivatives by the default filter (window 21, order 3).
+/// Positions only at 100 Hz, derivatives by the fixed window 21, order 3 (`--window 21 --order 3`).
 /// The bound is derived, not tuned: a cubic fit reproduces cubics, so the error
 /// of derivative d of channel c is at most max|y_c''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!
 /// (savgol::error_bound_factor), with max|y''''| = a_c ω_c⁴ for the sinusoids;
@@ -257,7 +257,7 @@ fn sampled_positions_at_100_hz() {
     }
     std::fs::write(&input, s).unwrap();
     let output = dir.path().join("loads.csv");
-    run_estimate(&est_args(&input, &output, &[])).unwrap();
+    run_estimate(&est_args(&input, &output, &["--window", "21", "--order", "3"])).unwrap();
     let (_, rows) = read_output(&output);
     let (win, order) = (21usize, 3usize);
     let h = win / 2;
@@ -554,7 +554,10 @@ fn weigh_coverage_200_cycles() {
 // ------------------------------------------------------------------ uncertainty
 
 /// The propagated 1σ agrees with the spread of the estimate over noise
-/// realisations (Monte Carlo), for filtered derivatives.
+/// realisations (Monte Carlo), for filtered derivatives. A fixed window
+/// (`--window 21 --order 3`): the propagation is linear in the samples only for a
+/// fixed filter; the data-chosen window's σ is checked by coverage instead
+/// (tests/estimate_hard.rs).
 #[test]
 fn propagated_sigma_matches_monte_carlo() {
     let rm = ReferenceModel::new(&spec()).unwrap();
@@ -592,11 +595,22 @@ fn propagated_sigma_matches_monte_carlo() {
         run_estimate(&est_args(
             &input,
             &output,
-            &["--phi-r", "3pi/2", "--sigma-length", "1e-4", "--sigma-force", "2000"],
+            &[
+                "--phi-r",
+                "3pi/2",
+                "--sigma-length",
+                "1e-4",
+                "--sigma-force",
+                "2000",
+                "--window",
+                "21",
+                "--order",
+                "3",
+            ],
         ))
         .unwrap();
         let (h, rows) = read_output(&output);
-        assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+        assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]);
         let r = &rows[k_mid];
         vals.push([1, 2, 3, 4].map(|i| r[i].parse::<f64>().unwrap()));
         if run == 0 {
@@ -665,7 +679,20 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
     run_estimate(&est_args(
         &input,
         &output,
-        &["--phi-r", "4pi/3", "--sigma-length", "1e-4", "--sigma-force", "100"],
+        &[
+            "--phi-r",
+            "4pi/3",
+            "--sigma-length",
+            "1e-4",
+            "--sigma-force",
+            "100",
+            "--sigma-sv",
+            "0",
+            "--window",
+            "21",
+            "--order",
+            "3",
+        ],
     ))
     .unwrap();
     let (_, rows) = read_output(&output);

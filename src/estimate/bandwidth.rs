@@ -14,9 +14,10 @@
 //!   β_m y'''' with β_m = Σ_j c_2,m[j] τ_j⁴ / 4!, so y'''' ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b).
 //!   Only its part above twice its own noise counts ("significant"), times a safety
 //!   factor for the maximum over the window.
-//! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
-//!   difference Δ⁶y, whose variance is C(12, 6) σ² = 924 σ²; a smooth motion adds
-//!   y⁽⁶⁾ dt⁶, negligible at 50–200 Hz. σ = 1.4826 · median|Δ⁶y| / √924.
+//! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the residual of
+//!   a cubic through seven samples, in actual time ([`noise_from_residual`]); for
+//!   uniform times that is the sixth difference Δ⁶y, of variance C(12, 6) σ² = 924 σ².
+//!   A smooth motion adds about y⁽⁶⁾ dt⁶, negligible at 50–200 Hz.
 
 use super::savgol::{fit_coefficients, UniformTable};
 
@@ -27,7 +28,7 @@ pub const MAX_WINDOW: usize = 51;
 /// Polynomial order of every ladder window.
 pub const LADDER_ORDER: usize = 3;
 /// Confidence-interval half-width of the ICI rule, in noise σ.
-pub const ICI_GAMMA: f64 = 2.0;
+pub const ICI_GAMMA: f64 = 3.0;
 /// Factor on the estimated |y''''| for its maximum over the window.
 pub const BIAS_SAFETY: f64 = 1.5;
 
@@ -312,22 +313,38 @@ impl Differentiator {
     }
 }
 
-/// White-noise 1σ of a sampled channel from its sixth differences (module doc);
-/// 0 for fewer than 7 samples.
-pub fn noise_from_residual(y: impl Iterator<Item = f64>) -> f64 {
-    let v: Vec<f64> = y.collect();
-    if v.len() < 7 {
+/// White-noise 1σ of a sampled channel from the residual of local cubic fits: for
+/// every seven consecutive samples, r = y_mid − ŷ_mid of the least-squares cubic in
+/// the actual times, whose variance under white noise is σ² Σ_j (δ_j,mid − c_0[j])²
+/// (Δ⁶ of the module doc for uniform times; valid for uneven times too). Robust:
+/// 1.4826 · median of the normalised |r|. 0 for fewer than 7 samples.
+pub fn noise_from_residual(t: &[f64], y: &[f64]) -> f64 {
+    let n = t.len().min(y.len());
+    if n < 7 {
         return 0.0;
     }
-    // Binomial weights of Δ⁶: 1, −6, 15, −20, 15, −6, 1.
-    const W: [f64; 7] = [1.0, -6.0, 15.0, -20.0, 15.0, -6.0, 1.0];
-    let mut d: Vec<f64> = v
-        .windows(7)
-        .map(|w| w.iter().zip(W).map(|(a, b)| a * b).sum::<f64>().abs())
-        .collect();
-    let mid = d.len() / 2;
-    let (_, med, _) = d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-    1.4826 * *med / 924f64.sqrt()
+    let (mut tau, mut c0, mut c1, mut c2) = ([0.0; 7], [0.0; 7], [0.0; 7], [0.0; 7]);
+    let mut z: Vec<f64> = Vec::with_capacity(n - 6);
+    for w in 0..n - 6 {
+        for j in 0..7 {
+            tau[j] = t[w + j] - t[w + 3];
+        }
+        if !fit_coefficients(&tau, LADDER_ORDER, &mut c0, &mut c1, &mut c2) {
+            continue;
+        }
+        let r = y[w + 3] - (0..7).map(|j| c0[j] * y[w + j]).sum::<f64>();
+        let g = (0..7)
+            .map(|j| (if j == 3 { 1.0 } else { 0.0 } - c0[j]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        z.push(r.abs() / g);
+    }
+    if z.is_empty() {
+        return 0.0;
+    }
+    let mid = z.len() / 2;
+    let (_, med, _) = z.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    1.4826 * *med
 }
 
 #[cfg(test)]
@@ -344,14 +361,15 @@ mod tests {
         };
         let sigma = 1e-4;
         let y = (0..4000).map(|k| {
-            let t = k as f64 * 0.01;
+            let t = k as f64 * 0.01 + 0.003 * (k as f64 * 1.7).sin();
             let n = (-2.0 * u().ln()).sqrt() * (2.0 * std::f64::consts::PI * u()).cos();
             0.02 * (2.0 * std::f64::consts::PI * t).sin() + sigma * n
         });
-        let est = noise_from_residual(y.collect::<Vec<_>>().into_iter());
+        let t: Vec<f64> = (0..4000).map(|k| k as f64 * 0.01 + 0.003 * (k as f64 * 1.7).sin()).collect();
+        let est = noise_from_residual(&t, &y.collect::<Vec<_>>());
         assert!((est / sigma - 1.0).abs() < 0.05, "estimate {est}");
-        let clean = (0..4000).map(|k| 0.02 * (2.0 * std::f64::consts::PI * k as f64 * 0.01).sin());
-        assert!(noise_from_residual(clean) < 1e-8);
+        let clean: Vec<f64> = t.iter().map(|t| 0.02 * (2.0 * std::f64::consts::PI * t).sin()).collect();
+        assert!(noise_from_residual(&t, &clean) < 1e-8);
     }
 
     #[test]

@@ -369,8 +369,9 @@ pub struct ReadStats {
     pub lines: u64,
     /// Lines rejected (only with --keep-going).
     pub rejected: u64,
-    /// Rows whose fit window was unevenly sampled (fit in actual times), segments,
-    /// the windows chosen and the noise used.
+    /// Rows whose fit window was unevenly sampled (fit in actual times).
+    pub uneven_windows: u64,
+    /// Segments, the windows chosen and the noise used.
     pub filter: FilterStats,
     /// Derivative channels estimated by the filter (names), and the rest given.
     pub filtered: Vec<&'static str>,
@@ -575,6 +576,7 @@ pub(crate) fn process(
     Ok(ReadStats {
         lines,
         rejected: rejects.map_or(0, |r| r.count),
+        uneven_windows: engine.stats.uneven_windows,
         filter: engine.stats.clone(),
         filtered,
         notes,

@@ -88,6 +88,8 @@ pub struct Evaluated<'a> {
     pub coeffs: [[&'a [f64]; 3]; 3],
     /// How the channels were differentiated, and the noise model.
     pub config: &'a FilterConfig,
+    /// The widest window any row may use (a window starts at most this − 1 rows before its row).
+    pub max_window: usize,
 }
 
 /// What the engine hands on, in input order (built on the stack, passed once).
@@ -214,6 +216,7 @@ impl<'v> Engine<'v> {
     /// Estimates the unstated noise from the rows of the first segment held so far.
     fn estimate_noise(&mut self) {
         let rows = &self.window;
+        let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
         let mut s = [0.0; 5];
         let mut est = [false; 5];
         for (i, v) in s.iter_mut().enumerate() {
@@ -221,11 +224,8 @@ impl<'v> Engine<'v> {
                 Some(x) => *v = x,
                 None => {
                     est[i] = true;
-                    *v = if i < 3 {
-                        noise_from_residual(rows.iter().map(|r| r.y[i]))
-                    } else {
-                        noise_from_residual(rows.iter().map(|r| r.f[i - 3]))
-                    };
+                    let y: Vec<f64> = rows.iter().map(|r| if i < 3 { r.y[i] } else { r.f[i - 3] }).collect();
+                    *v = noise_from_residual(&t, &y);
                 }
             }
         }
@@ -379,9 +379,6 @@ impl<'v> Engine<'v> {
                 break;
             };
             fits[c] = fit;
-            if fit.uneven {
-                self.stats.uneven_windows += 1;
-            }
             if cfg.bandwidth == Bandwidth::Auto {
                 if let Some(m) = LADDER.iter().position(|&n| n == fit.len) {
                     self.stats.window_counts[c][m] += 1;
@@ -416,6 +413,9 @@ impl<'v> Engine<'v> {
                 cov.bias[c] = fit.bias;
             }
         }
+        if fits.iter().any(|f| f.uneven) {
+            self.stats.uneven_windows += 1;
+        }
         cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
         let noise = cfg.noise.unwrap_or_default();
         cov.phi0 = noise.phi0 * noise.phi0;
@@ -449,6 +449,7 @@ impl<'v> Engine<'v> {
             windows,
             coeffs,
             config: &self.cfg,
+            max_window: nmax,
         };
         sink.item(Item::Good(ev))
     }

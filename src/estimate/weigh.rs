@@ -178,6 +178,9 @@ struct Pending {
     start: u64,
     len: usize,
     e: Vec<f64>,
+    /// The row's index, and how far before its row any window may start.
+    index: u64,
+    reach: u64,
     g_force: [f64; 2],
     g_phi0: f64,
 }
@@ -259,6 +262,8 @@ impl<'a> WeighSink<'a> {
             rate: e.motion.qd[1],
             start: e.index,
             len: 0,
+            index: e.index,
+            reach: e.max_window.saturating_sub(1) as u64,
             e: Vec::new(),
             g_force: [0.0; 2],
             g_phi0: 0.0,
@@ -321,7 +326,8 @@ impl<'a> WeighSink<'a> {
         let acc = &mut ph.acc;
         if acc.k == 0 {
             acc.t_lo = p.t;
-            acc.a_base = p.start;
+            // The lowest sample any row of the phase can reach (windows vary per row).
+            acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
             acc.a.clear();
         }
         acc.k += 1;
@@ -329,8 +335,11 @@ impl<'a> WeighSink<'a> {
         acc.sum_rate += p.rate;
         acc.t_hi = p.t;
         if !p.e.is_empty() {
-            // Flush raw samples no later row can reach (windows only move forward).
-            while acc.a_base < p.start {
+            // Flush raw samples no later row can reach: a later row's window starts at
+            // most `reach` samples before that row (and its own start may be earlier
+            // than this row's, since each row picks its windows).
+            let flush_to = p.start.min(p.index.saturating_sub(p.reach));
+            while acc.a_base < flush_to {
                 if let Some(a) = acc.a.pop_front() {
                     acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
                 }

@@ -1,0 +1,409 @@
+//! `linkgen estimate` with the default (data-chosen) differentiator on hard motions,
+//! against logs made by the independent reference simulator (src/reference): a 1–2 Hz
+//! ripple on each cylinder, a jerky start and stop, a reversal of the vehicle and a
+//! pass through the estimator's singular load direction; positions and pressures
+//! only, with and without 0.1 mm / 0.5 bar noise.
+//!
+//! The fast subset runs by default (default loader, 100 Hz; about 20 s in debug).
+//! `cargo test --test estimate_hard -- --ignored --nocapture` prints the full table
+//! (both linkages, 50/100/200 Hz; a few minutes in debug).
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use linkgen::estimate::{run_estimate, Areas, EstimateArgs, Summary};
+use linkgen::reference::{DriveSample, ReferenceModel};
+use linkgen::runtime::DriveMotion;
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+
+#[derive(Parser)]
+struct EstCli {
+    #[command(flatten)]
+    a: EstimateArgs,
+}
+
+fn spec_path(linkage: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("model/{linkage}.toml"))
+}
+
+/// The hard motions, each 6 s long.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Motion {
+    /// 2 cm at 1 Hz on both cylinders over a gentle sweep.
+    Ripple1Hz,
+    /// 1 cm at 2 Hz on both cylinders over a gentle sweep.
+    Ripple2Hz,
+    /// Lift and tilt move in 0.6 s (C3 smooth steps), hold, and move back.
+    JerkyStartStop,
+    /// The vehicle drives back and forth (s_v = 1.2 sin 1.6t), cylinders sweep.
+    VehicleReversal,
+    /// The boom line sweeps through the (reversed) load direction.
+    SingularPass,
+}
+
+const MOTIONS: [Motion; 5] = [
+    Motion::Ripple1Hz,
+    Motion::Ripple2Hz,
+    Motion::JerkyStartStop,
+    Motion::VehicleReversal,
+    Motion::SingularPass,
+];
+
+const DURATION: f64 = 6.0;
+
+/// y = a sin(ωt + φ) with its two derivatives.
+fn sine(a: f64, w: f64, ph: f64, t: f64) -> [f64; 3] {
+    let (s, c) = (w * t + ph).sin_cos();
+    [a * s, a * w * c, -a * w * w * s]
+}
+
+/// A C3 smooth step from 0 to `h` over [t0, t0 + d]: 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷.
+fn step(h: f64, t0: f64, d: f64, t: f64) -> [f64; 3] {
+    let u = ((t - t0) / d).clamp(0.0, 1.0);
+    if u <= 0.0 {
+        return [0.0; 3];
+    }
+    if u >= 1.0 {
+        return [h, 0.0, 0.0];
+    }
+    let p = 35.0 * u.powi(4) - 84.0 * u.powi(5) + 70.0 * u.powi(6) - 20.0 * u.powi(7);
+    let dp = 140.0 * u.powi(3) - 420.0 * u.powi(4) + 420.0 * u.powi(5) - 140.0 * u.powi(6);
+    let ddp = 420.0 * u.powi(2) - 1680.0 * u.powi(3) + 2100.0 * u.powi(4) - 840.0 * u.powi(5);
+    [h * p, h * dp / d, h * ddp / (d * d)]
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// The drive of `motion` inside the linkage's strokes.
+fn drive(motion: Motion, strokes: &[[f64; 2]; 2], t: f64) -> DriveSample {
+    let mid = [0.5 * (strokes[0][0] + strokes[0][1]), 0.5 * (strokes[1][0] + strokes[1][1])];
+    let amp = [0.25 * (strokes[0][1] - strokes[0][0]), 0.25 * (strokes[1][1] - strokes[1][0])];
+    let gentle_sv = add([0.3, 0.0, 0.0], sine(0.4, 0.7, 0.0, t));
+    let gentle = |i: usize, w: f64| add([mid[i], 0.0, 0.0], sine(amp[i], w, 0.0, t));
+    let (sv, lift, tilt) = match motion {
+        Motion::Ripple1Hz => (
+            gentle_sv,
+            add(gentle(0, 1.1), sine(0.02, 2.0 * PI, 0.0, t)),
+            add(gentle(1, 1.7), sine(0.02, 2.0 * PI, 1.0, t)),
+        ),
+        Motion::Ripple2Hz => (
+            gentle_sv,
+            add(gentle(0, 1.1), sine(0.01, 4.0 * PI, 0.0, t)),
+            add(gentle(1, 1.7), sine(0.01, 4.0 * PI, 1.0, t)),
+        ),
+        Motion::JerkyStartStop => {
+            let lift = add(
+                add([mid[0] - amp[0], 0.0, 0.0], step(2.0 * amp[0], 1.0, 0.6, t)),
+                step(-2.0 * amp[0], 3.5, 0.6, t),
+            );
+            let tilt = add(
+                add([mid[1] + amp[1], 0.0, 0.0], step(-2.0 * amp[1], 1.8, 0.5, t)),
+                step(2.0 * amp[1], 4.2, 0.5, t),
+            );
+            let sv = add(step(0.8, 0.5, 1.0, t), step(-0.8, 4.0, 1.0, t));
+            (sv, lift, tilt)
+        }
+        Motion::VehicleReversal => (sine(1.2, 1.6, 0.0, t), gentle(0, 1.1), gentle(1, 1.7)),
+        // The lift sweeps over its whole middle half, the tilt follows gently.
+        Motion::SingularPass => (gentle_sv, add([mid[0], 0.0, 0.0], sine(1.6 * amp[0], 0.9, -1.2, t)), gentle(1, 0.6)),
+    };
+    DriveSample {
+        q: [sv[0], lift[0], tilt[0]],
+        qd: [sv[1], lift[1], tilt[1]],
+        qdd: [sv[2], lift[2], tilt[2]],
+    }
+}
+
+/// The load direction φ_R of a log. For the singular pass: the boom line's direction
+/// (reversed) at the middle of the sweep, so that sin(φ_R − θ2) changes sign there.
+fn load_direction(linkage: &str, motion: Motion, strokes: &[[f64; 2]; 2]) -> f64 {
+    if motion != Motion::SingularPass {
+        return 4.0 * PI / 3.0;
+    }
+    let l = linkgen::generated::linkage(linkage).unwrap();
+    // The lift passes its mid-stroke at 0.9 t − 1.2 = 0, t ≈ 1.33 s.
+    let d = drive(motion, strokes, 1.2 / 0.9);
+    let j = l
+        .phi_k2(&DriveMotion {
+            q: Vector3::from(d.q),
+            qd: Vector3::from(d.qd),
+            qdd: Vector3::from(d.qdd),
+        })
+        .unwrap();
+    j.q[1] + PI
+}
+
+struct Log {
+    rows: Vec<Truth>,
+    phi_r: f64,
+}
+
+struct Truth {
+    t: f64,
+    q: [f64; 3],
+    f_cyl: [f64; 2],
+    /// F_vehicle, F_buck,x0, F_buck,y0.
+    loads: [f64; 3],
+}
+
+fn simulate(linkage: &str, motion: Motion, rate: f64) -> Log {
+    let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
+    let rm = ReferenceModel::new(&spec).unwrap();
+    let strokes = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
+    let phi_r = load_direction(linkage, motion, &strokes);
+    let u = Vector2::new(phi_r.cos(), phi_r.sin());
+    let n = (DURATION * rate).round() as usize;
+    let mut guess = None;
+    let rows = (0..n)
+        .map(|k| {
+            let t = k as f64 / rate;
+            let d = drive(motion, &strokes, t);
+            let force = (40e3 + 10e3 * (PI * t).sin()) * u;
+            let s = rm
+                .solve(t, &d, &rm.load_at("R", force).unwrap(), 0.0, guess.as_ref())
+                .unwrap();
+            guess = Some(s.config.clone());
+            Truth {
+                t,
+                q: d.q,
+                f_cyl: s.f_cyl,
+                loads: [s.f_vehicle, force.x, force.y],
+            }
+        })
+        .collect();
+    Log { rows, phi_r }
+}
+
+fn normal(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
+}
+
+/// Writes the log as a machine would: t, s_v, lengths and chamber pressures in bar
+/// (8 bar on the rod side), with white noise of `sigma_l` m and `sigma_bar` bar.
+fn write_log(path: &Path, log: &Log, areas: &Areas, sigma_l: f64, sigma_bar: f64, seed: u64) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
+    for x in &log.rows {
+        let mut cells = vec![
+            x.t,
+            x.q[0],
+            x.q[1] + sigma_l * normal(&mut rng),
+            x.q[2] + sigma_l * normal(&mut rng),
+        ];
+        for (k, f) in x.f_cyl.iter().enumerate() {
+            let p_rod = 8e5;
+            let p_head = (f + p_rod * areas.a[k][1]) / areas.a[k][0];
+            cells.push(p_head / 1e5 + sigma_bar * normal(&mut rng));
+            cells.push(p_rod / 1e5 + sigma_bar * normal(&mut rng));
+        }
+        let line: Vec<String> = cells.iter().map(|x| x.to_string()).collect();
+        writeln!(s, "{}", line.join(",")).unwrap();
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+/// The figures of one log, over its `ok` rows (errors relative to the log's peak).
+#[derive(Debug, Clone, Default)]
+struct Figures {
+    rows: usize,
+    ok: usize,
+    flagged: usize,
+    buck_max: f64,
+    buck_p95: f64,
+    veh_max: f64,
+    veh_p95: f64,
+    /// Worst per-component share of ok rows with |error| ≤ 2σ (F_vehicle, F_buck,x0, F_buck,y0).
+    coverage: f64,
+    /// ok rows with an F_buck or F_vehicle error above 5 % of its peak.
+    over_5pct: usize,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
+}
+
+fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summary) {
+    let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("log.csv");
+    let output = dir.path().join("loads.csv");
+    let (sl, sb) = if noisy { (1e-4, 0.5) } else { (0.0, 0.0) };
+    write_log(&input, log, &areas, sl, sb, 2023);
+    let phi_r = format!("{}", log.phi_r);
+    let mut v: Vec<String> = ["x", "--spec"].map(String::from).to_vec();
+    v.push(spec_path(linkage).display().to_string());
+    v.extend(["--input".into(), input.display().to_string()]);
+    v.extend(["--output".into(), output.display().to_string()]);
+    v.extend(["--bar".into(), "--phi-r".into(), phi_r]);
+    if noisy {
+        v.extend(["--sigma-length", "1e-4", "--sigma-pressure", "0.5"].map(String::from));
+    } else {
+        v.push("--sd".into());
+    }
+    v.extend(extra.iter().map(|s| s.to_string()));
+    let sum = run_estimate(&EstCli::parse_from(v).a).unwrap();
+    let mut r = csv::Reader::from_path(&output).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(h[6..10], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+    let peak_b = log.rows.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let peak_v = log.rows.iter().map(|x| x.loads[0].abs()).fold(0.0, f64::max);
+    let mut fig = Figures::default();
+    let (mut eb, mut ev) = (Vec::new(), Vec::new());
+    let mut inside = [0usize; 3];
+    for (rec, x) in r.records().zip(&log.rows) {
+        let rec = rec.unwrap();
+        fig.rows += 1;
+        match &rec[5] {
+            "ok" => {}
+            "ill_conditioned" => {
+                fig.flagged += 1;
+                continue;
+            }
+            other => panic!("t = {}: unexpected status {other}", x.t),
+        }
+        fig.ok += 1;
+        let val = |i: usize| rec[i].parse::<f64>().unwrap();
+        let err = [val(1) - x.loads[0], val(2) - x.loads[1], val(3) - x.loads[2]];
+        let b = err[1].hypot(err[2]) / peak_b;
+        let vv = err[0].abs() / peak_v;
+        if b > 0.05 || vv > 0.05 {
+            fig.over_5pct += 1;
+        }
+        eb.push(b);
+        ev.push(vv);
+        for i in 0..3 {
+            if err[i].abs() <= 2.0 * val(6 + i) {
+                inside[i] += 1;
+            }
+        }
+    }
+    assert_eq!(fig.rows, log.rows.len());
+    fig.buck_max = eb.iter().cloned().fold(0.0, f64::max);
+    fig.veh_max = ev.iter().cloned().fold(0.0, f64::max);
+    fig.buck_p95 = percentile(&mut eb, 0.95);
+    fig.veh_p95 = percentile(&mut ev, 0.95);
+    fig.coverage = inside.iter().map(|&k| k as f64 / fig.ok.max(1) as f64).fold(1.0, f64::min);
+    (fig, sum)
+}
+
+fn header() -> String {
+    "| linkage | motion | Hz | noise | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage |\n\
+     |---|---|---:|---|---:|---:|---:|---:|---:|---:|"
+        .into()
+}
+
+fn line(linkage: &str, motion: Motion, rate: f64, noisy: bool, f: &Figures) -> String {
+    format!(
+        "| {linkage} | {motion:?} | {rate} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % |",
+        if noisy { "0.1 mm, 0.5 bar" } else { "none" },
+        f.buck_max,
+        f.buck_p95,
+        f.veh_max,
+        f.veh_p95,
+        100.0 * f.flagged as f64 / f.rows as f64,
+        100.0 * f.coverage
+    )
+}
+
+/// The issue's targets at 100 Hz on the default loader, Model F, default settings.
+#[test]
+fn defaults_meet_the_targets_on_the_1_hz_ripple() {
+    let log = simulate("reverse_six_bar", Motion::Ripple1Hz, 100.0);
+    let mut table = vec![header()];
+    for noisy in [false, true] {
+        let (f, sum) = run("reverse_six_bar", &log, noisy, &[]);
+        eprintln!("{sum}");
+        table.push(line("reverse_six_bar", Motion::Ripple1Hz, 100.0, noisy, &f));
+        assert_eq!(f.over_5pct, 0, "a row with error > 5 % of peak is ok");
+        assert!(f.coverage >= 0.95, "σ coverage {:.3}", f.coverage);
+        if !noisy {
+            assert!(f.buck_max <= 2e-3, "F_buck max error / peak {:.2e}", f.buck_max);
+            assert!(f.buck_p95 <= 5e-4, "F_buck p95 error / peak {:.2e}", f.buck_p95);
+            assert_eq!(f.flagged, 0, "nothing to flag on this motion");
+        }
+    }
+    eprintln!("{}", table.join("\n"));
+}
+
+/// Near the singular load direction rows are flagged, with their values written, and
+/// no ok row is off by more than 5 % of peak; the conditioning figure is 1/|sin(φ_R − θ2)|.
+#[test]
+fn the_singular_pass_is_flagged() {
+    let log = simulate("reverse_six_bar", Motion::SingularPass, 100.0);
+    let mut table = vec![header()];
+    for noisy in [false, true] {
+        let (f, sum) = run("reverse_six_bar", &log, noisy, &[]);
+        eprintln!("{sum}");
+        table.push(line("reverse_six_bar", Motion::SingularPass, 100.0, noisy, &f));
+        assert!(f.flagged > 0, "the pass through the singular direction is flagged");
+        assert!(sum.ill_conditioned.spans.len() >= 1);
+        assert_eq!(f.over_5pct, 0, "a row with error > 5 % of peak is ok");
+        assert!(f.coverage >= 0.95, "σ coverage {:.3}", f.coverage);
+    }
+    eprintln!("{}", table.join("\n"));
+}
+
+/// The conditioning figure, computed from two Phi_d2 evaluations, equals the
+/// paper's 1/|sin(φ_R − θ2)| (Eq. 40) for every variant of both shipped linkages.
+#[test]
+fn conditioning_figure_is_one_over_sin_of_eq_40() {
+    for name in ["reverse_six_bar", "tp_linkage"] {
+        let spec = linkgen::spec::Spec::from_path(&spec_path(name)).unwrap();
+        let strokes = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
+        let l = linkgen::generated::linkage(name).unwrap();
+        for v in l.variants() {
+            for (k, phi_r) in [0.3, 2.0, 4.0, 5.5].iter().enumerate() {
+                let d = drive(Motion::Ripple1Hz, &strokes, 0.7 * k as f64);
+                let m = DriveMotion {
+                    q: Vector3::from(d.q),
+                    qd: Vector3::from(d.qd),
+                    qdd: Vector3::from(d.qdd),
+                };
+                let f = Vector2::new(1.5e5, 3e4);
+                let e = v.phi_d2(&m, &f, *phi_r, 0.02).unwrap();
+                let kappa = linkgen::estimate::eval::conditioning(*v, &m, &f, *phi_r, 0.02, &e);
+                let theta2 = l.phi_k2(&m).unwrap().q[1];
+                let expect = 1.0 / (phi_r - theta2).sin().abs();
+                assert!(
+                    (kappa / expect - 1.0).abs() < 1e-9,
+                    "{name}/{}: κ {kappa} vs 1/|sin(φ_R − θ2)| {expect}",
+                    v.name()
+                );
+            }
+        }
+    }
+}
+
+/// The full table: both linkages, every motion, 50/100/200 Hz, with and without noise.
+#[test]
+#[ignore]
+fn hard_motion_table() {
+    let mut table = vec![header()];
+    let mut worst_ok = 0usize;
+    for linkage in ["reverse_six_bar", "tp_linkage"] {
+        for motion in MOTIONS {
+            for rate in [50.0, 100.0, 200.0] {
+                let log = simulate(linkage, motion, rate);
+                for noisy in [false, true] {
+                    let (f, _) = run(linkage, &log, noisy, &[]);
+                    worst_ok += f.over_5pct;
+                    table.push(line(linkage, motion, rate, noisy, &f));
+                    eprintln!("{}", table.last().unwrap());
+                }
+            }
+        }
+    }
+    println!("{}", table.join("\n"));
+    assert_eq!(worst_ok, 0, "rows with error > 5 % of peak marked ok");
+}
