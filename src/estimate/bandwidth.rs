@@ -14,10 +14,10 @@
 //!   β_m y'''' with β_m = Σ_j c_2,m[j] τ_j⁴ / 4!, so y'''' ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b).
 //!   Only its part above twice its own noise counts ("significant"), times a safety
 //!   factor for the maximum over the window.
-//! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the residual of
-//!   a cubic through seven samples, in actual time ([`noise_from_residual`]); for
-//!   uniform times that is the sixth difference Δ⁶y, of variance C(12, 6) σ² = 924 σ².
-//!   A smooth motion adds about y⁽⁶⁾ dt⁶, negligible at 50–200 Hz.
+//! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
+//!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
+//!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
+//!   adds y⁽⁶⁾ dt⁶, negligible at 50–200 Hz (1e-9 m for a 2 cm, 1 Hz ripple at 100 Hz).
 
 use super::savgol::{fit_coefficients, UniformTable};
 
@@ -313,31 +313,32 @@ impl Differentiator {
     }
 }
 
-/// White-noise 1σ of a sampled channel from the residual of local cubic fits: for
-/// every seven consecutive samples, r = y_mid − ŷ_mid of the least-squares cubic in
-/// the actual times, whose variance under white noise is σ² Σ_j (δ_j,mid − c_0[j])²
-/// (Δ⁶ of the module doc for uniform times; valid for uneven times too). Robust:
-/// 1.4826 · median of the normalised |r|. 0 for fewer than 7 samples.
+/// White-noise 1σ of a sampled channel from its sixth divided differences: for every
+/// seven consecutive samples, D = Σ_j w_j y_j with w_j = 1/Π_{i≠j}(t_j − t_i) (any
+/// spacing), whose variance under white noise is σ² Σ_j w_j² and whose smooth part is
+/// y⁽⁶⁾/720 (Δ⁶y/dt⁶ for uniform times). Robust: 1.4826 · median of |D|/√Σw².
+/// 0 for fewer than 7 samples.
 pub fn noise_from_residual(t: &[f64], y: &[f64]) -> f64 {
     let n = t.len().min(y.len());
     if n < 7 {
         return 0.0;
     }
-    let (mut tau, mut c0, mut c1, mut c2) = ([0.0; 7], [0.0; 7], [0.0; 7], [0.0; 7]);
     let mut z: Vec<f64> = Vec::with_capacity(n - 6);
-    for w in 0..n - 6 {
-        for j in 0..7 {
-            tau[j] = t[w + j] - t[w + 3];
-        }
-        if !fit_coefficients(&tau, LADDER_ORDER, &mut c0, &mut c1, &mut c2) {
+    for k in 0..n - 6 {
+        // Times relative to the window's middle, scaled by its span, for conditioning.
+        let span = t[k + 6] - t[k];
+        if !(span > 0.0) {
             continue;
         }
-        let r = y[w + 3] - (0..7).map(|j| c0[j] * y[w + j]).sum::<f64>();
-        let g = (0..7)
-            .map(|j| (if j == 3 { 1.0 } else { 0.0 } - c0[j]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        z.push(r.abs() / g);
+        let u = |j: usize| (t[k + j] - t[k + 3]) / span;
+        let w: [f64; 7] = std::array::from_fn(|j| {
+            1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>()
+        });
+        let d: f64 = (0..7).map(|j| w[j] * y[k + j]).sum();
+        let g = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if g.is_finite() && g > 0.0 {
+            z.push(d.abs() / g);
+        }
     }
     if z.is_empty() {
         return 0.0;
