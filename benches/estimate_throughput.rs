@@ -93,7 +93,16 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(ROWS as u64));
     g.bench_function("csv_read_and_parse_only", |b| b.iter(|| read_only(&plain)));
     g.bench_function("model_f/savgol_21", |b| {
+        let a = args(&plain, &out, &["--window", "21", "--order", "3"]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    // The default: windows chosen per channel and row, the conditioning figure per row.
+    g.bench_function("model_f/auto", |b| {
         let a = args(&plain, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    g.bench_function("model_f/auto/with_sigma", |b| {
+        let a = args(&plain, &out, &["--sigma-length", "1e-4", "--sigma-force", "2000"]);
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_f/logged_derivatives", |b| {
@@ -101,11 +110,15 @@ fn bench(c: &mut Criterion) {
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_f/savgol_21/with_sigma", |b| {
-        let a = args(&plain, &out, &["--sigma-length", "1e-4", "--sigma-force", "2000"]);
+        let a = args(
+            &plain,
+            &out,
+            &["--sigma-length", "1e-4", "--sigma-force", "2000", "--window", "21", "--order", "3"],
+        );
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_1/savgol_21", |b| {
-        let a = args(&plain, &out, &["--variant", "model_1"]);
+        let a = args(&plain, &out, &["--variant", "model_1", "--window", "21", "--order", "3"]);
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.finish();

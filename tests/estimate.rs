@@ -993,3 +993,60 @@ fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
     );
     assert!(!out.exists(), "no output is written");
 }
+
+/// The fixed-lag form of the data-chosen window: the same numbers as the offline
+/// command (which picks the same windows on this noise-free log), with a delay of 25
+/// samples, and no allocation per sample.
+#[test]
+fn streaming_auto_matches_offline_and_does_not_allocate() {
+    let (truth, _) = streaming_log();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("s.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in &truth {
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("o.csv");
+    run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
+    let (_, rows) = read_output(&output);
+    let strokes = Strokes::from_spec(&spec()).unwrap();
+    let mut est = StreamingEstimator::<51>::new_auto(
+        model_f(),
+        strokes,
+        StreamingConfig {
+            order: 3,
+            delay: 25,
+            noise: None,
+        },
+    )
+    .unwrap();
+    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
+    let mut outs = Vec::with_capacity(samples.len());
+    let before = ALLOCS.with(|c| c.get());
+    for s in &samples {
+        outs.push(est.push(s));
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    assert!(outs[..50].iter().all(|o| o.is_none()), "warmup");
+    let mut worst: f64 = 0.0;
+    for (k, o) in outs.iter().enumerate().skip(50) {
+        let o = o.unwrap();
+        assert_eq!(o.t, truth[k - 25].t, "delay of 25 samples");
+        assert_eq!(o.status, Status::Ok);
+        let e = o.estimate.unwrap();
+        let got = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+        for i in 0..4 {
+            let off: f64 = rows[k - 25][1 + i].parse().unwrap();
+            assert!((got[i] - off).abs() <= 1e-9 * off.abs().max(1.0), "k {k} out {i}");
+        }
+        let x = &truth[k - 25];
+        worst = worst.max((e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]));
+    }
+    eprintln!("fixed-lag auto window (ring 51, delay 25): worst |F_buck error| {worst:.3} N of ~40 kN");
+}

@@ -287,8 +287,11 @@ fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summa
         }
         eb.push(b);
         ev.push(vv);
+        // The reference simulator's own precision (1e-9 of peak, well above its measured
+        // 5e-14) counts as covered: a noise-free row at rest has σ = 0.
+        let truth_tol = [1e-9 * peak_v, 1e-9 * peak_b, 1e-9 * peak_b];
         for i in 0..3 {
-            if err[i].abs() <= 2.0 * val(6 + i) {
+            if err[i].abs() <= 2.0 * val(6 + i) + truth_tol[i] {
                 inside[i] += 1;
             }
             zsq[i] += (err[i] / val(6 + i)).powi(2);
@@ -316,6 +319,13 @@ fn header() -> String {
 }
 
 fn line(linkage: &str, motion: Motion, rate: f64, noisy: bool, f: &Figures) -> String {
+    if f.ok == 0 {
+        return format!(
+            "| {linkage} | {motion:?} | {rate} | {} | – | – | – | – | {:.1} % | – | 0 |",
+            if noisy { "0.1 mm, 0.5 bar" } else { "none" },
+            100.0 * f.flagged as f64 / f.rows as f64
+        );
+    }
     format!(
         "| {linkage} | {motion:?} | {rate} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % | {} |",
         if noisy { "0.1 mm, 0.5 bar" } else { "none" },
@@ -414,7 +424,9 @@ fn conditioning_figure_is_one_over_sin_of_eq_40() {
     }
 }
 
-/// The full table: both linkages, every motion, 50/100/200 Hz, with and without noise.
+/// The full table: both linkages, every motion, 50/100/200 Hz, with and without
+/// noise, with the σ limit [`SD_LIMIT`] (asserted: no ok row off by > 5 % of peak)
+/// and with the defaults alone (printed).
 #[test]
 #[ignore]
 fn hard_motion_table() {
@@ -426,18 +438,18 @@ fn hard_motion_table() {
             for rate in [50.0, 100.0, 200.0] {
                 let log = simulate(linkage, motion, rate);
                 for noisy in [false, true] {
-                    let (f, _) = run(linkage, &log, noisy, if noisy { &SD_LIMIT } else { &[] });
+                    let (f, _) = run(linkage, &log, noisy, &SD_LIMIT);
                     worst_ok += f.over_5pct;
                     table.push(line(linkage, motion, rate, noisy, &f));
                     eprintln!("{}", table.last().unwrap());
+                    // The same log with the defaults alone (no σ limit).
+                    let (f, _) = run(linkage, &log, noisy, &[]);
+                    defaults_only.push(line(linkage, motion, rate, noisy, &f));
                 }
-                // The same noisy log with the defaults alone (no σ limit).
-                let (f, _) = run(linkage, &log, true, &[]);
-                defaults_only.push(line(linkage, motion, rate, true, &f));
             }
         }
     }
     println!("{}", table.join("\n"));
-    println!("\nNoisy logs without --max-sd-buck:\n{}", defaults_only.join("\n"));
+    println!("\nWithout --max-sd-buck:\n{}", defaults_only.join("\n"));
     assert_eq!(worst_ok, 0, "rows with error > 5 % of peak marked ok");
 }

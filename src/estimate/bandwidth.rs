@@ -12,8 +12,9 @@
 //!   |ŷ^(d) − y^(d)| ≤ max|y''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!. The fourth derivative is
 //!   estimated from two ladder windows at the same row: to leading order ŷ''_m − y'' =
 //!   β_m y'''' with β_m = Σ_j c_2,m[j] τ_j⁴ / 4!, so y'''' ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b).
-//!   Only its part above twice its own noise counts ("significant"), times a safety
-//!   factor for the maximum over the window.
+//!   Only its part above one σ of its own noise counts ("significant"); the largest
+//!   of the estimates at the window's centre and ends, times a safety factor, bounds
+//!   the maximum over the window.
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
 //!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
 //!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
@@ -109,7 +110,7 @@ pub struct Differentiator {
 }
 
 /// Results per candidate: acceleration estimate, its noise σ, and β.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 struct Cand {
     a: f64,
     s: f64,
@@ -168,17 +169,12 @@ impl Differentiator {
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
         // Candidates that fit in the segment.
         let rungs = LADDER.iter().take_while(|&&n| n <= seg).count();
-        let mut cand = [Cand::default(); LADDER.len()];
-        let mut computed = 0;
         let mut chosen: Option<usize> = None;
-        let need_ladder = fixed_n.is_none() || want_bias;
-        if need_ladder {
+        if fixed_n.is_none() {
             let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-            let mut open = fixed_n.is_none();
+            let mut open = true;
             for m in 0..rungs {
                 let c = self.candidate(&t, &y, k, seg, dt, m, sigma)?;
-                cand[m] = c;
-                computed = m + 1;
                 if open {
                     lo = lo.max(c.a - ICI_GAMMA * c.s);
                     hi = hi.min(c.a + ICI_GAMMA * c.s);
@@ -188,9 +184,7 @@ impl Differentiator {
                         chosen = Some(m);
                     }
                 }
-                // Two candidates past the choice serve the fourth-derivative pilot.
-                let pilot_from = if fixed_n.is_some() { 0 } else { chosen.unwrap_or(0) };
-                if !open && m >= pilot_from + 2 {
+                if !open {
                     break;
                 }
             }
@@ -239,19 +233,21 @@ impl Differentiator {
             }
         };
         let mut bias = [0.0; 3];
-        if want_bias && order == LADDER_ORDER && computed >= 2 {
-            // Pilot pair: the chosen rung and two wider (or the narrowest three for a fixed window).
-            let a = if fixed_n.is_some() { 0 } else { chosen.unwrap_or(0) };
-            let b = (a + 2).min(computed - 1);
-            let (a, b) = if a == b { (b - 1, b) } else { (a, b) };
-            let (ca, cb) = (cand[a], cand[b]);
-            let db = ca.beta - cb.beta;
-            if db.abs() > 0.0 {
-                let m4 = ((ca.a - cb.a) / db).abs();
-                let sd = ca.s.hypot(cb.s) / db.abs();
-                let m4 = BIAS_SAFETY * (m4 - 2.0 * sd).max(0.0);
-                bias = bound.map(|f| f * m4);
+        if want_bias && order == LADDER_ORDER && rungs >= 2 {
+            // Pilot pair: the chosen rung and the next wider one; for a fixed window the
+            // two ladder rungs around it.
+            let a = match fixed_n {
+                Some(nf) => LADDER.iter().take(rungs).rposition(|&w| w <= nf).unwrap_or(0),
+                None => chosen.unwrap_or(0),
+            };
+            let (a, b) = if a + 1 < rungs { (a, a + 1) } else { (a - 1, a) };
+            // The largest estimate over the window's extent (y'''' may jump inside it).
+            let h = n / 2;
+            let mut m4 = 0.0f64;
+            for j in [k.saturating_sub(h), k, (k + h).min(seg - 1)] {
+                m4 = m4.max(self.pilot(&t, &y, j, seg, dt, sigma, a, b)?);
             }
+            bias = bound.map(|f| f * BIAS_SAFETY * m4);
         }
         Some(ChannelFit {
             start,
@@ -259,6 +255,31 @@ impl Differentiator {
             bias,
             uneven,
         })
+    }
+
+    /// The fourth derivative's significant part at row `j` from rungs `a` and `b`:
+    /// |ŷ''_a − ŷ''_b| / |β_a − β_b| less one σ of that estimate (not below 0).
+    #[allow(clippy::too_many_arguments)]
+    fn pilot(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        j: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+        a: usize,
+        b: usize,
+    ) -> Option<f64> {
+        let ca = self.candidate(t, y, j, seg, dt, a, sigma)?;
+        let cb = self.candidate(t, y, j, seg, dt, b, sigma)?;
+        let db = (ca.beta - cb.beta).abs();
+        if !(db > 0.0) {
+            return Some(0.0);
+        }
+        let m4 = (ca.a - cb.a).abs() / db;
+        let sd = ca.s.hypot(cb.s) / db;
+        Some((m4 - sd).max(0.0))
     }
 
     /// Acceleration estimate of ladder rung `m` at row `k`, with its noise σ and β.
