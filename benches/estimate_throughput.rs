@@ -113,12 +113,25 @@ fn bench(c: &mut Criterion) {
         let a = args(
             &plain,
             &out,
-            &["--sigma-length", "1e-4", "--sigma-force", "2000", "--window", "21", "--order", "3"],
+            &[
+                "--sigma-length",
+                "1e-4",
+                "--sigma-force",
+                "2000",
+                "--window",
+                "21",
+                "--order",
+                "3",
+            ],
         );
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_1/savgol_21", |b| {
-        let a = args(&plain, &out, &["--variant", "model_1", "--window", "21", "--order", "3"]);
+        let a = args(
+            &plain,
+            &out,
+            &["--variant", "model_1", "--window", "21", "--order", "3"],
+        );
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.finish();

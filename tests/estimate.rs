@@ -207,7 +207,10 @@ fn exact_derivatives_give_model_f_loads() {
     let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
     eprintln!("{sum}");
     let (h, rows) = read_output(&output);
-    assert_eq!(h, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]);
+    assert_eq!(
+        h,
+        ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]
+    );
     assert_eq!(rows.len(), truth.len());
     let peak = truth.iter().flat_map(|x| x.loads).fold(0.0f64, |m, v| m.max(v.abs()));
     let mut worst = [0.0f64; 4];
@@ -610,7 +613,10 @@ fn propagated_sigma_matches_monte_carlo() {
         ))
         .unwrap();
         let (h, rows) = read_output(&output);
-        assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]);
+        assert_eq!(
+            &h[6..],
+            ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]
+        );
         let r = &rows[k_mid];
         vals.push([1, 2, 3, 4].map(|i| r[i].parse::<f64>().unwrap()));
         if run == 0 {

@@ -81,8 +81,14 @@ fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 /// The drive of `motion` inside the linkage's strokes.
 fn drive(motion: Motion, strokes: &[[f64; 2]; 2], t: f64) -> DriveSample {
-    let mid = [0.5 * (strokes[0][0] + strokes[0][1]), 0.5 * (strokes[1][0] + strokes[1][1])];
-    let amp = [0.25 * (strokes[0][1] - strokes[0][0]), 0.25 * (strokes[1][1] - strokes[1][0])];
+    let mid = [
+        0.5 * (strokes[0][0] + strokes[0][1]),
+        0.5 * (strokes[1][0] + strokes[1][1]),
+    ];
+    let amp = [
+        0.25 * (strokes[0][1] - strokes[0][0]),
+        0.25 * (strokes[1][1] - strokes[1][0]),
+    ];
     let gentle_sv = add([0.3, 0.0, 0.0], sine(0.4, 0.7, 0.0, t));
     let gentle = |i: usize, w: f64| add([mid[i], 0.0, 0.0], sine(amp[i], w, 0.0, t));
     let (sv, lift, tilt) = match motion {
@@ -110,7 +116,11 @@ fn drive(motion: Motion, strokes: &[[f64; 2]; 2], t: f64) -> DriveSample {
         }
         Motion::VehicleReversal => (sine(1.2, 1.6, 0.0, t), gentle(0, 1.1), gentle(1, 1.7)),
         // The lift sweeps over its whole middle half, the tilt follows gently.
-        Motion::SingularPass => (gentle_sv, add([mid[0], 0.0, 0.0], sine(1.6 * amp[0], 0.9, -1.2, t)), gentle(1, 0.6)),
+        Motion::SingularPass => (
+            gentle_sv,
+            add([mid[0], 0.0, 0.0], sine(1.6 * amp[0], 0.9, -1.2, t)),
+            gentle(1, 0.6),
+        ),
     };
     DriveSample {
         q: [sv[0], lift[0], tilt[0]],
@@ -260,7 +270,11 @@ fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summa
     let mut r = csv::Reader::from_path(&output).unwrap();
     let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
     assert_eq!(h[6..10], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
-    let peak_b = log.rows.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let peak_b = log
+        .rows
+        .iter()
+        .map(|x| x.loads[1].hypot(x.loads[2]))
+        .fold(0.0, f64::max);
     let peak_v = log.rows.iter().map(|x| x.loads[0].abs()).fold(0.0, f64::max);
     let mut fig = Figures::default();
     let (mut eb, mut ev) = (Vec::new(), Vec::new());
@@ -304,7 +318,10 @@ fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summa
     fig.veh_p95 = percentile(&mut ev, 0.95);
     fig.inside = inside;
     fig.z_rms = zsq.map(|z| (z / fig.ok.max(1) as f64).sqrt());
-    fig.coverage = inside.iter().map(|&k| k as f64 / fig.ok.max(1) as f64).fold(1.0, f64::min);
+    fig.coverage = inside
+        .iter()
+        .map(|&k| k as f64 / fig.ok.max(1) as f64)
+        .fold(1.0, f64::min);
     (fig, sum)
 }
 
@@ -346,7 +363,8 @@ fn three_runs(motion: Motion) -> [Figures; 3] {
     let figs = [(false, &[][..]), (true, &[][..]), (true, &SD_LIMIT[..])].map(|(noisy, extra)| {
         let (f, sum) = run("reverse_six_bar", &log, noisy, extra);
         eprintln!("{sum}");
-        table.push(line("reverse_six_bar", motion, 100.0, noisy, &f) + if extra.is_empty() { "" } else { " (σ limit)" });
+        table
+            .push(line("reverse_six_bar", motion, 100.0, noisy, &f) + if extra.is_empty() { "" } else { " (σ limit)" });
         f
     });
     eprintln!("{}", table.join("\n"));
@@ -375,8 +393,16 @@ fn pooled_coverage(figs: &[&Figures]) -> f64 {
 fn hard_motions_at_100_hz() {
     let [r_clean, r_noisy, r_limited] = three_runs(Motion::Ripple1Hz);
     let [s_clean, s_noisy, s_limited] = three_runs(Motion::SingularPass);
-    assert!(r_clean.buck_max <= 2e-3, "F_buck max error / peak {:.2e}", r_clean.buck_max);
-    assert!(r_clean.buck_p95 <= 1e-3, "F_buck p95 error / peak {:.2e}", r_clean.buck_p95);
+    assert!(
+        r_clean.buck_max <= 2e-3,
+        "F_buck max error / peak {:.2e}",
+        r_clean.buck_max
+    );
+    assert!(
+        r_clean.buck_p95 <= 1e-3,
+        "F_buck p95 error / peak {:.2e}",
+        r_clean.buck_p95
+    );
     assert_eq!(r_clean.flagged + r_noisy.flagged, 0, "nothing to flag on the ripple");
     for f in [&s_clean, &s_noisy, &s_limited] {
         assert!(f.flagged > 0, "the pass through the singular direction is flagged");

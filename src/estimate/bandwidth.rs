@@ -77,6 +77,16 @@ impl Rung {
     }
 }
 
+/// N, Σ j² and Σ j⁴ over j = −h…h.
+#[inline]
+fn power_sums(h: usize) -> (f64, f64, f64) {
+    let hf = h as f64;
+    let n = 2.0 * hf + 1.0;
+    let p2 = hf * (hf + 1.0) * n / 3.0;
+    let p4 = hf * (hf + 1.0) * n * (3.0 * hf * hf + 3.0 * hf - 1.0) / 15.0;
+    (n, p2, p4)
+}
+
 /// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
 /// shifted inward at the segment's ends. Returns (start, position of k).
 #[inline]
@@ -120,7 +130,10 @@ struct Cand {
 impl Differentiator {
     /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
     pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
-        let ladder = LADDER.iter().map(|&n| Rung::new(n, LADDER_ORDER)).collect::<Option<Vec<_>>>()?;
+        let ladder = LADDER
+            .iter()
+            .map(|&n| Rung::new(n, LADDER_ORDER))
+            .collect::<Option<Vec<_>>>()?;
         let fixed = match fixed {
             Some((n, p)) => Some(Rung::new(n, p)?),
             None => None,
@@ -132,6 +145,72 @@ impl Differentiator {
             tau: vec![0.0; nmax],
             scratch: vec![0.0; 3 * nmax * (LADDER.len() + 1)],
         })
+    }
+
+    /// The ladder's choice and the derivatives of row `k` from the window moments,
+    /// without coefficients: for the data-chosen window at an interior row of a
+    /// uniformly sampled segment (every rung centred), when no σ is wanted. The same
+    /// fits as [`Self::fit`] (checked in the tests): for a centred window j = −h…h the
+    /// cubic's even and odd parts decouple, so with S_p = Σ j^p (y_j − y_0) and the
+    /// power sums P_p = Σ j^p, a0 = (P4 S0 − P2 S2)/(N P4 − P2²), a2 = (N S2 − P2 S0)/(N P4 − P2²)
+    /// and a1 = (P6 S1 − P4 S3)/(P2 P6 − P4²); one pass of ≤ 51 samples serves every rung.
+    /// None when the row is not interior (then use `fit`).
+    pub fn fit_central(
+        &self,
+        y: impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: f64,
+        sigma: f64,
+    ) -> Option<(ChannelFit, [f64; 3])> {
+        if self.fixed.is_some() || k < MAX_WINDOW / 2 || k + MAX_WINDOW / 2 >= seg {
+            return None;
+        }
+        let y0 = y(k);
+        let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        let mut best: Option<(usize, [f64; 4])> = None;
+        let mut h = 0usize;
+        let s2dt = 1.0 / (dt * dt);
+        for (m, r) in self.ladder.iter().enumerate() {
+            let hm = r.len() / 2;
+            while h < hm {
+                h += 1;
+                let (a, b) = (y(k + h) - y0, y(k - h) - y0);
+                let j = h as f64;
+                let (e, o) = (a + b, a - b);
+                s0 += e;
+                s1 += j * o;
+                s2 += j * j * e;
+                s3 += j * j * j * o;
+            }
+            let (n, p2, p4) = power_sums(hm);
+            let acc = 2.0 * (n * s2 - p2 * s0) / (n * p4 - p2 * p2) * s2dt;
+            let sd = sigma * r.norm2[hm] * s2dt;
+            lo = lo.max(acc - ICI_GAMMA * sd);
+            hi = hi.min(acc + ICI_GAMMA * sd);
+            if lo > hi {
+                break;
+            }
+            best = Some((m, [s0, s1, s2, s3]));
+        }
+        let (m, [s0, s1, s2, s3]) = best?;
+        let hm = LADDER[m] / 2;
+        let (n, p2, p4) = power_sums(hm);
+        let p6: f64 = (1..=hm).map(|j| 2.0 * (j as f64).powi(6)).sum();
+        let de = n * p4 - p2 * p2;
+        let v = y0 + (p4 * s0 - p2 * s2) / de;
+        let d1 = (p6 * s1 - p4 * s3) / (p2 * p6 - p4 * p4) / dt;
+        let d2 = 2.0 * (n * s2 - p2 * s0) / de * s2dt;
+        Some((
+            ChannelFit {
+                start: k - hm,
+                len: LADDER[m],
+                bias: [0.0; 3],
+                uneven: false,
+            },
+            [v, d1, d2],
+        ))
     }
 
     /// Widest window any row can use (the engine's look-ahead is half of it).
@@ -352,9 +431,8 @@ pub fn noise_from_residual(t: &[f64], y: &[f64]) -> f64 {
             continue;
         }
         let u = |j: usize| (t[k + j] - t[k + 3]) / span;
-        let w: [f64; 7] = std::array::from_fn(|j| {
-            1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>()
-        });
+        let w: [f64; 7] =
+            std::array::from_fn(|j| 1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>());
         let d: f64 = (0..7).map(|j| w[j] * y[k + j]).sum();
         let g = w.iter().map(|x| x * x).sum::<f64>().sqrt();
         if g.is_finite() && g > 0.0 {
@@ -387,10 +465,15 @@ mod tests {
             let n = (-2.0 * u().ln()).sqrt() * (2.0 * std::f64::consts::PI * u()).cos();
             0.02 * (2.0 * std::f64::consts::PI * t).sin() + sigma * n
         });
-        let t: Vec<f64> = (0..4000).map(|k| k as f64 * 0.01 + 0.003 * (k as f64 * 1.7).sin()).collect();
+        let t: Vec<f64> = (0..4000)
+            .map(|k| k as f64 * 0.01 + 0.003 * (k as f64 * 1.7).sin())
+            .collect();
         let est = noise_from_residual(&t, &y.collect::<Vec<_>>());
         assert!((est / sigma - 1.0).abs() < 0.05, "estimate {est}");
-        let clean: Vec<f64> = t.iter().map(|t| 0.02 * (2.0 * std::f64::consts::PI * t).sin()).collect();
+        let clean: Vec<f64> = t
+            .iter()
+            .map(|t| 0.02 * (2.0 * std::f64::consts::PI * t).sin())
+            .collect();
         assert!(noise_from_residual(&t, &clean) < 1e-8);
     }
 
@@ -407,8 +490,42 @@ mod tests {
             assert_eq!(f.len, 5);
             let acc: f64 = (0..5).map(|j| out[2 * MAX_WINDOW + j] * y(f.start + j)).sum();
             let truth = -0.02 * w * w * (w * k as f64 * dt).sin();
-            assert!((acc - truth).abs() <= f.bias[2], "k {k}: error {} bound {}", acc - truth, f.bias[2]);
+            assert!(
+                (acc - truth).abs() <= f.bias[2],
+                "k {k}: error {} bound {}",
+                acc - truth,
+                f.bias[2]
+            );
             assert!(f.bias[2] < 5.0 * (acc - truth).abs().max(1e-4), "bound not tight");
+        }
+    }
+
+    #[test]
+    fn moments_give_the_same_fits_as_the_coefficients() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        for (sigma, amp) in [(0.0, 0.02), (1e-4, 0.02), (1e-4, 0.0), (3e-7, 0.005)] {
+            let y = |j: usize| {
+                let t = j as f64 * dt;
+                1.6 + 0.3 * (1.1 * t).sin() + amp * (6.28 * t).sin() + sigma * ((j * 7919 % 1000) as f64 / 500.0 - 1.0)
+            };
+            for k in [25usize, 60, 174] {
+                let (fast, v) = d.fit_central(y, k, 200, dt, sigma).unwrap();
+                let f = d
+                    .fit(|j| j as f64 * dt, y, k, 200, Some(dt), sigma, false, &mut out)
+                    .unwrap();
+                assert_eq!((fast.start, fast.len), (f.start, f.len), "σ {sigma}, k {k}");
+                for dd in 0..3 {
+                    let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
+                    let x: f64 = c.iter().enumerate().map(|(j, c)| c * y(f.start + j)).sum();
+                    assert!(
+                        (x - v[dd]).abs() <= 1e-9 * x.abs().max(1e-3),
+                        "σ {sigma}, k {k}, d {dd}: {x} vs {}",
+                        v[dd]
+                    );
+                }
+            }
         }
     }
 
@@ -418,7 +535,9 @@ mod tests {
         let dt = 0.01;
         let y = |j: usize| 1.6 + 0.3 * (0.5 * j as f64 * dt).sin();
         let mut out = vec![0.0; 3 * MAX_WINDOW];
-        let f = d.fit(|j| j as f64 * dt, y, 200, 400, Some(dt), 1e-4, true, &mut out).unwrap();
+        let f = d
+            .fit(|j| j as f64 * dt, y, 200, 400, Some(dt), 1e-4, true, &mut out)
+            .unwrap();
         assert_eq!(f.len, MAX_WINDOW);
     }
 }

@@ -168,12 +168,18 @@ pub fn conditioning(
     let mag = |e: &Estimate| e.f_buck_x0.hypot(e.f_buck_y0);
     let quarter = phi_r + std::f64::consts::FRAC_PI_2;
     let ratio = |a: f64, b: f64| (1.0 + (a / b).powi(2)).sqrt();
-    let (a, b) = (mag(e), variant.phi_d2(m, f, quarter, phi0).map(|x| mag(&x)).unwrap_or(f64::NAN));
+    let (a, b) = (
+        mag(e),
+        variant.phi_d2(m, f, quarter, phi0).map(|x| mag(&x)).unwrap_or(f64::NAN),
+    );
     if b > 0.0 && a.is_finite() && b.is_finite() {
         return ratio(a, b);
     }
     let zero = Vector2::zeros();
-    match (variant.phi_d2(m, &zero, phi_r, phi0), variant.phi_d2(m, &zero, quarter, phi0)) {
+    match (
+        variant.phi_d2(m, &zero, phi_r, phi0),
+        variant.phi_d2(m, &zero, quarter, phi0),
+    ) {
         (Ok(x), Ok(y)) if mag(&y) > 0.0 => ratio(mag(&x), mag(&y)),
         _ => f64::INFINITY,
     }

@@ -928,10 +928,18 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
         writeln!(f, "  noise 1σ: {}", list.join(", "))?;
     }
     if st.uneven_windows > 0 {
-        writeln!(f, "  {} fits in actual times (uneven sampling, gaps or a short log)", st.uneven_windows)?;
+        writeln!(
+            f,
+            "  {} fits in actual times (uneven sampling, gaps or a short log)",
+            st.uneven_windows
+        )?;
     }
     if st.segments > 1 {
-        writeln!(f, "  {} segments: gaps longer than half the widest window split the log", st.segments)?;
+        writeln!(
+            f,
+            "  {} segments: gaps longer than half the widest window split the log",
+            st.segments
+        )?;
     }
     Ok(())
 }
@@ -1160,7 +1168,11 @@ fn write_output(
         }
     }
     let CsvSink {
-        wtr, rows, counts, spans, ..
+        wtr,
+        rows,
+        counts,
+        spans,
+        ..
     } = sink;
     let w = wtr.into_inner().map_err(|e| EstimateError::Io {
         action: "writing",

@@ -32,7 +32,6 @@ pub struct NoiseSd {
     pub phi0_constant: bool,
 }
 
-
 /// How the derivative filter's bandwidth is set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Bandwidth {
@@ -84,7 +83,8 @@ pub struct Evaluated<'a> {
     pub eval: Evaluation,
     /// Per channel: first good-row index of its fit window and its length (0: no fit).
     pub windows: [(u64, usize); 3],
-    /// Per channel: coefficient rows c_0, c_1, c_2 at the actual spacing (`windows[c].1` long).
+    /// Per channel: coefficient rows c_0, c_1, c_2 at the actual spacing (`windows[c].1`
+    /// long; empty when the fit came from window moments, which happens only without σ).
     pub coeffs: [[&'a [f64]; 3]; 3],
     /// How the channels were differentiated, and the noise model.
     pub config: &'a FilterConfig,
@@ -352,6 +352,8 @@ impl<'v> Engine<'v> {
             None
         };
         let mut fits = [ChannelFit::default(); 3];
+        // Channels fitted from moments carry no coefficients (only without σ).
+        let mut moments_only = [false; 3];
         let mut fit_ok = true;
         let mut motion = DriveMotion::default();
         let mut cov = InputCovariance::default();
@@ -364,17 +366,31 @@ impl<'v> Engine<'v> {
                 cov.channel[c][0][0] = var;
                 continue;
             }
+            if let (Some(dt), false, Bandwidth::Auto) = (dt, want_sd, cfg.bandwidth) {
+                // Interior rows without σ: the choice and the fit from window moments.
+                if let Some((fit, v)) = self.diff.fit_central(|j| rows[j].y[c], kr, seg, dt, sigma[c]) {
+                    fits[c] = fit;
+                    moments_only[c] = true;
+                    if let Some(m) = LADDER.iter().position(|&n| n == fit.len) {
+                        self.stats.window_counts[c][m] += 1;
+                    }
+                    if c == 0 && cfg.travel_velocity {
+                        motion.q[0] = row.s;
+                        motion.qd[0] = v[0];
+                        motion.qdd[0] = v[1];
+                    } else {
+                        motion.q[c] = v[0];
+                        motion.qd[c] = v[1];
+                        motion.qdd[c] = v[2];
+                    }
+                    continue;
+                }
+            }
             let out = &mut self.coeffs[3 * nmax * c..][..3 * nmax];
-            let Some(fit) = self.diff.fit(
-                |j| rows[j].t,
-                |j| rows[j].y[c],
-                kr,
-                seg,
-                dt,
-                sigma[c],
-                want_sd,
-                out,
-            ) else {
+            let Some(fit) = self
+                .diff
+                .fit(|j| rows[j].t, |j| rows[j].y[c], kr, seg, dt, sigma[c], want_sd, out)
+            else {
                 fit_ok = false;
                 break;
             };
@@ -436,7 +452,7 @@ impl<'v> Engine<'v> {
         let seg_base = first;
         let coeffs: [[&[f64]; 3]; 3] = std::array::from_fn(|c| {
             let out = &self.coeffs[3 * nmax * c..][..3 * nmax];
-            let len = if fit_ok { fits[c].len } else { 0 };
+            let len = if fit_ok && !moments_only[c] { fits[c].len } else { 0 };
             [&out[..len], &out[nmax..nmax + len], &out[2 * nmax..2 * nmax + len]]
         });
         let windows: [(u64, usize); 3] =

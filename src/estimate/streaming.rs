@@ -105,7 +105,12 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         Self::build(variant, strokes, cfg, true)
     }
 
-    fn build(variant: &'v dyn Variant, strokes: Strokes, cfg: StreamingConfig, auto: bool) -> Result<Self, EstimateError> {
+    fn build(
+        variant: &'v dyn Variant,
+        strokes: Strokes,
+        cfg: StreamingConfig,
+        auto: bool,
+    ) -> Result<Self, EstimateError> {
         if cfg.delay >= N {
             return Err(EstimateError::Args(format!(
                 "delay {} must be below the window {N}",
@@ -113,7 +118,9 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             )));
         }
         if auto && N < 5 {
-            return Err(EstimateError::Args(format!("a ring of {N} samples is below the narrowest window (5)")));
+            return Err(EstimateError::Args(format!(
+                "a ring of {N} samples is below the narrowest window (5)"
+            )));
         }
         let diff = Differentiator::new((!auto).then_some((N, cfg.order))).ok_or_else(|| {
             EstimateError::Args(format!(

@@ -497,7 +497,12 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         })?;
         Ok((
             read,
-            (sink.cycles, sink.empty_lifts, sink.short_runs, sink.ill_conditioned_skipped),
+            (
+                sink.cycles,
+                sink.empty_lifts,
+                sink.short_runs,
+                sink.ill_conditioned_skipped,
+            ),
         ))
     })?;
     let (cycles, empty_lifts, short_runs, ill_conditioned_skipped) = sink_out;
