@@ -1049,7 +1049,13 @@ fn streaming_auto_matches_offline_and_does_not_allocate() {
         let got = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
         for i in 0..4 {
             let off: f64 = rows[k - 25][1 + i].parse().unwrap();
-            assert!((got[i] - off).abs() <= 1e-9 * off.abs().max(1.0), "k {k} out {i}");
+            // Relative to the load scale (40 kN): F_buck crosses zero in this log, and the
+            // offline fit (window moments) and the real-time one (coefficients) round differently.
+            assert!(
+                (got[i] - off).abs() <= 1e-9 * 40e3,
+                "k {k} out {i}: {} vs {off}",
+                got[i]
+            );
         }
         let x = &truth[k - 25];
         worst = worst.max((e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]));

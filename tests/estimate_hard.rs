@@ -379,7 +379,7 @@ fn pooled_coverage(figs: &[&Figures]) -> f64 {
         .fold(1.0, f64::min)
 }
 
-/// The targets at 100 Hz on the default loader, Model F, default settings:
+/// The accuracy targets at 100 Hz on the default loader, Model F, default settings:
 /// the 1 Hz ripple and the pass through the singular direction.
 ///
 /// - F_buck error on the ripple, noise-free: max ≤ 2e-3 of peak (target). The 95th

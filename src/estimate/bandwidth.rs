@@ -313,20 +313,29 @@ impl Differentiator {
         };
         let mut bias = [0.0; 3];
         if want_bias && order == LADDER_ORDER && rungs >= 2 {
-            // Pilot pair: the chosen rung and the next wider one; for a fixed window the
-            // two ladder rungs around it.
-            let a = match fixed_n {
-                Some(nf) => LADDER.iter().take(rungs).rposition(|&w| w <= nf).unwrap_or(0),
-                None => chosen.unwrap_or(0),
+            // Pilot pair: the chosen rung and the next wider one, over the segment; for a
+            // fixed window the two widest rungs inside it, over the window alone (so the
+            // real-time estimator, which holds only the window, gets the same numbers).
+            let (base, len, at) = match fixed_n {
+                Some(_) => (start, n, i),
+                None => (0, seg, k),
             };
-            let (a, b) = if a + 1 < rungs { (a, a + 1) } else { (a - 1, a) };
-            // The largest estimate over the window's extent (y'''' may jump inside it).
-            let h = n / 2;
-            let mut m4 = 0.0f64;
-            for j in [k.saturating_sub(h), k, (k + h).min(seg - 1)] {
-                m4 = m4.max(self.pilot(&t, &y, j, seg, dt, sigma, a, b)?);
+            let fits = LADDER.iter().take_while(|&&w| w <= len).count();
+            if fits >= 2 {
+                let a = match fixed_n {
+                    Some(_) => fits - 1,
+                    None => chosen.unwrap_or(0),
+                };
+                let (a, b) = if a + 1 < fits { (a, a + 1) } else { (a - 1, a) };
+                let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
+                // The largest estimate over the window's extent (y'''' may jump inside it).
+                let h = n / 2;
+                let mut m4 = 0.0f64;
+                for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
+                    m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?);
+                }
+                bias = bound.map(|f| f * BIAS_SAFETY * m4);
             }
-            bias = bound.map(|f| f * BIAS_SAFETY * m4);
         }
         Some(ChannelFit {
             start,
@@ -508,7 +517,9 @@ mod tests {
         for (sigma, amp) in [(0.0, 0.02), (1e-4, 0.02), (1e-4, 0.0), (3e-7, 0.005)] {
             let y = |j: usize| {
                 let t = j as f64 * dt;
-                1.6 + 0.3 * (1.1 * t).sin() + amp * (6.28 * t).sin() + sigma * ((j * 7919 % 1000) as f64 / 500.0 - 1.0)
+                1.6 + 0.3 * (1.1 * t).sin()
+                    + amp * (std::f64::consts::TAU * t).sin()
+                    + sigma * ((j * 7919 % 1000) as f64 / 500.0 - 1.0)
             };
             for k in [25usize, 60, 174] {
                 let (fast, v) = d.fit_central(y, k, 200, dt, sigma).unwrap();

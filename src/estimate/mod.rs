@@ -11,6 +11,7 @@
 //! - [`WeighArgs`] / [`run_weigh`]: `linkgen weigh`, payload per lift phase.
 //! - [`StreamingEstimator`]: one sample at a time, causal, allocation-free per sample.
 //! - [`savgol`]: the filter coefficients and their noise covariance.
+//! - [`bandwidth`]: the window chosen per channel and row from the data, its bias bound, the noise estimate.
 
 // Numeric kernels index several arrays by one loop variable, and `!(x > y)`
 // comparisons are deliberate: they are true for NaN.
