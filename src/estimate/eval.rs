@@ -253,6 +253,7 @@ fn status_of(k: f64, sd_buck: Option<f64>, c: &Conditioning) -> Status {
 
 /// The full evaluation of one instant: stroke check, Phi_d2 (its Jacobian and
 /// the propagated 1σ when `cov` is given), and the no-silent-NaN check.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     variant: &dyn Variant,
     strokes: &Strokes,
