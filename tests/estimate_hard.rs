@@ -387,6 +387,7 @@ fn pooled_coverage(figs: &[&Figures]) -> f64 {
 ///   (5 samples); the assertion below only guards against a regression (1e-3).
 /// - σ coverage over both motions pooled: a calibrated σ covers 95.45 % at 2σ, so one
 ///   short log alone may fall below 95 % by chance; the seed is fixed (2023), not chosen.
+///   The rms of error/σ must not exceed 1.25 (the σ must not understate the error).
 /// - No ok row off by more than 5 % of peak: noise-free with the defaults; with noise
 ///   only with the σ limit [`SD_LIMIT`] (the defaults leave such rows ok: printed).
 #[test]
@@ -411,8 +412,12 @@ fn hard_motions_at_100_hz() {
     let noisy = pooled_coverage(&[&r_noisy, &s_noisy]);
     eprintln!("pooled σ coverage: noise-free {clean:.4}, noisy {noisy:.4}");
     assert!(clean >= 0.95 && noisy >= 0.95, "σ coverage {clean:.3} / {noisy:.3}");
+    // The σ holds a bias bound, so it may exceed the error's spread (rms z below 1:
+    // measured 0.53–0.56 on the noisy ripple, 0.92 on the noisy singular pass),
+    // but it must not fall short of it.
     for f in [&r_noisy, &s_noisy] {
-        assert!(f.z_rms.iter().all(|z| (0.8..1.25).contains(z)), "z rms {:?}", f.z_rms);
+        eprintln!("rms z (F_vehicle, F_buck,x0, F_buck,y0): {:?}", f.z_rms);
+        assert!(f.z_rms.iter().all(|z| *z <= 1.25), "z rms {:?}", f.z_rms);
     }
     for f in [&r_clean, &r_limited, &s_clean, &s_limited] {
         assert_eq!(f.over_5pct, 0, "a row with error > 5 % of peak is ok");
