@@ -20,7 +20,9 @@ fn main() {
         .trim()
         .to_string();
     if !names.contains(&default) {
-        fail(&format!("model/DEFAULT names '{default}', which is not a spec in model/ ({names:?})"));
+        fail(&format!(
+            "model/DEFAULT names '{default}', which is not a spec in model/ ({names:?})"
+        ));
     }
     let text = format!(
         "/// The linkage the CLI runs by default (`model/DEFAULT`).\npub const DEFAULT_LINKAGE: &str = {default:?};\n"

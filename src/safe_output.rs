@@ -184,7 +184,10 @@ pub fn install_signal_cleanup() {
 
 /// The recognisable prefix of `target`'s temporary files: `.<name>.linkgen-`.
 fn temp_prefix(target: &Path) -> String {
-    let name = target.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let name = target
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
     format!(".{name}.linkgen-")
 }
 
@@ -367,7 +370,9 @@ mod tests {
         let target = dir.path().join("loads.csv");
         // pid 4194304 is above Linux's pid_max (2^22): never running.
         let dead = dir.path().join(".loads.csv.linkgen-4194304-abcdef.tmp.csv");
-        let mine = dir.path().join(format!(".loads.csv.linkgen-{}-abcdef.tmp.csv", std::process::id()));
+        let mine = dir
+            .path()
+            .join(format!(".loads.csv.linkgen-{}-abcdef.tmp.csv", std::process::id()));
         let other = dir.path().join(".other.csv.linkgen-4194304-abcdef.tmp.csv");
         for f in [&dead, &mine, &other] {
             std::fs::write(f, "partial").unwrap();
@@ -386,13 +391,25 @@ mod tests {
         let link = dir.path().join("link.csv");
         std::os::unix::fs::symlink(&input, &link).unwrap();
         let e = check_target(&link, &[&input]).unwrap_err();
-        assert!(matches!(e, OutputError::NotRegular { kind: "symbolic link", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                OutputError::NotRegular {
+                    kind: "symbolic link",
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let hard = dir.path().join("hard.csv");
         std::fs::hard_link(&input, &hard).unwrap();
         let e = check_target(&hard, &[&input]).unwrap_err();
         assert!(matches!(e, OutputError::SameAsInput { .. }), "{e}");
         let dotted = dir.path().join(".").join("log.csv");
-        assert!(matches!(check_target(&dotted, &[&input]), Err(OutputError::SameAsInput { .. })));
+        assert!(matches!(
+            check_target(&dotted, &[&input]),
+            Err(OutputError::SameAsInput { .. })
+        ));
         let e = check_target(Path::new("/dev/null"), &[&input]).unwrap_err();
         assert!(matches!(e, OutputError::NotRegular { kind: "device", .. }), "{e}");
         assert!(check_target(&dir.path().join("new.csv"), &[&input]).is_ok());

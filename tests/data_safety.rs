@@ -19,7 +19,14 @@ fn main_job() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let out = run(&["validate", "--no-plots", "--samples", "201", "--out", dir.path().to_str().unwrap()]);
+        let out = run(&[
+            "validate",
+            "--no-plots",
+            "--samples",
+            "201",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         dir
     })
@@ -56,7 +63,10 @@ fn stdout(o: &Output) -> String {
 fn read(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let mut r = csv::Reader::from_path(path).unwrap();
     let h = r.headers().unwrap().iter().map(str::to_string).collect();
-    let rows = r.records().map(|x| x.unwrap().iter().map(str::to_string).collect()).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(str::to_string).collect())
+        .collect();
     (h, rows)
 }
 
@@ -70,7 +80,9 @@ fn write(path: &Path, header: &[String], rows: &[Vec<String>]) {
 }
 
 fn col(h: &[String], name: &str) -> usize {
-    h.iter().position(|x| x == name).unwrap_or_else(|| panic!("no column {name} in {h:?}"))
+    h.iter()
+        .position(|x| x == name)
+        .unwrap_or_else(|| panic!("no column {name} in {h:?}"))
 }
 
 /// A copy of motion.csv in `dir` with `edit` applied to every data row.
@@ -141,7 +153,11 @@ fn estimate_reads_the_main_jobs_own_motion_csv() {
     assert!(o.status.success(), "{}", stderr(&o));
     // Model F on exact derivatives and reference forces recovers the applied load.
     let forces = main_job().join("forces_phi_r_240deg.csv");
-    for (ours, truth) in [("f_buck_x0", "F_buck_x0"), ("f_buck_y0", "F_buck_y0"), ("f_vehicle", "F_vehicle_ref")] {
+    for (ours, truth) in [
+        ("f_buck_x0", "F_buck_x0"),
+        ("f_buck_y0", "F_buck_y0"),
+        ("f_vehicle", "F_vehicle_ref"),
+    ] {
         let a = column_f64(&out, ours);
         let b = column_f64(&forces, truth);
         assert_eq!(a.len(), b.len());
@@ -244,7 +260,16 @@ fn big_log(dir: &Path, rows: usize) -> PathBuf {
     for i in 0..rows {
         let t = i as f64 * 0.01;
         let x = (0.3 * t).sin();
-        writeln!(w, "{t},{},{},{},{},{}", 0.1 * x, 1.6 + 0.3 * x, 1.85 + 0.1 * x, 1.5e5 + 1e4 * x, 2e4).unwrap();
+        writeln!(
+            w,
+            "{t},{},{},{},{},{}",
+            0.1 * x,
+            1.6 + 0.3 * x,
+            1.85 + 0.1 * x,
+            1.5e5 + 1e4 * x,
+            2e4
+        )
+        .unwrap();
     }
     w.flush().unwrap();
     p
@@ -268,13 +293,23 @@ fn sigterm_and_sigint_remove_the_temporary_file_and_keep_the_old_output() {
     for (sig, code) in [("TERM", 143), ("INT", 130)] {
         std::fs::write(&out, "previous\n").unwrap();
         let child = Command::new(BIN)
-            .args(["estimate", "--input", log.to_str().unwrap(), "--output", out.to_str().unwrap()])
+            .args([
+                "estimate",
+                "--input",
+                log.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
         assert!(wait_for_temp(dir.path()), "no temporary file appeared");
-        assert!(Command::new("kill").args([&format!("-{sig}"), &child.id().to_string()]).status().unwrap().success());
+        assert!(Command::new("kill")
+            .args([&format!("-{sig}"), &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success());
         let o = child.wait_with_output().unwrap();
         let err = stderr(&o);
         if o.status.success() {
@@ -301,7 +336,13 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     let mut killed = 0;
     for _ in 0..6 {
         let mut child = Command::new(BIN)
-            .args(["estimate", "--input", log.to_str().unwrap(), "--output", out.to_str().unwrap()])
+            .args([
+                "estimate",
+                "--input",
+                log.to_str().unwrap(),
+                "--output",
+                out.to_str().unwrap(),
+            ])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -324,7 +365,13 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     assert!(!stale.is_empty(), "SIGKILL leaves its temporary file for the next run");
     // The next run on the same output reports and removes them.
     let o = Command::new(BIN)
-        .args(["estimate", "--input", log.to_str().unwrap(), "--output", out.to_str().unwrap()])
+        .args([
+            "estimate",
+            "--input",
+            log.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
@@ -346,13 +393,23 @@ fn pressures_in_the_wrong_unit_fail_naming_the_cause() {
     let out = dir.path().join("loads.csv");
     let o = estimate(&in_bar, &out, &[]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("pressures look like bar") && stderr(&o).contains("pass --bar"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("pressures look like bar") && stderr(&o).contains("pass --bar"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!out.exists(), "no output from a log in the wrong unit");
     let o = estimate(&in_pa, &out, &["--bar"]);
-    assert!(stderr(&o).contains("pressures look like Pa") && stderr(&o).contains("drop --bar"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("pressures look like Pa") && stderr(&o).contains("drop --bar"),
+        "{}",
+        stderr(&o)
+    );
     // Right units both ways: the same loads as from the forces.
     let from_forces = dir.path().join("forces.csv");
-    assert!(estimate(&main_job().join("motion.csv"), &from_forces, &[]).status.success());
+    assert!(estimate(&main_job().join("motion.csv"), &from_forces, &[])
+        .status
+        .success());
     let a = column_f64(&from_forces, "f_buck_y0");
     for (log, extra) in [(&in_bar, &["--bar"][..]), (&in_pa, &[][..])] {
         let o = estimate(log, &out, extra);
@@ -372,7 +429,14 @@ fn pressures_in_the_wrong_unit_fail_naming_the_cause() {
     assert!(stderr(&o).contains("forces look like kN"), "{}", stderr(&o));
     // Lengths logged in mm.
     let mm = edited(dir.path(), "mm.csv", |h, r| {
-        for name in ["l_lift", "l_tilt", "l_lift_dot", "l_tilt_dot", "l_lift_ddot", "l_tilt_ddot"] {
+        for name in [
+            "l_lift",
+            "l_tilt",
+            "l_lift_dot",
+            "l_tilt_dot",
+            "l_lift_ddot",
+            "l_tilt_ddot",
+        ] {
             let i = col(h, name);
             r[i] = (r[i].parse::<f64>().unwrap() * 1e3).to_string();
         }
@@ -399,9 +463,16 @@ fn implausible_values_are_bad_input_rows() {
     assert_eq!(bad.len(), 1);
     assert_eq!(bad[0][st], "bad_input:f_lift");
     assert_eq!(bad[0][0].parse::<f64>().unwrap(), 1.0);
-    assert!(stdout(&o).contains("bad_input:f_lift 1 (first on line 22)"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("bad_input:f_lift 1 (first on line 22)"),
+        "{}",
+        stdout(&o)
+    );
     let rejects = std::fs::read_to_string(dir.path().join("loads.csv.rejects.csv")).unwrap();
-    assert!(rejects.contains("22,") && rejects.contains("beyond what the cylinder gives"), "{rejects}");
+    assert!(
+        rejects.contains("22,") && rejects.contains("beyond what the cylinder gives"),
+        "{rejects}"
+    );
 
     let in_bar = pressure_log(dir.path(), "bar.csv", 1e5);
     let (h, mut rows) = read(&in_bar);
@@ -409,7 +480,11 @@ fn implausible_values_are_bad_input_rows() {
     write(&in_bar, &h, &rows);
     let o = estimate(&in_bar, &out, &["--bar"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stdout(&o).contains("bad_input:p_tilt_rod 1 (first on line 7)"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("bad_input:p_tilt_rod 1 (first on line 7)"),
+        "{}",
+        stdout(&o)
+    );
     // --max-pressure moves the limit: at 1 bar, every row of a clean log is beyond it.
     let clean = pressure_log(dir.path(), "clean.csv", 1e5);
     let o = estimate(&clean, &out, &["--bar", "--max-pressure", "1"]);
@@ -428,7 +503,11 @@ fn nothing_estimated_or_too_many_failed_exit_non_zero() {
     });
     let o = estimate(&oos, &out, &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("no row has an estimate") && stderr(&o).contains("out_of_stroke:lift 201"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no row has an estimate") && stderr(&o).contains("out_of_stroke:lift 201"),
+        "{}",
+        stderr(&o)
+    );
     // The output is complete: every row with its status.
     assert_eq!(read(&out).1.len(), 201);
 
@@ -440,8 +519,16 @@ fn nothing_estimated_or_too_many_failed_exit_non_zero() {
         }
     });
     let o = estimate(&some, &out, &[]);
-    assert!(o.status.success(), "default --max-failed-share is 100 %: {}", stderr(&o));
-    assert!(stdout(&o).contains("20 of 201 rows (10.0 %) have no estimate: out_of_stroke:lift 20"), "{}", stdout(&o));
+    assert!(
+        o.status.success(),
+        "default --max-failed-share is 100 %: {}",
+        stderr(&o)
+    );
+    assert!(
+        stdout(&o).contains("20 of 201 rows (10.0 %) have no estimate: out_of_stroke:lift 20"),
+        "{}",
+        stdout(&o)
+    );
     let o = estimate(&some, &out, &["--max-failed-share", "5%"]);
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert!(stderr(&o).contains("--max-failed-share"), "{}", stderr(&o));
@@ -459,7 +546,10 @@ fn nothing_estimated_or_too_many_failed_exit_non_zero() {
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let text = stdout(&o) + &stderr(&o);
     assert!(!text.contains("-0.0"), "{text}");
-    assert!(text.contains("no cycle weighed") && text.contains("out_of_stroke:lift 201"), "{text}");
+    assert!(
+        text.contains("no cycle weighed") && text.contains("out_of_stroke:lift 201"),
+        "{text}"
+    );
 }
 
 // ---------------------------------------------------------------- item 6
@@ -473,7 +563,11 @@ fn strict_csv_duplicates_truncation_blank_lines() {
     let dup = dir.path().join("dup.csv");
     std::fs::write(&dup, format!("{header},f_lift\n{}", body.replace('\n', ",1\n"))).unwrap();
     let o = estimate(&dup, &out, &[]);
-    assert!(stderr(&o).contains("column `f_lift` appears twice (columns 18 and 22)"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("column `f_lift` appears twice (columns 18 and 22)"),
+        "{}",
+        stderr(&o)
+    );
 
     let cut = dir.path().join("cut.csv");
     let trimmed = text.trim_end_matches('\n');
@@ -481,12 +575,20 @@ fn strict_csv_duplicates_truncation_blank_lines() {
     for extra in [&[][..], &["--keep-going"][..]] {
         let o = estimate(&cut, &out, extra);
         assert_eq!(o.status.code(), Some(1));
-        assert!(stderr(&o).contains("line 202: the last line has") && stderr(&o).contains("no newline"), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("line 202: the last line has") && stderr(&o).contains("no newline"),
+            "{}",
+            stderr(&o)
+        );
         assert!(!out.exists());
     }
     // A complete last line without a newline, and blank lines, are fine.
     let blank = dir.path().join("blank.csv");
-    std::fs::write(&blank, format!("{header}\n\n{}", body.replacen('\n', "\n\n", 5).trim_end())).unwrap();
+    std::fs::write(
+        &blank,
+        format!("{header}\n\n{}", body.replacen('\n', "\n\n", 5).trim_end()),
+    )
+    .unwrap();
     let o = estimate(&blank, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(read(&out).1.len(), 201);
@@ -503,7 +605,11 @@ fn small_confusions_are_cleared() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("`-1` is not a finite 1σ >= 0"), "{}", stderr(&o));
     let o = estimate(&log, &out, &["--window", "-1"]);
-    assert!(stderr(&o).contains("invalid value '-1' for '--window"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("invalid value '-1' for '--window"),
+        "{}",
+        stderr(&o)
+    );
 
     let weigh_help = stdout(&run(&["weigh", "--help"]));
     assert!(!weigh_help.contains("--phi-r"), "{weigh_help}");
@@ -513,17 +619,30 @@ fn small_confusions_are_cleared() {
     assert!(est_help.contains("Exit codes: 0 success") && weigh_help.contains("3 no row has an estimate"));
     for l in linkgen::generated::LINKAGES {
         let names: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
-        assert!(est_help.contains(&format!("{}: {}", l.name(), names.join(", "))), "{est_help}");
+        assert!(
+            est_help.contains(&format!("{}: {}", l.name(), names.join(", "))),
+            "{est_help}"
+        );
     }
 
     let bad = dir.path().join("reverse_six_bar.toml");
     let spec = std::fs::read_to_string(spec_path()).unwrap();
     let (head, tail) = spec.split_once("mass = 1600.0").expect("the bucket's mass");
     std::fs::write(&bad, format!("{head}mass = -1.0{tail}")).unwrap();
-    let o = run(&["validate", "--spec", bad.to_str().unwrap(), "--no-plots", "--out", dir.path().join("v").to_str().unwrap()]);
+    let o = run(&[
+        "validate",
+        "--spec",
+        bad.to_str().unwrap(),
+        "--no-plots",
+        "--out",
+        dir.path().join("v").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains(&format!("{}: body.bucket: mass must be finite and > 0 (got -1)", bad.display())),
+        stderr(&o).contains(&format!(
+            "{}: body.bucket: mass must be finite and > 0 (got -1)",
+            bad.display()
+        )),
         "{}",
         stderr(&o)
     );

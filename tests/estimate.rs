@@ -207,7 +207,10 @@ fn exact_derivatives_give_model_f_loads() {
     let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
     eprintln!("{sum}");
     let (h, rows) = read_output(&output);
-    assert_eq!(h, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"]);
+    assert_eq!(
+        h,
+        ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]
+    );
     assert_eq!(rows.len(), truth.len());
     let peak = truth.iter().flat_map(|x| x.loads).fold(0.0f64, |m, v| m.max(v.abs()));
     let mut worst = [0.0f64; 4];
@@ -230,7 +233,7 @@ fn exact_derivatives_give_model_f_loads() {
 
 // ------------------------------------------------------------------ done-when 2
 
-/// Positions only at 100 Hz, derivatives by the default filter (window 21, order 3).
+/// Positions only at 100 Hz, derivatives by the fixed window 21, order 3 (`--window 21 --order 3`).
 /// The bound is derived, not tuned: a cubic fit reproduces cubics, so the error
 /// of derivative d of channel c is at most max|y_c''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!
 /// (savgol::error_bound_factor), with max|y''''| = a_c ω_c⁴ for the sinusoids;
@@ -257,7 +260,7 @@ fn sampled_positions_at_100_hz() {
     }
     std::fs::write(&input, s).unwrap();
     let output = dir.path().join("loads.csv");
-    run_estimate(&est_args(&input, &output, &[])).unwrap();
+    run_estimate(&est_args(&input, &output, &["--window", "21", "--order", "3"])).unwrap();
     let (_, rows) = read_output(&output);
     let (win, order) = (21usize, 3usize);
     let h = win / 2;
@@ -491,7 +494,15 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
         &input,
         &output,
         // These logs load the bucket with a weight at R (no inertia): the weight method's own model.
-        &["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5", "--method", "weight"],
+        &[
+            "--bar",
+            "--sigma-length",
+            "1e-4",
+            "--sigma-pressure",
+            "0.5",
+            "--method",
+            "weight",
+        ],
     ))
     .unwrap();
     let (h, rows) = read_output(&output);
@@ -555,7 +566,10 @@ fn weigh_coverage_200_cycles() {
 // ------------------------------------------------------------------ uncertainty
 
 /// The propagated 1σ agrees with the spread of the estimate over noise
-/// realisations (Monte Carlo), for filtered derivatives.
+/// realisations (Monte Carlo), for filtered derivatives. A fixed window
+/// (`--window 21 --order 3`): the propagation is linear in the samples only for a
+/// fixed filter; the data-chosen window's σ is checked by coverage instead
+/// (tests/estimate_hard.rs).
 #[test]
 fn propagated_sigma_matches_monte_carlo() {
     let rm = ReferenceModel::new(&spec()).unwrap();
@@ -593,11 +607,25 @@ fn propagated_sigma_matches_monte_carlo() {
         run_estimate(&est_args(
             &input,
             &output,
-            &["--phi-r", "3pi/2", "--sigma-length", "1e-4", "--sigma-force", "2000"],
+            &[
+                "--phi-r",
+                "3pi/2",
+                "--sigma-length",
+                "1e-4",
+                "--sigma-force",
+                "2000",
+                "--window",
+                "21",
+                "--order",
+                "3",
+            ],
         ))
         .unwrap();
         let (h, rows) = read_output(&output);
-        assert_eq!(&h[6..], ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+        assert_eq!(
+            &h[6..],
+            ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]
+        );
         let r = &rows[k_mid];
         vals.push([1, 2, 3, 4].map(|i| r[i].parse::<f64>().unwrap()));
         if run == 0 {
@@ -666,7 +694,20 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
     run_estimate(&est_args(
         &input,
         &output,
-        &["--phi-r", "4pi/3", "--sigma-length", "1e-4", "--sigma-force", "100"],
+        &[
+            "--phi-r",
+            "4pi/3",
+            "--sigma-length",
+            "1e-4",
+            "--sigma-force",
+            "100",
+            "--sigma-sv",
+            "0",
+            "--window",
+            "21",
+            "--order",
+            "3",
+        ],
     ))
     .unwrap();
     let (_, rows) = read_output(&output);
@@ -966,4 +1007,67 @@ fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
         "{err}"
     );
     assert!(!out.exists(), "no output is written");
+}
+
+/// The fixed-lag form of the data-chosen window: the same numbers as the offline
+/// command (which picks the same windows on this noise-free log), with a delay of 25
+/// samples, and no allocation per sample.
+#[test]
+fn streaming_auto_matches_offline_and_does_not_allocate() {
+    let (truth, _) = streaming_log();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("s.csv");
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in &truth {
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
+    }
+    std::fs::write(&input, s).unwrap();
+    let output = dir.path().join("o.csv");
+    run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
+    let (_, rows) = read_output(&output);
+    let strokes = Strokes::from_spec(&spec()).unwrap();
+    let mut est = StreamingEstimator::<51>::new_auto(
+        model_f(),
+        strokes,
+        StreamingConfig {
+            order: 3,
+            delay: 25,
+            noise: None,
+        },
+    )
+    .unwrap();
+    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
+    let mut outs = Vec::with_capacity(samples.len());
+    let before = ALLOCS.with(|c| c.get());
+    for s in &samples {
+        outs.push(est.push(s));
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    assert!(outs[..50].iter().all(|o| o.is_none()), "warmup");
+    let mut worst: f64 = 0.0;
+    for (k, o) in outs.iter().enumerate().skip(50) {
+        let o = o.unwrap();
+        assert_eq!(o.t, truth[k - 25].t, "delay of 25 samples");
+        assert_eq!(o.status, Status::Ok);
+        let e = o.estimate.unwrap();
+        let got = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+        for i in 0..4 {
+            let off: f64 = rows[k - 25][1 + i].parse().unwrap();
+            // Relative to the load scale (40 kN): F_buck crosses zero in this log, and the
+            // offline fit (window moments) and the real-time one (coefficients) round differently.
+            assert!(
+                (got[i] - off).abs() <= 1e-9 * 40e3,
+                "k {k} out {i}: {} vs {off}",
+                got[i]
+            );
+        }
+        let x = &truth[k - 25];
+        worst = worst.max((e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]));
+    }
+    eprintln!("fixed-lag auto window (ring 51, delay 25): worst |F_buck error| {worst:.3} N of ~40 kN");
 }

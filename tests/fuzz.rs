@@ -46,9 +46,10 @@ where
         max_shrink_iters: 2_000,
         ..Config::default()
     };
-    let mut runner = TestRunner::new_with_rng(config, proptest::test_runner::TestRng::deterministic_rng(
-        proptest::test_runner::RngAlgorithm::ChaCha,
-    ));
+    let mut runner = TestRunner::new_with_rng(
+        config,
+        proptest::test_runner::TestRng::deterministic_rng(proptest::test_runner::RngAlgorithm::ChaCha),
+    );
     let start = std::time::Instant::now();
     if let Err(e) = runner.run(&strategy, body) {
         panic!("{name}: {e}");
@@ -66,10 +67,30 @@ struct EstCli {
 
 const COLUMN_SETS: [&[&str]; 4] = [
     &["t", "s_v", "l_lift", "l_tilt", "f_lift", "f_tilt"],
-    &["t", "v_vehicle", "l_lift", "l_tilt", "p_lift_head", "p_lift_rod", "p_tilt_head", "p_tilt_rod"],
     &[
-        "t", "s_v", "l_lift", "l_tilt", "s_v_dot", "s_v_ddot", "l_lift_dot", "l_lift_ddot", "l_tilt_dot",
-        "l_tilt_ddot", "f_lift", "f_tilt", "phi0",
+        "t",
+        "v_vehicle",
+        "l_lift",
+        "l_tilt",
+        "p_lift_head",
+        "p_lift_rod",
+        "p_tilt_head",
+        "p_tilt_rod",
+    ],
+    &[
+        "t",
+        "s_v",
+        "l_lift",
+        "l_tilt",
+        "s_v_dot",
+        "s_v_ddot",
+        "l_lift_dot",
+        "l_lift_ddot",
+        "l_tilt_dot",
+        "l_tilt_ddot",
+        "f_lift",
+        "f_tilt",
+        "phi0",
     ],
     &["t", "s_v", "l_lift", "l_tilt", "f_lift", "f_tilt", "phi_r", "comment"],
 ];
@@ -226,7 +247,10 @@ fn leftovers(dir: &Path) -> Vec<String> {
 fn check_output(out: &Path, rows_written: u64) -> Result<(), TestCaseError> {
     let mut r = csv::Reader::from_path(out).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let h: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
-    prop_assert_eq!(&h[..6], ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"]);
+    prop_assert_eq!(
+        &h[..6],
+        ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"]
+    );
     let mut n = 0u64;
     for rec in r.records() {
         let rec = rec.map_err(|e| TestCaseError::fail(format!("output unreadable: {e}")))?;
@@ -243,7 +267,9 @@ fn check_output(out: &Path, rows_written: u64) -> Result<(), TestCaseError> {
                 prop_assert!(value_cell && status != "ok", "empty cell {i} in an ok row");
                 continue;
             }
-            let v: f64 = cell.parse().map_err(|_| TestCaseError::fail(format!("cell `{cell}`")))?;
+            let v: f64 = cell
+                .parse()
+                .map_err(|_| TestCaseError::fail(format!("cell `{cell}`")))?;
             prop_assert!(v.is_finite(), "non-finite cell `{}`", cell);
             prop_assert!(!value_cell || status == "ok", "a value in a `{}` row", status);
         }
@@ -267,7 +293,9 @@ fn csv_body(case: CsvCase) -> Result<(), TestCaseError> {
         output.display().to_string(),
     ];
     argv.extend(case.flags.iter().map(|s| s.to_string()));
-    let args = EstCli::try_parse_from(argv).map_err(|e| TestCaseError::fail(e.to_string()))?.a;
+    let args = EstCli::try_parse_from(argv)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?
+        .a;
     match run_estimate(&args) {
         Ok(summary) => {
             check_output(&output, summary.rows_written)?;
@@ -337,7 +365,9 @@ fn spec_edit() -> impl Strategy<Value = SpecEdit> {
         Just("\"x\"".to_string()),
         Just("[]".to_string()),
         Just("true".to_string()),
-        any::<f64>().prop_filter("toml float", |v| v.is_finite()).prop_map(|v| format!("{v:?}")),
+        any::<f64>()
+            .prop_filter("toml float", |v| v.is_finite())
+            .prop_map(|v| format!("{v:?}")),
         any::<i64>().prop_map(|v| v.to_string()),
     ];
     prop_oneof![
@@ -366,9 +396,10 @@ fn apply(text: &str, e: &SpecEdit) -> String {
             // The i-th `key = number` line (mod their count) gets a new value.
             let numeric: Vec<usize> = (0..lines.len())
                 .filter(|&k| {
-                    lines[k]
-                        .split_once('=')
-                        .is_some_and(|(_, r)| r.trim().starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '['))
+                    lines[k].split_once('=').is_some_and(|(_, r)| {
+                        r.trim()
+                            .starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '[')
+                    })
                 })
                 .collect();
             if !numeric.is_empty() {
@@ -470,14 +501,18 @@ struct StreamCase {
 }
 
 fn stream_case() -> impl Strategy<Value = StreamCase> {
-    (2usize..=3, 0usize..15, any::<bool>(), prop::collection::vec(sample(), 1..40)).prop_map(
-        |(order, delay, noise, samples)| StreamCase {
+    (
+        2usize..=3,
+        0usize..15,
+        any::<bool>(),
+        prop::collection::vec(sample(), 1..40),
+    )
+        .prop_map(|(order, delay, noise, samples)| StreamCase {
             order,
             delay,
             noise,
             samples,
-        },
-    )
+        })
 }
 
 /// A shipped linkage's strokes (the spec parsed once: parsing is most of a case's time).
@@ -495,7 +530,12 @@ fn strokes_of(name: &str) -> Strokes {
 
 fn stream_body(case: StreamCase) -> Result<(), TestCaseError> {
     let linkage = linkgen::generated::linkage("reverse_six_bar").unwrap();
-    let variant = linkage.variants().iter().copied().find(|v| v.name() == "model_f").unwrap();
+    let variant = linkage
+        .variants()
+        .iter()
+        .copied()
+        .find(|v| v.name() == "model_f")
+        .unwrap();
     let noise = case.noise.then_some(NoiseSd {
         channel: [1e-4, 1e-4, 1e-4],
         force: [100.0, 100.0],
@@ -598,7 +638,13 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
     let all_finite = c.q.iter().chain(&c.qd).chain(&c.qdd).chain(&c.f).all(|x| x.is_finite())
         && c.phi_r.is_finite()
         && c.phi0.is_finite();
-    let bounded = c.q.iter().chain(&c.qd).chain(&c.qdd).chain(&c.f).chain([&c.phi_r, &c.phi0]).all(|x| !x.is_finite() || x.abs() <= 1e7);
+    let bounded =
+        c.q.iter()
+            .chain(&c.qd)
+            .chain(&c.qdd)
+            .chain(&c.f)
+            .chain([&c.phi_r, &c.phi0])
+            .all(|x| !x.is_finite() || x.abs() <= 1e7);
     let kin = l.phi_k2(&m);
     if !all_finite && c.q.iter().chain(&c.qd).chain(&c.qdd).any(|x| !x.is_finite()) {
         prop_assert!(kin.is_err(), "non-finite motion accepted by phi_k2");
@@ -608,6 +654,7 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
     }
     let cov = InputCovariance {
         channel: [[[1e-8, 0.0, 0.0], [0.0, 1e-6, 0.0], [0.0, 0.0, 1e-4]]; 3],
+        bias: [[1e-6, 1e-4, 1e-2]; 3],
         force: [1e4, 1e4],
         phi0: 1e-6,
     };
@@ -622,18 +669,29 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
             // a non-finite input is refused, or it did not reach the result.
             if let Ok(e) = &d2 {
                 let x = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
-                prop_assert!(x.iter().all(|x| x.is_finite()), "{}: non-finite input gave {:?}", v.name(), e);
+                prop_assert!(
+                    x.iter().all(|x| x.is_finite()),
+                    "{}: non-finite input gave {:?}",
+                    v.name(),
+                    e
+                );
             }
             if let Ok(j) = &jac {
-                prop_assert!(j.jacobian.iter().all(|x| x.is_finite()), "{}: non-finite input gave a non-finite Jacobian", v.name());
+                prop_assert!(
+                    j.jacobian.iter().all(|x| x.is_finite()),
+                    "{}: non-finite input gave a non-finite Jacobian",
+                    v.name()
+                );
             }
         }
         let _ = v.phi_d1(&m, c.phi0);
-        // Through the runtime check: an ok status always carries finite loads and σ.
+        // Through the runtime check: a status with values (ok, ill_conditioned) always
+        // carries finite loads and σ; every other status carries none.
+        let cond = eval::Conditioning::default();
         for cov in [None, Some(&cov)] {
-            let e = eval::evaluate(*v, &strokes, &m, c.f, c.phi_r, c.phi0, cov);
-            if e.status.is_ok() {
-                let est = e.estimate.expect("ok carries an estimate");
+            let e = eval::evaluate(*v, &strokes, &m, c.f, c.phi_r, c.phi0, cov, &cond);
+            if matches!(e.status, eval::Status::Ok | eval::Status::IllConditioned) {
+                let est = e.estimate.expect("a status with values carries an estimate");
                 for x in [est.f_vehicle, est.f_buck_x0, est.f_buck_y0, est.m_buck3] {
                     prop_assert!(x.is_finite(), "{}: ok with {:?}", v.name(), est);
                 }

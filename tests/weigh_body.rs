@@ -47,7 +47,12 @@ const NOISE: [&str; 7] = [
 
 fn weigh(input: &Path, output: &Path, extra: &[&str]) -> WeighSummary {
     let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend(["--input".into(), input.display().to_string(), "--output".into(), output.display().to_string()]);
+    v.extend([
+        "--input".into(),
+        input.display().to_string(),
+        "--output".into(),
+        output.display().to_string(),
+    ]);
     v.extend(NOISE.iter().chain(extra).map(|s| s.to_string()));
     run_weigh(&WeighCli::parse_from(v).a).unwrap()
 }
@@ -99,7 +104,11 @@ fn pulse(a: f64, dur: f64, t: f64) -> [f64; 3] {
     let u = tt / dur;
     let s = a / 2.0 * (tt * tt / 2.0 + dur * dur * ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
     let v = a / 2.0 * (tt - dur * (2.0 * PI * u).sin() / (2.0 * PI));
-    let acc = if t > 0.0 && t < dur { a * (PI * u).sin().powi(2) } else { 0.0 };
+    let acc = if t > 0.0 && t < dur {
+        a * (PI * u).sin().powi(2)
+    } else {
+        0.0
+    };
     let v_end = a * dur / 2.0;
     if t > dur {
         [s + v_end * (t - dur), v_end, 0.0]
@@ -151,7 +160,10 @@ impl LoadingCycle {
         let lift_end = HOLD + self.lift_time;
         let lower_start = lift_end + 2.0 * HOLD;
         let (l, s) = if tau < lower_start {
-            (smooth_move(L1 - L0, self.lift_time, RAMP, tau - HOLD), self.travel(tau - HOLD))
+            (
+                smooth_move(L1 - L0, self.lift_time, RAMP, tau - HOLD),
+                self.travel(tau - HOLD),
+            )
         } else {
             let [x, v, a] = smooth_move(L1 - L0, self.lift_time, RAMP, tau - lower_start);
             let total = self.travel(self.lift_time + 1.0)[0];
@@ -186,7 +198,9 @@ fn log_cycle(out: &mut String, base: &Spec, c: &LoadingCycle, t0: f64, rng: &mut
     let com = [pl.com[0] + c.com_shift[0], pl.com[1] + c.com_shift[1]];
     let empty = ReferenceModel::new(base).unwrap();
     let loaded = (c.payload > 0.0).then(|| loaded_model(base, c.payload, com, pl.gyration));
-    let slid = c.slide.map(|d| loaded_model(base, c.payload, [com[0] + d[0], com[1] + d[1]], pl.gyration));
+    let slid = c
+        .slide
+        .map(|d| loaded_model(base, c.payload, [com[0] + d[0], com[1] + d[1]], pl.gyration));
     let areas = linkgen::estimate::Areas::from_spec(base).unwrap();
     let dt = 0.01;
     let n = (c.duration() / dt).round() as usize;
@@ -210,7 +224,11 @@ fn log_cycle(out: &mut String, base: &Spec, c: &LoadingCycle, t0: f64, rng: &mut
         for (i, f) in s.f_cyl.iter().enumerate() {
             // 8 bar on the side that does not carry the load.
             let [ah, ar] = areas.a[i];
-            let (ph, pr) = if *f >= 0.0 { ((f + 8e5 * ar) / ah, 8e5) } else { (8e5, (8e5 * ah - f) / ar) };
+            let (ph, pr) = if *f >= 0.0 {
+                ((f + 8e5 * ar) / ah, 8e5)
+            } else {
+                (8e5, (8e5 * ah - f) / ar)
+            };
             cells.push(ph / 1e5 + 0.5 * normal(rng));
             cells.push(pr / 1e5 + 0.5 * normal(rng));
         }
@@ -264,13 +282,23 @@ fn matched(sum: &WeighSummary, cycles: &[LoadingCycle], windows: &[(f64, f64)]) 
     let mut rows = Vec::new();
     let mut used = 0;
     for (c, &(a, b)) in cycles.iter().zip(windows) {
-        let hits: Vec<_> = sum.cycles.iter().filter(|w| w.t_start >= a - 0.5 && w.t_end <= b + 0.5).collect();
+        let hits: Vec<_> = sum
+            .cycles
+            .iter()
+            .filter(|w| w.t_start >= a - 0.5 && w.t_end <= b + 0.5)
+            .collect();
         used += hits.len();
         if c.payload > 0.0 && hits.len() == 1 {
             let w = hits[0];
             let fit = w.fit;
             let residual = fit.and_then(|f| f.residual).unwrap_or(f64::NAN);
-            rows.push((c.payload, w.payload_kg, w.sd_kg.unwrap(), fit.is_some_and(|f| f.flagged), residual));
+            rows.push((
+                c.payload,
+                w.payload_kg,
+                w.sd_kg.unwrap(),
+                fit.is_some_and(|f| f.flagged),
+                residual,
+            ));
         }
     }
     let loaded = cycles.iter().filter(|c| c.payload > 0.0).count();
@@ -278,7 +306,12 @@ fn matched(sum: &WeighSummary, cycles: &[LoadingCycle], windows: &[(f64, f64)]) 
         .iter()
         .zip(windows)
         .filter(|(c, _)| c.payload == 0.0)
-        .map(|(_, &(a, b))| sum.cycles.iter().filter(|w| w.t_start >= a - 0.5 && w.t_end <= b + 0.5).count())
+        .map(|(_, &(a, b))| {
+            sum.cycles
+                .iter()
+                .filter(|w| w.t_start >= a - 0.5 && w.t_end <= b + 0.5)
+                .count()
+        })
         .sum();
     Matched {
         found: rows.len().min(loaded),
@@ -339,7 +372,13 @@ fn print_table(label: &str, rows: &[(f64, f64, f64, bool, f64)]) {
 #[test]
 fn body_method_weighs_accelerating_cycles() {
     let mut cycles = random_cycles(4, 15);
-    cycles.insert(2, LoadingCycle { payload: 0.0, ..cycles[0].clone() });
+    cycles.insert(
+        2,
+        LoadingCycle {
+            payload: 0.0,
+            ..cycles[0].clone()
+        },
+    );
     let dir = tempfile::tempdir().unwrap();
     let (log, windows) = write_log(dir.path(), &cycles, 7);
     let body = weigh(&log, &dir.path().join("body.csv"), &[]);
@@ -391,7 +430,12 @@ fn weight_only_case_both_methods_agree() {
     for (b, w) in mb.rows.iter().zip(&mw.rows) {
         let m = b.0;
         let joint = (b.2 * b.2 + w.2 * w.2).sqrt();
-        assert!((b.1 - w.1).abs() <= 3.0 * joint, "body {:.1} vs weight {:.1} (σ {joint:.1})", b.1, w.1);
+        assert!(
+            (b.1 - w.1).abs() <= 3.0 * joint,
+            "body {:.1} vs weight {:.1} (σ {joint:.1})",
+            b.1,
+            w.1
+        );
         assert!((b.1 - m).abs() <= 0.005 * m && (w.1 - m).abs() <= 0.005 * m);
     }
 }
@@ -416,8 +460,20 @@ fn a_sliding_payload_is_flagged() {
 #[ignore]
 fn full_table_26_lifts() {
     let mut cycles = random_cycles(24, 2023);
-    cycles.insert(8, LoadingCycle { payload: 0.0, ..cycles[0].clone() });
-    cycles.insert(17, LoadingCycle { payload: 0.0, ..cycles[1].clone() });
+    cycles.insert(
+        8,
+        LoadingCycle {
+            payload: 0.0,
+            ..cycles[0].clone()
+        },
+    );
+    cycles.insert(
+        17,
+        LoadingCycle {
+            payload: 0.0,
+            ..cycles[1].clone()
+        },
+    );
     let dir = tempfile::tempdir().unwrap();
     let (log, windows) = write_log(dir.path(), &cycles, 2024);
     let body = weigh(&log, &dir.path().join("body.csv"), &[]);
@@ -426,8 +482,14 @@ fn full_table_26_lifts() {
     let mw = matched(&weight, &cycles, &windows);
     print_table("body", &mb.rows);
     print_table("weight", &mw.rows);
-    eprintln!("body: found {}/24, phantom {}, empty {}", mb.found, mb.phantom, body.empty_lifts);
-    eprintln!("weight: found {}/24, phantom {}, empty {}", mw.found, mw.phantom, weight.empty_lifts);
+    eprintln!(
+        "body: found {}/24, phantom {}, empty {}",
+        mb.found, mb.phantom, body.empty_lifts
+    );
+    eprintln!(
+        "weight: found {}/24, phantom {}, empty {}",
+        mw.found, mw.phantom, weight.empty_lifts
+    );
     let s = stats(&mb.rows);
     assert_eq!((mb.found, mb.phantom), (24, 0));
     assert!(s.bias.abs() <= 0.3, "{s:?}");

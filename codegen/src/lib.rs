@@ -129,8 +129,15 @@ pub fn run_derive(
     hash: &str,
     ir_path: &Path,
 ) -> Result<Vec<String>, EmitError> {
-    let mut args: Vec<&std::ffi::OsStr> = vec!["--out".as_ref(), ir_path.as_os_str()];
-    args.extend(["--hash".as_ref(), hash.as_ref(), "--name".as_ref(), name.as_ref()]);
+    let os = std::ffi::OsStr::new;
+    let args = [
+        os("--out"),
+        ir_path.as_os_str(),
+        os("--hash"),
+        os(hash),
+        os("--name"),
+        os(name),
+    ];
     derive_py(python, root, spec, &args)
 }
 
@@ -140,7 +147,8 @@ pub fn run_derive(
 /// full derivation's tens of seconds, for tests of bad specs.
 pub fn check(root: &Path, spec: &Path) -> Result<Vec<String>, EmitError> {
     let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-    derive_py(&python(), root, spec, &["--check".as_ref(), "--name".as_ref(), name.as_ref()])
+    let os = std::ffi::OsStr::new;
+    derive_py(&python(), root, spec, &[os("--check"), os("--name"), os(name)])
 }
 
 /// Runs `derive.py SPEC ARGS…`; its warnings, or its located spec error.

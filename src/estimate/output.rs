@@ -76,11 +76,14 @@ pub(crate) fn with_outputs<T>(
         Dest::File(PendingFile::create(output)?)
     };
     let rpending = keep_going.then(|| PendingFile::create(&rpath)).transpose()?;
-    let mut notes: Vec<String> = [dest_stale(&dest), rpending.as_ref().map_or(&[][..], |p| p.stale_removed())]
-        .concat()
-        .iter()
-        .map(|p| format!("removed `{}`, a temporary file left by an interrupted run", p.display()))
-        .collect();
+    let mut notes: Vec<String> = [
+        dest_stale(&dest),
+        rpending.as_ref().map_or(&[][..], |p| p.stale_removed()),
+    ]
+    .concat()
+    .iter()
+    .map(|p| format!("removed `{}`, a temporary file left by an interrupted run", p.display()))
+    .collect();
     notes.dedup();
     let mut rejects = rpending.as_ref().map(|p| Rejects::create(p.path())).transpose()?;
     let v = body(&dest, rejects.as_mut())?;

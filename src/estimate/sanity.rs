@@ -60,7 +60,10 @@ impl Limits {
         let p_max = max_pressure_bar * BAR;
         let force = std::array::from_fn(|k| {
             let [a_head, a_rod] = areas.a[k];
-            [MIN_PRESSURE * a_head - p_max * a_rod, p_max * a_head - MIN_PRESSURE * a_rod]
+            [
+                MIN_PRESSURE * a_head - p_max * a_rod,
+                p_max * a_head - MIN_PRESSURE * a_rod,
+            ]
         });
         Limits {
             p_max,
@@ -162,7 +165,8 @@ impl Evidence {
                 limits.p_max / BAR
             ));
         }
-        if self.force_rows > 0 && (0..2).all(|k| self.max_force[k] < BAR * areas.a[k][0]) && self.max_force != [0.0; 2] {
+        if self.force_rows > 0 && (0..2).all(|k| self.max_force[k] < BAR * areas.a[k][0]) && self.max_force != [0.0; 2]
+        {
             return Some(format!(
                 "forces look like kN: the largest |{}| is {:.4e} N and |{}| {:.4e} N, less than 1 bar on the head \
                  sides gives ({:.0} N, {:.0} N); give the forces in N",

@@ -31,9 +31,9 @@ use std::path::PathBuf;
 use nalgebra::Vector2;
 
 use super::eval::Status;
-use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
 use super::outcome::{FailureTally, Shortfall, TallySink};
 use super::output::{rejects_path, with_outputs};
+use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
 use super::{process, EstimateError, LogArgs, ReadStats, Session};
 use crate::runtime::Variant;
 
@@ -112,6 +112,8 @@ pub struct WeighSummary {
     pub empty_lifts: u64,
     /// Lift-rate runs shorter than --min-duration.
     pub short_runs: u64,
+    /// Lift-phase rows left out of the averages because they are `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
     pub read: ReadStats,
     /// Rows without an estimate, by reason.
     pub failures: FailureTally,
@@ -186,12 +188,23 @@ impl fmt::Display for WeighSummary {
                 total,
                 sd_total.map_or(String::new(), |s| format!(
                     " ± {s:.1} kg (1σ, sensor noise{}; cycles independent)",
-                    if self.cycles.iter().any(|c| c.fit.is_some()) { " and payload position" } else { "" }
+                    if self.cycles.iter().any(|c| c.fit.is_some()) {
+                        " and payload position"
+                    } else {
+                        ""
+                    }
                 )),
                 self.empty_lifts,
                 self.short_runs
             )?;
             writeln!(f, "{}", self.failures)?;
+        }
+        if self.ill_conditioned_skipped > 0 {
+            writeln!(
+                f,
+                "{} ill_conditioned rows inside lift phases left out of the averages",
+                self.ill_conditioned_skipped
+            )?;
         }
         if self.cycles.iter().any(|c| c.sd_kg.is_none()) {
             writeln!(
@@ -220,6 +233,9 @@ struct Pending {
     start: u64,
     len: usize,
     e: Vec<f64>,
+    /// The row's index, and how far before its row any window may start.
+    index: u64,
+    reach: u64,
     g_force: [f64; 2],
     g_phi0: f64,
 }
@@ -256,6 +272,8 @@ pub(crate) struct WeighSink<'a> {
     pub cycles: Vec<Cycle>,
     pub empty_lifts: u64,
     pub short_runs: u64,
+    /// Lift-phase rows left out of the averages as `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
     pool: Vec<Vec<f64>>,
 }
 
@@ -273,6 +291,7 @@ impl<'a> WeighSink<'a> {
             cycles: Vec::new(),
             empty_lifts: 0,
             short_runs: 0,
+            ill_conditioned_skipped: 0,
             pool: Vec::new(),
         }
     }
@@ -296,8 +315,10 @@ impl<'a> WeighSink<'a> {
             t: e.row.t,
             m,
             rate: e.motion.qd[1],
-            start: e.window_start,
+            start: e.index,
             len: 0,
+            index: e.index,
+            reach: e.max_window.saturating_sub(1) as u64,
             e: Vec::new(),
             g_force: [0.0; 2],
             g_phi0: 0.0,
@@ -317,31 +338,35 @@ impl<'a> WeighSink<'a> {
         }
         p.g_force = [grad[9], grad[10]];
         p.g_phi0 = g_phi0;
-        // Coefficients over the fit window; a log without a filter has a window of one row.
-        let filter = e.window_len > 0;
-        let len = if filter { e.window_len } else { 1 };
-        if !filter {
-            p.start = e.index;
+        // Coefficients over the union of the channels' fit windows (each channel has
+        // its own window); the row itself for a channel without a filter.
+        let (mut lo, mut hi) = (e.index, e.index + 1);
+        for &(start, len) in e.windows.iter().filter(|w| w.1 > 0) {
+            lo = lo.min(start);
+            hi = hi.max(start + len as u64);
         }
-        let i = (e.index - p.start) as usize;
+        p.start = lo;
+        let len = (hi - lo) as usize;
+        let i = (e.index - lo) as usize;
         let mut ev = self.pool.pop().unwrap_or_default();
         ev.clear();
         ev.resize(3 * len, 0.0);
-        let [c0, c1, c2] = e.coeffs;
         for c in 0..3 {
             let g = [grad[c], grad[3 + c], grad[6 + c]];
             let out = &mut ev[c * len..(c + 1) * len];
+            let [c0, c1, c2] = e.coeffs[c];
+            let off = (e.windows[c].0.max(lo) - lo) as usize;
             if cfg.given[c] {
                 // The position as logged; logged derivatives carry no noise model.
                 out[i] += g[0];
             } else if c == 0 && cfg.travel_velocity {
                 // The filtered samples are speeds: q̇ = c_0·v, q̈ = c_1·v (s_v itself: see docs).
-                for jx in 0..len {
-                    out[jx] = g[1] * c0[jx] + g[2] * c1[jx];
+                for jx in 0..c0.len() {
+                    out[off + jx] = g[1] * c0[jx] + g[2] * c1[jx];
                 }
             } else {
-                for jx in 0..len {
-                    out[jx] = g[0] * c0[jx] + g[1] * c1[jx] + g[2] * c2[jx];
+                for jx in 0..c0.len() {
+                    out[off + jx] = g[0] * c0[jx] + g[1] * c1[jx] + g[2] * c2[jx];
                 }
             }
         }
@@ -356,7 +381,8 @@ impl<'a> WeighSink<'a> {
         let acc = &mut ph.acc;
         if acc.k == 0 {
             acc.t_lo = p.t;
-            acc.a_base = p.start;
+            // The lowest sample any row of the phase can reach (windows vary per row).
+            acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
             acc.a.clear();
         }
         acc.k += 1;
@@ -364,8 +390,11 @@ impl<'a> WeighSink<'a> {
         acc.sum_rate += p.rate;
         acc.t_hi = p.t;
         if !p.e.is_empty() {
-            // Flush raw samples no later row can reach (windows only move forward).
-            while acc.a_base < p.start {
+            // Flush raw samples no later row can reach: a later row's window starts at
+            // most `reach` samples before that row (and its own start may be earlier
+            // than this row's, since each row picks its windows).
+            let flush_to = p.start.min(p.index.saturating_sub(p.reach));
+            while acc.a_base < flush_to {
                 if let Some(a) = acc.a.pop_front() {
                     acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
                 }
@@ -392,9 +421,15 @@ impl<'a> WeighSink<'a> {
 
     fn row(&mut self, e: &Evaluated<'_>) {
         self.noise = e.config.noise;
-        let in_phase = e.eval.status == Status::Ok && e.motion.qd[1] >= self.min_rate;
+        let has_values = matches!(e.eval.status, Status::Ok | Status::IllConditioned);
+        let in_phase = has_values && e.motion.qd[1] >= self.min_rate;
         if !in_phase {
             self.end_phase();
+            return;
+        }
+        if e.eval.status == Status::IllConditioned {
+            // Still lifting, but its load is not to be trusted: left out of the average.
+            self.ill_conditioned_skipped += 1;
             return;
         }
         let Some(p) = self.pending_of(e) else {
@@ -523,10 +558,19 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
                 source,
             }
         })?;
-        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs, failures)))
+        Ok((
+            read,
+            (
+                sink.cycles,
+                sink.empty_lifts,
+                sink.short_runs,
+                sink.ill_conditioned_skipped,
+                failures,
+            ),
+        ))
     })?;
     read.notes.extend(stale);
-    let (cycles, empty_lifts, short_runs, failures) = sink_out;
+    let (cycles, empty_lifts, short_runs, ill_conditioned_skipped, failures) = sink_out;
     Ok(WeighSummary {
         input: log.input.clone(),
         output: args.output.clone(),
@@ -536,6 +580,7 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         cycles,
         empty_lifts,
         short_runs,
+        ill_conditioned_skipped,
         read,
         failures,
         max_failed_share: log.max_failed_share,

@@ -39,10 +39,10 @@ use std::io::{BufWriter, Write};
 use nalgebra::{Matrix3, Vector3};
 
 use super::eval::Status;
-use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
-use super::weigh::{Cycle, WeighArgs, WeighSummary};
 use super::outcome::{FailureTally, TallySink};
 use super::output::{rejects_path, with_outputs};
+use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
+use super::weigh::{Cycle, WeighArgs, WeighSummary};
 use super::{process, EstimateError, Session};
 use crate::runtime::{DriveMotion, Linkage};
 
@@ -103,7 +103,11 @@ impl PayloadModel {
         for n in names {
             // π per body from the spec's m, com and izz about the com (izz_o = izz + m |c|²).
             let v = if let Some(b) = n.strip_prefix("izz_o_") {
-                let (m, cx, cy) = (param(format!("m_{b}"))?, param(format!("com_{b}_x"))?, param(format!("com_{b}_y"))?);
+                let (m, cx, cy) = (
+                    param(format!("m_{b}"))?,
+                    param(format!("com_{b}_x"))?,
+                    param(format!("com_{b}_y"))?,
+                );
                 param(format!("izz_{b}"))? + m * (cx * cx + cy * cy)
             } else if let Some(b) = n.strip_prefix("mx_") {
                 param(format!("m_{b}"))? * param(format!("com_{b}_x"))?
@@ -241,6 +245,9 @@ struct Pending {
     /// First good-row index of its window and the window's length.
     start: u64,
     len: usize,
+    /// The row's index, and how far before its row any window may start.
+    index: u64,
+    reach: u64,
     /// Per raw sample j of the window: for each channel c, the θ-numerator's
     /// sensitivity split as e0 + m_p e1 (3 + 3 numbers): 18 per sample.
     e: Vec<[f64; 18]>,
@@ -312,6 +319,8 @@ pub(crate) struct BodySink<'a> {
     pub short_runs: u64,
     /// Phases whose fit had no solution (singular normal equations).
     pub unfitted: u64,
+    /// Lift-phase rows left out of the fits because they are `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
     pool: Vec<Vec<[f64; 18]>>,
     scratch: Scratch,
 }
@@ -333,6 +342,7 @@ impl<'a> BodySink<'a> {
             empty_lifts: 0,
             short_runs: 0,
             unfitted: 0,
+            ill_conditioned_skipped: 0,
             pool: Vec::new(),
             scratch: Scratch {
                 y: vec![0.0; n],
@@ -345,30 +355,47 @@ impl<'a> BodySink<'a> {
     fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
         let noise = e.config.noise;
         let with_phi0 = noise.is_some_and(|n| n.phi0 > 0.0);
-        let rm = row_model(self.linkage, &self.model, &e.motion, e.row.phi0, with_phi0, &mut self.scratch)?;
+        let rm = row_model(
+            self.linkage,
+            &self.model,
+            &e.motion,
+            e.row.phi0,
+            with_phi0,
+            &mut self.scratch,
+        )?;
         let r = [e.row.f[0] - rm.f0[0], e.row.f[1] - rm.f0[1]];
         // A quick m_p of this row (lift equation, nominal position) for the weights only.
-        let m_row = if rm.a[0][0] != 0.0 { (r[0] / rm.a[0][0]).max(0.0) } else { 0.0 };
+        let m_row = if rm.a[0][0] != 0.0 {
+            (r[0] / rm.a[0][0]).max(0.0)
+        } else {
+            0.0
+        };
         let cfg = e.config;
-        let filter = e.window_len > 0;
-        let len = if filter { e.window_len } else { 1 };
-        let start = if filter { e.window_start } else { e.index };
+        // The union of the channels' fit windows (each channel has its own window,
+        // chosen per row); the row itself for a channel without a filter.
+        let (mut start, mut hi) = (e.index, e.index + 1);
+        for &(lo, n) in e.windows.iter().filter(|w| w.1 > 0) {
+            start = start.min(lo);
+            hi = hi.max(lo + n as u64);
+        }
+        let len = (hi - start) as usize;
         let i_row = (e.index - start) as usize;
-        let [c0, c1, c2] = e.coeffs;
-        // Effective coefficients of raw sample j on each equation's residual, per channel:
-        // ∂r_i/∂y_j = −Σ_d G[i][d·3 + c] C[d][j] (the row's own filter window).
+        // Effective coefficients of raw sample j (union-window index) on each
+        // equation's residual, per channel: ∂r_i/∂y_j = −Σ_d G[i][d·3 + c] C_c[d][j].
         let eff = |g: &[f64; 10], c: usize, j: usize| -> f64 {
             let (gq, gd, gdd) = (g[c], g[3 + c], g[6 + c]);
             if cfg.given[c] {
-                if j == i_row {
-                    gq
-                } else {
-                    0.0
-                }
-            } else if c == 0 && cfg.travel_velocity {
-                gd * c0[j] + gdd * c1[j]
+                return if j == i_row { gq } else { 0.0 };
+            }
+            let [c0, c1, c2] = e.coeffs[c];
+            let off = (e.windows[c].0.max(start) - start) as usize;
+            let Some(jj) = j.checked_sub(off).filter(|&jj| jj < c0.len()) else {
+                return 0.0;
+            };
+            if c == 0 && cfg.travel_velocity {
+                gd * c0[jj] + gdd * c1[jj]
             } else {
-                gq * c0[j] + gd * c1[j] + gdd * c2[j]
+                gq * c0[jj] + gd * c1[jj] + gdd * c2[jj]
             }
         };
         // Weights: the inverse of each equation's noise variance (force noise plus the
@@ -415,6 +442,8 @@ impl<'a> BodySink<'a> {
             r,
             start,
             len,
+            index: e.index,
+            reach: e.max_window.saturating_sub(1) as u64,
             e: ev,
             g_phi0,
         })
@@ -426,7 +455,8 @@ impl<'a> BodySink<'a> {
         let acc = &mut ph.acc;
         if acc.k == 0 {
             acc.t_lo = p.t;
-            acc.a_base = p.start;
+            // The lowest sample any row of the phase can reach (windows vary per row).
+            acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
             acc.a.clear();
         }
         acc.k += 1;
@@ -445,8 +475,10 @@ impl<'a> BodySink<'a> {
             acc.s00 += (noise.force[i] * noise.force[i]) * gf * gf.transpose();
         }
         if !p.e.is_empty() {
-            // Flush raw samples no later row can reach (windows only move forward).
-            while acc.a_base < p.start {
+            // Flush raw samples no later row can reach: a later row's window starts at
+            // most `reach` samples before that row.
+            let flush_to = p.start.min(p.index.saturating_sub(p.reach));
+            while acc.a_base < flush_to {
                 if let Some(a) = acc.a.pop_front() {
                     acc.flush(&a, &noise);
                 }
@@ -478,9 +510,15 @@ impl<'a> BodySink<'a> {
 
     fn row(&mut self, e: &Evaluated<'_>) {
         self.noise = e.config.noise;
-        let in_phase = e.eval.status == Status::Ok && e.motion.qd[1] >= self.min_rate;
+        let has_values = matches!(e.eval.status, Status::Ok | Status::IllConditioned);
+        let in_phase = has_values && e.motion.qd[1] >= self.min_rate;
         if !in_phase {
             self.end_phase();
+            return;
+        }
+        if e.eval.status == Status::IllConditioned {
+            // Still lifting, but this row is not to be trusted: left out of the fit.
+            self.ill_conditioned_skipped += 1;
             return;
         }
         let Some(p) = self.pending_of(e) else {
@@ -669,10 +707,20 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
             path: tmp.into(),
             source,
         })?;
-        Ok((read, (sink.cycles, sink.empty_lifts, sink.short_runs, sink.unfitted, failures)))
+        Ok((
+            read,
+            (
+                sink.cycles,
+                sink.empty_lifts,
+                sink.short_runs,
+                sink.unfitted,
+                sink.ill_conditioned_skipped,
+                failures,
+            ),
+        ))
     })?;
     read.notes.extend(stale);
-    let (cycles, empty_lifts, short_runs, unfitted, failures) = sink_out;
+    let (cycles, empty_lifts, short_runs, unfitted, ill_conditioned_skipped, failures) = sink_out;
     read.notes.retain(|n| !n.starts_with("phi_r ignored"));
     read.notes.push(format!(
         "method body: the payload is a rigid body in `{body}` (Model F's regressor); flagged cycles have a fit \
@@ -680,10 +728,12 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
         args.max_residual
     ));
     if log.variant != "model_f" {
-        read.notes.push(format!("--variant {} ignored by --method body", log.variant));
+        read.notes
+            .push(format!("--variant {} ignored by --method body", log.variant));
     }
     if unfitted > 0 {
-        read.notes.push(format!("{unfitted} lift phases had no fit (singular normal equations)"));
+        read.notes
+            .push(format!("{unfitted} lift phases had no fit (singular normal equations)"));
     }
     Ok(WeighSummary {
         input: log.input.clone(),
@@ -694,6 +744,7 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
         cycles,
         empty_lifts,
         short_runs,
+        ill_conditioned_skipped,
         read,
         failures,
         max_failed_share: log.max_failed_share,

@@ -203,8 +203,14 @@ fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: &str) -> LogA
         bar: args.bar,
         phi0: args.phi0,
         phi_r: None,
-        window: args.window,
-        order: args.order,
+        // identify keeps its own fixed window (wider than estimate's choice: the
+        // fit averages over many rows, so acceleration noise matters more than bias).
+        window: Some(args.window),
+        order: Some(args.order),
+        sd: false,
+        // No external load: the bucket-force conditioning does not concern the fit.
+        max_cond: f64::INFINITY,
+        max_sd_buck: None,
         sigma_length: None,
         sigma_pressure: None,
         sigma_force: None,

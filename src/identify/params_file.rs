@@ -89,6 +89,7 @@ pub fn render(linkage: &str, comments: &[String], values: &[(&str, f64)]) -> Str
 pub fn write_atomic(path: &Path, text: &str, inputs: &[&Path]) -> Result<(), String> {
     crate::safe_output::check_target(path, inputs).map_err(|e| e.to_string())?;
     let pending = crate::safe_output::PendingFile::create(path).map_err(|e| e.to_string())?;
-    std::fs::write(pending.path(), text.as_bytes()).map_err(|e| format!("writing `{}`: {e}", pending.path().display()))?;
+    std::fs::write(pending.path(), text.as_bytes())
+        .map_err(|e| format!("writing `{}`: {e}", pending.path().display()))?;
     pending.commit().map_err(|e| e.to_string())
 }
