@@ -16,7 +16,7 @@ pub struct DriveMotion {
 
 /// Joint-space motion (Section 3.1): q = (s_v, theta2, theta3) with rates.
 /// theta2 is the absolute angle of the boom line O2->O3, theta3 the bucket's
-/// angle relative to it (READING-NOTES item 2), in rad, positive about +z.
+/// angle relative to it (paper-notes §2), in rad, positive about +z.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointMotion {
     pub q: Vector3<f64>,

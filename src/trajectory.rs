@@ -25,7 +25,7 @@
 //! returns to the start (θ(t_max) = −π/2 ≡ 3π/2). At t_max/2, θ = π/2 and ρ = 0: the
 //! cusp at (x0, y0 + 2ζ), the "centre point P_tip1" of the text.
 //!
-//! # The attitude (last line of Eq. 44, READING-NOTES item 8)
+//! # The attitude (last line of Eq. 44, paper-notes §8)
 //!
 //! The flattened text reads "θ_Ptip = θ_Ptip1 θ_Ptip0 2t/t_max 1 2 + θ_Ptip1"; with the
 //! lost minus signs restored that is
@@ -39,7 +39,7 @@
 //! other sign, (θ_tip1 − θ_tip0)(…)², would start at 2θ_tip1 − θ_tip0 and contradict the
 //! text's "rotates from the initial angle θ_tip0".
 //!
-//! # The added bucket force (Section 5.2, READING-NOTES items 9 and 10)
+//! # The added bucket force (Section 5.2, paper-notes §9 and §10)
 //!
 //! F_buck = ξ sin(πt) along φ_R. See [`LoadProfile`] and [`LoadParams::phi_r`] for the
 //! two readings that had to be made.
@@ -241,7 +241,7 @@ pub fn sample_times(t_max: f64, n: usize) -> Vec<f64> {
 
 /// The time law of the added bucket force's magnitude (Section 5.2).
 ///
-/// READING-NOTES item 10: the printed law "ξ sin(πt)" swings between ±ξ with a 2 s
+/// paper-notes §10: the printed law "ξ sin(πt)" swings between ±ξ with a 2 s
 /// period (five periods in t_max = 10 s), while the text also says the force "changes
 /// sinusoidally from 0 kN to 50 kN", which fits ξ sin(πt/t_max) (0 → ξ at t_max/2 → 0).
 /// Both are offered; the report must say which one it used.
@@ -313,7 +313,7 @@ pub struct LoadParams {
     pub profile: LoadProfile,
     /// φ_R, the force's direction from the +x0 axis (rad, counter-clockwise).
     ///
-    /// READING-NOTES item 9: the text prints φ_R = 3π/2 (straight down), which makes
+    /// paper-notes §9: the text prints φ_R = 3π/2 (straight down), which makes
     /// F_buck,x0 identically zero, yet Table 1 lists non-zero x errors whose ratio to the
     /// y errors is tan 30° in all eight pairs. So the paper's simulation applied the force
     /// at 60° from the x0 axis; the default is 4π/3 (down and backward, like digging
@@ -585,7 +585,7 @@ mod tests {
         assert!(close(f[1], -p.xi, 1e-9 * p.xi));
     }
 
-    /// The default 4π/3 direction: x/y = cot(4π/3) = 1/√3 = tan 30° (READING-NOTES item 9).
+    /// The default 4π/3 direction: x/y = cot(4π/3) = 1/√3 = tan 30° (paper-notes §9).
     #[test]
     fn default_load_direction_ratio_is_tan_30() {
         let p = LoadParams::default();

@@ -13,12 +13,12 @@
 //!
 //! # Notation and conventions (CCW positive about +z, ground frame O0)
 //! * theta2 = absolute angle of O2->O3 (l2 = |O2O3|);
-//!   theta3 = angle of O3->tip relative to theta2 (READING-NOTES item 2).
+//!   theta3 = angle of O3->tip relative to theta2 (paper-notes §2).
 //! * d_i = |O_i M_i|, phi_i = angle of d_i measured from l_i:
 //!   body 2: from O2->O3; body 3: from O3->tip; body 4: l4 = O4->O5;
 //!   body 5: l5 = O5->O6.
 //! * Chain 2 (O2-O4-O5-O6): l2' = |O2O4| and theta2' = theta2 + gamma, gamma
-//!   the signed angle from O2->O3 to O2->O4 (READING-NOTES item 3). theta4 is
+//!   the signed angle from O2->O3 to O2->O4 (paper-notes §3). theta4 is
 //!   the angle of O4->O5 relative to O2->O4 and theta5 that of O5->O6 relative
 //!   to O4->O5, so theta2'+theta4 and theta2'+theta4+theta5 are the absolute
 //!   angles of the rocker and link lines. With theta3 fixed the four-bar is
@@ -29,20 +29,20 @@
 //! * Eq. 28 column conventions: 2D multiplies (s'^2, th2'^2, th3'^2), 3D
 //!   multiplies (s' th2', s' th3', th2' th3'), 4D multiplies (m1 g .. m5 g).
 //!
-//! # Readings of the garbled text (see also READING-NOTES)
+//! # Readings of the garbled text (see also docs/paper-notes.md)
 //! * Every leading minus sign was lost in the extraction. Re-derived from the
 //!   kinetic energy (x_M = s_v + ... + d cos(.) gives dx/dtheta = -d sin(.)):
 //!   1D12, 1D13 (and 1D21, 1D31) and 2D12, 2D13 are negative sums.
 //! * Printed "2D23 = 2D32 = m3 l2 d3 s(3+3)": cannot be. From
 //!   Euler-Lagrange, 2D23 = dM23/dtheta3 = -m3 l2 d3 sin(theta3+phi3) (th3'^2 in
 //!   the theta2 row) and 2D32 = -1/2 dM22/dtheta3 = +m3 l2 d3 sin(theta3+phi3)
-//!   (th2'^2 in the theta3 row) (READING-NOTES item 1). Same for Models 1, 2.
+//!   (th2'^2 in the theta3 row) (paper-notes §1). Same for Models 1, 2.
 //! * 3D13 = -2 m3 d3 cos(theta2+theta3+phi3), 3D23 = -2 m3 l2 d3
-//!   sin(theta3+phi3) (minus lost, READING-NOTES item 1). Both sit in the
+//!   sin(theta3+phi3) (minus lost, paper-notes §1). Both sit in the
 //!   th2' th3' column (column 3); all other 3D entries vanish for Model N.
 //! * "m4 l2 s2", "m4 l2^2", "m4 l2 c2" (1D12, 1D22, 2D12, and in Models 2 and 3):
 //!   read as the rocker as a point mass at O4, i.e. l2 -> l2' = |O2O4| and
-//!   theta2 -> theta2' (primes lost; READING-NOTES items 3, 4).
+//!   theta2 -> theta2' (primes lost; paper-notes §3, §4).
 //! * "1D11 = sum m_i": bodies 1-4 (body 5 has no kinetic energy; item 5).
 //! * 4D24, 4D25, 4D34, 4D35: the "l2 c(2+0)" in chain 2 is l2' cos(theta2'+phi0)
 //!   and "c 2 4 + 04" is cos(theta2'+theta4+phi0+phi4). Printed 4D35 has lost
@@ -50,12 +50,12 @@
 //!   [l4 c(2'4+0) + d5 c(2'45+05)] dtheta4/dtheta3 + d5 c(2'45+05) dtheta5/dtheta3,
 //!   which is d/dtheta3 of E_pD55 (Eq. 27).
 //! * The e_i = (0,0,-1) of bodies 2, 4 in Section 3.1 are ignored: all angles
-//!   are CCW positive, as in the spec (READING-NOTES item 1).
+//!   are CCW positive, as in the spec (paper-notes §1).
 //! * Model 1 (Section 5.2 (1)) replaces Eqs. 29, 30 (and 35, 36) but NOT Eq. 31.
 //!   Read: 3D stays as in Eq. 31 -- its two entries involve only the bucket and
 //!   only the th2' th3' column, so they survive both the two-bar reduction and
 //!   the dropping of the s_v columns. The 4D of Eq. 32 stays complete in every
-//!   model (READING-NOTES item 6). The s_v ROW of Model 1 keeps 1D12, 1D13,
+//!   model (paper-notes §6). The s_v ROW of Model 1 keeps 1D12, 1D13,
 //!   2D12, 2D13, 3D13 (the text lists them), only the s_v COLUMNS are zero.
 //! * Model 2 lists 1D12, 1D22, 1D32 and 2D12, 2D32 (column theta2 only), 3D = 0.
 //!   Its 1D32 = m3 (d3^2 + l2 d3 c(3+3) + I3/m3) is 1D23 of Eq. 29, and its

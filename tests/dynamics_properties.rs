@@ -130,7 +130,7 @@ fn col(m: &Matrix3<f64>, j: usize) -> Vector3<f64> {
 ///   in column theta2 and are zero elsewhere; 3D = 0.
 /// * Model 3 (Model N's kinetic energy, s_v only): 1D equals Model N's in
 ///   column s_v, zero elsewhere; 2D = 3D = 0.
-/// * 4D of every variant equals Model F's (gravity complete, READING-NOTES 6).
+/// * 4D of every variant equals Model F's (gravity complete, paper-notes §6).
 ///
 /// Relative tolerance 1e-12 against the Model N matrix's max entry.
 #[test]
@@ -475,7 +475,7 @@ fn hold_by_hand(spec: &Spec, x: &Pose, load: V2, phi0: f64) -> (f64, f64) {
 /// known load: F_buck,x0 = F cos(phi_R), F_buck,y0 = F sin(phi_R),
 /// F_vehicle = (total weight) sin(phi0) - F_buck,x0, 3M_buck = cross(R - O3, F).
 /// Loads: a truly vertical (Earth-frame) 30 kN payload, phi_R = 3pi/2 - phi0,
-/// and the paper's 4pi/3 digging load (READING-NOTES item 9). Tolerance 1e-6
+/// and the paper's 4pi/3 digging load (paper-notes §9). Tolerance 1e-6
 /// relative to max(|F|, total weight |sin phi0|) for the forces and to
 /// |F| |R - O3| for the moment.
 #[test]

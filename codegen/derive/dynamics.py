@@ -119,7 +119,7 @@ class Variant:
                     for j in range(3)] for i in range(3)]
         self.d3 = [[(t.let(f"d3_{vn}_{i}{a}{b}", dM[(i, a, b)] + dM[(i, b, a)] - dM[(a, b, i)])
                      if self.keep[a] and self.keep[b] else 0) for (a, b) in PAIRS] for i in range(3)]
-        # Gravity stays complete (READING-NOTES item 6): 4D_ib = d h_b / dq_i, times m_b g.
+        # Gravity stays complete (paper-notes §6): 4D_ib = d h_b / dq_i, times m_b g.
         self.d4 = []
         self.ep_expr = sp.Integer(0)
         g = js.params["g"]
@@ -156,7 +156,7 @@ class Variant:
 
     def estimate(self, q_force, lengths, forces, phi_r):
         """Eqs. 33-41 in general form. Virtual work maps each kept cylinder's
-        force to joint space, tau = (dl/dq)^T F_cyl (READING-NOTES item 7). The
+        force to joint space, tau = (dl/dq)^T F_cyl (paper-notes §7). The
         bucket force F (direction phi_R known) at an unknown point R adds
         Q_buck,i = F u.dr_O/dq_i + M_O dphi/dq_i, with O the bucket's pin and
         M_O = 3M_buck the moment about it; rows 2-3 give a 2x2 system in F and

@@ -1,4 +1,4 @@
-//! From sensors to loads (issue 6): the `estimate` and `weigh` commands and a
+//! From sensors to loads: the `estimate` and `weigh` commands and a
 //! real-time [`StreamingEstimator`].
 //!
 //! A log of cylinder lengths, travel and cylinder forces (or chamber pressures)

@@ -5,7 +5,7 @@
 //!
 //! The cylinders are massless two-force members, so their forces are exactly
 //! the multipliers of their length drivers (the paper's Newton–Euler part,
-//! Eqs. 35–41, is the same statement by virtual work: READING-NOTES item 7).
+//! Eqs. 35–41, is the same statement by virtual work: paper-notes §7).
 
 use nalgebra::{DMatrix, DVector, Vector2};
 

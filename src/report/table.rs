@@ -381,7 +381,7 @@ mod tests {
 
     #[test]
     fn paper_table1_x_over_y_is_tan_30() {
-        // READING-NOTES item 9: all 8 x/y pairs have the ratio tan 30° to 2 decimals.
+        // paper-notes §9: all 8 x/y pairs have the ratio tan 30° to 2 decimals.
         for (_, s) in PAPER_TABLE1 {
             for r in [s[1].avg / s[2].avg, s[1].max / s[2].max] {
                 assert!((r - 0.5773).abs() < 2e-4, "{r}");

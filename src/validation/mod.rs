@@ -242,7 +242,7 @@ pub struct ValidationConfig {
     pub attitude_peak: f64,
     /// ξ, the load's characteristic coefficient (N).
     pub xi: f64,
-    /// The load magnitude's time law (READING-NOTES item 10).
+    /// The load magnitude's time law (paper-notes §10).
     pub profile: LoadProfile,
     /// Load directions φ_R (rad), one dynamic run each; the first is the main run.
     pub phi_r: Vec<f64>,

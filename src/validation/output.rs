@@ -716,11 +716,11 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
             "The load law is ξ sin(πt) as printed in Section 5.2: it swings between +ξ and −ξ with a \
              2 s period (five periods in t_max = 10 s). The text also says the force \"changes \
              sinusoidally from 0 kN to 50 kN\", which would rather fit ξ sin(πt/t_max) \
-             (`--profile sin_pi_t_over_tmax`); see READING-NOTES item 10."
+             (`--profile sin_pi_t_over_tmax`); see docs/paper-notes.md §10."
         }
         crate::trajectory::LoadProfile::SinPiTOverTmax => {
             "The load law is ξ sin(πt/t_max), the reading of the text's \"from 0 kN to 50 kN\"; the \
-             formula printed in Section 5.2 is ξ sin(πt) (`--profile sin_pi_t`); see READING-NOTES item 10."
+             formula printed in Section 5.2 is ξ sin(πt) (`--profile sin_pi_t`); see docs/paper-notes.md §10."
         }
         crate::trajectory::LoadProfile::Constant => {
             "The load law is a constant ξ (not the paper's; a check case). The paper prints ξ sin(πt)."
@@ -731,8 +731,8 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
         "Load direction: the paper prints φ_R = 3π/2 (straight down), which makes F_buck,x0 ≡ 0 in \
          every model, yet its Table 1 lists non-zero x0 errors whose ratio to the y0 errors is tan 30° \
          in all eight pairs; so its simulation applied the force at 60° from x0. The main run uses \
-         the spec's φ_R (4π/3 by default, down and backward like digging resistance; READING-NOTES \
-         item 9); the printed 3π/2 is run as well.",
+         the spec's φ_R (4π/3 by default, down and backward like digging resistance; docs/paper-notes.md \
+         §9); the printed 3π/2 is run as well.",
     );
 
     // ---------------------------------------------------------- method
