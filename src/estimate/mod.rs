@@ -24,6 +24,7 @@
 pub mod bandwidth;
 pub mod eval;
 pub mod input;
+pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;
 pub mod pipeline;

@@ -38,7 +38,7 @@ use std::io::{BufWriter, Write};
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::eval::Status;
+use super::lift_phase::{self, RowClass};
 use super::outcome::{FailureTally, TallySink};
 use super::output::{rejects_path, with_outputs};
 use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
@@ -296,11 +296,12 @@ impl Accum {
     }
 }
 
-struct Phase {
-    t_first: f64,
-    t_last: f64,
-    delay: VecDeque<Pending>,
-    acc: Accum,
+type Phase = lift_phase::Phase<Pending, Accum>;
+
+impl lift_phase::Timed for Pending {
+    fn t(&self) -> f64 {
+        self.t
+    }
 }
 
 /// The body method's sink: lift phases, the per-phase fit and its σ.
@@ -510,36 +511,21 @@ impl<'a> BodySink<'a> {
 
     fn row(&mut self, e: &Evaluated<'_>) {
         self.noise = e.config.noise;
-        let has_values = matches!(e.eval.status, Status::Ok | Status::IllConditioned);
-        let in_phase = has_values && e.motion.qd[1] >= self.min_rate;
-        if !in_phase {
-            self.end_phase();
-            return;
-        }
-        if e.eval.status == Status::IllConditioned {
-            // Still lifting, but this row is not to be trusted: left out of the fit.
-            self.ill_conditioned_skipped += 1;
-            return;
+        match lift_phase::classify(e, self.min_rate) {
+            RowClass::Ends => return self.end_phase(),
+            RowClass::Skipped => {
+                self.ill_conditioned_skipped += 1;
+                return;
+            }
+            RowClass::Joins => {}
         }
         let Some(p) = self.pending_of(e) else {
             self.end_phase();
             return;
         };
-        let t = p.t;
-        let ph = self.phase.get_or_insert_with(|| Phase {
-            t_first: t,
-            t_last: t,
-            delay: VecDeque::new(),
-            acc: Accum::default(),
-        });
-        ph.t_last = t;
-        ph.delay.push_back(p);
-        while let Some(ph) = self.phase.as_mut() {
-            if !ph.delay.front().is_some_and(|q| q.t <= t - self.trim) {
-                break;
-            }
-            let Some(q) = ph.delay.pop_front() else { break };
-            if q.t >= ph.t_first + self.trim {
+        Phase::push(&mut self.phase, p);
+        while let Some((q, counts)) = self.phase.as_mut().and_then(|ph| ph.due(self.trim)) {
+            if counts {
                 self.commit(q);
             } else {
                 self.pool.push(q.e);
@@ -549,7 +535,7 @@ impl<'a> BodySink<'a> {
 
     fn end_phase(&mut self) {
         let Some(mut ph) = self.phase.take() else { return };
-        for q in ph.delay.drain(..) {
+        for q in ph.drain() {
             self.pool.push(q.e);
         }
         let duration = ph.t_last - ph.t_first;

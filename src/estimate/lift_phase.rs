@@ -1,0 +1,83 @@
+//! The lift-phase rule shared by both weighing methods (`weigh.rs`, the weight;
+//! `weigh_body.rs`, the rigid body): which rows belong to a lift phase, and the
+//! trim delay that leaves a phase's first and last `--trim` seconds out.
+//!
+//! A lift phase is a maximal run of consecutive good rows whose estimated lift
+//! rate l̇_lift is at least `--min-rate`. An `ill_conditioned` row inside it keeps
+//! the phase going but is left out of the average. Each method turns a row into
+//! its own pending record (`P`) and accumulator (`A`); this module only decides
+//! where a record goes.
+
+use std::collections::VecDeque;
+
+use super::eval::Status;
+use super::pipeline::Evaluated;
+
+/// What a row means for the lift phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RowClass {
+    /// Not lifting, or no values: the phase (if any) ends here.
+    Ends,
+    /// Lifting, but the row is `ill_conditioned`: the phase goes on without it.
+    Skipped,
+    /// Lifting with a trusted estimate: the row joins the phase.
+    Joins,
+}
+
+/// Classifies one evaluated row against the least lift rate `min_rate` (m/s).
+pub(crate) fn classify(e: &Evaluated<'_>, min_rate: f64) -> RowClass {
+    let has_values = matches!(e.eval.status, Status::Ok | Status::IllConditioned);
+    if !(has_values && e.motion.qd[1] >= min_rate) {
+        RowClass::Ends
+    } else if e.eval.status == Status::IllConditioned {
+        RowClass::Skipped
+    } else {
+        RowClass::Joins
+    }
+}
+
+/// A record that knows its row's time.
+pub(crate) trait Timed {
+    fn t(&self) -> f64;
+}
+
+/// One lift phase in progress: its time span, the rows waiting out the end trim,
+/// and the method's accumulator.
+pub(crate) struct Phase<P, A> {
+    pub t_first: f64,
+    pub t_last: f64,
+    delay: VecDeque<P>,
+    pub acc: A,
+}
+
+impl<P: Timed, A: Default> Phase<P, A> {
+    /// Adds `p` to the phase in `slot`, opening one at `p`'s time if none is open.
+    pub fn push(slot: &mut Option<Self>, p: P) {
+        let t = p.t();
+        let ph = slot.get_or_insert_with(|| Phase {
+            t_first: t,
+            t_last: t,
+            delay: VecDeque::new(),
+            acc: A::default(),
+        });
+        ph.t_last = t;
+        ph.delay.push_back(p);
+    }
+
+    /// The next record that is `trim` seconds older than the phase's newest row,
+    /// with whether it counts (it is not within `trim` of the phase's start). Rows
+    /// still waiting when the phase ends fall in its end trim and never count.
+    pub fn due(&mut self, trim: f64) -> Option<(P, bool)> {
+        if !self.delay.front().is_some_and(|q| q.t() <= self.t_last - trim) {
+            return None;
+        }
+        let q = self.delay.pop_front()?;
+        let counts = q.t() >= self.t_first + trim;
+        Some((q, counts))
+    }
+
+    /// The records still waiting when the phase ends (they fall in its end trim).
+    pub fn drain(&mut self) -> std::collections::vec_deque::Drain<'_, P> {
+        self.delay.drain(..)
+    }
+}
