@@ -195,7 +195,9 @@ fn normal(rng: &mut impl Rng) -> f64 {
 }
 
 /// Writes the log as a machine would: t, s_v, lengths and chamber pressures in bar
-/// (8 bar on the rod side), with white noise of `sigma_l` m and `sigma_bar` bar.
+/// (8 bar of back pressure on the side that does not push: the rod side of a
+/// pushing cylinder, the head side of a pulling one, so that no chamber is below
+/// vacuum), with white noise of `sigma_l` m and `sigma_bar` bar.
 fn write_log(path: &Path, log: &Log, areas: &Areas, sigma_l: f64, sigma_bar: f64, seed: u64) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
@@ -207,8 +209,14 @@ fn write_log(path: &Path, log: &Log, areas: &Areas, sigma_l: f64, sigma_bar: f64
             x.q[2] + sigma_l * normal(&mut rng),
         ];
         for (k, f) in x.f_cyl.iter().enumerate() {
-            let p_rod = 8e5;
-            let p_head = (f + p_rod * areas.a[k][1]) / areas.a[k][0];
+            // F = p_head·A_head − p_rod·A_rod.
+            let [a_head, a_rod] = areas.a[k];
+            let back = 8e5;
+            let (p_head, p_rod) = if f + back * a_rod >= back * a_head {
+                ((f + back * a_rod) / a_head, back)
+            } else {
+                (back, (back * a_head - f) / a_rod)
+            };
             cells.push(p_head / 1e5 + sigma_bar * normal(&mut rng));
             cells.push(p_rod / 1e5 + sigma_bar * normal(&mut rng));
         }
