@@ -263,15 +263,18 @@ fn check_output(out: &Path, rows_written: u64) -> Result<(), TestCaseError> {
                 continue;
             }
             let value_cell = i != 0;
+            // `ok` and `ill_conditioned` rows carry values (the latter flagged as not
+            // to be trusted); every other status leaves the value cells empty.
+            let with_values = status == "ok" || status == "ill_conditioned";
             if cell.is_empty() {
-                prop_assert!(value_cell && status != "ok", "empty cell {i} in an ok row");
+                prop_assert!(value_cell && !with_values, "empty cell {i} in a `{}` row", status);
                 continue;
             }
             let v: f64 = cell
                 .parse()
                 .map_err(|_| TestCaseError::fail(format!("cell `{cell}`")))?;
             prop_assert!(v.is_finite(), "non-finite cell `{}`", cell);
-            prop_assert!(!value_cell || status == "ok", "a value in a `{}` row", status);
+            prop_assert!(!value_cell || with_values, "a value in a `{}` row", status);
         }
     }
     prop_assert_eq!(n, rows_written);
@@ -563,16 +566,18 @@ fn stream_body(case: StreamCase) -> Result<(), TestCaseError> {
             phi_r: v[6],
         };
         if let Some(out) = est.push(&s) {
-            match (out.status.is_ok(), out.estimate) {
+            // `ok` and `ill_conditioned` carry an estimate; no other status does.
+            let with_values = matches!(out.status, eval::Status::Ok | eval::Status::IllConditioned);
+            match (with_values, out.estimate) {
                 (true, Some(e)) => {
                     for x in [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3] {
-                        prop_assert!(x.is_finite(), "ok row with {:?}", e);
+                        prop_assert!(x.is_finite(), "`{}` row with {:?}", out.status, e);
                     }
                     if let Some(sd) = out.sd {
                         prop_assert!(sd.iter().all(|x| x.is_finite() && *x >= 0.0), "sd {:?}", sd);
                     }
                 }
-                (true, None) => prop_assert!(false, "ok without an estimate"),
+                (true, None) => prop_assert!(false, "`{}` without an estimate", out.status),
                 (false, e) => prop_assert!(e.is_none(), "`{}` row with an estimate", out.status),
             }
         }
