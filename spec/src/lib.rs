@@ -1,16 +1,28 @@
-//! The linkgen linkage spec (TOML, schema 1) as serde types.
+//! The linkgen linkage spec (TOML, schema 1): the one reader of spec files.
 //!
-//! The same schema is read by `codegen/spec.py` (tomllib) for the symbolic
-//! derivation; this crate is what the runtime (reference simulator, CLI) reads.
-//! The schema is documented field by field in `docs/spec-schema.md`.
+//! [`Spec::from_path`] parses the TOML, checks every name, number, reference
+//! and unit (`check`), fills in the defaults and returns these serde types.
+//! The build (`linkgen-codegen`) and the runtime (reference simulator, CLI)
+//! both read specs through it, so they accept exactly the same files; the
+//! symbolic derivation reads only [`Spec::canonical_json`], the validated spec
+//! in a fixed, versioned JSON form (`canonical`). The schema is documented
+//! field by field in `docs/spec-schema.md`, the JSON in `docs/canonical-spec.md`.
+
+mod canonical;
+mod check;
+mod locate;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
+
+pub use canonical::CANONICAL_VERSION;
+pub use check::{KEYS, RESERVED};
+pub use locate::Location;
 
 /// A whole linkage spec file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Spec {
     /// Schema version; only 1 exists.
@@ -56,7 +68,7 @@ pub fn spec_hash(text: &str) -> String {
 }
 
 /// A rigid body (paper: body i with m_i, M_i, ^M I_i, Eqs. 20-21).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Body {
     pub name: String,
@@ -77,7 +89,7 @@ pub struct Body {
 }
 
 /// A named point in ground coordinates at the reference configuration.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Point {
     pub name: String,
@@ -90,7 +102,7 @@ pub struct Point {
 }
 
 /// A joint: a revolute pin between two bodies, or the vehicle's prismatic travel.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Joint {
     pub name: String,
@@ -111,7 +123,7 @@ pub struct Joint {
     pub note: String,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum JointKind {
     Revolute,
@@ -119,7 +131,7 @@ pub enum JointKind {
 }
 
 /// A hydraulic cylinder: a massless two-force member between two pins.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Cylinder {
     pub name: String,
@@ -151,7 +163,7 @@ impl Cylinder {
 }
 
 /// Named points with a role in the validation and the estimate.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Markers {
     /// The bucket tip P_tip.
@@ -164,7 +176,7 @@ pub struct Markers {
 }
 
 /// Drive space and joint space (Sections 2 and 3.1).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Coordinates {
     /// Drive space: the prismatic joint, then the lift and the tilt cylinder.
@@ -174,7 +186,7 @@ pub struct Coordinates {
 }
 
 /// One joint-space coordinate: the prismatic travel, or the angle of a body line.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointCoordinate {
     pub name: String,
@@ -191,7 +203,7 @@ pub struct JointCoordinate {
 }
 
 /// The planned tip path of Section 5.1 (Eqs. 43-44).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrajectorySpec {
     pub zeta: f64,
@@ -200,7 +212,7 @@ pub struct TrajectorySpec {
 }
 
 /// The added bucket force of Section 5.2.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
     pub xi: f64,
@@ -212,7 +224,7 @@ pub struct LoadSpec {
 
 /// The payload: a rigid body carried by the bucket (the body of `markers.tip`).
 /// Its mass is what `weigh` estimates; the rest is nominal.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PayloadSpec {
     /// Nominal centre of mass in the bucket's frame (ground coordinates at the
@@ -227,7 +239,7 @@ pub struct PayloadSpec {
 }
 
 /// A model variant: named modelling assumptions (Section 5.2).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Variant {
     pub name: String,
@@ -235,6 +247,10 @@ pub struct Variant {
     pub title: String,
     /// Bodies whose kinetic energy enters, and how.
     pub kinetic: BTreeMap<String, Kinetic>,
+    /// Bodies whose potential energy enters (Eq. 24); every body when absent
+    /// (filled in by [`Spec::from_path`]).
+    #[serde(default)]
+    pub potential: Option<Vec<String>>,
     /// Joint coordinates whose velocity and acceleration terms are kept.
     pub inertia_coordinates: Vec<String>,
     /// Cylinders that enter the joint torques tau2, tau3.
@@ -242,80 +258,92 @@ pub struct Variant {
 }
 
 /// How a body's kinetic energy enters a variant.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Kinetic {
-    /// `"full"`: translation and rotation.
-    Full(String),
-    /// `{ point_mass = "P" }`: the body's mass moves with point P (a plane translation).
+    /// `"full"`: translation and rotation (only that exact string).
+    Full(Full),
+    /// `{ point_mass = "P" }`: the body's mass moves with point P (a plane translation, Eqs. 26-27).
     PointMass { point_mass: String },
 }
 
-/// Reading a spec failed.
+/// The one string `"full"` of [`Kinetic::Full`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Full {
+    Full,
+}
+
+/// Reading a spec failed. The message is `FILE: ENTRY: REASON`, with FILE
+/// followed by `:LINE:COLUMN` where the TOML gives the entry's place.
 #[derive(Debug, thiserror::Error)]
 pub enum SpecError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{}: file: cannot read: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: {source}")]
-    Parse { path: PathBuf, source: toml::de::Error },
-    #[error("{path}: {entry}: {reason}")]
+    #[error("{}{}: {entry}: {reason}", path.display(), at.map(|l| l.to_string()).unwrap_or_default())]
     Invalid {
         path: PathBuf,
+        /// Line and column of the offending key or value, when known.
+        at: Option<Location>,
         entry: String,
         reason: String,
     },
 }
 
+impl SpecError {
+    /// The entry the error names (`body.boom`, `markers.tip`, `file`).
+    pub fn entry(&self) -> &str {
+        match self {
+            SpecError::Io { .. } => "file",
+            SpecError::Invalid { entry, .. } => entry,
+        }
+    }
+}
+
 impl Spec {
-    /// Reads and parses a spec file.
+    /// Reads, checks and completes a spec file. The linkage name must equal the
+    /// file's stem (it names the generated module and selects the compiled code).
     pub fn from_path(path: &Path) -> Result<Spec, SpecError> {
         let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
             path: path.to_owned(),
             source,
         })?;
-        let mut spec: Spec = toml::from_str(&text).map_err(|source| SpecError::Parse {
-            path: path.to_owned(),
-            source,
-        })?;
-        spec.source_hash = spec_hash(&text);
-        spec.check().map_err(|(entry, reason)| SpecError::Invalid {
-            path: path.to_owned(),
-            entry,
-            reason,
-        })?;
+        let spec = Spec::parse(&text, path)?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default();
+        if spec.name != stem {
+            let at = locate::Locator::new(&text).find(&[locate::Seg::Key("name".into())]);
+            return Err(SpecError::Invalid {
+                path: path.to_owned(),
+                at,
+                entry: "name".into(),
+                reason: format!(
+                    "the linkage name '{}' must equal the file name '{stem}' (it names the generated module)",
+                    spec.name
+                ),
+            });
+        }
         Ok(spec)
     }
 
-    /// Minimal consistency checks the runtime relies on (names resolve).
-    /// The full validation lives in `codegen/spec.py`, which gates generation.
-    fn check(&self) -> Result<(), (String, String)> {
-        if self.schema != 1 {
-            return Err(("schema".into(), format!("unsupported schema {}", self.schema)));
-        }
-        if let Some(pl) = &self.payload {
-            let finite = pl.com.iter().all(|x| x.is_finite());
-            if !(finite && pl.com_sd.is_finite() && pl.com_sd >= 0.0 && pl.gyration.is_finite() && pl.gyration >= 0.0) {
-                return Err((
-                    "payload".into(),
-                    "com must be finite, com_sd and gyration finite and >= 0".into(),
-                ));
-            }
-        }
-        for p in &self.points {
-            if let Some(b) = &p.on {
-                if self.body(b).is_none() {
-                    return Err((format!("point.{}", p.name), format!("unknown body '{b}'")));
-                }
-            }
-        }
-        for c in &self.cylinders {
-            for end in [&c.from, &c.to] {
-                if self.point(end).is_none() {
-                    return Err((format!("cylinder.{}", c.name), format!("unknown point '{end}'")));
-                }
-            }
-        }
-        Ok(())
+    /// Parses and checks spec text; `path` is only named in errors. The
+    /// defaults are filled in (title, gravity, the prismatic axis, `markers.load`,
+    /// each variant's title and `potential`), so the result is the canonical spec.
+    pub fn parse(text: &str, path: &Path) -> Result<Spec, SpecError> {
+        let mut spec = check::read(text).map_err(|e| SpecError::Invalid {
+            path: path.to_owned(),
+            at: e.at,
+            entry: e.entry,
+            reason: e.reason,
+        })?;
+        spec.source_hash = spec_hash(text);
+        Ok(spec)
+    }
+
+    /// The canonical JSON form of this (checked) spec: `canonical_version`
+    /// first, every key in a fixed order, defaults filled in, numbers as the
+    /// shortest text that parses back to the same f64 (docs/canonical-spec.md).
+    pub fn canonical_json(&self) -> Result<String, serde_json::Error> {
+        canonical::to_json(self)
     }
 
     pub fn body(&self, name: &str) -> Option<&Body> {
@@ -362,7 +390,12 @@ impl Spec {
     }
 
     pub fn gravity(&self) -> f64 {
-        self.gravity.unwrap_or(9.81)
+        self.gravity.unwrap_or(check::DEFAULT_GRAVITY)
+    }
+
+    /// The default action point R of F_buck: `markers.load`, which defaults to the tip.
+    pub fn load_marker(&self) -> &str {
+        self.markers.load.as_deref().unwrap_or(&self.markers.tip)
     }
 }
 
@@ -386,9 +419,9 @@ mod tests {
         let text = std::fs::read_to_string(&path)
             .unwrap()
             .replace("on = \"rocker\"", "on = \"rockr\"");
-        let spec: Spec = toml::from_str(&text).unwrap();
-        let (entry, reason) = spec.check().unwrap_err();
-        assert_eq!(entry, "point.B1");
-        assert!(reason.contains("rockr"));
+        let e = Spec::parse(&text, Path::new("x.toml")).unwrap_err();
+        assert_eq!(e.entry(), "point.B1");
+        let msg = e.to_string();
+        assert!(msg.starts_with("x.toml:106:6: point.B1: unknown body 'rockr'"), "{msg}");
     }
 }
