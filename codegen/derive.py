@@ -1,18 +1,21 @@
 #!/usr/bin/env python3
-"""linkgen's symbolic derivation: linkage spec (TOML) -> IR (JSON).
+"""linkgen's symbolic derivation: canonical spec (JSON) -> IR (JSON).
 
+The spec's TOML is read and checked by the Rust crate linkgen-spec, which
+writes the canonical JSON this script reads (docs/canonical-spec.md).
 Stages, in the paper's order (one module each under codegen/derive/):
-  spec.py        read and validate the spec (before SymPy is imported)
+  spec.py        load the canonical JSON (before SymPy is imported)
   pipeline.py    the catalogue of generated functions, stage by stage
   topology.py    closed-loop solution order from the topology (Section 3.2)
   kinematics.py  poses and points, Rodrigues rotation (Eqs. 2-14)
   tape.py        staged chain-rule derivatives (velocities, accelerations, Jacobians)
   dynamics.py    energies, Lagrange matrices, Newton-Euler mapping (Eqs. 17-42)
   ir.py          CSE and the IR the Rust emitter reads
-Usage: derive.py SPEC --out IR.json --hash HEX
-       derive.py SPEC --check   (the spec, topology, loop-closure and stroke-box
-                                 checks only: no dynamics, no IR; for fast tests)
-Exit status 2 with "error: FILE: ENTRY: REASON" on a bad spec.
+Usage: derive.py SPEC.json --source SPEC.toml --out IR.json --hash HEX
+       derive.py SPEC.json --source SPEC.toml --check   (the topology, loop-closure
+                   and stroke-box checks only: no dynamics, no IR; for fast tests)
+SPEC.json may be "-" (stdin). Exit status 2 with "error: FILE: ENTRY: REASON"
+(FILE the --source TOML) on a spec the geometry rejects.
 """
 
 import argparse
@@ -22,27 +25,25 @@ import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "derive"))
 
-import spec as specmod  # noqa: E402  (tomllib only: bad specs fail fast, before SymPy loads)
+import spec as specmod  # noqa: E402  (json only: loads before SymPy does)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("spec")
+    ap.add_argument("spec", help="the canonical JSON written by linkgen-spec, or - for stdin")
+    ap.add_argument("--source", default=None, help="the spec's TOML file, named in errors (default: SPEC)")
     ap.add_argument("--out")
     ap.add_argument("--check", action="store_true",
-                    help="run every check that can reject the spec (names, numbers, topology, loop closure, "
+                    help="run every geometric check that can reject the spec (topology, loop closure, "
                          "stroke box) and stop before the dynamics; writes no IR")
     ap.add_argument("--hash", default="")
-    ap.add_argument("--name", default=None, help="expected linkage name (the spec file's stem)")
     ap.add_argument("--no-cse", action="store_true")
     a = ap.parse_args(argv)
     if not a.check and not a.out:
         ap.error("--out is required unless --check is given")
     try:
-        spec = specmod.load(a.spec)
-        if a.name is not None and spec.name != a.name:
-            raise specmod.SpecError(a.spec, "name", f"the linkage name '{spec.name}' must equal the file name "
-                                                    f"'{a.name}' (it names the generated module)")
+        source = a.source or a.spec
+        spec = specmod.load(a.spec, source)
         import pipeline  # SymPy is imported only for a valid spec
         from tape import NameClash
 
@@ -54,13 +55,13 @@ def main(argv=None):
             else:
                 out, warnings = pipeline.derive(spec, a.hash, use_cse=not a.no_cse)
         except NameClash as clash:
-            raise specmod.SpecError(a.spec, "names", f"two spec names give the same generated name '{clash}' "
+            raise specmod.SpecError(source, "names", f"two spec names give the same generated name '{clash}' "
                                                      "(e.g. a cylinder 'lift' and one 'lift_d'); rename one") from None
     except specmod.SpecError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     for w in warnings:
-        print(f"warning: {a.spec}: {w}", file=sys.stderr)
+        print(f"warning: {source}: {w}", file=sys.stderr)
     if a.check:
         return 0
     tmp = a.out + ".tmp"

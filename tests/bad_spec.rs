@@ -1,11 +1,15 @@
-//! Spec errors fail generation with the spec file, the entry and the reason.
+//! Spec errors fail generation and the runtime alike, with the spec file (and
+//! line and column where known), the entry and the reason.
 //!
 //! Each case edits the text of `model/reverse_six_bar.toml`, writes it to a
 //! temporary directory (as `reverse_six_bar.toml`, so the name check passes,
-//! unless the name is what is tested) and runs `linkgen_codegen::generate`,
-//! which must fail with `EmitError::Spec("FILE: ENTRY: REASON")`: one line,
-//! no Python traceback. The test harness runs the cases in parallel; most fail
-//! in validation within a second.
+//! unless the name is what is tested) and runs `linkgen_codegen::check`, which
+//! must fail with `EmitError::Spec("FILE[:LINE:COL]: ENTRY: REASON")`: one line,
+//! no Python traceback. linkgen-spec is the one reader of spec TOML: the table
+//! of malformed specs below must get the same message from the build and from
+//! `linkgen validate`, `estimate` and `weigh`. The geometric checks (topology,
+//! loop closure, stroke box) are the derivation's and have no line. The test
+//! harness runs the cases in parallel; most fail within a second.
 
 use std::path::{Path, PathBuf};
 
@@ -95,10 +99,7 @@ fn expect_error_in(text: &str, file_name: &str, entries: &[&str], reasons: &[&st
         !msg.contains("Traceback") && !msg.contains('\n'),
         "not a clean one-line spec error:\n{msg}"
     );
-    let prefix = format!("{}: ", path.display());
-    let rest = msg
-        .strip_prefix(&prefix)
-        .unwrap_or_else(|| panic!("the message does not start with the spec file {prefix:?}:\n{msg}"));
+    let rest = after_file(&msg, &path);
     let entry = entries
         .iter()
         .find(|e| rest.starts_with(&format!("{e}: ")))
@@ -109,6 +110,25 @@ fn expect_error_in(text: &str, file_name: &str, entries: &[&str], reasons: &[&st
     }
     eprintln!("{msg}");
     msg
+}
+
+/// The message after `FILE: ` or `FILE:LINE:COL: `.
+fn after_file<'m>(msg: &'m str, path: &Path) -> &'m str {
+    let rest = msg
+        .strip_prefix(&path.display().to_string())
+        .unwrap_or_else(|| panic!("the message does not start with the spec file {}:\n{msg}", path.display()));
+    if let Some(r) = rest.strip_prefix(": ") {
+        return r;
+    }
+    let (loc, r) = rest
+        .split_once(": ")
+        .unwrap_or_else(|| panic!("no ': ' after the file in {msg}"));
+    let parts: Vec<&str> = loc.split(':').collect();
+    assert!(
+        parts.len() == 3 && parts[0].is_empty() && parts[1..].iter().all(|p| p.parse::<usize>().is_ok_and(|n| n > 0)),
+        "FILE must be followed by ': ' or ':LINE:COL: ' in {msg}"
+    );
+    r
 }
 
 fn expect_error(text: &str, entry: &str, reasons: &[&str]) -> String {
@@ -454,9 +474,11 @@ fn linkage_name_that_differs_from_the_file_name() {
 #[test]
 fn invalid_toml() {
     let t = edit(&default_spec(), "mass = 2100.0", "mass = 2100.0.0");
-    expect_error(&t, "file", &["invalid TOML", "line 33"]);
+    let msg = expect_error(&t, "file", &["invalid TOML"]);
+    assert!(msg.contains(".toml:33:"), "{msg}");
     let t = edit(&default_spec(), "[[body]]\nname = \"boom\"", "[[body\nname = \"boom\"");
-    expect_error(&t, "file", &["invalid TOML", "line 30"]);
+    let msg = expect_error(&t, "file", &["invalid TOML"]);
+    assert!(msg.contains(".toml:30:"), "{msg}");
 }
 
 #[test]
@@ -522,10 +544,262 @@ fn payload_with_an_unknown_key_or_a_negative_sd() {
 #[test]
 fn payload_is_read_by_the_runtime_reader_too() {
     let text = default_spec();
-    let s: linkgen_spec::Spec = toml::from_str(&text).unwrap();
+    let here = Path::new("reverse_six_bar.toml");
+    let s = linkgen_spec::Spec::parse(&text, here).unwrap();
     let p = s.payload.expect("the shipped spec has a [payload]");
     assert_eq!((p.com, p.com_sd, p.gyration), ([3.30, 0.50], 0.03, 0.45));
     let bad = edit(&text, "com_sd = 0.03", "com_sd = 0.03\ncom_sigma = 0.03");
-    let e = toml::from_str::<linkgen_spec::Spec>(&bad).unwrap_err().to_string();
-    assert!(e.contains("com_sigma"), "{e}");
+    let e = linkgen_spec::Spec::parse(&bad, here).unwrap_err().to_string();
+    assert!(e.contains("payload: unknown key com_sigma"), "{e}");
+}
+
+// ------------------------------------------------------------------ one reader: build and runtime agree
+
+/// A malformed spec: an edit of the default spec, the entry and reason it must
+/// be rejected with, and a text of the edited spec on whose line the error sits.
+struct Malformed {
+    from: &'static str,
+    to: &'static str,
+    entry: &'static str,
+    reason: &'static str,
+    line_of: &'static str,
+}
+
+const fn bad(from: &'static str, to: &'static str, entry: &'static str, reason: &'static str, line_of: &'static str) -> Malformed {
+    Malformed {
+        from,
+        to,
+        entry,
+        reason,
+        line_of,
+    }
+}
+
+/// Names, numbers, references and units: everything linkgen-spec checks.
+const MALFORMED: &[Malformed] = &[
+    bad("schema = 1", "schema = 2", "schema", "unsupported schema 2 (expected 1)", "schema = 2"),
+    bad("title = \"Reverse", "titel = \"Reverse", "file", "unknown key titel", "titel ="),
+    bad("mass = 2100.0", "mass = 2100.0.0", "file", "invalid TOML", "mass = 2100.0.0"),
+    bad("mass = 2100.0", "mass = -2100.0", "body.boom", "mass must be > 0 (got -2100.0)", "-2100.0"),
+    bad("mass = 2100.0", "mass = \"heavy\"", "body.boom", "mass must be a number (got \"heavy\")", "\"heavy\""),
+    bad("mass = 2100.0", "mass = nan", "body.boom", "mass must be finite (got nan)", "mass = nan"),
+    bad("mass = 2100.0\n", "", "body.boom", "missing 'mass'", "[[body]]\nname = \"boom\""),
+    bad("izz = 1900.0", "izz = -1.0", "body.boom", "izz must be >= 0", "izz = -1.0"),
+    bad("com = [1.345, 1.537]", "com = [1.345]", "body.boom", "com must be [x, y]", "com = [1.345]"),
+    bad("paper_body = 2", "paper_body = \"two\"", "body.boom", "paper_body must be a non-negative integer", "\"two\""),
+    bad("izz = 1900.0", "izz = 1900.0\ninertia = [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1900.0]]", "body.boom", "inertia tensor must be symmetric", "inertia ="),
+    bad("name = \"boom\"", "name = \"my-boom\"", "body[1]", "name 'my-boom' is not a valid identifier", "\"my-boom\""),
+    bad("name = \"link\"", "name = \"Boom\"", "body.Boom", "duplicate body name (clashes with 'boom'", "name = \"Boom\""),
+    bad("on = \"rocker\"", "on = \"rockr\"", "point.B1", "unknown body 'rockr'", "on = \"rockr\""),
+    bad("bodies = [\"boom\", \"bucket\"]", "bodies = [\"boom\", \"boom\"]", "joint.O3", "joint references itself", "bodies = [\"boom\", \"boom\"]"),
+    bad("at = \"O3\"", "at = \"O33\"", "joint.O3", "unknown point 'O33'", "at = \"O33\""),
+    bad("kind = \"prismatic\"", "kind = \"slider\"", "joint.travel", "unknown joint kind \"slider\"", "\"slider\""),
+    bad("to = \"B1\"", "to = \"B9\"", "cylinder.tilt", "unknown point 'B9'", "to = \"B9\""),
+    bad("rod = 0.100", "rod = 0.300", "cylinder.tilt", "rod (0.3) must be thinner than bore (0.2)", "rod = 0.300"),
+    bad("count = 1", "count = 1.5", "cylinder.tilt", "count must be a positive integer (got 1.5)", "count = 1.5"),
+    bad("stroke = [1.80, 2.25]", "stroke = [2.25, 1.80]", "cylinder.tilt", "0 < min < max", "stroke = [2.25"),
+    bad("stroke = [1.80, 2.25]", "stroke = [2.30, 2.60]", "cylinder.tilt", "cannot assemble at the reference configuration: pin-to-pin length there is 1.99104 m", "stroke = [2.30"),
+    bad("tip = \"tip\"", "tip = \"tipp\"", "markers.tip", "unknown point 'tipp'", "tip = \"tipp\""),
+    bad("drive = [\"travel\", \"lift\", \"tilt\"]", "drive = [\"travel\", \"lift\", \"tlit\"]", "coordinates.drive", "unknown cylinder 'tlit'", "drive ="),
+    bad("relative_to = \"theta2\"", "relativ_to = \"theta2\"", "coordinates.joint.theta3", "unknown key relativ_to (allowed:", "relativ_to"),
+    bad("to = \"tip\"\nrelative_to", "to = \"B1\"\nrelative_to", "coordinates.joint.theta3", "point 'B1' is not on body 'bucket'", "to = \"B1\"\nrelative_to"),
+    bad("xi = 50000.0", "xi = 50000.0\nphi = 1.0", "load", "unknown key phi", "phi = 1.0"),
+    bad("profile = \"sin_pi_t\"", "profile = \"sine\"", "load", "profile must be one of sin_pi_t, sin_pi_t_over_tmax, constant", "\"sine\""),
+    bad("t_max = 10.0", "t_max = 0.0", "trajectory", "t_max must be > 0", "t_max = 0.0"),
+    bad("com_sd = 0.03", "com_sd = -0.03", "payload", "com_sd must be >= 0", "com_sd = -0.03"),
+    bad("inertia_coordinates = [\"theta2\", \"theta3\"]", "inertia_coordinates = [\"theta2\", \"theta4\"]", "variant.model_1.inertia_coordinates", "unknown joint coordinate 'theta4'", "\"theta4\""),
+    bad("cylinders = [\"lift\"]", "cylinders = [\"lift\", \"bucket\"]", "variant.model_1.cylinders", "'bucket' is not a drive cylinder", "cylinders = [\"lift\", \"bucket\"]"),
+    bad("kinetic = { boom = \"full\", bucket = \"full\" }", "kinetic = { boom = \"fullx\", bucket = \"full\" }", "variant.model_1.kinetic.boom", "expected \"full\" or { point_mass = \"P\" }, got \"fullx\"", "\"fullx\""),
+    bad("cylinders = [\"lift\"]\n", "cylinders = [\"lift\"]\npotential = [\"boom\", \"bukket\"]\n", "variant.model_1.potential", "unknown body 'bukket'", "\"bukket\""),
+    bad("axis = [1.0, 0.0]", "axis = [0.0, 1.0]", "joint.travel", "axis must be [1, 0]", "axis = [0.0"),
+];
+
+fn linkgen_bin(args: &[&std::ffi::OsStr]) -> (Option<i32>, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_linkgen")).args(args).output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// 1-based line of the first occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> usize {
+    let at = text.find(needle).unwrap_or_else(|| panic!("{needle:?} is not in the edited spec"));
+    text[..at].matches('\n').count() + 1 + needle.chars().take_while(|&c| c == '\n').count()
+}
+
+#[test]
+fn malformed_specs_get_the_same_located_error_from_the_build_and_every_command() {
+    assert!(MALFORMED.len() >= 25);
+    for case in MALFORMED {
+        let text = edit(&default_spec(), case.from, case.to);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("reverse_six_bar.toml");
+        std::fs::write(&path, &text).unwrap();
+        // The build's reader.
+        let msg = match linkgen_codegen::check(&root(), &path) {
+            Err(EmitError::Spec(m)) => m,
+            other => panic!("{:?} -> {:?}: expected a spec error, got {other:?}", case.from, case.to),
+        };
+        let located = format!("{}:{}:", path.display(), line_of(&text, case.line_of));
+        assert!(msg.starts_with(&located), "expected the error at {located}, got:\n{msg}");
+        let rest = after_file(&msg, &path);
+        assert!(rest.starts_with(&format!("{}: ", case.entry)), "expected entry {}:\n{msg}", case.entry);
+        assert!(rest.contains(case.reason), "expected {:?} in:\n{msg}", case.reason);
+        assert!(!msg.contains('\n'), "{msg}");
+        // The runtime's: the same first line from every command that reads a spec.
+        let p = path.as_os_str();
+        let os = std::ffi::OsStr::new;
+        let (log, out) = (dir.path().join("log.csv"), dir.path().join("out"));
+        for (cmd, args) in [
+            ("validate", vec![os("validate"), os("--spec"), p, os("--out"), out.as_os_str()]),
+            ("estimate", vec![os("estimate"), os("--spec"), p, os("--input"), log.as_os_str(), os("--output"), out.as_os_str()]),
+            ("weigh", vec![os("weigh"), os("--spec"), p, os("--input"), log.as_os_str(), os("--output"), out.as_os_str()]),
+        ] {
+            let (code, err) = linkgen_bin(&args);
+            assert_eq!(code, Some(1), "{cmd}: {err}");
+            assert_eq!(err.lines().next(), Some(format!("error: {msg}").as_str()), "{cmd} differs from the build");
+        }
+    }
+}
+
+// ------------------------------------------------------------------ the four former divergences
+
+#[test]
+fn a_variant_potential_key_is_accepted_by_build_and_runtime() {
+    // Documented and used by the derivation; the runtime reader used to refuse it.
+    let t = edit(
+        &default_spec(),
+        "cylinders = [\"lift\"]\n",
+        "cylinders = [\"lift\"]\npotential = [\"boom\", \"bucket\"]\n",
+    );
+    let (_dir, path, r) = generate(&t, "reverse_six_bar.toml");
+    r.unwrap_or_else(|e| panic!("the build must accept `potential`: {e}"));
+    let s = linkgen_spec::Spec::from_path(&path).unwrap();
+    assert_eq!(s.variants[0].potential.as_deref(), Some(&["boom".to_string(), "bucket".to_string()][..]));
+    // Absent, it is every body, in spec order.
+    let all: Vec<String> = s.bodies.iter().map(|b| b.name.clone()).collect();
+    assert_eq!(s.variants[1].potential.as_ref(), Some(&all));
+}
+
+#[test]
+fn markers_load_defaults_to_the_tip_for_build_and_runtime() {
+    let t = edit(&default_spec(), "load = \"R\"\n", "");
+    let (_dir, path, r) = generate(&t, "reverse_six_bar.toml");
+    r.unwrap_or_else(|e| panic!("markers.load is optional: {e}"));
+    let s = linkgen_spec::Spec::from_path(&path).unwrap();
+    assert_eq!(s.markers.load.as_deref(), Some("tip"));
+    assert_eq!(s.load_marker(), "tip");
+    let json: serde_json::Value = serde_json::from_str(&s.canonical_json().unwrap()).unwrap();
+    assert_eq!(json["markers"]["load"], "tip", "the derivation reads the same default");
+    // The reference simulator (validate's) takes the load at that point.
+    let rm = linkgen::reference::ReferenceModel::new(&s).unwrap();
+    assert!(rm.load_at(s.load_marker(), nalgebra::Vector2::new(0.0, -1.0)).is_ok());
+}
+
+#[test]
+fn kinetic_fullx_is_rejected_by_both_readers() {
+    let t = edit(
+        &default_spec(),
+        "kinetic = { boom = \"full\", bucket = \"full\" }",
+        "kinetic = { boom = \"fullx\", bucket = \"full\" }",
+    );
+    expect_error(&t, "variant.model_1.kinetic.boom", &["expected \"full\" or { point_mass = \"P\" }", "fullx"]);
+    let e = linkgen_spec::Spec::parse(&t, Path::new("x.toml")).unwrap_err();
+    assert_eq!(e.entry(), "variant.model_1.kinetic.boom");
+    // Even serde alone (no checks) cannot represent it any more.
+    assert!(toml::from_str::<linkgen_spec::Spec>(&t).is_err());
+}
+
+#[test]
+fn the_travel_axis_must_be_x0_for_both_readers() {
+    for axis in ["[0.0, 1.0]", "[0.7071, 0.7071]", "[2.0, 0.0]"] {
+        let t = edit(&default_spec(), "axis = [1.0, 0.0]", &format!("axis = {axis}"));
+        expect_error(&t, "joint.travel", &["axis must be [1, 0]"]);
+        let e = linkgen_spec::Spec::parse(&t, Path::new("x.toml")).unwrap_err();
+        assert_eq!(e.entry(), "joint.travel");
+    }
+    // Absent, it is [1, 0] (the reference simulator needs it explicit).
+    let t = edit(&default_spec(), "axis = [1.0, 0.0]\n", "");
+    let s = linkgen_spec::Spec::parse(&t, Path::new("x.toml")).unwrap();
+    assert_eq!(s.prismatic().and_then(|j| j.axis), Some([1.0, 0.0]));
+    linkgen::reference::ReferenceModel::new(&s).unwrap();
+}
+
+// ------------------------------------------------------------------ a spec with every documented key
+
+/// Every key the reader allows, as `table.key`, from linkgen-spec's own list.
+fn allowed_keys() -> Vec<String> {
+    linkgen_spec::KEYS
+        .iter()
+        .flat_map(|(table, keys)| keys.iter().map(move |k| format!("{table}.{k}")))
+        .collect()
+}
+
+/// Every key used in a spec's TOML, as `table.key` with the same table names.
+fn used_keys(text: &str) -> std::collections::BTreeSet<String> {
+    use toml::Value;
+    let mut out = std::collections::BTreeSet::new();
+    let raw: toml::Table = toml::from_str(text).unwrap();
+    let mut add = |table: &str, t: &toml::Table| {
+        for k in t.keys() {
+            out.insert(format!("{table}.{k}"));
+        }
+    };
+    add("top", &raw);
+    for (key, v) in &raw {
+        match v {
+            Value::Table(t) if key == "coordinates" => {
+                add("coordinates", t);
+                for jc in t.get("joint").and_then(Value::as_array).into_iter().flatten() {
+                    add("coordinates.joint", jc.as_table().unwrap());
+                }
+            }
+            Value::Table(t) => add(key, t),
+            Value::Array(a) => {
+                for e in a.iter().filter_map(Value::as_table) {
+                    add(key, e);
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
+    // The TP-linkage spec in model/ uses every key (the ones that have defaults
+    // with their default values, so its model is unchanged). It is a shipped
+    // linkage: the build generated and compiled it from this very file (the
+    // runtime refuses any other text), and the real commands run on it.
+    let spec = root().join("model/tp_linkage.toml");
+    let text = std::fs::read_to_string(&spec).unwrap();
+    let used = used_keys(&text);
+    let schema_doc = std::fs::read_to_string(root().join("docs/spec-schema.md")).unwrap();
+    for k in allowed_keys() {
+        assert!(used.contains(&k), "model/tp_linkage.toml does not use the key {k}");
+        let key = k.rsplit('.').next().unwrap();
+        assert!(schema_doc.contains(&format!("`{key}`")), "docs/spec-schema.md does not document {k}");
+    }
+    // The build's checks (the committed module is what generated.rs keeps fresh).
+    let warnings = linkgen_codegen::check(&root(), &spec).unwrap_or_else(|e| panic!("{e}"));
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let l = linkgen::generated::linkage("tp_linkage").expect("compiled");
+    assert_eq!(l.spec_hash(), linkgen_spec::spec_hash(&text), "compiled from this text");
+
+    let dir = tempfile::tempdir().unwrap();
+    let os = std::ffi::OsStr::new;
+    let out = dir.path().join("validate");
+    let (code, err) = linkgen_bin(&[os("validate"), os("--samples"), os("201"), os("--spec"), spec.as_os_str(), os("--out"), out.as_os_str()]);
+    assert_eq!(code, Some(0), "validate: {err}");
+    // validate's motion log (positions, rates, cylinder forces) is an estimate input.
+    let log = out.join("motion.csv");
+    let loads = dir.path().join("loads.csv");
+    let (code, err) = linkgen_bin(&[os("estimate"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), loads.as_os_str()]);
+    assert_eq!(code, Some(0), "estimate: {err}");
+    assert!(std::fs::read_to_string(&loads).unwrap().lines().count() > 100);
+    // weigh reads the spec's [payload]; this log has no loading cycle, so it
+    // weighs none (exit 3) after accepting the spec and reading every row.
+    let cycles = dir.path().join("cycles.csv");
+    let (code, err) = linkgen_bin(&[os("weigh"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), cycles.as_os_str()]);
+    assert!(matches!(code, Some(0 | 3)), "weigh: {code:?} {err}");
+    assert!(!err.contains("tp_linkage.toml"), "weigh: {err}");
 }

@@ -138,17 +138,12 @@ fn generation_is_deterministic() {
     let spec = root().join("model/reverse_six_bar.toml");
     let b = tempfile::tempdir().unwrap();
     let out = b.path().join("seed4242.ir.json");
+    let canonical = b.path().join("reverse_six_bar.spec.json");
+    std::fs::write(&canonical, linkgen_codegen::canonical_spec(&spec).unwrap()).unwrap();
     let status = std::process::Command::new(linkgen_codegen::python())
         .arg(root().join("codegen/derive.py"))
-        .arg(&spec)
-        .args([
-            "--out",
-            out.to_str().unwrap(),
-            "--hash",
-            &ga.hash,
-            "--name",
-            "reverse_six_bar",
-        ])
+        .arg(&canonical)
+        .args(["--out", out.to_str().unwrap(), "--hash", &ga.hash])
         .env("PYTHONHASHSEED", "4242")
         .env("PYTHONDONTWRITEBYTECODE", "1")
         .status()

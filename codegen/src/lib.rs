@@ -1,8 +1,9 @@
 //! linkgen-codegen: runs the SymPy derivation and emits Rust from its IR.
 //!
-//! The pipeline is spec -> `derive.py` (Python, SymPy) -> IR (JSON) ->
-//! [`emit::module`] (syn, quote, prettyplease) -> one Rust module per linkage.
-//! [`generate`] does the pure work and writes nothing but its scratch IR;
+//! The pipeline is spec TOML -> linkgen-spec (checks, canonical JSON) ->
+//! `derive.py` (Python, SymPy) -> IR (JSON) -> [`emit::module`] (syn, quote,
+//! prettyplease) -> one Rust module per linkage.
+//! [`generate`] does the pure work and writes nothing but its scratch files;
 //! `build.rs` and the freshness test decide where the text goes.
 
 pub mod build;
@@ -11,7 +12,7 @@ pub mod expr;
 pub mod ir;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 use sha2::{Digest, Sha256};
 
@@ -23,7 +24,7 @@ pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
 /// Generation failed.
 #[derive(Debug, thiserror::Error)]
 pub enum EmitError {
-    /// The spec is bad: derive.py's message names the file, the entry and the reason.
+    /// The spec is bad: linkgen-spec's or derive.py's message names the file, the entry and the reason.
     #[error("{0}")]
     Spec(String),
     /// Python or SymPy is missing and the committed output is stale.
@@ -50,9 +51,11 @@ pub fn generator_files(root: &Path) -> Result<Vec<PathBuf>, EmitError> {
         root.join("codegen/derive.py"),
         root.join("codegen/requirements.txt"),
         root.join("codegen/Cargo.toml"),
-        root.join("spec/src/lib.rs"),
+        root.join("spec/Cargo.toml"),
     ];
-    for dir in ["codegen/derive", "codegen/src"] {
+    // spec/src: the reader that checks the spec and writes the canonical JSON
+    // the derivation reads is part of the generator.
+    for dir in ["codegen/derive", "codegen/src", "spec/src"] {
         let d = root.join(dir);
         let mut files: Vec<PathBuf> = std::fs::read_dir(&d)
             .map_err(io(&d))?
@@ -120,49 +123,73 @@ pub fn python() -> String {
 const INSTALL: &str = "install Python 3.11+ and SymPy: `pip install -r codegen/requirements.txt` \
 (or set LINKGEN_PYTHON to an interpreter that has it)";
 
-/// Runs `derive.py` on a spec with the interpreter `python`, writing the IR to `ir_path`.
+/// Reads and checks a spec with linkgen-spec, the one reader of spec TOML (the
+/// runtime reads specs the same way; the build also requires the linkage name
+/// to be the file's stem): its canonical JSON, or the located error
+/// `FILE[:LINE:COL]: ENTRY: REASON` as [`EmitError::Spec`].
+pub fn canonical_spec(spec: &Path) -> Result<String, EmitError> {
+    let s = linkgen_spec::Spec::from_module_path(spec).map_err(|e| EmitError::Spec(e.to_string()))?;
+    s.canonical_json()
+        .map_err(|e| EmitError::Spec(format!("{}: file: cannot write the canonical JSON: {e}", spec.display())))
+}
+
+/// Runs `derive.py` with the interpreter `python` on the canonical JSON at
+/// `canonical` (of the spec file `spec`, which errors name), writing the IR to `ir_path`.
 pub fn run_derive(
     python: &str,
     root: &Path,
     spec: &Path,
-    name: &str,
+    canonical: &Path,
     hash: &str,
     ir_path: &Path,
 ) -> Result<Vec<String>, EmitError> {
     let os = std::ffi::OsStr::new;
-    let args = [
-        os("--out"),
-        ir_path.as_os_str(),
-        os("--hash"),
-        os(hash),
-        os("--name"),
-        os(name),
-    ];
-    derive_py(python, root, spec, &args)
+    let args = [os("--out"), ir_path.as_os_str(), os("--hash"), os(hash)];
+    derive_py(python, root, spec, canonical.as_os_str(), None, &args)
 }
 
-/// Every check that can reject a spec (names, numbers, topology, loop closure,
-/// the stroke box), without the dynamics and without writing an IR: the spec's
-/// warnings, or the same located error [`generate`] gives. Seconds instead of the
-/// full derivation's tens of seconds, for tests of bad specs.
+/// Every check that can reject a spec: linkgen-spec's (names, numbers,
+/// references, units), then the derivation's geometric ones (topology, loop
+/// closure, the stroke box), without the dynamics and without writing a file
+/// (the canonical JSON goes to derive.py's stdin). The spec's warnings, or the
+/// same located error [`generate`] gives. Seconds instead of the full
+/// derivation's tens of seconds, for tests of bad specs.
 pub fn check(root: &Path, spec: &Path) -> Result<Vec<String>, EmitError> {
-    let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-    let os = std::ffi::OsStr::new;
-    derive_py(&python(), root, spec, &[os("--check"), os("--name"), os(name)])
+    let json = canonical_spec(spec)?;
+    derive_py(&python(), root, spec, std::ffi::OsStr::new("-"), Some(&json), &[std::ffi::OsStr::new("--check")])
 }
 
-/// Runs `derive.py SPEC ARGS…`; its warnings, or its located spec error.
-fn derive_py(python: &str, root: &Path, spec: &Path, args: &[&std::ffi::OsStr]) -> Result<Vec<String>, EmitError> {
+/// Runs `derive.py CANONICAL --source SPEC ARGS…` (`stdin` fed to it when
+/// given); its warnings, or its located spec error.
+fn derive_py(
+    python: &str,
+    root: &Path,
+    spec: &Path,
+    canonical: &std::ffi::OsStr,
+    stdin: Option<&str>,
+    args: &[&std::ffi::OsStr],
+) -> Result<Vec<String>, EmitError> {
+    use std::io::Write;
     let script = root.join("codegen/derive.py");
-    let out = Command::new(python)
+    let mut child = Command::new(python)
         .arg(&script)
+        .arg(canonical)
+        .arg("--source")
         .arg(spec)
         .args(args)
         // Deterministic hashing in Python, and no __pycache__ in the source tree.
         .env("PYTHONHASHSEED", "0")
         .env("PYTHONDONTWRITEBYTECODE", "1")
-        .output()
+        .stdin(if stdin.is_some() { Stdio::piped() } else { Stdio::null() })
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .map_err(|e| EmitError::NoPython(format!("cannot run `{python}` ({e}): {INSTALL}")))?;
+    if let (Some(text), Some(mut pipe)) = (stdin, child.stdin.take()) {
+        // A Python that exits early (no SymPy) closes the pipe: its stderr says why.
+        let _ = pipe.write_all(text.as_bytes());
+    }
+    let out = child.wait_with_output().map_err(io(spec))?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     if out.status.success() {
         let warnings = stderr
@@ -171,10 +198,8 @@ fn derive_py(python: &str, root: &Path, spec: &Path, args: &[&std::ffi::OsStr]) 
             .map(str::to_string);
         return Ok(warnings.collect());
     }
-    if stderr.contains("No module named 'sympy'") || stderr.contains("No module named 'tomllib'") {
-        return Err(EmitError::NoPython(format!(
-            "`{python}` lacks SymPy or tomllib: {INSTALL}"
-        )));
+    if stderr.contains("No module named 'sympy'") {
+        return Err(EmitError::NoPython(format!("`{python}` lacks SymPy: {INSTALL}")));
     }
     if out.status.code() == Some(2) {
         let msg: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
@@ -190,7 +215,8 @@ fn derive_py(python: &str, root: &Path, spec: &Path, args: &[&std::ffi::OsStr]) 
     )))
 }
 
-/// Generates one linkage: derivation, IR, emitted module. `scratch` receives the IR file.
+/// Generates one linkage: derivation, IR, emitted module. `scratch` receives
+/// the canonical spec JSON and the IR file.
 pub fn generate(root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, EmitError> {
     generate_with(&python(), root, spec, scratch)
 }
@@ -199,9 +225,12 @@ pub fn generate(root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, E
 pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> Result<Generated, EmitError> {
     let name = spec.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
     let hash = input_hash(root, spec)?;
+    let json = canonical_spec(spec)?;
     std::fs::create_dir_all(scratch).map_err(io(scratch))?;
+    let json_path = scratch.join(format!("{name}.spec.json"));
+    std::fs::write(&json_path, json).map_err(io(&json_path))?;
     let ir_path = scratch.join(format!("{name}.ir.json"));
-    let warnings = run_derive(python, root, spec, &name, &hash, &ir_path)?;
+    let warnings = run_derive(python, root, spec, &json_path, &hash, &ir_path)?;
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
     let ir: ir::Ir =
         serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;

@@ -300,21 +300,32 @@ impl SpecError {
     }
 }
 
+fn read(path: &Path) -> Result<String, SpecError> {
+    std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
 impl Spec {
-    /// Reads, checks and completes a spec file. The linkage name must equal the
-    /// file's stem (it names the generated module and selects the compiled code).
+    /// Reads, checks and completes a spec file.
     pub fn from_path(path: &Path) -> Result<Spec, SpecError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        let text = read(path)?;
+        Spec::parse(&text, path)
+    }
+
+    /// [`Spec::from_path`] for generating a module from the file: the linkage
+    /// name must also equal the file's stem, since it names the generated module
+    /// (the runtime instead selects the compiled module by the stem and refuses
+    /// a file that differs from the one it was generated from).
+    pub fn from_module_path(path: &Path) -> Result<Spec, SpecError> {
+        let text = read(path)?;
         let spec = Spec::parse(&text, path)?;
         let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default();
         if spec.name != stem {
-            let at = locate::Locator::new(&text).find(&[locate::Seg::Key("name".into())]);
             return Err(SpecError::Invalid {
                 path: path.to_owned(),
-                at,
+                at: locate::Locator::new(&text).find(&[locate::Seg::Key("name".into())]),
                 entry: "name".into(),
                 reason: format!(
                     "the linkage name '{}' must equal the file name '{stem}' (it names the generated module)",
@@ -344,6 +355,11 @@ impl Spec {
     /// shortest text that parses back to the same f64 (docs/canonical-spec.md).
     pub fn canonical_json(&self) -> Result<String, serde_json::Error> {
         canonical::to_json(self)
+    }
+
+    /// Reads [`Spec::canonical_json`]'s output back (for tools and round-trip tests).
+    pub fn from_canonical_json(text: &str) -> Result<Spec, String> {
+        canonical::from_json(text)
     }
 
     pub fn body(&self, name: &str) -> Option<&Body> {
