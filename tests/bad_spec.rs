@@ -691,7 +691,7 @@ fn markers_load_defaults_to_the_tip_for_build_and_runtime() {
     assert_eq!(json["markers"]["load"], "tip", "the derivation reads the same default");
     // The reference simulator (validate's) takes the load at that point.
     let rm = linkgen::reference::ReferenceModel::new(&s).unwrap();
-    assert!(rm.load_at(s.load_marker(), nalgebra::Vector2::new(0.0, -1.0)).is_ok());
+    assert!(rm.load_at(s.load_marker(), nalgebra::Vector2::new(0.0, -1.0)).is_some());
 }
 
 #[test]
@@ -776,8 +776,12 @@ fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
     let schema_doc = std::fs::read_to_string(root().join("docs/spec-schema.md")).unwrap();
     for k in allowed_keys() {
         assert!(used.contains(&k), "model/tp_linkage.toml does not use the key {k}");
+        // A key in a table's field column, or a table as a section (`[[point]]`).
         let key = k.rsplit('.').next().unwrap();
-        assert!(schema_doc.contains(&format!("`{key}`")), "docs/spec-schema.md does not document {k}");
+        let documented = [format!("`{key}`"), format!("`{k}`"), format!("`[{key}]`"), format!("`[[{key}]]`")]
+            .iter()
+            .any(|d| schema_doc.contains(d.as_str()));
+        assert!(documented, "docs/spec-schema.md does not document {k}");
     }
     // The build's checks (the committed module is what generated.rs keeps fresh).
     let warnings = linkgen_codegen::check(&root(), &spec).unwrap_or_else(|e| panic!("{e}"));
