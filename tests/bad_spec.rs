@@ -800,10 +800,13 @@ fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
     let (code, err) = linkgen_bin(&[os("estimate"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), loads.as_os_str()]);
     assert_eq!(code, Some(0), "estimate: {err}");
     assert!(std::fs::read_to_string(&loads).unwrap().lines().count() > 100);
-    // weigh reads the spec's [payload]; this log has no loading cycle, so it
-    // weighs none (exit 3) after accepting the spec and reading every row.
+    // weigh reads the spec's [payload] too. It weighs the lift phase it finds in
+    // this log (the validation run's bucket force reads as a payload); only the
+    // acceptance of the spec and a complete output are checked here, the
+    // weighing itself is tests/weigh_body.rs's.
     let cycles = dir.path().join("cycles.csv");
     let (code, err) = linkgen_bin(&[os("weigh"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), cycles.as_os_str()]);
-    assert!(matches!(code, Some(0 | 3)), "weigh: {code:?} {err}");
-    assert!(!err.contains("tp_linkage.toml"), "weigh: {err}");
+    assert_eq!(code, Some(0), "weigh: {err}");
+    let rows = std::fs::read_to_string(&cycles).unwrap();
+    assert!(rows.lines().count() >= 2, "weigh wrote no cycle:\n{rows}");
 }
