@@ -638,12 +638,10 @@ fn small_confusions_are_cleared() {
         dir.path().join("v").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1));
+    // The spec reader's message, the build's too: file, line and column, entry, reason.
+    let err = stderr(&o);
     assert!(
-        stderr(&o).contains(&format!(
-            "{}: body.bucket: mass must be finite and > 0 (got -1)",
-            bad.display()
-        )),
-        "{}",
-        stderr(&o)
+        err.contains(&format!("{}:", bad.display())) && err.contains(": body.bucket: mass must be > 0 (got -1.0)"),
+        "{err}"
     );
 }
