@@ -3,10 +3,11 @@
 //! success) or stdout (`--output -`, streamed, no rename), with the
 //! `--keep-going` rejects file beside a file output.
 
-use std::io::Write;
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::{EstimateError, Rejects};
+use super::EstimateError;
 use crate::safe_output::{check_target, is_stdio, PendingFile};
 
 /// The open destination of the main output.
@@ -101,5 +102,44 @@ fn dest_stale(d: &Dest) -> &[PathBuf] {
     match d {
         Dest::Stdout => &[],
         Dest::File(p) => p.stale_removed(),
+    }
+}
+
+/// Rejected lines, streamed to `<output>.rejects.csv` (its temporary file).
+pub(crate) struct Rejects {
+    wtr: csv::Writer<BufWriter<File>>,
+    pub count: u64,
+}
+
+impl Rejects {
+    pub(crate) fn create(tmp: &Path) -> Result<Self, EstimateError> {
+        let f = File::create(tmp).map_err(|source| EstimateError::Io {
+            action: "creating",
+            path: tmp.into(),
+            source,
+        })?;
+        let mut wtr = csv::Writer::from_writer(BufWriter::new(f));
+        wtr.write_record(["line", "reason"])
+            .map_err(|source| EstimateError::Csv {
+                path: tmp.into(),
+                source,
+            })?;
+        Ok(Rejects { wtr, count: 0 })
+    }
+    pub(crate) fn push(&mut self, line: u64, reason: &str) -> Result<(), csv::Error> {
+        self.count += 1;
+        self.wtr.write_record([line.to_string().as_str(), reason])
+    }
+    pub(crate) fn finish(self, tmp: &Path) -> Result<(), EstimateError> {
+        let mut w = self.wtr.into_inner().map_err(|e| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        w.flush().map_err(|source| EstimateError::Io {
+            action: "writing",
+            path: tmp.into(),
+            source,
+        })
     }
 }

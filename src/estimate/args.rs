@@ -1,0 +1,156 @@
+//! The command-line flags of `estimate` and `weigh`: [`LogArgs`] (the log-reading
+//! flags both share), [`EstimateArgs`], and their value parsers.
+
+use std::path::PathBuf;
+
+use super::{eval, outcome, sanity};
+pub use crate::trajectory::parse_angle;
+
+fn parse_cond(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v >= 1.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a conditioning figure >= 1 (inf: never flag)")),
+    }
+}
+
+fn parse_sigma(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a finite 1σ >= 0")),
+    }
+}
+
+/// The log-reading flags shared by `estimate` and `weigh`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LogArgs {
+    /// Linkage spec file; its file stem names the compiled linkage. Default:
+    /// model/<model/DEFAULT>.toml.
+    #[arg(long, value_name = "FILE")]
+    pub spec: Option<PathBuf>,
+
+    /// Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names.
+    #[arg(long, value_name = "NAME", default_value = "model_f", long_help = variant_help())]
+    pub variant: String,
+
+    /// The sensor log (CSV with a header; columns in docs/estimate.md); `-` reads stdin.
+    #[arg(long, value_name = "LOG.csv")]
+    pub input: PathBuf,
+
+    /// Pressure columns (and --sigma-pressure) are in bar instead of Pa.
+    #[arg(long)]
+    pub bar: bool,
+
+    /// Ground pitch φ0, rad (e.g. 0.05, 3deg), for a log without a `phi0` column. Default 0.
+    #[arg(long, value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub phi0: Option<f64>,
+
+    /// φ_R for `estimate` (its `--phi-r` flag); `weigh` takes the load along gravity.
+    #[arg(skip)]
+    pub phi_r: Option<f64>,
+
+    /// A fixed Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3),
+    /// instead of the window chosen per channel and row from the data. With --order
+    /// alone: 21.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub window: Option<usize>,
+
+    /// Polynomial order of the fixed window, 2 or 3 (default 3; implies --window 21 if alone).
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub order: Option<usize>,
+
+    /// Write the 1σ columns even without --sigma-* flags (the noise of every channel
+    /// without a flag is then estimated from the log's high-frequency residual).
+    #[arg(long)]
+    pub sd: bool,
+
+    /// Largest conditioning figure κ = 1/|sin(φ_R − θ_s)| of an `ok` row; rows above
+    /// it are `ill_conditioned` (values still written).
+    #[arg(long = "max-cond", value_name = "K", default_value_t = eval::DEFAULT_MAX_COND, value_parser = parse_cond, allow_hyphen_values = true)]
+    pub max_cond: f64,
+
+    /// Largest 1σ of F_buck (N) of an `ok` row, when σ is computed; rows above it
+    /// are `ill_conditioned` (values still written).
+    #[arg(long = "max-sd-buck", value_name = "N", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub max_sd_buck: Option<f64>,
+
+    /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
+    #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub sigma_length: Option<f64>,
+
+    /// 1σ white noise of each pressure sensor, Pa (bar with --bar).
+    #[arg(long = "sigma-pressure", value_name = "P", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub sigma_pressure: Option<f64>,
+
+    /// 1σ white noise of the force columns f_lift, f_tilt, N.
+    #[arg(long = "sigma-force", value_name = "N", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub sigma_force: Option<f64>,
+
+    /// 1σ white noise of s_v (m), or of v_vehicle (m/s) when the travel is logged as a speed.
+    #[arg(long = "sigma-sv", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub sigma_sv: Option<f64>,
+
+    /// 1σ of φ0, rad: per row for a `phi0` column, one common error for a constant φ0.
+    #[arg(long = "sigma-phi0", value_name = "RAD", value_parser = parse_sigma, allow_hyphen_values = true)]
+    pub sigma_phi0: Option<f64>,
+
+    /// Keep going past bad lines: write the good rows and list every rejected line
+    /// (line number, reason) in <output>.rejects.csv.
+    #[arg(long = "keep-going")]
+    pub keep_going: bool,
+
+    /// Exit with code 4 when more than this share of the rows has no estimate
+    /// (a fraction, or a percentage such as 5%). Code 3 is for no estimate at all.
+    #[arg(long = "max-failed-share", value_name = "SHARE", default_value = "100%",
+          value_parser = outcome::parse_share, allow_hyphen_values = true)]
+    pub max_failed_share: f64,
+
+    /// Plausible pressure limit, bar: a pressure above it (or below −1 bar), or a
+    /// force beyond what the cylinder gives at it, makes the row bad_input:<column>.
+    #[arg(long = "max-pressure", value_name = "BAR", default_value_t = sanity::DEFAULT_MAX_PRESSURE_BAR,
+          value_parser = parse_max_pressure, allow_hyphen_values = true)]
+    pub max_pressure: f64,
+
+    /// Parameter file (e.g. from `linkgen identify`) applied on top of the spec's
+    /// masses, centres of mass and inertias.
+    #[arg(long, value_name = "PARAMS.toml")]
+    pub params: Option<PathBuf>,
+}
+
+fn parse_max_pressure(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a pressure > 0 bar")),
+    }
+}
+
+/// `--variant`'s help: the variants of every compiled linkage.
+fn variant_help() -> String {
+    let per_linkage: Vec<String> = crate::generated::LINKAGES
+        .iter()
+        .map(|l| {
+            let v: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
+            format!("  {}: {}", l.name(), v.join(", "))
+        })
+        .collect();
+    format!(
+        "Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names. Compiled:\n{}",
+        per_linkage.join("\n")
+    )
+}
+
+/// `linkgen estimate`: loads from a sensor log.
+#[derive(Debug, Clone, clap::Args)]
+pub struct EstimateArgs {
+    #[command(flatten)]
+    pub log: LogArgs,
+
+    /// Output CSV: t, f_vehicle, f_buck_x0, f_buck_y0, m_buck3, status [, sd_*]; `-`
+    /// streams it to stdout (the summary then goes to stderr).
+    #[arg(long, value_name = "LOADS.csv")]
+    pub output: PathBuf,
+
+    /// Load direction φ_R in O0, rad (e.g. 4pi/3), for a log without a `phi_r` column.
+    /// Default: the spec's [load].phi_r.
+    #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub phi_r: Option<f64>,
+}
