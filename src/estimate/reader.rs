@@ -39,135 +39,29 @@ pub(crate) fn process(
     args: &LogArgs,
     weigh_mode: bool,
     sink: &mut dyn Sink,
-    mut rejects: Option<&mut Rejects>,
+    rejects: Option<&mut Rejects>,
 ) -> Result<ReadStats, EstimateError> {
     let path = &args.input;
-    // `-` is stdin, of unknown size (no progress bar).
-    let (source, size): (Box<dyn Read + Send>, Option<u64>) = if crate::safe_output::is_stdio(path) {
-        (Box::new(std::io::stdin()), None)
-    } else {
-        let file = File::open(path).map_err(|source| EstimateError::Io {
-            action: "opening",
-            path: path.clone(),
-            source,
-        })?;
-        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-        if size == 0 {
-            return Err(EstimateError::Empty { path: path.clone() });
-        }
-        (Box::new(file), Some(size))
-    };
+    let (source, size) = open_log(path)?;
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .buffer_capacity(1 << 16)
         .from_reader(Tail::new(BufReader::with_capacity(1 << 16, source)));
-    let csv_err = |source| EstimateError::Csv {
-        path: path.clone(),
-        source,
-    };
-    let headers = rdr.headers().map_err(csv_err)?.clone();
-    if headers.iter().all(|h| h.trim().is_empty()) {
-        return Err(EstimateError::Empty { path: path.clone() });
-    }
-    if let Some((column, first, second)) = input::duplicate_column(&headers) {
-        return Err(EstimateError::DuplicateColumn {
-            path: path.clone(),
-            column,
-            first,
-            second,
-        });
-    }
-    let layout = Layout::from_headers(&headers).map_err(|e| EstimateError::MissingColumns {
-        path: path.clone(),
-        missing: e.missing,
-        present: e.present,
-        detail: e.detail,
-    })?;
+    let layout = read_layout(&mut rdr, path)?;
     let mut notes = layout.notes.clone();
     let pressures = matches!(layout.forces, input::Forces::Pressures(_));
+    check_noise_flags(args, pressures)?;
     let pressure_scale = if args.bar { 1e5 } else { 1.0 };
-    if args.sigma_force.is_some() && pressures {
-        return Err(EstimateError::Args(
-            "--sigma-force applies to force columns; this log has pressures: use --sigma-pressure".into(),
-        ));
-    }
-    if args.sigma_pressure.is_some() && !pressures {
-        return Err(EstimateError::Args(
-            "--sigma-pressure applies to pressure columns; this log has forces: use --sigma-force".into(),
-        ));
-    }
-    let phi_r = match (layout.phi_r, args.phi_r, s.phi_r_default) {
-        _ if weigh_mode => 0.0, // replaced per row by the direction of gravity
-        (Some(_), Some(_), _) => {
-            notes.push("--phi-r ignored: the log has a `phi_r` column".into());
-            0.0
-        }
-        (Some(_), None, _) => 0.0,
-        (None, Some(v), _) | (None, None, Some(v)) => v,
-        (None, None, None) => {
-            return Err(EstimateError::Args(format!(
-                "no load direction: the log has no `phi_r` column, --phi-r is not given and `{}` has no [load].phi_r",
-                s.spec_path.display()
-            )))
-        }
+    let defaults = RowDefaults {
+        phi0: args.phi0.unwrap_or(0.0),
+        phi_r: default_phi_r(s, args, &layout, weigh_mode, &mut notes)?,
+        pressure_scale,
     };
-    if weigh_mode && (layout.phi_r.is_some() || args.phi_r.is_some()) {
-        notes.push("phi_r ignored: `weigh` takes the load along gravity".into());
-    }
     if layout.phi0.is_some() && args.phi0.is_some() {
         notes.push("--phi0 ignored: the log has a `phi0` column".into());
     }
-    let defaults = RowDefaults {
-        phi0: args.phi0.unwrap_or(0.0),
-        phi_r,
-        pressure_scale,
-    };
-    let any_noise = [
-        args.sigma_length,
-        args.sigma_pressure,
-        args.sigma_force,
-        args.sigma_sv,
-        args.sigma_phi0,
-    ]
-    .iter()
-    .any(|x| x.is_some())
-        || args.sd;
-    let force_sd = match args.sigma_pressure {
-        Some(sp) => [
-            Some(s.areas.force_sd(0, sp * pressure_scale)),
-            Some(s.areas.force_sd(1, sp * pressure_scale)),
-        ],
-        None => [args.sigma_force; 2],
-    };
-    let stated = [
-        args.sigma_sv,
-        args.sigma_length,
-        args.sigma_length,
-        force_sd[0],
-        force_sd[1],
-    ];
-    let noise = any_noise.then(|| NoiseSd {
-        channel: [0.0; 3],
-        force: [0.0; 2],
-        phi0: args.sigma_phi0.unwrap_or(0.0),
-        phi0_constant: layout.phi0.is_none(),
-    });
-    let cfg = FilterConfig {
-        bandwidth: s.bandwidth,
-        stated,
-        conditioning: eval::Conditioning {
-            max_cond: args.max_cond,
-            max_sd_buck: args.max_sd_buck,
-        },
-        given: [
-            layout.given[0].is_some(),
-            layout.given[1].is_some(),
-            layout.given[2].is_some(),
-        ],
-        travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
-        noise,
-    };
+    let cfg = filter_config(s, args, &layout, pressure_scale);
     let filtered: Vec<&'static str> = ["s_v", "l_lift", "l_tilt"]
         .iter()
         .zip(cfg.given)
@@ -175,78 +69,18 @@ pub(crate) fn process(
         .map(|(n, _)| *n)
         .collect();
     let mut engine = Engine::new(s.variant, s.strokes.clone(), cfg)?;
-
     let limits = Limits::new(&s.areas, &s.strokes, args.max_pressure, pressure_scale);
-    let mut rdr = rdr;
-    let pb = if let (true, Some(size)) = (std::io::stderr().is_terminal(), size) {
-        let pb = ProgressBar::with_draw_target(Some(size), ProgressDrawTarget::stderr());
-        pb.set_style(
-            ProgressStyle::with_template("{spinner} {bytes}/{total_bytes} [{bar:40}] {bytes_per_sec} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Some(pb)
-    } else {
-        None
-    };
-
-    // The reader thread parses and checks lines into batches; this thread runs
-    // the filter, Phi_d2 and the sink. Memory: a few batches in flight.
-    let keep_going = rejects.is_some();
+    let pb = progress_bar(size);
     let ctx = ReadCtx {
         path,
         layout: &layout,
         areas: &s.areas,
         defaults,
-        keep_going,
+        keep_going: rejects.is_some(),
         weigh_mode,
         limits: &limits,
     };
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
-    let pb_ref = pb.as_ref();
-    let (lines, evidence) = std::thread::scope(|scope| -> Result<(u64, Evidence), EstimateError> {
-        let reader = scope.spawn(move || read_lines(&mut rdr, &ctx, pb_ref, &tx));
-        let consumed = (|| -> Result<(), EstimateError> {
-            for batch in rx.iter() {
-                for p in batch? {
-                    match p {
-                        Parsed::Good(row) => engine.push_good(row, sink)?,
-                        Parsed::Reject { line, reason } => {
-                            if let Some(r) = rejects.as_deref_mut() {
-                                r.push(line, &reason).map_err(csv_err)?;
-                            }
-                        }
-                        Parsed::BadCell { line, t, column, value } => {
-                            if let Some(r) = rejects.as_deref_mut() {
-                                r.push(line, &format!("column `{column}`: `{value}` is not a finite number"))
-                                    .map_err(csv_err)?;
-                            }
-                            engine.push_bad(line, t, Status::BadInput(column), sink)?;
-                        }
-                        Parsed::OutOfRange {
-                            line,
-                            t,
-                            column,
-                            reason,
-                        } => {
-                            if let Some(r) = rejects.as_deref_mut() {
-                                r.push(line, &format!("column `{column}`: {reason}")).map_err(csv_err)?;
-                            }
-                            engine.push_bad(line, t, Status::BadInput(column), sink)?;
-                        }
-                    }
-                }
-            }
-            Ok(())
-        })();
-        // On an early stop the receiver is dropped here, so the reader stops too.
-        drop(rx);
-        let lines = reader
-            .join()
-            .map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
-        consumed?;
-        Ok(lines)
-    })?;
+    let (lines, evidence, rejected) = stream(&mut rdr, &ctx, pb.as_ref(), &mut engine, sink, rejects)?;
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }
@@ -262,13 +96,233 @@ pub(crate) fn process(
     }
     Ok(ReadStats {
         lines,
-        rejected: rejects.map_or(0, |r| r.count),
+        rejected,
         uneven_windows: engine.stats.uneven_windows,
         filter: engine.stats.clone(),
         filtered,
         notes,
         bytes: size.unwrap_or(0),
     })
+}
+
+/// The log's byte source and size; `-` is stdin, of unknown size (no progress bar).
+fn open_log(path: &Path) -> Result<(Box<dyn Read + Send>, Option<u64>), EstimateError> {
+    if crate::safe_output::is_stdio(path) {
+        return Ok((Box::new(std::io::stdin()), None));
+    }
+    let file = File::open(path).map_err(|source| EstimateError::Io {
+        action: "opening",
+        path: path.into(),
+        source,
+    })?;
+    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    if size == 0 {
+        return Err(EstimateError::Empty { path: path.into() });
+    }
+    Ok((Box::new(file), Some(size)))
+}
+
+/// The header's column layout: not empty, no duplicated name, every needed column.
+fn read_layout<R: Read>(rdr: &mut csv::Reader<R>, path: &Path) -> Result<Layout, EstimateError> {
+    let headers = rdr
+        .headers()
+        .map_err(|source| EstimateError::Csv {
+            path: path.into(),
+            source,
+        })?
+        .clone();
+    if headers.iter().all(|h| h.trim().is_empty()) {
+        return Err(EstimateError::Empty { path: path.into() });
+    }
+    if let Some((column, first, second)) = input::duplicate_column(&headers) {
+        return Err(EstimateError::DuplicateColumn {
+            path: path.into(),
+            column,
+            first,
+            second,
+        });
+    }
+    Layout::from_headers(&headers).map_err(|e| EstimateError::MissingColumns {
+        path: path.into(),
+        missing: e.missing,
+        present: e.present,
+        detail: e.detail,
+    })
+}
+
+/// A force noise flag must match the log's force columns.
+fn check_noise_flags(args: &LogArgs, pressures: bool) -> Result<(), EstimateError> {
+    if args.sigma_force.is_some() && pressures {
+        return Err(EstimateError::Args(
+            "--sigma-force applies to force columns; this log has pressures: use --sigma-pressure".into(),
+        ));
+    }
+    if args.sigma_pressure.is_some() && !pressures {
+        return Err(EstimateError::Args(
+            "--sigma-pressure applies to pressure columns; this log has forces: use --sigma-force".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// φ_R for rows without a `phi_r` column: the flag, else the spec's `[load]`;
+/// `weigh` replaces it per row by the direction of gravity.
+fn default_phi_r(
+    s: &Session,
+    args: &LogArgs,
+    layout: &Layout,
+    weigh_mode: bool,
+    notes: &mut Vec<String>,
+) -> Result<f64, EstimateError> {
+    if weigh_mode {
+        if layout.phi_r.is_some() || args.phi_r.is_some() {
+            notes.push("phi_r ignored: `weigh` takes the load along gravity".into());
+        }
+        return Ok(0.0);
+    }
+    match (layout.phi_r, args.phi_r, s.phi_r_default) {
+        (Some(_), Some(_), _) => {
+            notes.push("--phi-r ignored: the log has a `phi_r` column".into());
+            Ok(0.0)
+        }
+        (Some(_), None, _) => Ok(0.0),
+        (None, Some(v), _) | (None, None, Some(v)) => Ok(v),
+        (None, None, None) => Err(EstimateError::Args(format!(
+            "no load direction: the log has no `phi_r` column, --phi-r is not given and `{}` has no [load].phi_r",
+            s.spec_path.display()
+        ))),
+    }
+}
+
+/// Whether any noise flag asks for the 1σ columns.
+pub(crate) fn wants_sd(args: &LogArgs) -> bool {
+    [
+        args.sigma_length,
+        args.sigma_pressure,
+        args.sigma_force,
+        args.sigma_sv,
+        args.sigma_phi0,
+    ]
+    .iter()
+    .any(|x| x.is_some())
+        || args.sd
+}
+
+/// The filter's configuration from the flags and the log's columns.
+fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f64) -> FilterConfig {
+    let force_sd = match args.sigma_pressure {
+        Some(sp) => [
+            Some(s.areas.force_sd(0, sp * pressure_scale)),
+            Some(s.areas.force_sd(1, sp * pressure_scale)),
+        ],
+        None => [args.sigma_force; 2],
+    };
+    let noise = wants_sd(args).then(|| NoiseSd {
+        channel: [0.0; 3],
+        force: [0.0; 2],
+        phi0: args.sigma_phi0.unwrap_or(0.0),
+        phi0_constant: layout.phi0.is_none(),
+    });
+    FilterConfig {
+        bandwidth: s.bandwidth,
+        stated: [
+            args.sigma_sv,
+            args.sigma_length,
+            args.sigma_length,
+            force_sd[0],
+            force_sd[1],
+        ],
+        conditioning: eval::Conditioning {
+            max_cond: args.max_cond,
+            max_sd_buck: args.max_sd_buck,
+        },
+        given: [
+            layout.given[0].is_some(),
+            layout.given[1].is_some(),
+            layout.given[2].is_some(),
+        ],
+        travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
+        noise,
+    }
+}
+
+/// A progress bar on an interactive stderr, for a file of known size.
+fn progress_bar(size: Option<u64>) -> Option<ProgressBar> {
+    let size = size.filter(|_| std::io::stderr().is_terminal())?;
+    let pb = ProgressBar::with_draw_target(Some(size), ProgressDrawTarget::stderr());
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {bytes}/{total_bytes} [{bar:40}] {bytes_per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    Some(pb)
+}
+
+/// The reader thread parses and checks lines into batches; this thread runs
+/// the filter, Phi_d2 and the sink. Memory: a few batches in flight. Returns
+/// the lines read, the unit evidence and the lines rejected.
+fn stream<R: Read + Send>(
+    rdr: &mut csv::Reader<Tail<R>>,
+    ctx: &ReadCtx<'_>,
+    pb: Option<&ProgressBar>,
+    engine: &mut Engine,
+    sink: &mut dyn Sink,
+    mut rejects: Option<&mut Rejects>,
+) -> Result<(u64, Evidence, u64), EstimateError> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
+    let (lines, evidence) = std::thread::scope(|scope| -> Result<(u64, Evidence), EstimateError> {
+        let reader = scope.spawn(move || read_lines(rdr, ctx, pb, &tx));
+        let consumed = (|| -> Result<(), EstimateError> {
+            for batch in rx.iter() {
+                for p in batch? {
+                    consume(ctx.path, p, engine, sink, rejects.as_deref_mut())?;
+                }
+            }
+            Ok(())
+        })();
+        // On an early stop the receiver is dropped here, so the reader stops too.
+        drop(rx);
+        let lines = reader
+            .join()
+            .map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
+        consumed?;
+        Ok(lines)
+    })?;
+    Ok((lines, evidence, rejects.map_or(0, |r| r.count)))
+}
+
+/// One checked line into the engine (and the rejects file, with --keep-going).
+fn consume(
+    path: &Path,
+    p: Parsed,
+    engine: &mut Engine,
+    sink: &mut dyn Sink,
+    rejects: Option<&mut Rejects>,
+) -> Result<(), EstimateError> {
+    let reject = |line: u64, reason: &str| match rejects {
+        Some(r) => r.push(line, reason).map_err(|source| EstimateError::Csv {
+            path: path.into(),
+            source,
+        }),
+        None => Ok(()),
+    };
+    match p {
+        Parsed::Good(row) => engine.push_good(row, sink),
+        Parsed::Reject { line, reason } => reject(line, &reason),
+        Parsed::BadCell { line, t, column, value } => {
+            reject(line, &format!("column `{column}`: `{value}` is not a finite number"))?;
+            engine.push_bad(line, t, Status::BadInput(column), sink)
+        }
+        Parsed::OutOfRange {
+            line,
+            t,
+            column,
+            reason,
+        } => {
+            reject(line, &format!("column `{column}`: {reason}"))?;
+            engine.push_bad(line, t, Status::BadInput(column), sink)
+        }
+    }
 }
 
 /// Remembers the last byte read, so that a last line without a newline is known.
@@ -330,6 +384,17 @@ struct ReadCtx<'a> {
 
 pub(crate) const BATCH: usize = 4096;
 
+/// What the reader thread keeps from line to line.
+#[derive(Default)]
+struct LineState {
+    lines: u64,
+    /// The last good time and its line.
+    last_t: Option<(f64, u64)>,
+    evidence: Evidence,
+    /// The last record, if it had too few fields: (line, fields).
+    short_last: Option<(u64, usize)>,
+}
+
 /// Reads every line, checks fields, numbers and time order, and sends batches.
 /// Returns the number of data lines read (0 after a fatal error, which is sent)
 /// and the log-wide unit evidence.
@@ -339,145 +404,44 @@ fn read_lines<R: std::io::Read>(
     pb: Option<&ProgressBar>,
     tx: &std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>,
 ) -> (u64, Evidence) {
-    let path = c.path;
-    let n_fields = c.layout.headers.len();
     let mut rec = ByteRecord::new();
-    let mut lines = 0u64;
-    let mut last_t: Option<(f64, u64)> = None;
+    let mut st = LineState::default();
     let mut batch = Vec::with_capacity(BATCH);
-    let mut evidence = Evidence::default();
-    // The last record, if it had too few fields: (line, fields).
-    let mut short_last: Option<(u64, usize)> = None;
     let fail = |e: EstimateError| {
         let _ = tx.send(Err(e));
         (0, Evidence::default())
     };
-    // A short last record without a newline after it: a file cut short.
-    let truncated = |rdr: &csv::Reader<Tail<R>>, short: Option<(u64, usize)>| match short {
-        Some((line, found)) if rdr.get_ref().last.is_some_and(|b| b != b'\n' && b != b'\r') => {
-            Some(EstimateError::Truncated {
-                path: path.into(),
-                line,
-                found,
-                expected: n_fields,
-            })
-        }
-        _ => None,
-    };
     loop {
         match rdr.read_byte_record(&mut rec) {
             Ok(false) => {
-                if let Some(e) = truncated(rdr, short_last) {
+                if let Some(e) = truncated(rdr, c, st.short_last) {
                     return fail(e);
                 }
                 break;
             }
             Ok(true) => {}
-            Err(e) => {
-                // An I/O or quoting problem: reject the record or stop.
-                match e.position() {
-                    Some(p) if c.keep_going => {
-                        lines += 1;
-                        batch.push(Parsed::Reject {
-                            line: p.line(),
-                            reason: format!("unreadable record: {e}"),
-                        });
-                        continue;
-                    }
-                    _ => {
-                        return fail(EstimateError::Csv {
-                            path: path.into(),
-                            source: e,
-                        })
-                    }
+            // An I/O or quoting problem: reject the record or stop.
+            Err(e) => match e.position() {
+                Some(p) if c.keep_going => {
+                    st.lines += 1;
+                    batch.push(Parsed::Reject {
+                        line: p.line(),
+                        reason: format!("unreadable record: {e}"),
+                    });
+                    continue;
                 }
-            }
+                _ => {
+                    return fail(EstimateError::Csv {
+                        path: c.path.into(),
+                        source: e,
+                    })
+                }
+            },
         }
-        lines += 1;
-        let line = rec.position().map(|p| p.line()).unwrap_or(lines + 1);
-        short_last = (rec.len() < n_fields).then_some((line, rec.len()));
-        if rec.len() != n_fields {
-            if !c.keep_going && short_last.is_some() {
-                // Look ahead: is this the file's cut-short end?
-                let mut next = ByteRecord::new();
-                if let Ok(false) = rdr.read_byte_record(&mut next) {
-                    if let Some(e) = truncated(rdr, short_last) {
-                        return fail(e);
-                    }
-                }
-            }
-            if c.keep_going {
-                batch.push(Parsed::Reject {
-                    line,
-                    reason: format!("{} fields, the header has {n_fields}", rec.len()),
-                });
-            } else {
-                return fail(EstimateError::FieldCount {
-                    path: path.into(),
-                    line,
-                    found: rec.len(),
-                    expected: n_fields,
-                });
-            }
-        } else {
-            match c.layout.time(&rec) {
-                Err(e) => {
-                    if c.keep_going {
-                        batch.push(Parsed::Reject {
-                            line,
-                            reason: format!("column `t`: `{}` is not a finite number", e.value),
-                        });
-                    } else {
-                        return fail(bad_cell(path, line, &e));
-                    }
-                }
-                Ok(t) => {
-                    match last_t {
-                        Some((prev_t, prev_line)) if !(t > prev_t) => {
-                            if c.keep_going {
-                                batch.push(Parsed::Reject {
-                                line,
-                                reason: format!("time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}"),
-                            });
-                            } else {
-                                return fail(EstimateError::TimeBackwards {
-                                    path: path.into(),
-                                    line,
-                                    t,
-                                    prev_t,
-                                    prev_line,
-                                });
-                            }
-                        }
-                        _ => {
-                            last_t = Some((t, line));
-                            match c.layout.values(&rec, t, line, c.areas, &c.defaults) {
-                                Ok(mut row) => {
-                                    if c.weigh_mode {
-                                        row.phi_r = weigh::gravity_direction(row.phi0);
-                                    }
-                                    match c.limits.check(c.layout, &rec, &row, &mut evidence) {
-                                        None => batch.push(Parsed::Good(row)),
-                                        Some(o) => batch.push(Parsed::OutOfRange {
-                                            line,
-                                            t,
-                                            column: o.column,
-                                            reason: o.reason,
-                                        }),
-                                    }
-                                }
-                                Err(e) if c.keep_going => batch.push(Parsed::BadCell {
-                                    line,
-                                    t,
-                                    column: e.column,
-                                    value: e.value,
-                                }),
-                                Err(e) => return fail(bad_cell(path, line, &e)),
-                            }
-                        }
-                    }
-                }
-            }
+        st.lines += 1;
+        match check_record(rdr, &rec, c, &mut st) {
+            Ok(p) => batch.push(p),
+            Err(e) => return fail(e),
         }
         if batch.len() == BATCH {
             if let Some(pb) = pb {
@@ -487,14 +451,129 @@ fn read_lines<R: std::io::Read>(
                 .send(Ok(std::mem::replace(&mut batch, Vec::with_capacity(BATCH))))
                 .is_err()
             {
-                return (lines, evidence); // the consumer stopped
+                return (st.lines, st.evidence); // the consumer stopped
             }
         }
     }
     if !batch.is_empty() {
         let _ = tx.send(Ok(batch));
     }
-    (lines, evidence)
+    (st.lines, st.evidence)
+}
+
+/// A short last record without a newline after it: a file cut short.
+fn truncated<R: std::io::Read>(
+    rdr: &csv::Reader<Tail<R>>,
+    c: &ReadCtx<'_>,
+    short: Option<(u64, usize)>,
+) -> Option<EstimateError> {
+    match short {
+        Some((line, found)) if rdr.get_ref().last.is_some_and(|b| b != b'\n' && b != b'\r') => {
+            Some(EstimateError::Truncated {
+                path: c.path.into(),
+                line,
+                found,
+                expected: c.layout.headers.len(),
+            })
+        }
+        _ => None,
+    }
+}
+
+/// One record checked: its field count, its time and time order, its values.
+/// An error stops the read (it only comes without --keep-going).
+fn check_record<R: std::io::Read>(
+    rdr: &mut csv::Reader<Tail<R>>,
+    rec: &ByteRecord,
+    c: &ReadCtx<'_>,
+    st: &mut LineState,
+) -> Result<Parsed, EstimateError> {
+    let n_fields = c.layout.headers.len();
+    let line = rec.position().map(|p| p.line()).unwrap_or(st.lines + 1);
+    st.short_last = (rec.len() < n_fields).then_some((line, rec.len()));
+    if rec.len() != n_fields {
+        if !c.keep_going && st.short_last.is_some() {
+            // Look ahead: is this the file's cut-short end?
+            let mut next = ByteRecord::new();
+            if let Ok(false) = rdr.read_byte_record(&mut next) {
+                if let Some(e) = truncated(rdr, c, st.short_last) {
+                    return Err(e);
+                }
+            }
+        }
+        if c.keep_going {
+            return Ok(Parsed::Reject {
+                line,
+                reason: format!("{} fields, the header has {n_fields}", rec.len()),
+            });
+        }
+        return Err(EstimateError::FieldCount {
+            path: c.path.into(),
+            line,
+            found: rec.len(),
+            expected: n_fields,
+        });
+    }
+    let t = match c.layout.time(rec) {
+        Ok(t) => t,
+        Err(e) if c.keep_going => {
+            return Ok(Parsed::Reject {
+                line,
+                reason: format!("column `t`: `{}` is not a finite number", e.value),
+            })
+        }
+        Err(e) => return Err(bad_cell(c.path, line, &e)),
+    };
+    if let Some((prev_t, prev_line)) = st.last_t.filter(|(prev_t, _)| !(t > *prev_t)) {
+        if c.keep_going {
+            return Ok(Parsed::Reject {
+                line,
+                reason: format!("time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}"),
+            });
+        }
+        return Err(EstimateError::TimeBackwards {
+            path: c.path.into(),
+            line,
+            t,
+            prev_t,
+            prev_line,
+        });
+    }
+    st.last_t = Some((t, line));
+    checked_values(rec, t, line, c, &mut st.evidence)
+}
+
+/// A record with a good time: its values, and their plausibility limits.
+fn checked_values(
+    rec: &ByteRecord,
+    t: f64,
+    line: u64,
+    c: &ReadCtx<'_>,
+    evidence: &mut Evidence,
+) -> Result<Parsed, EstimateError> {
+    match c.layout.values(rec, t, line, c.areas, &c.defaults) {
+        Ok(mut row) => {
+            if c.weigh_mode {
+                row.phi_r = weigh::gravity_direction(row.phi0);
+            }
+            Ok(match c.limits.check(c.layout, rec, &row, evidence) {
+                None => Parsed::Good(row),
+                Some(o) => Parsed::OutOfRange {
+                    line,
+                    t,
+                    column: o.column,
+                    reason: o.reason,
+                },
+            })
+        }
+        Err(e) if c.keep_going => Ok(Parsed::BadCell {
+            line,
+            t,
+            column: e.column,
+            value: e.value,
+        }),
+        Err(e) => Err(bad_cell(c.path, line, &e)),
+    }
 }
 
 fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use super::outcome::{self, FailureTally};
 use super::output::{rejects_path, with_outputs};
-use super::reader::{process, BATCH};
+use super::reader::{process, wants_sd, BATCH};
 use super::writer::{write_output, ChannelSink, OutRec};
 use super::{EstimateArgs, EstimateError, Session, Summary};
 
@@ -18,16 +18,7 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     log.phi_r = args.phi_r;
     let log = &log;
     let s = Session::new(log)?;
-    let with_sd = [
-        log.sigma_length,
-        log.sigma_pressure,
-        log.sigma_force,
-        log.sigma_sv,
-        log.sigma_phi0,
-    ]
-    .iter()
-    .any(|x| x.is_some())
-        || log.sd;
+    let with_sd = wants_sd(log);
     let inputs = [log.input.as_path(), s.spec_path.as_path()];
     let ((mut read, rows, status, failures, spans), stale) =
         with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
