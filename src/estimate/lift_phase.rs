@@ -5,13 +5,14 @@
 //! A lift phase is a maximal run of consecutive good rows whose estimated lift
 //! rate l̇_lift is at least `--min-rate`. An `ill_conditioned` row inside it keeps
 //! the phase going but is left out of the average. Each method turns a row into
-//! its own pending record (`P`) and accumulator (`A`); this module only decides
-//! where a record goes.
+//! its own pending record (`P`) and accumulator (`A`); this module decides where
+//! a record goes, and [`feed`] drives a [`Method`] with it.
 
 use std::collections::VecDeque;
 
 use super::eval::Status;
-use super::pipeline::Evaluated;
+use super::pipeline::{Evaluated, Item, Sink};
+use super::EstimateError;
 
 /// What a row means for the lift phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -79,5 +80,59 @@ impl<P: Timed, A: Default> Phase<P, A> {
     /// The records still waiting when the phase ends (they fall in its end trim).
     pub fn drain(&mut self) -> std::collections::vec_deque::Drain<'_, P> {
         self.delay.drain(..)
+    }
+}
+
+/// A weighing method's side of the lift-phase rule: how it turns a row into a
+/// record, what it does with a counted one, and how it closes a phase.
+pub(crate) trait Method {
+    type Pending: Timed;
+    type Accum: Default;
+    /// The least lift rate (m/s) and the trim at each end of a phase (s).
+    fn rule(&self) -> (f64, f64);
+    fn phase(&mut self) -> &mut Option<Phase<Self::Pending, Self::Accum>>;
+    /// Sees every good row first (the noise model travels with the rows).
+    fn see(&mut self, e: &Evaluated<'_>);
+    /// A lifting row left out as `ill_conditioned`.
+    fn skipped(&mut self);
+    /// The row's record; None ends the phase (its model could not be evaluated).
+    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Self::Pending>;
+    /// A record past the start trim: it joins the phase's fit.
+    fn commit(&mut self, p: Self::Pending);
+    /// A record inside a trim: its buffers go back to the pool.
+    fn discard(&mut self, p: Self::Pending);
+    fn end_phase(&mut self);
+}
+
+/// One good row through the lift-phase rule into `m`.
+pub(crate) fn feed<M: Method>(m: &mut M, e: &Evaluated<'_>) {
+    m.see(e);
+    let (min_rate, trim) = m.rule();
+    match classify(e, min_rate) {
+        RowClass::Ends => return m.end_phase(),
+        RowClass::Skipped => return m.skipped(),
+        RowClass::Joins => {}
+    }
+    let Some(p) = m.pending_of(e) else {
+        return m.end_phase();
+    };
+    Phase::push(m.phase(), p);
+    while let Some((q, counts)) = m.phase().as_mut().and_then(|ph| ph.due(trim)) {
+        if counts {
+            m.commit(q);
+        } else {
+            m.discard(q);
+        }
+    }
+}
+
+/// Every weighing method is a sink: a good row is fed to it, a bad one ends the phase.
+impl<M: Method> Sink for M {
+    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
+        match item {
+            Item::Good(e) => feed(self, &e),
+            Item::Bad { .. } => self.end_phase(),
+        }
+        Ok(())
     }
 }

@@ -58,6 +58,9 @@ pub struct FilterConfig {
     /// Stated 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt); None: estimated from the log.
     pub stated: [Option<f64>; 5],
     pub conditioning: Conditioning,
+    /// Whether Phi_d2's σ is wanted with `noise` (false: the sink propagates the
+    /// noise itself, and Phi_d2's Jacobian is not evaluated).
+    pub load_sd: bool,
 }
 
 impl FilterConfig {
@@ -81,6 +84,8 @@ pub struct Evaluated<'a> {
     pub index: u64,
     pub motion: DriveMotion,
     pub eval: Evaluation,
+    /// Per channel (s_v, l_lift, l_tilt): the differentiator's bias bound on (q, q̇, q̈).
+    pub bias: [[f64; 3]; 3],
     /// Per channel: first good-row index of its fit window and its length (0: no fit).
     pub windows: [(u64, usize); 3],
     /// Per channel: coefficient rows c_0, c_1, c_2 at the actual spacing (`windows[c].1`
@@ -443,7 +448,7 @@ impl<'v> Engine<'v> {
                 row.f,
                 row.phi_r,
                 row.phi0,
-                cfg.noise.as_ref().map(|_| &cov),
+                cfg.noise.as_ref().filter(|_| cfg.load_sd).map(|_| &cov),
                 &cfg.conditioning,
             )
         } else {
@@ -462,6 +467,7 @@ impl<'v> Engine<'v> {
             index: k,
             motion,
             eval,
+            bias: cov.bias,
             windows,
             coeffs,
             config: &self.cfg,

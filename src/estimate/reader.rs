@@ -33,15 +33,28 @@ pub struct ReadStats {
     pub bytes: u64,
 }
 
-/// Reads a log row by row into `sink`. The one reader for both commands.
+/// What the rows are read for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Purpose {
+    /// `estimate` and `identify`: loads along φ_R, with Phi_d2's σ when asked.
+    Loads,
+    /// `weigh --method weight`: the load along gravity, with Phi_d2's σ.
+    Weight,
+    /// `weigh --method body`: along gravity; the sink propagates the noise through
+    /// the regressor itself, so Phi_d2's Jacobian is not evaluated.
+    Body,
+}
+
+/// Reads a log row by row into `sink`. The one reader for every command.
 pub(crate) fn process(
     s: &Session,
     args: &LogArgs,
-    weigh_mode: bool,
+    purpose: Purpose,
     sink: &mut dyn Sink,
     rejects: Option<&mut Rejects>,
 ) -> Result<ReadStats, EstimateError> {
     let path = &args.input;
+    let weigh_mode = purpose != Purpose::Loads;
     let (source, size) = open_log(path)?;
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -61,7 +74,10 @@ pub(crate) fn process(
     if layout.phi0.is_some() && args.phi0.is_some() {
         notes.push("--phi0 ignored: the log has a `phi0` column".into());
     }
-    let cfg = filter_config(s, args, &layout, pressure_scale);
+    let cfg = FilterConfig {
+        load_sd: purpose != Purpose::Body,
+        ..filter_config(s, args, &layout, pressure_scale)
+    };
     let filtered: Vec<&'static str> = ["s_v", "l_lift", "l_tilt"]
         .iter()
         .zip(cfg.given)
@@ -243,6 +259,7 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
         ],
         travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
         noise,
+        load_sd: true,
     }
 }
 

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use super::outcome::{self, FailureTally};
 use super::output::{rejects_path, with_outputs};
-use super::reader::{process, wants_sd, BATCH};
+use super::reader::{process, wants_sd, Purpose, BATCH};
 use super::writer::{write_output, ChannelSink, OutRec};
 use super::{EstimateArgs, EstimateError, Session, Summary};
 
@@ -33,7 +33,7 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
                     inner: &mut sink,
                     tally: FailureTally::default(),
                 };
-                let read = process(&s, log, false, &mut tally, rejects).and_then(|r| {
+                let read = process(&s, log, Purpose::Loads, &mut tally, rejects).and_then(|r| {
                     let failures = std::mem::take(&mut tally.tally);
                     sink.send()?;
                     Ok((r, failures))

@@ -30,11 +30,11 @@ use std::path::PathBuf;
 
 use nalgebra::Vector2;
 
-use super::lift_phase::{self, RowClass};
+use super::lift_phase;
 use super::outcome::{FailureTally, Shortfall, TallySink};
 use super::output::{rejects_path, with_outputs};
-use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
-use super::{process, EstimateError, LogArgs, ReadStats, Session};
+use super::pipeline::{Evaluated, NoiseSd};
+use super::{process, EstimateError, LogArgs, Purpose, ReadStats, Session};
 use crate::runtime::Variant;
 
 /// The load direction of a payload's weight in O0 at pitch φ0: gravity is
@@ -224,7 +224,7 @@ impl fmt::Display for WeighSummary {
 }
 
 /// A row waiting `trim` seconds before it may join the average.
-struct Pending {
+pub(crate) struct Pending {
     t: f64,
     m: f64,
     rate: f64,
@@ -241,7 +241,7 @@ struct Pending {
 }
 
 #[derive(Default)]
-struct Accum {
+pub(crate) struct Accum {
     k: u64,
     sum_m: f64,
     sum_rate: f64,
@@ -420,30 +420,6 @@ impl<'a> WeighSink<'a> {
         self.pool.push(p.e);
     }
 
-    fn row(&mut self, e: &Evaluated<'_>) {
-        self.noise = e.config.noise;
-        match lift_phase::classify(e, self.min_rate) {
-            RowClass::Ends => return self.end_phase(),
-            RowClass::Skipped => {
-                self.ill_conditioned_skipped += 1;
-                return;
-            }
-            RowClass::Joins => {}
-        }
-        let Some(p) = self.pending_of(e) else {
-            self.end_phase();
-            return;
-        };
-        Phase::push(&mut self.phase, p);
-        while let Some((q, counts)) = self.phase.as_mut().and_then(|ph| ph.due(self.trim)) {
-            if counts {
-                self.commit(q);
-            } else {
-                self.pool.push(q.e);
-            }
-        }
-    }
-
     fn end_phase(&mut self) {
         let Some(mut ph) = self.phase.take() else { return };
         for q in ph.drain() {
@@ -487,13 +463,32 @@ impl<'a> WeighSink<'a> {
     }
 }
 
-impl Sink for WeighSink<'_> {
-    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
-        match item {
-            Item::Good(e) => self.row(&e),
-            Item::Bad { .. } => self.end_phase(),
-        }
-        Ok(())
+impl lift_phase::Method for WeighSink<'_> {
+    type Pending = Pending;
+    type Accum = Accum;
+    fn rule(&self) -> (f64, f64) {
+        (self.min_rate, self.trim)
+    }
+    fn phase(&mut self) -> &mut Option<Phase> {
+        &mut self.phase
+    }
+    fn see(&mut self, e: &Evaluated<'_>) {
+        self.noise = e.config.noise;
+    }
+    fn skipped(&mut self) {
+        self.ill_conditioned_skipped += 1;
+    }
+    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
+        WeighSink::pending_of(self, e)
+    }
+    fn commit(&mut self, p: Pending) {
+        WeighSink::commit(self, p)
+    }
+    fn discard(&mut self, p: Pending) {
+        self.pool.push(p.e);
+    }
+    fn end_phase(&mut self) {
+        WeighSink::end_phase(self)
     }
 }
 
@@ -533,7 +528,7 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
             inner: &mut sink,
             tally: FailureTally::default(),
         };
-        let read = process(&s, log, true, &mut tally, rejects)?;
+        let read = process(&s, log, Purpose::Weight, &mut tally, rejects)?;
         let failures = std::mem::take(&mut tally.tally);
         sink.finish();
         let tmp = dest.label();

@@ -38,12 +38,12 @@ use std::io::{BufWriter, Write};
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::lift_phase::{self, RowClass};
+use super::lift_phase;
 use super::outcome::{FailureTally, TallySink};
 use super::output::{rejects_path, with_outputs};
-use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
+use super::pipeline::{Evaluated, NoiseSd};
 use super::weigh::{Cycle, WeighArgs, WeighSummary};
-use super::{process, EstimateError, Session};
+use super::{process, EstimateError, Purpose, Session};
 use crate::runtime::{DriveMotion, Linkage};
 
 /// How `weigh` models the payload.
@@ -68,9 +68,11 @@ pub struct BodyFit {
     pub flagged: bool,
     /// Fitted shift of the payload's centre of mass from the nominal, bucket frame, m.
     pub com_shift: [f64; 2],
-    /// The parts of the 1σ: sensor noise, and the centre of mass's uncertainty, kg.
+    /// The parts of the 1σ: sensor noise, the centre of mass's uncertainty, and the
+    /// differentiator's bias bound (a worst case, joined in quadrature), kg.
     pub sd_noise_kg: Option<f64>,
     pub sd_com_kg: Option<f64>,
+    pub sd_bias_kg: Option<f64>,
 }
 
 /// The payload model of one compiled linkage: the spec's standard parameters,
@@ -170,7 +172,8 @@ impl PayloadModel {
 }
 
 /// Per-row gradients of the predicted forces: ∂F0/∂x and ∂A[·][0]/∂x (the m_p column,
-/// which carries the payload's own dependence on the motion), x = 9 motion inputs + φ0.
+/// which carries the payload's own dependence on the motion), x = 3 d + c for the
+/// derivative order d (q, q̇, q̈) of channel c, then φ0 (x = 9).
 struct RowModel {
     f0: [f64; 2],
     a: [[f64; 3]; 2],
@@ -178,13 +181,25 @@ struct RowModel {
     gm: [[f64; 10]; 2],
 }
 
-/// Fixed scratch for Y and its perturbations (allocated once per run).
+/// Fixed scratch for Y and one perturbed Y (allocated once per run).
 struct Scratch {
     y: Vec<f64>,
     yp: Vec<f64>,
-    ym: Vec<f64>,
 }
 
+/// The forward step per derivative order (q, q̇, q̈), relative to 1 + |value|. Y is
+/// affine in q̈ (the Lagrange equations, Eq. 28, are linear in the accelerations,
+/// and the drive-to-joint map of q̈ is affine), so a unit step is exact there. Y is
+/// quadratic in q̇ and smooth in q: there the one-sided error is O(h), about 1e-6
+/// of the derivative at these steps (rounding is about as large), far below what
+/// the σ needs. φ0 is handled apart (exact, see [`row_model`]).
+const STEP: [f64; 3] = [1e-8, 1e-7, 1.0];
+
+/// Y at the row and its derivatives with respect to the ten inputs: 10 more
+/// evaluations of the generated regressor (9 without φ0 noise), one per input.
+/// φ0 enters Y only through gravity, g (−sin φ0, −cos φ0) in the vehicle frame,
+/// which is linear in that vector; its φ0-derivative is the same vector turned
+/// by π/2, so ∂Y/∂φ0 = Y(q, 0, 0, φ0 + π/2) exactly.
 fn row_model(
     linkage: &dyn Linkage,
     model: &PayloadModel,
@@ -197,46 +212,137 @@ fn row_model(
     let (f0, a) = model.split(&s.y);
     let mut g0 = [[0.0; 10]; 2];
     let mut gm = [[0.0; 10]; 2];
-    let n_x = if with_phi0 { 10 } else { 9 };
-    for x in 0..n_x {
-        // Central steps per input kind (q, q̇, q̈, φ0): Y is quadratic in q̇ and linear in q̈,
-        // so those are exact; for q and φ0 the step error is O(h²).
-        let h = [1e-6, 1e-6, 1e-5, 1e-7][x / 3];
-        let (mut mp, mut mm) = (*m, *m);
-        let (mut pp, mut pm) = (phi0, phi0);
-        match x {
-            0..=2 => {
-                mp.q[x] += h;
-                mm.q[x] -= h;
-            }
-            3..=5 => {
-                mp.qd[x - 3] += h;
-                mm.qd[x - 3] -= h;
-            }
-            6..=8 => {
-                mp.qdd[x - 6] += h;
-                mm.qdd[x - 6] -= h;
-            }
-            _ => {
-                pp += h;
-                pm -= h;
-            }
-        }
-        linkage.regressor_into(&mp, pp, &mut s.yp).ok()?;
-        linkage.regressor_into(&mm, pm, &mut s.ym).ok()?;
+    for x in 0..9 {
+        let (d, c) = (x / 3, x % 3);
+        let mut mp = *m;
+        let v = match d {
+            0 => &mut mp.q[c],
+            1 => &mut mp.qd[c],
+            _ => &mut mp.qdd[c],
+        };
+        // The step as represented, so the difference quotient divides by what was added.
+        let h = (*v + STEP[d] * (1.0 + v.abs())) - *v;
+        *v += h;
+        linkage.regressor_into(&mp, phi0, &mut s.yp).ok()?;
         let (fp, ap) = model.split(&s.yp);
-        let (fm, am) = model.split(&s.ym);
         for i in 0..2 {
-            g0[i][x] = (fp[i] - fm[i]) / (2.0 * h);
-            gm[i][x] = (ap[i][0] - am[i][0]) / (2.0 * h);
+            g0[i][x] = (fp[i] - f0[i]) / h;
+            gm[i][x] = (ap[i][0] - a[i][0]) / h;
+        }
+    }
+    if with_phi0 {
+        let still = DriveMotion {
+            q: m.q,
+            ..DriveMotion::default()
+        };
+        linkage
+            .regressor_into(&still, phi0 + std::f64::consts::FRAC_PI_2, &mut s.yp)
+            .ok()?;
+        let (fp, ap) = model.split(&s.yp);
+        for i in 0..2 {
+            g0[i][9] = fp[i];
+            gm[i][9] = ap[i][0];
         }
     }
     let finite = f0.iter().chain(a.iter().flatten()).all(|v| v.is_finite());
     finite.then_some(RowModel { f0, a, g0, gm })
 }
 
+/// One row's share of the differentiator's bias bound: w_i A_i of both equations,
+/// and the motion gradients of F0 and of A's m_p column times each input's bound
+/// (the filter's β per channel and derivative order).
+#[derive(Debug, Clone, Copy, Default)]
+struct BiasRow {
+    wa: [[f64; 3]; 2],
+    /// [F0 or A_m][equation][x], x = 3 d + c.
+    gb: [[[f64; 9]; 2]; 2],
+}
+
+impl BiasRow {
+    /// The worst case of this row's bias on m̂ = h0 · θ̂ numerator: the bound adds up
+    /// through |·| over the inputs (as for Phi_d2's σ).
+    fn bound(&self, h0: &Vector3<f64>, m: f64) -> f64 {
+        let s = [0, 1].map(|i| h0.dot(&Vector3::from(self.wa[i])));
+        (0..9)
+            .map(|x| {
+                (0..2)
+                    .map(|i| s[i] * (self.gb[0][i][x] + m * self.gb[1][i][x]))
+                    .sum::<f64>()
+                    .abs()
+            })
+            .sum()
+    }
+}
+
+/// The union of a row's channel fit windows (each channel has its own window,
+/// chosen per row); the row itself for a channel without a filter.
+struct UnionWindow {
+    start: u64,
+    len: usize,
+    /// The row's position in the union.
+    row: usize,
+}
+
+impl UnionWindow {
+    fn of(e: &Evaluated<'_>) -> Self {
+        let (mut start, mut hi) = (e.index, e.index + 1);
+        for &(lo, n) in e.windows.iter().filter(|w| w.1 > 0) {
+            start = start.min(lo);
+            hi = hi.max(lo + n as u64);
+        }
+        UnionWindow {
+            start,
+            len: (hi - start) as usize,
+            row: (e.index - start) as usize,
+        }
+    }
+
+    /// The effective coefficient of raw sample j (union index) of channel c on a
+    /// row quantity with motion gradient g: Σ_d g[3d + c] C_c[d][j].
+    fn eff(&self, e: &Evaluated<'_>, g: &[f64; 10], c: usize, j: usize) -> f64 {
+        let (gq, gd, gdd) = (g[c], g[3 + c], g[6 + c]);
+        if e.config.given[c] {
+            return if j == self.row { gq } else { 0.0 };
+        }
+        let [c0, c1, c2] = e.coeffs[c];
+        let off = (e.windows[c].0.max(self.start) - self.start) as usize;
+        let Some(jj) = j.checked_sub(off).filter(|&jj| jj < c0.len()) else {
+            return 0.0;
+        };
+        if c == 0 && e.config.travel_velocity {
+            gd * c0[jj] + gdd * c1[jj]
+        } else {
+            gq * c0[jj] + gd * c1[jj] + gdd * c2[jj]
+        }
+    }
+}
+
+/// Weights of the two equations: the inverse of each one's noise variance (force
+/// noise plus the motion noise through the window), at a quick m_p of this row from
+/// the lift equation at the nominal position.
+fn weights(rm: &RowModel, r: [f64; 2], win: &UnionWindow, e: &Evaluated<'_>, nz: &NoiseSd) -> [f64; 2] {
+    let m_row = if rm.a[0][0] != 0.0 {
+        (r[0] / rm.a[0][0]).max(0.0)
+    } else {
+        0.0
+    };
+    std::array::from_fn(|i| {
+        let g: [f64; 10] = std::array::from_fn(|x| rm.g0[i][x] + m_row * rm.gm[i][x]);
+        let mut var = nz.force[i] * nz.force[i] + (g[9] * nz.phi0).powi(2);
+        for c in 0..3 {
+            let s = (0..win.len).map(|j| win.eff(e, &g, c, j).powi(2)).sum::<f64>();
+            var += nz.channel[c] * nz.channel[c] * s;
+        }
+        if var > 0.0 {
+            1.0 / var
+        } else {
+            1.0
+        }
+    })
+}
+
 /// A row waiting `trim` seconds before it may join the fit.
-struct Pending {
+pub(crate) struct Pending {
     t: f64,
     rate: f64,
     a: [[f64; 3]; 2],
@@ -251,15 +357,15 @@ struct Pending {
     /// Per raw sample j of the window: for each channel c, the θ-numerator's
     /// sensitivity split as e0 + m_p e1 (3 + 3 numbers): 18 per sample.
     e: Vec<[f64; 18]>,
-    /// Force noise: ∂(numerator)/∂F_i = w_i A_i.
     /// φ0: the numerator's sensitivity, e0 + m_p e1.
     g_phi0: [[f64; 3]; 2],
+    bias: BiasRow,
 }
 
 type Sym3 = Matrix3<f64>;
 
 #[derive(Default)]
-struct Accum {
+pub(crate) struct Accum {
     k: u64,
     sum_rate: f64,
     t_lo: f64,
@@ -324,6 +430,8 @@ pub(crate) struct BodySink<'a> {
     pub ill_conditioned_skipped: u64,
     pool: Vec<Vec<[f64; 18]>>,
     scratch: Scratch,
+    /// The committed rows' bias shares of the open phase (capacity kept between phases).
+    bias_rows: Vec<BiasRow>,
 }
 
 impl<'a> BodySink<'a> {
@@ -348,8 +456,8 @@ impl<'a> BodySink<'a> {
             scratch: Scratch {
                 y: vec![0.0; n],
                 yp: vec![0.0; n],
-                ym: vec![0.0; n],
             },
+            bias_rows: Vec::new(),
         }
     }
 
@@ -365,73 +473,36 @@ impl<'a> BodySink<'a> {
             &mut self.scratch,
         )?;
         let r = [e.row.f[0] - rm.f0[0], e.row.f[1] - rm.f0[1]];
-        // A quick m_p of this row (lift equation, nominal position) for the weights only.
-        let m_row = if rm.a[0][0] != 0.0 {
-            (r[0] / rm.a[0][0]).max(0.0)
-        } else {
-            0.0
-        };
-        let cfg = e.config;
-        // The union of the channels' fit windows (each channel has its own window,
-        // chosen per row); the row itself for a channel without a filter.
-        let (mut start, mut hi) = (e.index, e.index + 1);
-        for &(lo, n) in e.windows.iter().filter(|w| w.1 > 0) {
-            start = start.min(lo);
-            hi = hi.max(lo + n as u64);
-        }
-        let len = (hi - start) as usize;
-        let i_row = (e.index - start) as usize;
-        // Effective coefficients of raw sample j (union-window index) on each
-        // equation's residual, per channel: ∂r_i/∂y_j = −Σ_d G[i][d·3 + c] C_c[d][j].
-        let eff = |g: &[f64; 10], c: usize, j: usize| -> f64 {
-            let (gq, gd, gdd) = (g[c], g[3 + c], g[6 + c]);
-            if cfg.given[c] {
-                return if j == i_row { gq } else { 0.0 };
-            }
-            let [c0, c1, c2] = e.coeffs[c];
-            let off = (e.windows[c].0.max(start) - start) as usize;
-            let Some(jj) = j.checked_sub(off).filter(|&jj| jj < c0.len()) else {
-                return 0.0;
-            };
-            if c == 0 && cfg.travel_velocity {
-                gd * c0[jj] + gdd * c1[jj]
-            } else {
-                gq * c0[jj] + gd * c1[jj] + gdd * c2[jj]
-            }
-        };
-        // Weights: the inverse of each equation's noise variance (force noise plus the
-        // motion noise through the window, at this row's quick m_p). Unit without noise flags.
-        let mut w = [1.0; 2];
-        if let Some(nz) = noise {
-            for (i, wi) in w.iter_mut().enumerate() {
-                let mut g = [0.0; 10];
-                for x in 0..10 {
-                    g[x] = rm.g0[i][x] + m_row * rm.gm[i][x];
-                }
-                let mut var = nz.force[i] * nz.force[i] + (g[9] * nz.phi0).powi(2);
-                for c in 0..3 {
-                    let s = (0..len).map(|j| eff(&g, c, j).powi(2)).sum::<f64>();
-                    var += nz.channel[c] * nz.channel[c] * s;
-                }
-                *wi = if var > 0.0 { 1.0 / var } else { 1.0 };
-            }
-        }
+        let win = UnionWindow::of(e);
+        let w = noise.map_or([1.0; 2], |nz| weights(&rm, r, &win, e, &nz));
         let mut ev = self.pool.pop().unwrap_or_default();
         ev.clear();
         let mut g_phi0 = [[0.0; 3]; 2];
+        let mut bias = BiasRow::default();
         if noise.is_some() {
-            ev.resize(len, [0.0; 18]);
+            ev.resize(win.len, [0.0; 18]);
             for i in 0..2 {
                 for p in 0..3 {
                     let wa = w[i] * rm.a[i][p];
                     for (j, slot) in ev.iter_mut().enumerate() {
                         for c in 0..3 {
-                            slot[6 * c + p] -= wa * eff(&rm.g0[i], c, j);
-                            slot[6 * c + 3 + p] -= wa * eff(&rm.gm[i], c, j);
+                            slot[6 * c + p] -= wa * win.eff(e, &rm.g0[i], c, j);
+                            slot[6 * c + 3 + p] -= wa * win.eff(e, &rm.gm[i], c, j);
                         }
                     }
                     g_phi0[0][p] -= wa * rm.g0[i][9];
                     g_phi0[1][p] -= wa * rm.gm[i][9];
+                    bias.wa[i][p] = wa;
+                }
+                for x in 0..9 {
+                    // A logged derivative has no filter, so no filter bias.
+                    let b = if e.config.given[x % 3] {
+                        0.0
+                    } else {
+                        e.bias[x % 3][x / 3]
+                    };
+                    bias.gb[0][i][x] = rm.g0[i][x] * b;
+                    bias.gb[1][i][x] = rm.gm[i][x] * b;
                 }
             }
         }
@@ -441,12 +512,13 @@ impl<'a> BodySink<'a> {
             a: rm.a,
             w,
             r,
-            start,
-            len,
+            start: win.start,
+            len: win.len,
             index: e.index,
             reach: e.max_window.saturating_sub(1) as u64,
             e: ev,
             g_phi0,
+            bias,
         })
     }
 
@@ -455,6 +527,7 @@ impl<'a> BodySink<'a> {
         let Some(ph) = self.phase.as_mut() else { return };
         let acc = &mut ph.acc;
         if acc.k == 0 {
+            self.bias_rows.clear();
             acc.t_lo = p.t;
             // The lowest sample any row of the phase can reach (windows vary per row).
             acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
@@ -506,31 +579,10 @@ impl<'a> BodySink<'a> {
                 acc.s11 += v * g1 * g1.transpose();
             }
         }
+        if !p.e.is_empty() {
+            self.bias_rows.push(p.bias);
+        }
         self.pool.push(p.e);
-    }
-
-    fn row(&mut self, e: &Evaluated<'_>) {
-        self.noise = e.config.noise;
-        match lift_phase::classify(e, self.min_rate) {
-            RowClass::Ends => return self.end_phase(),
-            RowClass::Skipped => {
-                self.ill_conditioned_skipped += 1;
-                return;
-            }
-            RowClass::Joins => {}
-        }
-        let Some(p) = self.pending_of(e) else {
-            self.end_phase();
-            return;
-        };
-        Phase::push(&mut self.phase, p);
-        while let Some((q, counts)) = self.phase.as_mut().and_then(|ph| ph.due(self.trim)) {
-            if counts {
-                self.commit(q);
-            } else {
-                self.pool.push(q.e);
-            }
-        }
     }
 
     fn end_phase(&mut self) {
@@ -548,7 +600,7 @@ impl<'a> BodySink<'a> {
         while let Some(a) = acc.a.pop_front() {
             acc.flush(&a, &noise);
         }
-        let Some(fit) = solve(acc, &self.model, self.noise.map(|_| noise)) else {
+        let Some(fit) = solve(acc, &self.model, self.noise.map(|_| noise), &self.bias_rows) else {
             self.unfitted += 1;
             return;
         };
@@ -575,6 +627,7 @@ impl<'a> BodySink<'a> {
                 com_shift: fit.com_shift,
                 sd_noise_kg: fit.sd.map(|s| s[1]),
                 sd_com_kg: fit.sd.map(|s| s[2]),
+                sd_bias_kg: fit.sd.map(|s| s[3]),
             }),
         });
     }
@@ -584,28 +637,47 @@ impl<'a> BodySink<'a> {
     }
 }
 
-impl Sink for BodySink<'_> {
-    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
-        match item {
-            Item::Good(e) => self.row(&e),
-            Item::Bad { .. } => self.end_phase(),
-        }
-        Ok(())
+impl lift_phase::Method for BodySink<'_> {
+    type Pending = Pending;
+    type Accum = Accum;
+    fn rule(&self) -> (f64, f64) {
+        (self.min_rate, self.trim)
+    }
+    fn phase(&mut self) -> &mut Option<Phase> {
+        &mut self.phase
+    }
+    fn see(&mut self, e: &Evaluated<'_>) {
+        self.noise = e.config.noise;
+    }
+    fn skipped(&mut self) {
+        self.ill_conditioned_skipped += 1;
+    }
+    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
+        BodySink::pending_of(self, e)
+    }
+    fn commit(&mut self, p: Pending) {
+        BodySink::commit(self, p)
+    }
+    fn discard(&mut self, p: Pending) {
+        self.pool.push(p.e);
+    }
+    fn end_phase(&mut self) {
+        BodySink::end_phase(self)
     }
 }
 
 struct Fit {
     m: f64,
     com_shift: [f64; 2],
-    /// Total, noise and centre-of-mass parts of the 1σ of m_p.
-    sd: Option<[f64; 3]>,
+    /// The 1σ of m_p, total, and its noise, centre-of-mass and filter-bias parts.
+    sd: Option<[f64; 4]>,
     chi2_dof: Option<f64>,
     rms_n: [f64; 2],
 }
 
 /// θ̂ = H⁻¹ b with H = N + P; P's strength follows m̂ (a few fixed-point steps,
 /// starting from the fit with the nominal position).
-fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>) -> Option<Fit> {
+fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &[BiasRow]) -> Option<Fit> {
     let n_theta = model.n_theta();
     if !(acc.n[(0, 0)] > 0.0) {
         return None;
@@ -642,7 +714,12 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>) -> Option<Fi
         }
         let prior = Sym3::from_diagonal(&Vector3::new(0.0, p, p));
         let part = |x: &Sym3| (h_inv * x * h_inv)[(0, 0)].max(0.0).sqrt();
-        [part(&(s + prior)), part(&s), part(&prior)]
+        // The bias bound is a worst case over the rows, added to the noise in
+        // quadrature as for Phi_d2's σ.
+        let h0 = Vector3::new(h_inv[(0, 0)], h_inv[(0, 1)], h_inv[(0, 2)]);
+        let bias: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
+        let random = part(&(s + prior));
+        [random.hypot(bias), part(&s), part(&prior), bias]
     });
     let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
     Some(Fit {
@@ -684,7 +761,7 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
             inner: &mut sink,
             tally: FailureTally::default(),
         };
-        let read = process(&s, log, true, &mut tally, rejects)?;
+        let read = process(&s, log, Purpose::Body, &mut tally, rejects)?;
         let failures = std::mem::take(&mut tally.tally);
         sink.finish();
         let tmp = dest.label();
@@ -760,6 +837,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
         "com_shift_y",
         "sd_noise_kg",
         "sd_com_kg",
+        "sd_bias_kg",
     ])
     .map_err(io)?;
     let opt = |v: Option<f64>| v.map_or(String::new(), |s| s.to_string());
@@ -771,6 +849,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             com_shift: [f64::NAN; 2],
             sd_noise_kg: None,
             sd_com_kg: None,
+            sd_bias_kg: None,
         });
         wtr.write_record([
             c.index.to_string(),
@@ -792,9 +871,79 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             f.com_shift[1].to_string(),
             opt(f.sd_noise_kg),
             opt(f.sd_com_kg),
+            opt(f.sd_bias_kg),
         ])
         .map_err(io)?;
     }
     let mut w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3 as V3;
+
+    /// The one-sided and exact derivatives of `row_model` against central
+    /// differences of the regressor at two other steps (an independent check).
+    #[test]
+    fn row_model_gradients_match_central_differences() {
+        let linkage = crate::generated::linkage("reverse_six_bar").unwrap();
+        let spec_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml");
+        let spec = linkgen_spec::Spec::from_path(&spec_path).unwrap();
+        let model = PayloadModel::new(linkage, "bucket", spec.payload.as_ref().unwrap()).unwrap();
+        let n = 3 * model.n_std;
+        let mut s = Scratch {
+            y: vec![0.0; n],
+            yp: vec![0.0; n],
+        };
+        let mut ym = vec![0.0; n];
+        for (k, m) in [
+            DriveMotion {
+                q: V3::new(0.3, 1.6, 2.0),
+                qd: V3::new(0.4, 0.05, -0.03),
+                qdd: V3::new(0.3, 0.02, 0.01),
+            },
+            DriveMotion {
+                q: V3::new(-2.0, 1.8, 1.9),
+                qd: V3::new(-1.2, 0.12, 0.08),
+                qdd: V3::new(-1.4, -0.3, 0.2),
+            },
+        ]
+        .iter()
+        .enumerate()
+        {
+            let phi0 = [0.05, -0.07][k];
+            let rm = row_model(linkage, &model, m, phi0, true, &mut s).unwrap();
+            for x in 0..10 {
+                let h = [1e-5, 1e-4, 1e-2, 1e-5][x / 3];
+                let (mut mp, mut mm, mut pp, mut pm) = (*m, *m, phi0, phi0);
+                match x {
+                    0..=2 => (mp.q[x], mm.q[x]) = (m.q[x] + h, m.q[x] - h),
+                    3..=5 => (mp.qd[x - 3], mm.qd[x - 3]) = (m.qd[x - 3] + h, m.qd[x - 3] - h),
+                    6..=8 => (mp.qdd[x - 6], mm.qdd[x - 6]) = (m.qdd[x - 6] + h, m.qdd[x - 6] - h),
+                    _ => (pp, pm) = (phi0 + h, phi0 - h),
+                }
+                linkage.regressor_into(&mp, pp, &mut s.yp).unwrap();
+                linkage.regressor_into(&mm, pm, &mut ym).unwrap();
+                let ((fp, ap), (fm, am)) = (model.split(&s.yp), model.split(&ym));
+                for i in 0..2 {
+                    let c0 = (fp[i] - fm[i]) / (2.0 * h);
+                    let cm = (ap[i][0] - am[i][0]) / (2.0 * h);
+                    let scale0 = rm.g0[i].iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+                    let scalem = rm.gm[i].iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+                    assert!(
+                        (rm.g0[i][x] - c0).abs() <= 1e-5 * scale0,
+                        "∂F0[{i}]/∂x{x}: {} vs central {c0}",
+                        rm.g0[i][x]
+                    );
+                    assert!(
+                        (rm.gm[i][x] - cm).abs() <= 1e-5 * scalem,
+                        "∂A[{i}]/∂x{x}: {} vs central {cm}",
+                        rm.gm[i][x]
+                    );
+                }
+            }
+        }
+    }
 }

@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::estimate::pipeline::{Item, Sink};
-use crate::estimate::{process, EstimateError, LogArgs, Session};
+use crate::estimate::{process, EstimateError, LogArgs, Purpose, Session};
 use crate::runtime::Linkage;
 
 /// Rows per block of the 1σ's sandwich, in units of the filter window: long
@@ -263,7 +263,7 @@ pub fn run_identify(args: &IdentifyArgs) -> Result<IdentifySummary, IdentifyErro
             rows: 0,
             skipped: 0,
         };
-        process(&s, &log, false, &mut sink, None)?;
+        process(&s, &log, Purpose::Loads, &mut sink, None)?;
         skipped += sink.skipped;
         log_rows.push((input.clone(), before, stack.rows()));
     }
