@@ -121,6 +121,12 @@ struct ValidateArgs {
     /// Skip the figures (report.md, CSV and summary.json are still written).
     #[arg(long)]
     no_plots: bool,
+
+    /// Parameter file (e.g. from `linkgen identify`) applied on top of the spec's
+    /// masses, centres of mass and inertias, in the reference simulator and in every
+    /// variant: the validation of a calibrated machine.
+    #[arg(long, value_name = "PARAMS.toml")]
+    params: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -231,7 +237,10 @@ fn progress_bar() -> ProgressBar {
 fn validate(args: &ValidateArgs) -> Result<(), AnyError> {
     let start = Instant::now();
     let spec_path = args.spec.clone().unwrap_or_else(default_spec_path);
-    let setup = Setup::load(&spec_path)?;
+    let setup = match &args.params {
+        None => Setup::load(&spec_path)?,
+        Some(p) => Setup::load(&spec_path)?.with_params(p)?,
+    };
     let config = config_from(args, &setup)?;
     let pb = progress_bar();
     let mut on_progress = |p: Progress<'_>| match p {

@@ -449,6 +449,85 @@ fn identified_params_file_applies_through_params() {
     assert!(e.contains("line 3"), "{e}");
 }
 
+/// The true machine's parameters as a params file (the names `identify` writes).
+fn true_params_file(path: &Path, truth: &Spec) {
+    let mut values: Vec<(String, f64)> = Vec::new();
+    for b in &truth.bodies {
+        values.push((format!("m_{}", b.name), b.mass));
+        values.push((format!("com_{}_x", b.name), b.com[0]));
+        values.push((format!("com_{}_y", b.name), b.com[1]));
+        values.push((format!("izz_{}", b.name), b.izz));
+    }
+    let refs: Vec<(&str, f64)> = values.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+    let text = linkgen::identify::params_file::render(truth.name.as_str(), &["the true machine".into()], &refs);
+    std::fs::write(path, text).unwrap();
+}
+
+/// `validate --params` runs the paper's validation on the calibrated machine: the
+/// file's values go into the reference simulator and into every variant. Model F
+/// then agrees with the reference as on the spec's machine (both sides moved), the
+/// reference's cylinder forces are the true machine's, and the report names the file.
+/// Applied to the reference alone, Model F would be visibly off.
+#[test]
+fn validate_with_params_runs_on_the_calibrated_machine() {
+    use linkgen::validation::{compute, write_outputs, OutputOptions, Setup, ValidationConfig};
+    let name = "reverse_six_bar";
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("params.toml");
+    true_params_file(&params, &true_spec(name));
+    let run = |setup: &Setup| {
+        let mut c = ValidationConfig::from_spec(&setup.spec).unwrap();
+        c.samples = 101;
+        c.variants = vec!["model_f".into()];
+        compute(setup, &c, &mut |_| {}).unwrap()
+    };
+    let worst = |v: &linkgen::validation::Validation| {
+        let r = &v.runs[0];
+        let f = r.variant("model_f").unwrap();
+        f.stats.iter().map(|s| s.max).fold(0.0, f64::max) / r.peak_force
+    };
+    let plain = run(&Setup::load(&spec_path(name)).unwrap());
+    let setup = Setup::load(&spec_path(name)).unwrap().with_params(&params).unwrap();
+    let calibrated = run(&setup);
+    let lift_change = plain.runs[0]
+        .reference
+        .iter()
+        .zip(&calibrated.runs[0].reference)
+        .map(|(a, b)| (a[1] - b[1]).abs() / a[1].abs().max(1.0))
+        .fold(0.0, f64::max);
+    let mut half = setup;
+    half.params = None; // the reference keeps the true machine, the variants the spec's
+    let reference_only = run(&half);
+    println!(
+        "validate --params: Model F max error / peak {:.1e} (spec's machine {:.1e}); reference F_lift changed by up to \
+         {:.1} %; params on the reference only: {:.1e}",
+        worst(&calibrated),
+        worst(&plain),
+        100.0 * lift_change,
+        worst(&reference_only)
+    );
+    assert!(worst(&calibrated) < 1e-9, "{}", worst(&calibrated));
+    assert!(
+        lift_change > 0.02,
+        "the params file did not reach the reference ({lift_change})"
+    );
+    assert!(worst(&reference_only) > 1e-3, "{}", worst(&reference_only));
+    let out = dir.path().join("out");
+    write_outputs(&calibrated, &out, OutputOptions { plots: false }, &mut |_| {}).unwrap();
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("params.toml` over the spec (--params)"),
+        "the report does not name the params file"
+    );
+    // A params file of another linkage is refused with the file named.
+    std::fs::write(&params, "linkage = \"tp_linkage\"\n[params]\nm_bucket = 1.0\n").unwrap();
+    let e = Setup::load(&spec_path(name)).unwrap().with_params(&params).unwrap_err();
+    assert!(
+        e.to_string().contains("params.toml") && e.to_string().contains("tp_linkage"),
+        "{e}"
+    );
+}
+
 // ------------------------------------------------------------------ weighing on a calibrated machine
 
 /// A lift cycle as in tests/estimate.rs: hold, smooth ramp to a steady lift

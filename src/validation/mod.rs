@@ -22,6 +22,9 @@
 
 pub mod ik;
 mod output;
+mod params;
+
+pub use params::AppliedParams;
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -117,6 +120,8 @@ pub struct Setup {
     pub spec: linkgen_spec::Spec,
     pub linkage: &'static dyn Linkage,
     pub reference: ReferenceModel,
+    /// A params file applied on top of the spec ([`Setup::with_params`]).
+    pub params: Option<AppliedParams>,
 }
 
 impl std::fmt::Debug for Setup {
@@ -170,6 +175,7 @@ impl Setup {
             spec,
             linkage,
             reference,
+            params: None,
         };
         setup.check_matches_linkage()?;
         Ok(setup)
@@ -259,6 +265,8 @@ pub struct ValidationConfig {
 pub struct Sources {
     pub trajectory: String,
     pub load: String,
+    /// The masses, centres of mass and inertias: the spec's, or a params file over them.
+    pub params: String,
 }
 
 impl ValidationConfig {
@@ -301,7 +309,11 @@ impl ValidationConfig {
             phi_r: directions(phi_r),
             phi0: 0.0,
             samples: DEFAULT_SAMPLES,
-            sources: Sources { trajectory, load },
+            sources: Sources {
+                trajectory,
+                load,
+                params: "spec".to_string(),
+            },
         })
     }
 
@@ -581,19 +593,21 @@ impl Validation {
 fn selected_variants(setup: &Setup, names: &[String]) -> Result<Vec<&'static dyn Variant>, ValidationError> {
     let all = setup.linkage.variants();
     if names.is_empty() {
-        return Ok(all.to_vec());
+        return all.iter().map(|v| setup.variant_for_run(*v)).collect();
     }
     names
         .iter()
         .map(|n| {
-            all.iter()
+            let v = all
+                .iter()
                 .copied()
                 .find(|v| v.name() == n)
                 .ok_or_else(|| ValidationError::UnknownVariant {
                     given: n.clone(),
                     linkage: setup.linkage.name().to_string(),
                     available: all.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
-                })
+                })?;
+            setup.variant_for_run(v)
         })
         .collect()
 }
@@ -667,7 +681,7 @@ pub fn compute(
     Ok(Validation {
         spec_path: setup.spec_path.clone(),
         linkage: setup.linkage.name().to_string(),
-        config: config.clone(),
+        config: with_params_source(config, setup),
         plan,
         reference_drive: ikin.reference_drive(),
         reference_joint: ikin.reference_joint(),
@@ -688,6 +702,15 @@ pub fn compute(
         kinematics,
         runs,
     })
+}
+
+/// The run's configuration as reported: it names the params file, if one is applied.
+fn with_params_source(config: &ValidationConfig, setup: &Setup) -> ValidationConfig {
+    let mut c = config.clone();
+    if let Some(p) = &setup.params {
+        c.sources.params = format!("`{}` over the spec (--params)", p.path.display());
+    }
+    c
 }
 
 fn reference_err(stage: &str) -> impl Fn(ReferenceError) -> ValidationError + '_ {

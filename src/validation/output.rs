@@ -666,6 +666,11 @@ fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
             variants.join(", "),
             "--variants (default: all)".into(),
         ],
+        vec![
+            "masses, centres of mass, inertias".into(),
+            sp.params.clone(),
+            "--params (default: the spec's)".into(),
+        ],
         vec!["ζ (Eq. 43)".into(), format!("{} m", c.zeta), sp.trajectory.clone()],
         vec!["t_max".into(), format!("{} s", c.t_max), sp.trajectory.clone()],
         vec![
