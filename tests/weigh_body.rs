@@ -399,6 +399,14 @@ fn body_method_weighs_accelerating_cycles() {
     let text = std::fs::read_to_string(dir.path().join("body.csv")).unwrap();
     let header = text.lines().next().unwrap();
     assert!(header.contains("residual") && header.contains("flag") && header.contains("sd_com_kg"));
+    // The differentiator's bias bound is reported beside the σ, per cycle.
+    for c in &body.cycles {
+        let f = c.fit.unwrap();
+        let b = f.bias_bound_kg.unwrap();
+        eprintln!("cycle {}: 1σ {:.1} kg, bias bound {b:.1} kg", c.index, c.sd_kg.unwrap());
+        assert!(b.is_finite() && b > 0.0, "bias bound {b}");
+    }
+    assert!(header.contains("bias_bound_kg"));
 }
 
 /// Nothing accelerates (no travel, a slow lift with long ramps, level ground):
@@ -489,6 +497,25 @@ fn full_table_26_lifts() {
     eprintln!(
         "weight: found {}/24, phantom {}, empty {}",
         mw.found, mw.phantom, weight.empty_lifts
+    );
+    let bounds: Vec<f64> = body
+        .cycles
+        .iter()
+        .filter_map(|c| c.fit.and_then(|f| f.bias_bound_kg))
+        .collect();
+    let covered = mb
+        .rows
+        .iter()
+        .zip(body.cycles.iter())
+        .filter(|((m, est, sd, ..), c)| {
+            (est - m).abs() <= 2.0 * sd + c.fit.and_then(|f| f.bias_bound_kg).unwrap_or(0.0)
+        })
+        .count();
+    eprintln!(
+        "body: bias bound {:.1}–{:.1} kg; within 2σ + bound: {covered}/{}",
+        bounds.iter().cloned().fold(f64::INFINITY, f64::min),
+        bounds.iter().cloned().fold(0.0, f64::max),
+        mb.rows.len()
     );
     let s = stats(&mb.rows);
     assert_eq!((mb.found, mb.phantom), (24, 0));

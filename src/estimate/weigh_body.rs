@@ -22,16 +22,24 @@
 //! as the weight method: per raw sample, its weight through every row whose window
 //! holds it), the force noise and φ0; θ_δc has covariance P⁻¹. So
 //! cov θ̂ = H⁻¹ (S + P) H⁻¹, S the noise part. The Jacobian of the predicted forces
-//! with respect to the motion, needed for δr, is a central difference of Y (Y is
-//! exact; the step error is far below the σ it scales).
+//! with respect to the motion, needed for δr, comes from one more evaluation of Y
+//! per input ([`row_model`]: exact in q̈ and φ0, one-sided in q and q̇).
+//!
+//! Bias bound. The filter bounds each row's derivative bias, |δx| ≤ β (per channel
+//! and order, from an estimate of max|q⁽⁴⁾|). Its worst case on m̂ adds up through
+//! |·| over inputs and rows: Σ_rows Σ_x |h₀ · Σ_i w_i A_i ∂r_i/∂x| β_x, h₀ the first
+//! row of H⁻¹. It is reported beside the σ (`bias_bound_kg`), not inside it: on
+//! noisy logs the filter's max|q⁽⁴⁾| is at its noise floor, which a sum over rows
+//! treats as systematic, so the bound is 8–15× the noise σ while the errors are
+//! within the σ (docs/estimate.md has the figures).
 //!
 //! Residual. χ²/dof of the weighted fit, ≈ 1 when only sensor noise is left; a
 //! cycle above `--max-residual` is flagged: the payload moved, the machine hit a
 //! bump, or the bucket dug while lifting.
 //!
-//! Not in σ: the differentiator's bias (its bound needs max|q⁽⁴⁾|, which a log does
-//! not give), a sensor's calibration bias, the radius of gyration's error (second
-//! order through the bucket's angular acceleration) and δc beyond first order.
+//! Not in σ: the differentiator's bias (bounded apart, above), a sensor's
+//! calibration bias, the radius of gyration's error (second order through the
+//! bucket's angular acceleration) and δc beyond first order.
 
 use std::collections::VecDeque;
 use std::io::{BufWriter, Write};
@@ -68,11 +76,12 @@ pub struct BodyFit {
     pub flagged: bool,
     /// Fitted shift of the payload's centre of mass from the nominal, bucket frame, m.
     pub com_shift: [f64; 2],
-    /// The parts of the 1σ: sensor noise, the centre of mass's uncertainty, and the
-    /// differentiator's bias bound (a worst case, joined in quadrature), kg.
+    /// The parts of the 1σ: sensor noise, and the centre of mass's uncertainty, kg.
     pub sd_noise_kg: Option<f64>,
     pub sd_com_kg: Option<f64>,
-    pub sd_bias_kg: Option<f64>,
+    /// Worst-case bound of the differentiator's bias on the payload, kg (not part of
+    /// the 1σ: a bound, not a spread).
+    pub bias_bound_kg: Option<f64>,
 }
 
 /// The payload model of one compiled linkage: the spec's standard parameters,
@@ -627,7 +636,7 @@ impl<'a> BodySink<'a> {
                 com_shift: fit.com_shift,
                 sd_noise_kg: fit.sd.map(|s| s[1]),
                 sd_com_kg: fit.sd.map(|s| s[2]),
-                sd_bias_kg: fit.sd.map(|s| s[3]),
+                bias_bound_kg: fit.sd.map(|s| s[3]),
             }),
         });
     }
@@ -669,7 +678,7 @@ impl lift_phase::Method for BodySink<'_> {
 struct Fit {
     m: f64,
     com_shift: [f64; 2],
-    /// The 1σ of m_p, total, and its noise, centre-of-mass and filter-bias parts.
+    /// The 1σ of m_p and its noise and centre-of-mass parts; the filter's bias bound.
     sd: Option<[f64; 4]>,
     chi2_dof: Option<f64>,
     rms_n: [f64; 2],
@@ -714,12 +723,13 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &
         }
         let prior = Sym3::from_diagonal(&Vector3::new(0.0, p, p));
         let part = |x: &Sym3| (h_inv * x * h_inv)[(0, 0)].max(0.0).sqrt();
-        // The bias bound is a worst case over the rows, added to the noise in
-        // quadrature as for Phi_d2's σ.
+        // The bias bound is a worst case over the rows and inputs, not a variance:
+        // it is reported beside the σ (joined in quadrature it would swamp it, see
+        // the module doc).
         let h0 = Vector3::new(h_inv[(0, 0)], h_inv[(0, 1)], h_inv[(0, 2)]);
         let bias: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
         let random = part(&(s + prior));
-        [random.hypot(bias), part(&s), part(&prior), bias]
+        [random, part(&s), part(&prior), bias]
     });
     let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
     Some(Fit {
@@ -837,7 +847,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
         "com_shift_y",
         "sd_noise_kg",
         "sd_com_kg",
-        "sd_bias_kg",
+        "bias_bound_kg",
     ])
     .map_err(io)?;
     let opt = |v: Option<f64>| v.map_or(String::new(), |s| s.to_string());
@@ -849,7 +859,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             com_shift: [f64::NAN; 2],
             sd_noise_kg: None,
             sd_com_kg: None,
-            sd_bias_kg: None,
+            bias_bound_kg: None,
         });
         wtr.write_record([
             c.index.to_string(),
@@ -871,7 +881,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             f.com_shift[1].to_string(),
             opt(f.sd_noise_kg),
             opt(f.sd_com_kg),
-            opt(f.sd_bias_kg),
+            opt(f.bias_bound_kg),
         ])
         .map_err(io)?;
     }
