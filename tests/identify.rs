@@ -489,18 +489,19 @@ fn validate_with_params_runs_on_the_calibrated_machine() {
     let plain = run(&Setup::load(&spec_path(name)).unwrap());
     let setup = Setup::load(&spec_path(name)).unwrap().with_params(&params).unwrap();
     let calibrated = run(&setup);
+    let peak_lift = plain.runs[0].reference.iter().map(|r| r[1].abs()).fold(0.0, f64::max);
     let lift_change = plain.runs[0]
         .reference
         .iter()
         .zip(&calibrated.runs[0].reference)
-        .map(|(a, b)| (a[1] - b[1]).abs() / a[1].abs().max(1.0))
+        .map(|(a, b)| (a[1] - b[1]).abs() / peak_lift)
         .fold(0.0, f64::max);
     let mut half = setup;
     half.params = None; // the reference keeps the true machine, the variants the spec's
     let reference_only = run(&half);
     println!(
         "validate --params: Model F max error / peak {:.1e} (spec's machine {:.1e}); reference F_lift changed by up to \
-         {:.1} %; params on the reference only: {:.1e}",
+         {:.1} % of its peak; params on the reference only: {:.1e}",
         worst(&calibrated),
         worst(&plain),
         100.0 * lift_change,
