@@ -1,0 +1,326 @@
+//! Python bindings (PyO3): the generated linkages over numpy arrays.
+//!
+//! Owns the boundary only: it checks shapes, reads contiguous float64 buffers in
+//! place (no copy), releases the GIL for the loop over samples, and returns
+//! columns. The estimators are the same generated functions the CLI calls, so a
+//! sample that cannot be evaluated gets the CLI's status string, never a bare
+//! NaN. The pure-Python layer (`linkgen/__init__.py`) turns status codes into
+//! strings and accepts pandas/polars frames.
+
+use linkgen::runtime::{DriveMotion, EvalError};
+use nalgebra::{Vector2, Vector3};
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The interned status strings of one call: code 0 is `ok`, the others are
+/// added in order of first appearance (a handful per linkage: one per triangle).
+struct StatusTable {
+    names: Vec<String>,
+}
+
+impl StatusTable {
+    fn new() -> Self {
+        StatusTable { names: vec!["ok".to_string()] }
+    }
+
+    fn code(&mut self, e: &EvalError) -> u8 {
+        let text = status_text(e);
+        match self.names.iter().position(|n| *n == text) {
+            Some(i) => i as u8,
+            None if self.names.len() < u8::MAX as usize => {
+                self.names.push(text);
+                (self.names.len() - 1) as u8
+            }
+            // Unreachable for generated code (a few triangles per linkage); keep a code anyway.
+            None => (self.names.len() - 1) as u8,
+        }
+    }
+}
+
+/// The CLI's status string for an evaluation error (see `linkgen::estimate::Status`).
+fn status_text(e: &EvalError) -> String {
+    match e {
+        EvalError::NoAssembly { triangle } => format!("no_assembly:{triangle}"),
+        EvalError::NonFinite { .. } => "bad_input:non_finite".to_string(),
+        EvalError::Singular { .. } => "singular".to_string(),
+    }
+}
+
+/// Borrows `N` named 1-D float64 arrays of one common length as slices.
+fn slices<'a, const N: usize>(
+    names: [&str; N],
+    arrays: [&'a PyReadonlyArray1<'_, f64>; N],
+) -> PyResult<([&'a [f64]; N], usize)> {
+    let mut out: [&[f64]; N] = [&[]; N];
+    for (i, a) in arrays.iter().enumerate() {
+        out[i] = a.as_slice().map_err(|_| {
+            PyValueError::new_err(format!("`{}`: the array is not contiguous; pass numpy.ascontiguousarray(...)", names[i]))
+        })?;
+    }
+    let n = out[0].len();
+    if let Some(i) = out.iter().position(|s| s.len() != n) {
+        return Err(PyValueError::new_err(format!(
+            "`{}` has {} samples, but `{}` has {n}: every argument must have the same length",
+            names[i],
+            out[i].len(),
+            names[0]
+        )));
+    }
+    Ok((out, n))
+}
+
+fn unknown(kind: &str, name: &str, known: &[&str]) -> PyErr {
+    PyValueError::new_err(format!("unknown {kind} `{name}`; known: {}", known.join(", ")))
+}
+
+fn columns<'py>(
+    py: Python<'py>,
+    names: &[&str],
+    values: Vec<Vec<f64>>,
+    status: Vec<u8>,
+    table: StatusTable,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, v) in names.iter().zip(values) {
+        d.set_item(*name, PyArray1::from_vec(py, v))?;
+    }
+    d.set_item("status_code", PyArray1::from_vec(py, status))?;
+    d.set_item("status_names", table.names)?;
+    Ok(d)
+}
+
+/// Names of the linkages compiled into this module (one per spec in `model/`).
+#[pyfunction]
+fn linkages() -> Vec<&'static str> {
+    linkgen::generated::LINKAGES.iter().map(|l| l.name()).collect()
+}
+
+/// The linkage the CLI runs when given no spec.
+#[pyfunction]
+fn default_linkage() -> &'static str {
+    linkgen::generated::DEFAULT_LINKAGE
+}
+
+/// One generated linkage: its kinematics and its variants.
+#[pyclass(frozen, module = "linkgen._core")]
+struct Linkage {
+    inner: &'static dyn linkgen::runtime::Linkage,
+}
+
+#[pymethods]
+impl Linkage {
+    #[new]
+    fn new(name: &str) -> PyResult<Self> {
+        match linkgen::generated::linkage(name) {
+            Some(inner) => Ok(Linkage { inner }),
+            None => Err(unknown("linkage", name, &linkages())),
+        }
+    }
+
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+
+    /// The hash of the spec file this module was generated from.
+    #[getter]
+    fn spec_hash(&self) -> &'static str {
+        self.inner.spec_hash()
+    }
+
+    /// The variants' names, in the spec's order.
+    fn variants(&self) -> Vec<&'static str> {
+        self.inner.variants().iter().map(|v| v.name()).collect()
+    }
+
+    fn variant(&self, name: &str) -> PyResult<Variant> {
+        match self.inner.variants().iter().find(|v| v.name() == name) {
+            Some(v) => Ok(Variant { inner: *v }),
+            None => Err(unknown("variant", name, &self.variants())),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Linkage({:?})", self.inner.name())
+    }
+
+    /// Phi_k2 (Eq. 14): joint-space motion (s_v, theta2, theta3 with rates) per
+    /// sample from the drive-space motion. Returns a dict of arrays and status codes.
+    #[pyo3(signature = (s_v, l_lift, l_tilt, s_v_dot, l_lift_dot, l_tilt_dot, s_v_ddot, l_lift_ddot, l_tilt_ddot))]
+    #[allow(clippy::too_many_arguments)]
+    fn phi_k2<'py>(
+        &self,
+        py: Python<'py>,
+        s_v: PyReadonlyArray1<'py, f64>,
+        l_lift: PyReadonlyArray1<'py, f64>,
+        l_tilt: PyReadonlyArray1<'py, f64>,
+        s_v_dot: PyReadonlyArray1<'py, f64>,
+        l_lift_dot: PyReadonlyArray1<'py, f64>,
+        l_tilt_dot: PyReadonlyArray1<'py, f64>,
+        s_v_ddot: PyReadonlyArray1<'py, f64>,
+        l_lift_ddot: PyReadonlyArray1<'py, f64>,
+        l_tilt_ddot: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (x, n) = slices(
+            MOTION_NAMES,
+            [&s_v, &l_lift, &l_tilt, &s_v_dot, &l_lift_dot, &l_tilt_dot, &s_v_ddot, &l_lift_ddot, &l_tilt_ddot],
+        )?;
+        let lk = self.inner;
+        let (values, status, table) = py.detach(|| {
+            let mut values = vec![vec![f64::NAN; n]; 9];
+            let mut status = vec![0u8; n];
+            let mut table = StatusTable::new();
+            for i in 0..n {
+                match lk.phi_k2(&motion(&x, i)) {
+                    Ok(j) => {
+                        for k in 0..3 {
+                            values[k][i] = j.q[k];
+                            values[3 + k][i] = j.qd[k];
+                            values[6 + k][i] = j.qdd[k];
+                        }
+                    }
+                    Err(e) => status[i] = table.code(&e),
+                }
+            }
+            (values, status, table)
+        });
+        columns(py, &JOINT_NAMES, values, status, table)
+    }
+}
+
+/// The drive-space columns, in `DriveMotion` order (q, q̇, q̈ of s_v, l_lift, l_tilt).
+const MOTION_NAMES: [&str; 9] =
+    ["s_v", "l_lift", "l_tilt", "s_v_dot", "l_lift_dot", "l_tilt_dot", "s_v_ddot", "l_lift_ddot", "l_tilt_ddot"];
+const JOINT_NAMES: [&str; 9] =
+    ["s_v", "theta2", "theta3", "s_v_dot", "theta2_dot", "theta3_dot", "s_v_ddot", "theta2_ddot", "theta3_ddot"];
+const ESTIMATE_NAMES: [&str; 4] = ["f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3"];
+
+fn motion(x: &[&[f64]], i: usize) -> DriveMotion {
+    DriveMotion {
+        q: Vector3::new(x[0][i], x[1][i], x[2][i]),
+        qd: Vector3::new(x[3][i], x[4][i], x[5][i]),
+        qdd: Vector3::new(x[6][i], x[7][i], x[8][i]),
+    }
+}
+
+/// One model variant of one linkage (Section 5.2).
+#[pyclass(frozen, module = "linkgen._core")]
+struct Variant {
+    inner: &'static dyn linkgen::runtime::Variant,
+}
+
+#[pymethods]
+impl Variant {
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+
+    #[getter]
+    fn linkage(&self) -> &'static str {
+        self.inner.linkage()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Variant({:?}, {:?})", self.inner.linkage(), self.inner.name())
+    }
+
+    /// Phi_d2 (Eq. 42) per sample: F_vehicle, F_buck in O0 and 3M_buck from the
+    /// drive-space motion, the cylinder forces (N, positive extends), the load
+    /// direction phi_r and the pitch phi0 (rad). Returns a dict of arrays and
+    /// status codes; a sample that cannot be evaluated has NaN values and a status.
+    #[pyo3(signature = (s_v, l_lift, l_tilt, s_v_dot, l_lift_dot, l_tilt_dot, s_v_ddot, l_lift_ddot, l_tilt_ddot, f_lift, f_tilt, phi_r, phi0))]
+    #[allow(clippy::too_many_arguments)]
+    fn phi_d2<'py>(
+        &self,
+        py: Python<'py>,
+        s_v: PyReadonlyArray1<'py, f64>,
+        l_lift: PyReadonlyArray1<'py, f64>,
+        l_tilt: PyReadonlyArray1<'py, f64>,
+        s_v_dot: PyReadonlyArray1<'py, f64>,
+        l_lift_dot: PyReadonlyArray1<'py, f64>,
+        l_tilt_dot: PyReadonlyArray1<'py, f64>,
+        s_v_ddot: PyReadonlyArray1<'py, f64>,
+        l_lift_ddot: PyReadonlyArray1<'py, f64>,
+        l_tilt_ddot: PyReadonlyArray1<'py, f64>,
+        f_lift: PyReadonlyArray1<'py, f64>,
+        f_tilt: PyReadonlyArray1<'py, f64>,
+        phi_r: PyReadonlyArray1<'py, f64>,
+        phi0: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let names = [
+            MOTION_NAMES[0],
+            MOTION_NAMES[1],
+            MOTION_NAMES[2],
+            MOTION_NAMES[3],
+            MOTION_NAMES[4],
+            MOTION_NAMES[5],
+            MOTION_NAMES[6],
+            MOTION_NAMES[7],
+            MOTION_NAMES[8],
+            "f_lift",
+            "f_tilt",
+            "phi_r",
+            "phi0",
+        ];
+        let (x, n) = slices(
+            names,
+            [
+                &s_v,
+                &l_lift,
+                &l_tilt,
+                &s_v_dot,
+                &l_lift_dot,
+                &l_tilt_dot,
+                &s_v_ddot,
+                &l_lift_ddot,
+                &l_tilt_ddot,
+                &f_lift,
+                &f_tilt,
+                &phi_r,
+                &phi0,
+            ],
+        )?;
+        let v = self.inner;
+        let (values, status, table) = py.detach(|| {
+            let mut values = vec![vec![f64::NAN; n]; 4];
+            let mut status = vec![0u8; n];
+            let mut table = StatusTable::new();
+            for i in 0..n {
+                let f = Vector2::new(x[9][i], x[10][i]);
+                // A non-finite output (overflowing finite inputs) is `singular`, as in the CLI.
+                let r = v.phi_d2(&motion(&x, i), &f, x[11][i], x[12][i]).and_then(|e| {
+                    let out = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+                    if out.iter().all(|y| y.is_finite()) {
+                        Ok(out)
+                    } else {
+                        Err(EvalError::Singular { condition: "non-finite result" })
+                    }
+                });
+                match r {
+                    Ok(out) => {
+                        for k in 0..4 {
+                            values[k][i] = out[k];
+                        }
+                    }
+                    Err(e) => status[i] = table.code(&e),
+                }
+            }
+            (values, status, table)
+        });
+        columns(py, &ESTIMATE_NAMES, values, status, table)
+    }
+}
+
+/// The extension module `linkgen._core`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(linkages, m)?)?;
+    m.add_function(wrap_pyfunction!(default_linkage, m)?)?;
+    m.add_class::<Linkage>()?;
+    m.add_class::<Variant>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
