@@ -10,6 +10,7 @@ pub use linkgen_spec as spec;
 pub mod estimate;
 pub mod generated;
 pub mod identify;
+pub mod paper;
 pub mod reference;
 pub mod report;
 pub mod runtime;

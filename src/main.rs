@@ -12,10 +12,11 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use linkgen::report::{table1_text, PAPER_TABLE1};
+use linkgen::paper::{self, PRINTED_PHI_R};
+use linkgen::report::table1_text;
 use linkgen::trajectory::LoadProfile;
 use linkgen::validation::{
-    self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig, PRINTED_PHI_R,
+    self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig,
 };
 
 #[derive(Debug, Parser)]
@@ -69,7 +70,8 @@ struct ValidateArgs {
     spec: Option<PathBuf>,
 
     /// Variants to evaluate, comma-separated (e.g. model_1,model_n). Default: all the
-    /// spec's variants. The paper's claim check needs model_1, model_2, model_3, model_n.
+    /// spec's variants. A claim of the spec's [comparison] is checked only when every
+    /// variant it names is evaluated.
     #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
     variants: Vec<String>,
 
@@ -299,43 +301,47 @@ fn print_summary(v: &Validation) {
             run.phi_r.to_degrees(),
             if i == 0 { ", main run" } else { "" }
         );
-        print!("{}", table1_text(&run.table1(), Some(&PAPER_TABLE1)));
-        if let Some(f) = run.variant("model_f") {
+        print!("{}", table1_text(&run.table1(), Some(&paper::TABLE1)));
+        if let Some(f) = v.exact.as_deref().and_then(|e| run.variant(e)) {
             let worst = f.stats.iter().map(|s| s.max).fold(0.0, f64::max);
             println!(
-                "Model F max error {:.3e} N = {:.2e} × peak force {:.1} N",
+                "{} (exact) max error {:.3e} N = {:.2e} × peak force {:.1} N",
+                f.label,
                 worst,
                 worst / run.peak_force,
                 run.peak_force
             );
         }
-        match run.claim_check() {
-            Err(why) => println!("Claim check skipped: it {why}"),
-            Ok(cc) => {
-                println!("Claim check (Model N error / Model k error, avg and max):");
-                for r in &cc.rows {
-                    let verdict = if !r.meaningful {
-                        "n/a (component identically zero)"
-                    } else if r.met() {
-                        "met"
-                    } else {
-                        "NOT MET"
-                    };
-                    println!(
-                        "  {:<10} vs {:<8} avg {:>8.2} %  max {:>8.2} %  (claim ≤ {:.0} %) {verdict}",
-                        r.force,
-                        r.against,
-                        100.0 * r.ratio_avg,
-                        100.0 * r.ratio_max,
-                        100.0 * r.limit
-                    );
-                }
-                println!(
-                    "  => F_vehicle claim {}; bucket-force claim {}",
-                    if cc.vehicle_met() { "met" } else { "NOT MET" },
-                    if cc.bucket_met() { "met" } else { "NOT MET" }
-                );
-            }
-        }
+        print_claims(run);
+    }
+}
+
+/// The spec's claims on one run: a line per comparison, then a verdict per claim.
+fn print_claims(run: &validation::DynamicRun) {
+    let cc = match run.claim_check() {
+        Err(why) => return println!("Claim check skipped: it {why}"),
+        Ok(cc) => cc,
+    };
+    println!("Claim check (error ratio, avg and max):");
+    for r in &cc.rows {
+        let verdict = if !r.meaningful {
+            "n/a (component identically zero)"
+        } else if r.met() {
+            "met"
+        } else {
+            "NOT MET"
+        };
+        println!(
+            "  {:<10} {:<8} vs {:<8} avg {:>8.2} %  max {:>8.2} %  (claim ≤ {:.0} %) {verdict}",
+            r.force,
+            r.variant,
+            r.against,
+            100.0 * r.ratio_avg,
+            100.0 * r.ratio_max,
+            100.0 * r.limit
+        );
+    }
+    for vd in &cc.verdicts {
+        println!("  => {}: {}", vd.statement, if vd.met { "met" } else { "NOT MET" });
     }
 }

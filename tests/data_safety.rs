@@ -8,11 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-const BIN: &str = env!("CARGO_BIN_EXE_linkgen");
+mod common;
+use common::{io_argv, spec_path};
 
-fn spec_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
-}
+const BIN: &str = env!("CARGO_BIN_EXE_linkgen");
 
 /// The main job's output folder (run once per test binary, 201 samples, no plots).
 fn main_job() -> &'static Path {
@@ -38,16 +37,7 @@ fn run(args: &[&str]) -> Output {
 }
 
 fn estimate(input: &Path, output: &Path, extra: &[&str]) -> Output {
-    let mut a = vec![
-        "estimate".to_string(),
-        "--spec".into(),
-        spec_path().display().to_string(),
-        "--input".into(),
-        input.display().to_string(),
-        "--output".into(),
-        output.display().to_string(),
-    ];
-    a.extend(extra.iter().map(|s| s.to_string()));
+    let a = io_argv("estimate", input, output, extra);
     Command::new(BIN).args(&a).output().unwrap()
 }
 

@@ -21,6 +21,9 @@ use linkgen::runtime::{DriveMotion, Variant};
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
+mod common;
+use common::{io_argv, spec_path};
+
 // ------------------------------------------------------------------ allocation counter
 // Counts allocations per thread, to show that StreamingEstimator::push does not allocate.
 struct Counting;
@@ -38,10 +41,6 @@ unsafe impl std::alloc::GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 // ------------------------------------------------------------------ helpers
-
-fn spec_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
-}
 
 fn spec() -> linkgen::spec::Spec {
     linkgen::spec::Spec::from_path(&spec_path()).unwrap()
@@ -65,26 +64,12 @@ struct WeighCli {
 }
 
 fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
-    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend([
-        "--input".into(),
-        input.display().to_string(),
-        "--output".into(),
-        output.display().to_string(),
-    ]);
-    v.extend(extra.iter().map(|s| s.to_string()));
+    let v = io_argv("x", input, output, extra);
     EstCli::parse_from(v).a
 }
 
 fn weigh_args(input: &Path, output: &Path, extra: &[&str]) -> WeighArgs {
-    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend([
-        "--input".into(),
-        input.display().to_string(),
-        "--output".into(),
-        output.display().to_string(),
-    ]);
-    v.extend(extra.iter().map(|s| s.to_string()));
+    let v = io_argv("x", input, output, extra);
     WeighCli::parse_from(v).a
 }
 

@@ -10,7 +10,7 @@
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use clap::Parser;
 use linkgen::estimate::{run_estimate, Areas, EstimateArgs, Summary};
@@ -19,14 +19,13 @@ use linkgen::runtime::DriveMotion;
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
+mod common;
+use common::model_spec_path as spec_path;
+
 #[derive(Parser)]
 struct EstCli {
     #[command(flatten)]
     a: EstimateArgs,
-}
-
-fn spec_path(linkage: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("model/{linkage}.toml"))
 }
 
 /// The hard motions, each 6 s long.

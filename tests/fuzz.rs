@@ -9,7 +9,7 @@
 //! The normal tests run 2 000 cases per target (`LINKGEN_FUZZ_CASES` overrides);
 //! `cargo test --release --test fuzz -- --ignored` runs 100 000 per target.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use clap::Parser;
 use nalgebra::{Vector2, Vector3};
@@ -22,6 +22,9 @@ use linkgen::estimate::{
 };
 use linkgen::runtime::DriveMotion;
 
+mod common;
+use common::{io_argv, spec_path};
+
 const LONG_RUN: u32 = 100_000;
 
 fn cases() -> u32 {
@@ -29,10 +32,6 @@ fn cases() -> u32 {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(2_000)
-}
-
-fn spec_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
 }
 
 /// Runs `body` on `n` generated cases; panics (with the shrunk case) on a failure.
@@ -286,16 +285,7 @@ fn csv_body(case: CsvCase) -> Result<(), TestCaseError> {
     let input = dir.path().join("in.csv");
     let output = dir.path().join("out.csv");
     std::fs::write(&input, &case.bytes).unwrap();
-    let mut argv = vec![
-        "x".to_string(),
-        "--spec".into(),
-        spec_path().display().to_string(),
-        "--input".into(),
-        input.display().to_string(),
-        "--output".into(),
-        output.display().to_string(),
-    ];
-    argv.extend(case.flags.iter().map(|s| s.to_string()));
+    let argv = io_argv("x", &input, &output, &case.flags);
     let args = EstCli::try_parse_from(argv)
         .map_err(|e| TestCaseError::fail(e.to_string()))?
         .a;

@@ -8,7 +8,7 @@
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use clap::Parser;
 use linkgen::estimate::Areas;
@@ -18,14 +18,13 @@ use linkgen::runtime::Linkage;
 use linkgen::spec::Spec;
 use rand::{Rng, SeedableRng};
 
+mod common;
+use common::model_spec_path as spec_path;
+
 #[derive(Parser)]
 struct Cli {
     #[command(flatten)]
     a: IdentifyArgs,
-}
-
-fn spec_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("model/{name}.toml"))
 }
 
 fn linkage(name: &str) -> &'static dyn Linkage {

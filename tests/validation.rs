@@ -4,17 +4,15 @@
 //! Runs use 201 samples (Δt = 0.05 s) to keep debug-mode test time low; nothing
 //! here depends on the sample count except the run time.
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use linkgen::trajectory::{sample_times, tip_target};
 use linkgen::validation::{self, IkError, InverseKinematics, Setup, ValidationConfig, ValidationError};
 
-const SAMPLES: usize = 201;
+mod common;
+use common::spec_path;
 
-fn spec_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
-}
+const SAMPLES: usize = 201;
 
 fn setup() -> Setup {
     Setup::load(&spec_path()).expect("the default spec loads and matches its compiled linkage")
@@ -301,7 +299,76 @@ fn cli_writes_report_csv_and_figures() {
         let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
         assert!(svg.contains("<svg"), "{f}.svg is not an SVG");
         assert!(report.contains(&format!("{f}.png")), "report.md does not show {f}");
+        // The figure's content, not only its file: Figs. 14–16 hold one curve per
+        // variant plus the truth, and name the spec's cylinders in Fig. 13.
+        if f.starts_with("fig14") {
+            assert_eq!(svg.matches(">Model F</text>").count(), 2, "{f}: Model F in both panels' legends");
+            assert_eq!(svg.matches(">reference</text>").count(), 1, "{f}: the truth once");
+            assert!(svg.contains(">F_vehicle (N)</text>"), "{f}: y label");
+        }
+        if f.starts_with("fig13") {
+            assert!(svg.contains(">F_lift (N)</text>") && svg.contains(">F_tilt (N)</text>"), "{f}");
+        }
     }
+    // Without --variant, `estimate` takes the spec's exact variant ([comparison] exact).
+    let loads = dir.path().join("loads.csv");
+    let o = linkgen()
+        .arg("estimate")
+        .arg("--spec")
+        .arg(spec_path())
+        .arg("--input")
+        .arg(out.join("motion.csv"))
+        .arg("--output")
+        .arg(&loads)
+        .output()
+        .unwrap();
+    let (said, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{err}");
+    assert!(said.contains("reverse_six_bar / model_f"), "{said}");
+}
+
+/// Which variant is exact and what the claims compare are spec data: another
+/// `[comparison]` changes the report's roles without any code naming a variant.
+#[test]
+fn claims_and_the_exact_variant_come_from_the_spec() {
+    use linkgen::spec::{Claim, ClaimForce, Comparison};
+    let mut spec = linkgen::spec::Spec::from_path(&spec_path()).unwrap();
+    spec.comparison = Comparison {
+        exact: Some("model_2".into()),
+        claims: vec![Claim {
+            variant: "model_2".into(),
+            against: vec!["model_1".into()],
+            forces: vec![ClaimForce::FBuckY0, ClaimForce::FVehicle],
+            limit: 0.5,
+            note: String::new(),
+        }],
+    };
+    let s = Setup::from_spec(&spec_path(), spec).unwrap();
+    let mut c = config(&s);
+    c.samples = 51;
+    c.variants = vec!["model_1".into(), "model_2".into()];
+    let v = validation::compute(&s, &c, &mut quiet()).unwrap();
+    assert_eq!(v.exact.as_deref(), Some("model_2"));
+    let labels: Vec<&str> = v.variants.iter().map(|vi| vi.label.as_str()).collect();
+    assert_eq!(labels, ["Model 1", "Model 2"], "labels from the titles");
+    let run = &v.runs[0];
+    let cc = run.claim_check().unwrap();
+    assert_eq!(cc.rows.len(), 2);
+    assert_eq!(cc.verdicts.len(), 1);
+    assert_eq!(cc.verdicts[0].statement, "Model 2 ≤ 50 % of Model 1 in F_buck,y0 and F_vehicle");
+    let (m1, m2) = (run.variant("model_1").unwrap(), run.variant("model_2").unwrap());
+    let y0 = &cc.rows[0];
+    assert_eq!((y0.force, y0.variant.as_str(), y0.against.as_str()), ("F_buck,y0", "Model 2", "Model 1"));
+    assert_eq!(y0.ratio_avg, m2.stats[2].avg / m1.stats[2].avg);
+    assert_eq!(cc.rows[1].ratio_max, m2.stats[0].max / m1.stats[0].max);
+    // The verdict is the rows' (Model 2's vehicle error is Model 1's size: not met).
+    assert_eq!(cc.verdicts[0].met, cc.rows.iter().all(|r| r.met()));
+    // A claim naming a variant the run leaves out is reported, not guessed.
+    let mut c1 = c.clone();
+    c1.variants = vec!["model_2".into()];
+    let v1 = validation::compute(&s, &c1, &mut quiet()).unwrap();
+    let why = v1.runs[0].claim_check().unwrap_err();
+    assert!(why.contains("model_1"), "{why}");
 }
 
 /// User errors exit non-zero with a message, never a panic.

@@ -21,9 +21,8 @@ use linkgen::reference::{DriveSample, ReferenceModel};
 use linkgen::spec::Spec;
 use rand::{Rng, SeedableRng};
 
-fn spec_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("model/reverse_six_bar.toml")
-}
+mod common;
+use common::{io_argv, spec_path};
 
 fn spec() -> Spec {
     Spec::from_path(&spec_path()).unwrap()
@@ -46,14 +45,8 @@ const NOISE: [&str; 7] = [
 ];
 
 fn weigh(input: &Path, output: &Path, extra: &[&str]) -> WeighSummary {
-    let mut v: Vec<String> = vec!["x".into(), "--spec".into(), spec_path().display().to_string()];
-    v.extend([
-        "--input".into(),
-        input.display().to_string(),
-        "--output".into(),
-        output.display().to_string(),
-    ]);
-    v.extend(NOISE.iter().chain(extra).map(|s| s.to_string()));
+    let flags: Vec<&str> = NOISE.iter().chain(extra).copied().collect();
+    let v = io_argv("x", input, output, &flags);
     run_weigh(&WeighCli::parse_from(v).a).unwrap()
 }
 

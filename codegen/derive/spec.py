@@ -150,7 +150,8 @@ def unique(path, kind, names):
 # `relativ_to` must fail, not silently change the model.
 KEYS = {
     "top": {"schema", "name", "title", "gravity", "body", "point", "joint", "cylinder", "markers",
-            "coordinates", "trajectory", "load", "payload", "variant"},
+            "coordinates", "trajectory", "load", "payload", "variant",
+            "comparison"},  # [comparison] is runtime data (variant roles): accepted, not derived
     "body": {"name", "paper_body", "mass", "com", "izz", "inertia", "note"},
     "point": {"name", "at", "on", "note"},
     "joint": {"name", "kind", "at", "bodies", "body", "axis", "note"},

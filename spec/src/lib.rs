@@ -41,6 +41,9 @@ pub struct Spec {
     pub payload: Option<PayloadSpec>,
     #[serde(rename = "variant", default)]
     pub variants: Vec<Variant>,
+    /// Which variant is exact and what the claims compare (`[comparison]`).
+    #[serde(default)]
+    pub comparison: Comparison,
     /// [`spec_hash`] of the file this spec was read from (empty when parsed from a string).
     #[serde(skip)]
     pub source_hash: String,
@@ -241,6 +244,68 @@ pub struct Variant {
     pub cylinders: Vec<String>,
 }
 
+impl Variant {
+    /// The short name tables and figures show: the title up to its first `:`
+    /// ("Model 1: two-bar …" gives "Model 1"); the variant's name when the title
+    /// has no colon or is empty.
+    pub fn label(&self) -> &str {
+        match self.title.split_once(':') {
+            Some((head, _)) if !head.trim().is_empty() => head.trim(),
+            _ => &self.name,
+        }
+    }
+}
+
+/// The roles of the variants in the validation (`[comparison]`): which one is
+/// exact (the default of `estimate`, and the check that the generated equations
+/// and the reference simulator describe the same mechanism), and the claims that
+/// compare one variant's errors with others'.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Comparison {
+    /// The exact variant: every body with its full inertia.
+    #[serde(default)]
+    pub exact: Option<String>,
+    /// Claims of the form "`variant`'s error is at most `limit` times each of
+    /// `against`'s", for the average and the maximum absolute error.
+    #[serde(rename = "claim", default)]
+    pub claims: Vec<Claim>,
+}
+
+/// One claim: `variant`'s error in each of `forces`, as a fraction of each of
+/// `against`'s, is at most `limit` (avg and max over the run).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Claim {
+    pub variant: String,
+    pub against: Vec<String>,
+    pub forces: Vec<ClaimForce>,
+    /// The largest allowed ratio (0.2 for 20 %).
+    pub limit: f64,
+    #[serde(default)]
+    pub note: String,
+}
+
+/// An estimated force a claim compares (the column names of the forces CSV).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClaimForce {
+    FVehicle,
+    FBuckX0,
+    FBuckY0,
+}
+
+impl ClaimForce {
+    /// The index in (F_vehicle, F_buck,x0, F_buck,y0).
+    pub fn index(self) -> usize {
+        match self {
+            ClaimForce::FVehicle => 0,
+            ClaimForce::FBuckX0 => 1,
+            ClaimForce::FBuckY0 => 2,
+        }
+    }
+}
+
 /// How a body's kinetic energy enters a variant.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
@@ -301,6 +366,7 @@ impl Spec {
                 ));
             }
         }
+        self.check_comparison()?;
         for p in &self.points {
             if let Some(b) = &p.on {
                 if self.body(b).is_none() {
@@ -316,6 +382,49 @@ impl Spec {
             }
         }
         Ok(())
+    }
+
+    /// `[comparison]` names only variants of this spec, and every limit is a ratio > 0.
+    fn check_comparison(&self) -> Result<(), (String, String)> {
+        let known = |entry: String, name: &str| -> Result<(), (String, String)> {
+            if self.variant(name).is_some() {
+                return Ok(());
+            }
+            let names: Vec<&str> = self.variants.iter().map(|v| v.name.as_str()).collect();
+            Err((
+                entry,
+                format!("unknown variant '{name}' (variants: {})", names.join(", ")),
+            ))
+        };
+        if let Some(e) = &self.comparison.exact {
+            known("comparison.exact".into(), e)?;
+        }
+        for (i, c) in self.comparison.claims.iter().enumerate() {
+            let entry = format!("comparison.claim[{i}]");
+            known(format!("{entry}.variant"), &c.variant)?;
+            for a in &c.against {
+                known(format!("{entry}.against"), a)?;
+            }
+            if c.against.is_empty() || c.forces.is_empty() {
+                return Err((entry, "against and forces must each name at least one entry".into()));
+            }
+            if !(c.limit.is_finite() && c.limit > 0.0) {
+                return Err((
+                    format!("{entry}.limit"),
+                    format!("must be finite and > 0 (got {})", c.limit),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn variant(&self, name: &str) -> Option<&Variant> {
+        self.variants.iter().find(|v| v.name == name)
+    }
+
+    /// The name of the exact variant (`[comparison] exact`), if the spec has one.
+    pub fn exact_variant(&self) -> Option<&str> {
+        self.comparison.exact.as_deref()
     }
 
     pub fn body(&self, name: &str) -> Option<&Body> {
@@ -378,6 +487,41 @@ mod tests {
         assert_eq!(spec.bodies_of_point("O6"), vec!["link", "bucket"]);
         assert_eq!(spec.drive_cylinders().len(), 2);
         assert_eq!(spec.variants.len(), 5);
+        assert_eq!(spec.exact_variant(), Some("model_f"));
+        assert_eq!(spec.variant("model_n").unwrap().label(), "Model N");
+        assert_eq!(spec.comparison.claims.len(), 2);
+    }
+
+    #[test]
+    fn labels_come_from_titles() {
+        let v = |name: &str, title: &str| Variant {
+            name: name.into(),
+            title: title.into(),
+            kinetic: BTreeMap::new(),
+            inertia_coordinates: Vec::new(),
+            cylinders: Vec::new(),
+        };
+        assert_eq!(v("model_1", "Model 1: two-bar").label(), "Model 1");
+        assert_eq!(v("exact", "every body with its full inertia").label(), "exact");
+        assert_eq!(v("light", "").label(), "light");
+        assert_eq!(v("odd", ": no head").label(), "odd");
+    }
+
+    #[test]
+    fn comparison_names_only_known_variants() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/reverse_six_bar.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let bad_exact = text.replace("exact = \"model_f\"", "exact = \"model_g\"");
+        assert_ne!(bad_exact, text);
+        let spec: Spec = toml::from_str(&bad_exact).unwrap();
+        let (entry, reason) = spec.check().unwrap_err();
+        assert_eq!(entry, "comparison.exact");
+        assert!(reason.contains("model_g") && reason.contains("model_f"), "{reason}");
+        let bad_limit = text.replace("limit = 0.20", "limit = -0.2");
+        assert_ne!(bad_limit, text);
+        let spec: Spec = toml::from_str(&bad_limit).unwrap();
+        let (entry, _) = spec.check().unwrap_err();
+        assert_eq!(entry, "comparison.claim[0].limit");
     }
 
     #[test]

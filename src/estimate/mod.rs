@@ -71,6 +71,8 @@ pub enum EstimateError {
         path: PathBuf,
         available: String,
     },
+    #[error("`{}` names no exact variant ([comparison] exact): pass --variant", path.display())]
+    NoExactVariant { path: PathBuf },
     #[error("linkage `{linkage}` has no variant `{name}`; variants: {available}")]
     UnknownVariant {
         linkage: String,
@@ -170,8 +172,9 @@ pub struct LogArgs {
     pub spec: Option<PathBuf>,
 
     /// Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names.
-    #[arg(long, value_name = "NAME", default_value = "model_f", long_help = variant_help())]
-    pub variant: String,
+    /// Default: the spec's exact variant (`[comparison] exact`).
+    #[arg(long, value_name = "NAME", long_help = variant_help())]
+    pub variant: Option<String>,
 
     /// The sensor log (CSV with a header; columns in docs/estimate.md); `-` reads stdin.
     #[arg(long, value_name = "LOG.csv")]
@@ -345,14 +348,19 @@ impl Session {
                 linkage.name()
             )));
         }
+        let wanted = match (&args.variant, spec.exact_variant()) {
+            (Some(v), _) => v.clone(),
+            (None, Some(exact)) => exact.to_string(),
+            (None, None) => return Err(EstimateError::NoExactVariant { path: spec_path }),
+        };
         let variant = linkage
             .variants()
             .iter()
             .copied()
-            .find(|v| v.name() == args.variant)
+            .find(|v| v.name() == wanted)
             .ok_or_else(|| EstimateError::UnknownVariant {
                 linkage: linkage.name().into(),
-                name: args.variant.clone(),
+                name: wanted.clone(),
                 available: linkage
                     .variants()
                     .iter()

@@ -713,9 +713,8 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
          residual above {}",
         args.max_residual
     ));
-    if log.variant != "model_f" {
-        read.notes
-            .push(format!("--variant {} ignored by --method body", log.variant));
+    if let Some(v) = &log.variant {
+        read.notes.push(format!("--variant {v} ignored by --method body"));
     }
     if unfitted > 0 {
         read.notes

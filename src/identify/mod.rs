@@ -195,10 +195,10 @@ pub fn values_of(linkage: &dyn Linkage, pi: &[f64], base: &[f64]) -> Vec<f64> {
     v
 }
 
-fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: &str) -> LogArgs {
+fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: Option<&str>) -> LogArgs {
     LogArgs {
         spec: args.spec.clone(),
-        variant: variant.to_string(),
+        variant: variant.map(str::to_string),
         input: input.to_path_buf(),
         bar: args.bar,
         phi0: args.phi0,
@@ -228,16 +228,15 @@ fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: &str) -> LogA
 pub fn run_identify(args: &IdentifyArgs) -> Result<IdentifySummary, IdentifyError> {
     let start = Instant::now();
     // The variant only carries the reader's per-row checks; any of the spec's will do.
-    let probe = Session::new(&log_args(args, &args.input[0], "model_f")).or_else(|e| match e {
-        EstimateError::UnknownVariant { .. } => {
+    // The spec's exact variant, else its first.
+    let probe = Session::new(&log_args(args, &args.input[0], None)).or_else(|e| match e {
+        EstimateError::NoExactVariant { .. } => {
             let spec = args.spec.clone().unwrap_or_else(crate::estimate::default_spec_path);
             let stem = spec
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let first = crate::generated::linkage(&stem)
-                .and_then(|l| l.variants().first().map(|v| v.name()))
-                .unwrap_or("model_f");
+            let first = crate::generated::linkage(&stem).and_then(|l| l.variants().first().map(|v| v.name()));
             Session::new(&log_args(args, &args.input[0], first))
         }
         e => Err(e),
@@ -250,7 +249,7 @@ pub fn run_identify(args: &IdentifyArgs) -> Result<IdentifySummary, IdentifyErro
     let mut log_rows = Vec::new();
     let block_len = (BLOCK_WINDOWS * args.window).max(100) as u64;
     for input in &args.input {
-        let log = log_args(args, input, variant);
+        let log = log_args(args, input, Some(variant));
         let s = Session::new(&log)?;
         let before = stack.rows();
         let block0 = stack.block.last().map(|b| b + 1).unwrap_or(0);

@@ -1,5 +1,5 @@
-//! Error statistics and the layout of the paper's Table 1 ("Absolute error comparison for
-//! each model"), as markdown and as plain text, with the paper's values for comparison.
+//! Error statistics and the layout of Table 1 ("Absolute error comparison for each
+//! model"), as markdown and as plain text, optionally beside printed values.
 
 use std::fmt::Write as _;
 
@@ -14,7 +14,7 @@ pub struct ErrorStats {
 }
 
 impl ErrorStats {
-    /// Builds a pair (a `const fn`, for [`PAPER_TABLE1`]).
+    /// Builds a pair (a `const fn`, for tables of printed values).
     pub const fn new(avg: f64, max: f64) -> Self {
         Self { avg, max }
     }
@@ -37,44 +37,6 @@ pub fn error_stats(errors: &[f64]) -> ErrorStats {
 /// The three forces of Table 1, in its row order: the vehicle driving force and the
 /// bucket force's x0 and y0 components.
 pub const TABLE1_FORCES: [&str; 3] = ["F_vehicle", "F_buck,x0", "F_buck,y0"];
-
-/// The paper's Table 1 (N): per model, [F_vehicle, F_buck,x0, F_buck,y0] as
-/// (error_avg, error_max). Liang et al. 2023, Section 5.2, Table 1 "Absolute error
-/// comparison for each model"; the same numbers are quoted in the text below it.
-pub const PAPER_TABLE1: [(&str, [ErrorStats; 3]); 4] = [
-    (
-        "Model 1",
-        [
-            ErrorStats::new(11018.17, 29347.76),
-            ErrorStats::new(1271.63, 4372.93),
-            ErrorStats::new(2202.52, 7574.14),
-        ],
-    ),
-    (
-        "Model 2",
-        [
-            ErrorStats::new(11314.74, 27032.53),
-            ErrorStats::new(322.52, 946.42),
-            ErrorStats::new(558.62, 1639.25),
-        ],
-    ),
-    (
-        "Model 3",
-        [
-            ErrorStats::new(328.40, 748.03),
-            ErrorStats::new(467.70, 1074.77),
-            ErrorStats::new(810.08, 1861.56),
-        ],
-    ),
-    (
-        "Model N",
-        [
-            ErrorStats::new(55.72, 117.95),
-            ErrorStats::new(23.26, 63.96),
-            ErrorStats::new(40.30, 110.79),
-        ],
-    ),
-];
 
 /// A model's row of statistics, as passed to the Table 1 renderers.
 type ModelStats<'a> = (&'a str, [ErrorStats; 3]);
@@ -151,7 +113,7 @@ fn table1_grid(models: &[ModelStats<'_>], paper: Option<&[ModelStats<'_>]>) -> (
 
 /// Table 1 as a markdown table: rows Error_avg and Error_max of F_vehicle, F_buck,x0,
 /// F_buck,y0; one column per model, and beside each the paper's value when `paper` is
-/// given (models matched by name, e.g. "Model 1" … "Model N" as in [`PAPER_TABLE1`]).
+/// given (models matched by name, e.g. "Model 1" … "Model N" as in [`crate::paper::TABLE1`]).
 pub fn table1_markdown(models: &[(&str, [ErrorStats; 3])], paper: Option<&[(&str, [ErrorStats; 3])]>) -> String {
     let (header, rows) = table1_grid(models, paper);
     markdown_table(&header, &rows)
@@ -301,7 +263,7 @@ mod tests {
 
     #[test]
     fn table1_markdown_puts_paper_values_beside_ours() {
-        let md = table1_markdown(&ours(), Some(&PAPER_TABLE1));
+        let md = table1_markdown(&ours(), Some(&crate::paper::TABLE1));
         let rows = md_rows(&md);
         assert_eq!(
             rows[0],
@@ -349,7 +311,7 @@ mod tests {
 
     #[test]
     fn table1_unmatched_model_has_no_paper_column() {
-        let md = table1_markdown(&[("Model X", ours()[0].1)], Some(&PAPER_TABLE1));
+        let md = table1_markdown(&[("Model X", ours()[0].1)], Some(&crate::paper::TABLE1));
         let rows = md_rows(&md);
         assert_eq!(rows[0][2], "Model X");
         // Next come the paper's four models, which match none of ours.
@@ -359,7 +321,7 @@ mod tests {
 
     #[test]
     fn table1_text_is_aligned_and_has_the_numbers() {
-        let txt = table1_text(&[], Some(&PAPER_TABLE1));
+        let txt = table1_text(&[], Some(&crate::paper::TABLE1));
         let lines: Vec<&str> = txt.lines().collect();
         assert_eq!(lines.len(), 8, "{txt}");
         assert!(lines[0].starts_with("Error (N)"));
@@ -377,16 +339,6 @@ mod tests {
             max_x,
             ["Error_max", "F_buck,x0", "4372.93", "946.42", "1074.77", "63.96"]
         );
-    }
-
-    #[test]
-    fn paper_table1_x_over_y_is_tan_30() {
-        // paper-notes §9: all 8 x/y pairs have the ratio tan 30° to 2 decimals.
-        for (_, s) in PAPER_TABLE1 {
-            for r in [s[1].avg / s[2].avg, s[1].max / s[2].max] {
-                assert!((r - 0.5773).abs() < 2e-4, "{r}");
-            }
-        }
     }
 
     #[test]

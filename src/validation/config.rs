@@ -3,7 +3,8 @@
 
 use crate::trajectory::{LoadParams, LoadProfile, TrajectoryParams};
 
-use super::{ValidationError, DEFAULT_SAMPLES, PRINTED_PHI_R};
+use super::{ValidationError, DEFAULT_SAMPLES};
+use crate::paper::PRINTED_PHI_R;
 
 /// The run's parameters. Build with [`ValidationConfig::from_spec`], then override.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -13,8 +13,10 @@
 //!    reference's cylinder forces; the errors are against the reference F_vehicle and
 //!    the applied F_buck,x0 / F_buck,y0. One run per load direction (the spec's φ_R,
 //!    4π/3 by default, and the printed 3π/2).
-//! 4. **The paper's claim** ([`ClaimCheck`]): Model N's errors as fractions of
-//!    Models 1–3's (≤ 20 % for F_vehicle, ≤ 10 % for the bucket force).
+//! 4. **The claims** ([`ClaimCheck`]): the spec's `[comparison]` claims, one variant's
+//!    errors as fractions of others' against a limit (for the paper's loaders: Model
+//!    N within 20 % of Models 1–3 for F_vehicle, 10 % for the bucket force). Labels
+//!    come from the variants' titles; nothing here names a variant.
 //!
 //! [`compute`] does 1–4 in memory; [`write_outputs`] writes report.md, CSV time
 //! series, summary.json and the figures. Nothing is tuned: the paper's parameters go
@@ -26,7 +28,6 @@ pub mod ik;
 mod output;
 mod run;
 
-use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector2;
@@ -36,18 +37,12 @@ use crate::report::ReportError;
 use crate::runtime::{EvalError, Linkage};
 use crate::trajectory::TrajectoryError;
 
-pub use claim::{ClaimCheck, ClaimRow};
+pub use claim::{check_claims, ClaimCheck, ClaimRow, ClaimVerdict};
 pub use config::{directions, Sources, ValidationConfig};
 pub use ik::{IkError, IkSample, InverseKinematics, Stroke};
 pub use output::{write_outputs, OutputOptions};
 pub use run::{compute, DynamicRun, KinematicCheck, Progress, Validation, VariantInfo, VariantRun};
 
-/// The paper's claimed bound on Model N's F_vehicle errors, as a fraction of Models 1–3's.
-pub const CLAIM_VEHICLE: f64 = 0.20;
-/// The paper's claimed bound on Model N's bucket-force errors, as a fraction of Models 1–3's.
-pub const CLAIM_BUCKET: f64 = 0.10;
-/// The load direction printed in Section 5.2 (straight down), always run as well.
-pub const PRINTED_PHI_R: f64 = 1.5 * PI;
 /// Default number of samples over [0, t_max].
 pub const DEFAULT_SAMPLES: usize = 1001;
 
@@ -223,6 +218,11 @@ impl Setup {
         Ok(())
     }
 
+    /// A variant's short label from the spec's title ("Model 1"), else its name.
+    pub fn variant_label<'a>(&'a self, name: &'a str) -> &'a str {
+        self.spec.variant(name).map_or(name, |v| v.label())
+    }
+
     /// A variant's title from the spec (generated code carries no titles).
     pub fn variant_title(&self, name: &str) -> &str {
         self.spec
@@ -255,16 +255,6 @@ fn check_body_numbers(path: &Path, spec: &linkgen_spec::Spec) -> Result<(), Vali
     Ok(())
 }
 
-/// "Model 1" … "Model N", "Model F" for `model_1` … `model_n`, `model_f` (the names
-/// of the paper's Table 1, and ours); any other name (`model_n_link`, `model_light`)
-/// is kept as it is.
-pub fn display_name(variant: &str) -> String {
-    match variant.strip_prefix("model_") {
-        Some(s @ ("1" | "2" | "3" | "n" | "f")) => format!("Model {}", s.to_uppercase()),
-        _ => variant.to_string(),
-    }
-}
-
 /// A short file-name tag for a direction: "phi_r_240deg", "phi_r_229p18deg".
 pub fn direction_tag(phi_r: f64) -> String {
     let deg = phi_r.to_degrees();
@@ -280,20 +270,7 @@ pub fn direction_tag(phi_r: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{direction_tag, display_name};
-
-    #[test]
-    fn paper_names_only_for_the_papers_models() {
-        assert_eq!(display_name("model_1"), "Model 1");
-        assert_eq!(display_name("model_n"), "Model N");
-        assert_eq!(display_name("model_f"), "Model F");
-        // A user variant keeps its own name.
-        assert_eq!(display_name("model_n_link"), "model_n_link");
-        assert_eq!(display_name("model_light"), "model_light");
-        assert_eq!(display_name("model_N"), "model_N");
-        assert_eq!(display_name("model_"), "model_");
-        assert_eq!(display_name("light"), "light");
-    }
+    use super::direction_tag;
 
     #[test]
     fn direction_tags_are_file_names() {

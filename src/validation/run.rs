@@ -10,10 +10,9 @@ use crate::report::{error_stats, ErrorStats};
 use crate::runtime::{Estimate, Variant};
 use crate::trajectory::{load_force, load_magnitude, sample_times, TrajectoryParams};
 
+use super::claim::check_claims;
 use super::ik::{IkSample, InverseKinematics, Stroke};
-use super::{
-    display_name, ClaimCheck, ClaimRow, Setup, ValidationConfig, ValidationError, CLAIM_BUCKET, CLAIM_VEHICLE,
-};
+use super::{ClaimCheck, Setup, ValidationConfig, ValidationError};
 
 /// Progress of [`compute`] and [`write_outputs`], for a progress bar.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,6 +65,8 @@ pub struct DynamicRun {
     pub variants: Vec<VariantRun>,
     /// max over t of max(|F_vehicle,ref|, |F_buck|) (N).
     pub peak_force: f64,
+    /// The spec's claims ([comparison]), checked by [`DynamicRun::claim_check`].
+    pub claims: Vec<linkgen_spec::Claim>,
 }
 
 impl DynamicRun {
@@ -78,32 +79,9 @@ impl DynamicRun {
         self.variants.iter().find(|v| v.name == name)
     }
 
-    /// The paper's claim, or why it cannot be checked (a variant not in the run).
+    /// The spec's claims on this run, or why they cannot be checked.
     pub fn claim_check(&self) -> Result<ClaimCheck, String> {
-        let need = ["model_1", "model_2", "model_3", "model_n"];
-        let missing: Vec<&str> = need.iter().copied().filter(|n| self.variant(n).is_none()).collect();
-        if !missing.is_empty() {
-            return Err(format!("needs variants {need:?}; not in this run: {missing:?}"));
-        }
-        let n = self.variant("model_n").expect("checked above");
-        let mut rows = Vec::new();
-        for (k, force) in crate::report::TABLE1_FORCES.iter().enumerate() {
-            let limit = if k == 0 { CLAIM_VEHICLE } else { CLAIM_BUCKET };
-            let meaningful =
-                k == 0 || self.applied.iter().map(|a| a[k].abs()).fold(0.0, f64::max) > 1e-9 * self.peak_force;
-            for other in &need[..3] {
-                let o = self.variant(other).expect("checked above");
-                rows.push(ClaimRow {
-                    force,
-                    against: o.label.clone(),
-                    ratio_avg: n.stats[k].avg / o.stats[k].avg,
-                    ratio_max: n.stats[k].max / o.stats[k].max,
-                    limit,
-                    meaningful,
-                });
-            }
-        }
-        Ok(ClaimCheck { rows })
+        check_claims(self, &self.claims)
     }
 }
 
@@ -127,6 +105,8 @@ pub struct Validation {
     pub reference_joint: Vector3<f64>,
     pub strokes: Vec<Stroke>,
     pub variants: Vec<VariantInfo>,
+    /// The spec's exact variant (`[comparison] exact`), if it is among them.
+    pub exact: Option<String>,
     /// Names of the joint coordinates and drive cylinders (for labels), from the spec.
     pub joint_names: [String; 3],
     pub cylinder_names: [String; 2],
@@ -251,10 +231,14 @@ pub fn compute(
             .iter()
             .map(|v| VariantInfo {
                 name: v.name().to_string(),
-                label: display_name(v.name()),
+                label: setup.variant_label(v.name()).to_string(),
                 title: setup.variant_title(v.name()).to_string(),
             })
             .collect(),
+        exact: spec
+            .exact_variant()
+            .filter(|e| variants.iter().any(|v| v.name() == *e))
+            .map(str::to_string),
         joint_names: [coord(0), coord(1), coord(2)],
         cylinder_names: [cyl(0), cyl(1)],
         load_point: load_name.to_string(),
@@ -362,13 +346,14 @@ fn dynamic_run(
             .iter()
             .map(|v| VariantRun {
                 name: v.name().to_string(),
-                label: display_name(v.name()),
+                label: setup.variant_label(v.name()).to_string(),
                 estimates: Vec::with_capacity(motion.len()),
                 errors: Vec::with_capacity(motion.len()),
                 stats: [ErrorStats::new(f64::NAN, f64::NAN); 3],
             })
             .collect(),
         peak_force: 0.0,
+        claims: setup.spec.comparison.claims.clone(),
     };
     let mut guess = None;
     for s in motion {

@@ -8,7 +8,7 @@ use super::super::ReportError;
 use super::api::{line_plot, line_plot_with, multi_panel_plot, xy_plot, Panel, PlotOptions, Series};
 use super::layout::{bounds_of, equal_aspect, fmt_tick, padded, Bounds};
 use super::legend::legend_placement;
-use super::render::{finite_runs, with_suffix};
+use super::render::{finite_runs, with_suffix, PALETTE};
 
 fn sine(name: &str, amp: f64, n: usize) -> Series {
     let pts = (0..n)
@@ -18,6 +18,21 @@ fn sine(name: &str, amp: f64, n: usize) -> Series {
         })
         .collect();
     Series::new(name, pts)
+}
+
+/// How many of the palette's colours, in order from the first, the SVG strokes with:
+/// the number of series drawn (each series takes the next colour, see render::colour).
+fn series_drawn(svg: &str) -> usize {
+    let svg = svg.to_ascii_lowercase();
+    PALETTE
+        .iter()
+        .take_while(|c| svg.contains(&format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)))
+        .count()
+}
+
+/// The number of `<text>` elements whose content is exactly `label`.
+fn text_count(svg: &str, label: &str) -> usize {
+    svg.matches(&format!(">{label}</text>")).count()
 }
 
 fn png_size(path: &Path) -> u64 {
@@ -34,8 +49,13 @@ fn line_plot_writes_svg_and_png() {
     let series = vec![sine("reference", 3.0e4, 200), broken, Series::new("empty", vec![])];
     line_plot(&stem, "Vehicle driving force", "t (s)", "F_vehicle (N)", &series).unwrap();
     let svg = std::fs::read_to_string(with_suffix(&stem, "svg")).unwrap();
-    assert!(svg.contains("F_vehicle (N)") && svg.contains("reference"));
-    assert!(svg.contains("empty (no finite data)"));
+    assert_eq!(text_count(&svg, "Vehicle driving force"), 1, "the title");
+    assert_eq!(text_count(&svg, "t (s)"), 1, "the x label");
+    assert_eq!(text_count(&svg, "F_vehicle (N)"), 1, "the y label");
+    for legend in ["reference", "Model 1 (N)", "empty (no finite data)"] {
+        assert_eq!(text_count(&svg, legend), 1, "legend entry {legend}");
+    }
+    assert_eq!(series_drawn(&svg), 3, "three series, three colours");
     let png = with_suffix(&stem, "png");
     assert!(png_size(&png) > 1000);
     let bytes = std::fs::read(&png).unwrap();
@@ -101,6 +121,17 @@ fn multi_panel_and_xy_plots_write_files() {
     ];
     multi_panel_plot(&stem, "Fig. 9 accelerations", "t (s)", &panels).unwrap();
     assert!(png_size(&with_suffix(&stem, "png")) > 1000);
+    let svg = std::fs::read_to_string(with_suffix(&stem, "svg")).unwrap();
+    assert_eq!(text_count(&svg, "Fig. 9 accelerations"), 1, "the figure title");
+    // The panels share x: its label is drawn once, under the bottom panel.
+    assert_eq!(text_count(&svg, "t (s)"), 1);
+    for p in &panels {
+        assert_eq!(text_count(&svg, &p.title), 1, "panel title {}", p.title);
+        assert_eq!(text_count(&svg, &p.y_label), 1, "y label {}", p.y_label);
+        assert_eq!(text_count(&svg, &p.series[0].name), 1, "legend {}", p.series[0].name);
+    }
+    // Each panel's one series takes the first colour: no second colour anywhere.
+    assert_eq!(series_drawn(&svg), 1);
     assert!(multi_panel_plot(&stem, "none", "t", &[]).is_err());
 
     let stem = dir.path().join("fig10_path");
@@ -115,7 +146,11 @@ fn multi_panel_and_xy_plots_write_files() {
     let series = [Series::new("planned", planned), Series::new("calculated", calc)];
     xy_plot(&stem, "Fig. 10 tip path", "x0 (m)", "y0 (m)", &series, true).unwrap();
     assert!(png_size(&with_suffix(&stem, "png")) > 1000);
-    assert!(std::fs::metadata(with_suffix(&stem, "svg")).is_ok());
+    let svg = std::fs::read_to_string(with_suffix(&stem, "svg")).unwrap();
+    for label in ["Fig. 10 tip path", "x0 (m)", "y0 (m)", "planned", "calculated"] {
+        assert_eq!(text_count(&svg, label), 1, "{label}");
+    }
+    assert_eq!(series_drawn(&svg), 2);
 }
 
 #[test]

@@ -28,9 +28,6 @@ impl Default for OutputOptions {
     }
 }
 
-/// The paper's Section 5.1 tip-path errors (m): x avg, x max, y avg, y max.
-const PAPER_KINEMATIC: [f64; 4] = [1.38e-4, 2.48e-4, 5.22e-5, 1.14e-4];
-
 /// Figures per dynamic run (13, 14, 15, 16) and for the kinematics (9, 10, 11).
 const RUN_FIGURES: u64 = 4;
 const KINEMATIC_FIGURES: u64 = 3;

@@ -1,65 +1,19 @@
 //! report.md: the summary, parameters, method, Table 1 per load direction, the claim
-//! check, the variants and the list of files.
+//! check, the variants and the list of files. Which variant is exact and what the
+//! claims compare come from the spec; the paper's printed numbers from `crate::paper`.
 
 use std::fmt::Write as _;
 
-use crate::report::{table1_markdown, MarkdownDoc, PAPER_TABLE1};
+use crate::paper;
+use crate::report::{table1_markdown, MarkdownDoc};
 
-use super::super::{direction_tag, DynamicRun, Validation, CLAIM_BUCKET, CLAIM_VEHICLE};
+use super::super::{direction_tag, ClaimCheck, DynamicRun, Validation};
 use super::csv::forces_csv_name;
 use super::format::{fmt_angle, fmt_n, fmt_ratio, verdict};
 use super::summary::max_error_over_peak;
-use super::PAPER_KINEMATIC;
 
-pub(super) fn claim_lines(run: &DynamicRun) -> (String, Vec<Vec<String>>) {
-    match run.claim_check() {
-        Err(why) => (
-            format!("The claim cannot be checked on this run: it {why}."),
-            Vec::new(),
-        ),
-        Ok(c) => {
-            let rows = c
-                .rows
-                .iter()
-                .map(|r| {
-                    vec![
-                        r.force.to_string(),
-                        r.against.clone(),
-                        fmt_ratio(r.ratio_avg),
-                        fmt_ratio(r.ratio_max),
-                        format!("≤ {:.0} %", 100.0 * r.limit),
-                        if r.meaningful {
-                            verdict(r.met()).to_string()
-                        } else {
-                            "n/a (component ≡ 0)".to_string()
-                        },
-                    ]
-                })
-                .collect();
-            let any_degenerate = c.rows.iter().any(|r| !r.meaningful);
-            let mut s = format!(
-                "F_vehicle claim (Model N ≤ {:.0} % of each of Models 1–3, avg and max): **{}**. \
-                 Bucket-force claim (≤ {:.0} %, x0 and y0): **{}**.",
-                100.0 * CLAIM_VEHICLE,
-                if c.vehicle_met() { "met" } else { "not met" },
-                100.0 * CLAIM_BUCKET,
-                if c.bucket_met() { "met" } else { "not met" },
-            );
-            if any_degenerate {
-                s.push_str(
-                    " With this φ_R the x0 component of the added force is identically zero, so every \
-                     model estimates it exactly (F_buck,x0 = |F_buck| cos φ_R) and its ratios are \
-                     rounding noise; they are left out of the verdict.",
-                );
-            }
-            (s, rows)
-        }
-    }
-}
-
+/// The whole report, section by section.
 pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc {
-    let c = &v.config;
-    let k = &v.kinematics;
     let mut doc = MarkdownDoc::new();
     doc.heading(1, &format!("Validation run: `{}`", v.linkage));
     doc.paragraph(&format!(
@@ -70,55 +24,72 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
          this run, none is copied from the paper except where marked \"paper\".",
         v.spec_path.display()
     ));
+    summary_section(&mut doc, v);
+    parameters_section(&mut doc, v);
+    method_section(&mut doc);
+    ik_section(&mut doc, v, figures);
+    kinematics_section(&mut doc, v, figures);
+    dynamics_section(&mut doc, v, figures);
+    variants_section(&mut doc, v);
+    files_section(&mut doc, v, figures);
+    doc
+}
 
-    // ---------------------------------------------------------- summary
+/// "met" / "not met" for every claim, joined.
+fn verdicts_text(c: &ClaimCheck) -> String {
+    let parts: Vec<String> = c
+        .verdicts
+        .iter()
+        .map(|vd| format!("{}: **{}**", vd.statement, if vd.met { "met" } else { "not met" }))
+        .collect();
+    parts.join("; ")
+}
+
+/// The exact variant's worst error over the peak force, for the summary.
+fn exact_summary(v: &Validation, run: &DynamicRun) -> Option<String> {
+    let exact = run.variant(v.exact.as_deref()?)?;
+    Some(format!(
+        "; {} (the spec's exact variant) has max error {:.2e} × the peak force ({:.0} N)",
+        exact.label,
+        max_error_over_peak(run, &exact.name),
+        run.peak_force
+    ))
+}
+
+fn summary_section(doc: &mut MarkdownDoc, v: &Validation) {
+    let k = &v.kinematics;
+    let pk = paper::KINEMATIC_ERRORS;
     doc.heading(2, "Summary");
     let mut bullets = vec![format!(
         "Kinematic validation (Section 5.1): the reference simulator, driven by the inverse-kinematics \
          drive motion, follows the planned tip path with x0 error avg {:.2e} m / max {:.2e} m and y0 \
          error avg {:.2e} m / max {:.2e} m (paper, ADAMS: x0 {:.2e} / {:.2e} m, y0 {:.2e} / {:.2e} m).",
-        k.stats_x.avg,
-        k.stats_x.max,
-        k.stats_y.avg,
-        k.stats_y.max,
-        PAPER_KINEMATIC[0],
-        PAPER_KINEMATIC[1],
-        PAPER_KINEMATIC[2],
-        PAPER_KINEMATIC[3]
+        k.stats_x.avg, k.stats_x.max, k.stats_y.avg, k.stats_y.max, pk[0], pk[1], pk[2], pk[3]
     )];
     for (i, run) in v.runs.iter().enumerate() {
         let main = if i == 0 { "main run" } else { "second run" };
         let mut s = format!("Dynamic validation, {main}, φ_R = {}: ", fmt_angle(run.phi_r));
         match run.claim_check() {
             Ok(cc) => {
-                let _ = write!(
-                    s,
-                    "the paper's F_vehicle claim (Model N ≤ 20 % of Models 1–3) is **{}**, its bucket-force \
-                     claim (≤ 10 %) is **{}**",
-                    if cc.vehicle_met() { "met" } else { "not met" },
-                    if cc.bucket_met() { "met" } else { "not met" }
-                );
+                let _ = write!(s, "the claims: {}", verdicts_text(&cc));
             }
             Err(why) => {
-                let _ = write!(s, "the paper's claim is not checked (the run {why})");
+                let _ = write!(s, "no claim is checked (the run {why})");
             }
         }
-        if run.variant("model_f").is_some() {
-            let _ = write!(
-                s,
-                "; Model F (exact rigid-body model) has max error {:.2e} × the peak force ({:.0} N)",
-                max_error_over_peak(run, "model_f"),
-                run.peak_force
-            );
+        if let Some(e) = exact_summary(v, run) {
+            s.push_str(&e);
         }
         s.push('.');
         bullets.push(s);
     }
     doc.bullets(&bullets);
+}
 
-    // ---------------------------------------------------------- parameters
-    doc.heading(2, "Parameters of this run");
+fn parameters_section(doc: &mut MarkdownDoc, v: &Validation) {
+    let c = &v.config;
     let sp = &c.sources;
+    doc.heading(2, "Parameters of this run");
     let dt = c.t_max / (c.samples as f64 - 1.0);
     let variants: Vec<String> = v
         .variants
@@ -183,31 +154,11 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
         ],
     ];
     doc.table(&["parameter", "value", "source"], &rows);
-    let profile_note = match c.profile {
-        crate::trajectory::LoadProfile::SinPiT => {
-            "The load law is ξ sin(πt) as printed in Section 5.2: it swings between +ξ and −ξ with a \
-             2 s period (five periods in t_max = 10 s). The text also says the force \"changes \
-             sinusoidally from 0 kN to 50 kN\", which would rather fit ξ sin(πt/t_max) \
-             (`--profile sin_pi_t_over_tmax`); see docs/paper-notes.md §10."
-        }
-        crate::trajectory::LoadProfile::SinPiTOverTmax => {
-            "The load law is ξ sin(πt/t_max), the reading of the text's \"from 0 kN to 50 kN\"; the \
-             formula printed in Section 5.2 is ξ sin(πt) (`--profile sin_pi_t`); see docs/paper-notes.md §10."
-        }
-        crate::trajectory::LoadProfile::Constant => {
-            "The load law is a constant ξ (not the paper's; a check case). The paper prints ξ sin(πt)."
-        }
-    };
-    doc.paragraph(profile_note);
-    doc.paragraph(
-        "Load direction: the paper prints φ_R = 3π/2 (straight down), which makes F_buck,x0 ≡ 0 in \
-         every model, yet its Table 1 lists non-zero x0 errors whose ratio to the y0 errors is tan 30° \
-         in all eight pairs; so its simulation applied the force at 60° from x0. The main run uses \
-         the spec's φ_R (4π/3 by default, down and backward like digging resistance; docs/paper-notes.md \
-         §9); the printed 3π/2 is run as well.",
-    );
+    doc.paragraph(paper::load_law_note(c.profile));
+    doc.paragraph(paper::LOAD_DIRECTION_NOTE);
+}
 
-    // ---------------------------------------------------------- method
+fn method_section(doc: &mut MarkdownDoc) {
     doc.heading(2, "How the run works");
     doc.bullets(&[
         "Plan (Eqs. 43–44): the cardioid ρ = ζ(1 − sin θ) with θ = 3π/2 − 2πt/t_max, run once \
@@ -226,8 +177,10 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
          F_lift, F_tilt; errors are against the reference F_vehicle and the applied F_buck,x0, F_buck,y0.",
         "Table 1 statistics: error_avg = mean |e|, error_max = max |e| over all samples.",
     ]);
+}
 
-    // ---------------------------------------------------------- IK
+fn ik_section(doc: &mut MarkdownDoc, v: &Validation, figures: &[String]) {
+    let k = &v.kinematics;
     doc.heading(2, "Inverse kinematics and strokes");
     let rd = v.reference_drive;
     let rj = v.reference_joint;
@@ -280,8 +233,11 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
     if figures.iter().any(|f| f.starts_with("fig09")) {
         doc.image("Fig. 9: drive accelerations", "fig09_drive_accelerations.png");
     }
+}
 
-    // ---------------------------------------------------------- kinematics
+fn kinematics_section(doc: &mut MarkdownDoc, v: &Validation, figures: &[String]) {
+    let k = &v.kinematics;
+    let pk = paper::KINEMATIC_ERRORS;
     doc.heading(2, "Kinematic validation (Section 5.1, Figs. 10–11)");
     doc.table(
         &[
@@ -296,15 +252,15 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
                 "x0".into(),
                 format!("{:.3e}", k.stats_x.avg),
                 format!("{:.3e}", k.stats_x.max),
-                format!("{:.2e}", PAPER_KINEMATIC[0]),
-                format!("{:.2e}", PAPER_KINEMATIC[1]),
+                format!("{:.2e}", pk[0]),
+                format!("{:.2e}", pk[1]),
             ],
             vec![
                 "y0".into(),
                 format!("{:.3e}", k.stats_y.avg),
                 format!("{:.3e}", k.stats_y.max),
-                format!("{:.2e}", PAPER_KINEMATIC[2]),
-                format!("{:.2e}", PAPER_KINEMATIC[3]),
+                format!("{:.2e}", pk[2]),
+                format!("{:.2e}", pk[3]),
             ],
         ],
     );
@@ -322,8 +278,9 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
         doc.image("Fig. 10: planned vs calculated tip path", "fig10_tip_path.png");
         doc.image("Fig. 11: tip path errors", "fig11_tip_errors.png");
     }
+}
 
-    // ---------------------------------------------------------- dynamics
+fn dynamics_section(doc: &mut MarkdownDoc, v: &Validation, figures: &[String]) {
     doc.heading(2, "Dynamic validation (Section 5.2, Table 1, Figs. 13–16)");
     doc.paragraph(
         "Every variant's Φ_d2 estimates the bucket force along the known direction φ_R, so its \
@@ -332,60 +289,120 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
          Table 1 shows), and the x0 and y0 claim ratios are equal.",
     );
     for (i, run) in v.runs.iter().enumerate() {
-        let tag = direction_tag(run.phi_r);
         let which = if i == 0 { "main run" } else { "second run" };
         doc.heading(3, &format!("φ_R = {} ({which})", fmt_angle(run.phi_r)));
         doc.paragraph(&format!(
-            "Table 1 (absolute errors, N) of this run, each model beside the paper's value (the paper's figures are \
-             for its own loader and path, not for this spec). Peak force \
-             (max of |F_vehicle,ref| and |F_buck|) {:.1} N.",
+            "Table 1 (absolute errors, N) of this run, each model beside the paper's value where the paper \
+             has that model (the paper's figures are for its own loader and path, not for this spec). Peak \
+             force (max of |F_vehicle,ref| and |F_buck|) {:.1} N.",
             run.peak_force
         ));
-        doc.raw(&table1_markdown(&run.table1(), Some(&PAPER_TABLE1)));
-        if run.variant("model_f").is_some() {
-            let f = run.variant("model_f").expect("checked");
-            doc.paragraph(&format!(
-                "Model F (every body with full inertia: the exact model of the reference) has error_max \
-                 {} N (F_vehicle), {} N (F_buck,x0), {} N (F_buck,y0): {:.2e} of the peak force. It \
-                 confirms that the reference and the generated equations describe the same mechanism; \
-                 the other models' errors are therefore their modelling simplifications alone.",
-                fmt_n(f.stats[0].max),
-                fmt_n(f.stats[1].max),
-                fmt_n(f.stats[2].max),
-                max_error_over_peak(run, "model_f")
-            ));
+        doc.raw(&table1_markdown(&run.table1(), Some(&paper::TABLE1)));
+        exact_paragraph(doc, v, run);
+        claim_section(doc, run);
+        run_figures(doc, run, figures);
+    }
+}
+
+/// The exact variant's errors: they confirm that the reference and the generated
+/// equations describe the same mechanism.
+fn exact_paragraph(doc: &mut MarkdownDoc, v: &Validation, run: &DynamicRun) {
+    let Some(f) = v.exact.as_deref().and_then(|e| run.variant(e)) else {
+        return;
+    };
+    doc.paragraph(&format!(
+        "{} (the spec's exact variant: every body with full inertia, the model of the reference) has \
+         error_max {} N (F_vehicle), {} N (F_buck,x0), {} N (F_buck,y0): {:.2e} of the peak force. It \
+         confirms that the reference and the generated equations describe the same mechanism; the other \
+         models' errors are therefore their modelling simplifications alone.",
+        f.label,
+        fmt_n(f.stats[0].max),
+        fmt_n(f.stats[1].max),
+        fmt_n(f.stats[2].max),
+        max_error_over_peak(run, &f.name)
+    ));
+}
+
+/// The claims' verdicts and one table row per comparison.
+fn claim_section(doc: &mut MarkdownDoc, run: &DynamicRun) {
+    let c = match run.claim_check() {
+        Err(why) => {
+            doc.paragraph(&format!("**The claims.** None is checked on this run: it {why}."));
+            return;
         }
-        let (text, rows) = claim_lines(run);
-        doc.paragraph(&format!("**The paper's claim.** {text}"));
-        if !rows.is_empty() {
-            doc.table(
-                &["force", "Model N vs", "avg ratio", "max ratio", "claim", "verdict"],
-                &rows,
-            );
-        }
-        let has = |prefix: &str| figures.iter().any(|f| *f == format!("{prefix}_{tag}"));
-        for (prefix, alt) in [
-            ("fig13_driving_forces", "Fig. 13: driving forces (reference)"),
-            ("fig14_vehicle_force", "Fig. 14: vehicle driving force"),
-            ("fig15_bucket_force_x0", "Fig. 15: bucket force x0"),
-            ("fig16_bucket_force_y0", "Fig. 16: bucket force y0"),
-        ] {
-            if has(prefix) {
-                doc.image(alt, &format!("{prefix}_{tag}.png"));
-            }
+        Ok(c) => c,
+    };
+    let mut s = format!("**The claims** (avg and max ratio each). {}.", verdicts_text(&c));
+    if c.rows.iter().any(|r| !r.meaningful) {
+        s.push_str(
+            " With this φ_R the x0 component of the added force is identically zero, so every \
+             model estimates it exactly (F_buck,x0 = |F_buck| cos φ_R) and its ratios are \
+             rounding noise; they are left out of the verdict.",
+        );
+    }
+    doc.paragraph(&s);
+    let rows: Vec<Vec<String>> = c
+        .rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.force.to_string(),
+                format!("{} vs {}", r.variant, r.against),
+                fmt_ratio(r.ratio_avg),
+                fmt_ratio(r.ratio_max),
+                format!("≤ {:.0} %", 100.0 * r.limit),
+                if r.meaningful {
+                    verdict(r.met()).to_string()
+                } else {
+                    "n/a (component ≡ 0)".to_string()
+                },
+            ]
+        })
+        .collect();
+    doc.table(
+        &["force", "variants", "avg ratio", "max ratio", "claim", "verdict"],
+        &rows,
+    );
+}
+
+fn run_figures(doc: &mut MarkdownDoc, run: &DynamicRun, figures: &[String]) {
+    let tag = direction_tag(run.phi_r);
+    let has = |prefix: &str| figures.iter().any(|f| *f == format!("{prefix}_{tag}"));
+    for (prefix, alt) in [
+        ("fig13_driving_forces", "Fig. 13: driving forces (reference)"),
+        ("fig14_vehicle_force", "Fig. 14: vehicle driving force"),
+        ("fig15_bucket_force_x0", "Fig. 15: bucket force x0"),
+        ("fig16_bucket_force_y0", "Fig. 16: bucket force y0"),
+    ] {
+        if has(prefix) {
+            doc.image(alt, &format!("{prefix}_{tag}.png"));
         }
     }
+}
 
-    // ---------------------------------------------------------- models
+fn variants_section(doc: &mut MarkdownDoc, v: &Validation) {
     doc.heading(2, "The variants");
     let rows: Vec<Vec<String>> = v
         .variants
         .iter()
-        .map(|vi| vec![format!("`{}`", vi.name), vi.label.clone(), vi.title.clone()])
+        .map(|vi| {
+            let role = if v.exact.as_deref() == Some(vi.name.as_str()) {
+                "exact"
+            } else {
+                ""
+            };
+            vec![
+                format!("`{}`", vi.name),
+                vi.label.clone(),
+                role.to_string(),
+                vi.title.clone(),
+            ]
+        })
         .collect();
-    doc.table(&["variant", "Table 1 name", "assumptions (spec title)"], &rows);
+    doc.table(&["variant", "Table 1 name", "role", "assumptions (spec title)"], &rows);
+}
 
-    // ---------------------------------------------------------- files
+fn files_section(doc: &mut MarkdownDoc, v: &Validation, figures: &[String]) {
     doc.heading(2, "Files");
     let mut list: Vec<String> = vec![
         "`motion.csv`: t, drive (s_v, l_lift, l_tilt) with first and second derivatives (`_dot`, \
@@ -412,5 +429,4 @@ pub(super) fn report_markdown(v: &Validation, figures: &[String]) -> MarkdownDoc
         ));
     }
     doc.bullets(&list);
-    doc
 }

@@ -34,14 +34,16 @@ pub(super) struct JsonRun {
     peak_force: f64,
     models: Vec<JsonModel>,
     claim: Option<super::super::ClaimCheck>,
-    claim_vehicle_met: Option<bool>,
-    claim_bucket_met: Option<bool>,
+    /// Every claim of the spec holds on this run (absent when none is checked).
+    claims_met: Option<bool>,
 }
 
 #[derive(serde::Serialize)]
 pub(super) struct JsonSummary<'a> {
     spec: String,
     linkage: &'a str,
+    /// The spec's exact variant, when it is in the run.
+    exact: Option<&'a str>,
     config: &'a super::super::ValidationConfig,
     plan: &'a crate::trajectory::TrajectoryParams,
     kinematic_error_x: Stats,
@@ -65,6 +67,7 @@ pub(super) fn write_summary_json(v: &Validation, out: &Path) -> Result<PathBuf, 
     let summary = JsonSummary {
         spec: v.spec_path.display().to_string(),
         linkage: &v.linkage,
+        exact: v.exact.as_deref(),
         config: &v.config,
         plan: &v.plan,
         kinematic_error_x: k.stats_x.into(),
@@ -99,8 +102,7 @@ pub(super) fn write_summary_json(v: &Validation, out: &Path) -> Result<PathBuf, 
                             max_error_over_peak: max_error_over_peak(run, &m.name),
                         })
                         .collect(),
-                    claim_vehicle_met: claim.as_ref().map(|c| c.vehicle_met()),
-                    claim_bucket_met: claim.as_ref().map(|c| c.bucket_met()),
+                    claims_met: claim.as_ref().map(|c| c.all_met()),
                     claim,
                 }
             })
