@@ -301,13 +301,15 @@ fn cli_writes_report_csv_and_figures() {
         assert!(report.contains(&format!("{f}.png")), "report.md does not show {f}");
         // The figure's content, not only its file: Figs. 14–16 hold one curve per
         // variant plus the truth, and name the spec's cylinders in Fig. 13.
+        // plotters writes each text on a line of its own between the tags.
+        let texts = |label: &str| svg.matches(&format!(">\n{label}\n</text>")).count();
         if f.starts_with("fig14") {
-            assert_eq!(svg.matches(">Model F</text>").count(), 2, "{f}: Model F in both panels' legends");
-            assert_eq!(svg.matches(">reference</text>").count(), 1, "{f}: the truth once");
-            assert!(svg.contains(">F_vehicle (N)</text>"), "{f}: y label");
+            assert_eq!(texts("Model F"), 2, "{f}: Model F in both panels' legends");
+            assert_eq!(texts("reference"), 1, "{f}: the truth once");
+            assert_eq!(texts("F_vehicle (N)"), 1, "{f}: y label");
         }
         if f.starts_with("fig13") {
-            assert!(svg.contains(">F_lift (N)</text>") && svg.contains(">F_tilt (N)</text>"), "{f}");
+            assert_eq!((texts("F_lift (N)"), texts("F_tilt (N)")), (1, 1), "{f}");
         }
     }
     // Without --variant, `estimate` takes the spec's exact variant ([comparison] exact).

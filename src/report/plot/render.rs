@@ -116,32 +116,38 @@ pub(super) fn msg<E: std::fmt::Display>(e: E) -> String {
 pub(super) fn draw_figure<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure<'_>) -> Result<(), String> {
     root.fill(&WHITE).map_err(msg)?;
     match fig {
-        Figure::Single(chart) => draw_chart(root, chart, None),
+        Figure::Single(chart) => draw_chart(ChartLayout::of(root, chart)?, chart, None),
         Figure::Stacked { title, charts } => {
             let body = root.titled(title, (FONT, CAPTION_PX)).map_err(msg)?;
             let areas = body.split_evenly((charts.len(), 1));
             // The panels share one x axis: if any panel widens x to make room for its
             // legend, all of them take the widest x so that their time axes line up.
-            let mut x_end = f64::NEG_INFINITY;
-            for (area, chart) in areas.iter().zip(charts) {
-                let layout = ChartLayout::of(area, chart)?;
-                x_end = x_end.max(chart_ranges(chart, &layout, None).0.end);
-            }
-            for (area, chart) in areas.iter().zip(charts) {
-                draw_chart(area, chart, Some(x_end))?;
+            // Each layout is made once: making it draws the panel's caption.
+            let layouts = areas
+                .iter()
+                .zip(charts)
+                .map(|(area, chart)| ChartLayout::of(area, chart))
+                .collect::<Result<Vec<_>, String>>()?;
+            let x_end = layouts
+                .iter()
+                .zip(charts)
+                .map(|(layout, chart)| chart_ranges(chart, layout, None).0.end)
+                .fold(f64::NEG_INFINITY, f64::max);
+            for (layout, chart) in layouts.into_iter().zip(charts) {
+                draw_chart(layout, chart, Some(x_end))?;
             }
             Ok(())
         }
     }
 }
 
-/// Draws one chart; `x_end` widens its x range to at least that end (shared axes).
+/// Draws one chart in its layout (caption already drawn); `x_end` widens its x range
+/// to at least that end (shared axes).
 pub(super) fn draw_chart<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
+    layout: ChartLayout<DB>,
     spec: &ChartSpec<'_>,
     x_end: Option<f64>,
 ) -> Result<(), String> {
-    let layout = ChartLayout::of(area, spec)?;
     let (x_range, y_range, corner) = chart_ranges(spec, &layout, x_end);
     let ChartLayout { body, x_area, .. } = layout;
 

@@ -30,9 +30,10 @@ fn series_drawn(svg: &str) -> usize {
         .count()
 }
 
-/// The number of `<text>` elements whose content is exactly `label`.
+/// The number of `<text>` elements whose content is exactly `label` (plotters writes
+/// the text on a line of its own between the tags).
 fn text_count(svg: &str, label: &str) -> usize {
-    svg.matches(&format!(">{label}</text>")).count()
+    svg.matches(&format!(">\n{label}\n</text>")).count()
 }
 
 fn png_size(path: &Path) -> u64 {
