@@ -25,7 +25,7 @@ pub const KEYS: &[(&str, &[&str])] = &[
         "top",
         &[
             "schema", "name", "title", "gravity", "body", "point", "joint", "cylinder", "markers", "coordinates",
-            "trajectory", "load", "payload", "variant",
+            "trajectory", "load", "payload", "variant", "comparison",
         ],
     ),
     ("body", &["name", "paper_body", "mass", "com", "izz", "inertia", "note"]),
@@ -39,6 +39,8 @@ pub const KEYS: &[(&str, &[&str])] = &[
     ("load", &["xi", "profile", "phi_r", "note"]),
     ("payload", &["com", "com_sd", "gyration", "note"]),
     ("variant", &["name", "title", "kinetic", "potential", "inertia_coordinates", "cylinders"]),
+    ("comparison", &["exact", "claim"]),
+    ("comparison.claim", &["variant", "against", "forces", "limit", "note"]),
 ];
 
 /// Names the generated functions use for their own arguments and inputs: a
@@ -389,7 +391,7 @@ impl Ck<'_> {
                 return self.fail(&top("schema"), "schema", format!("unsupported schema {got} (expected 1)"));
             }
         }
-        for key in ["trajectory", "load", "payload", "markers", "coordinates"] {
+        for key in ["trajectory", "load", "payload", "markers", "coordinates", "comparison"] {
             if let Some(v) = raw.get(key) {
                 let t = self.table(v, &top(key), key)?;
                 self.known_keys(t, &top(key), key, key)?;

@@ -29,8 +29,9 @@ pub struct LogArgs {
     pub spec: Option<PathBuf>,
 
     /// Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names.
-    #[arg(long, value_name = "NAME", default_value = "model_f", long_help = variant_help())]
-    pub variant: String,
+    /// Default: the spec's exact variant (`[comparison] exact`).
+    #[arg(long, value_name = "NAME", long_help = variant_help())]
+    pub variant: Option<String>,
 
     /// The sensor log (CSV with a header; columns in docs/estimate.md); `-` reads stdin.
     #[arg(long, value_name = "LOG.csv")]

@@ -71,6 +71,8 @@ pub enum EstimateError {
         path: PathBuf,
         available: String,
     },
+    #[error("`{}` names no exact variant ([comparison] exact): pass --variant", path.display())]
+    NoExactVariant { path: PathBuf },
     #[error("linkage `{linkage}` has no variant `{name}`; variants: {available}")]
     UnknownVariant {
         linkage: String,

@@ -38,7 +38,12 @@ impl Session {
         let spec_path = args.spec.clone().unwrap_or_else(default_spec_path);
         let spec = linkgen_spec::Spec::from_path(&spec_path)?;
         let linkage = compiled_linkage(&spec, &spec_path)?;
-        let variant = select_variant(linkage, &args.variant, args.params.as_deref())?;
+        let wanted = match (&args.variant, spec.exact_variant()) {
+            (Some(v), _) => v.clone(),
+            (None, Some(exact)) => exact.to_string(),
+            (None, None) => return Err(EstimateError::NoExactVariant { path: spec_path }),
+        };
+        let variant = select_variant(linkage, &wanted, args.params.as_deref())?;
         let bad_spec = || {
             EstimateError::Args(format!(
                 "`{}`: the drive needs exactly two cylinders",
