@@ -333,9 +333,9 @@ fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summa
     (fig, sum)
 }
 
-/// With noise, a 1σ limit on F_buck of 1.5 % of the logs' 50 kN peak bucket force, so
-/// that an `ok` row's 5 % is beyond 3σ.
-const SD_LIMIT: [&str; 2] = ["--max-sd-buck", "750"];
+/// The σ share limit switched off, to show what the default limit (1.5 % of the run's
+/// load scale) turns into a status.
+const NO_SHARE_LIMIT: [&str; 2] = ["--max-sd-share", "none"];
 
 fn header() -> String {
     "| linkage | motion | Hz | noise | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage | ok rows > 5 % |\n\
@@ -364,24 +364,30 @@ fn line(linkage: &str, motion: Motion, rate: f64, noisy: bool, f: &Figures) -> S
     )
 }
 
-/// One log through the defaults: noise-free, noisy, and noisy with [`SD_LIMIT`].
+/// One log through the defaults: noise-free, noisy, and noisy without the σ share
+/// limit ([`NO_SHARE_LIMIT`]).
 fn three_runs(motion: Motion) -> [Figures; 3] {
     let log = simulate("reverse_six_bar", motion, 100.0);
     let mut table = vec![header()];
-    let figs = [(false, &[][..]), (true, &[][..]), (true, &SD_LIMIT[..])].map(|(noisy, extra)| {
+    let figs = [(false, &[][..]), (true, &[][..]), (true, &NO_SHARE_LIMIT[..])].map(|(noisy, extra)| {
         let (f, sum) = run("reverse_six_bar", &log, noisy, extra);
         eprintln!("{sum}");
-        table
-            .push(line("reverse_six_bar", motion, 100.0, noisy, &f) + if extra.is_empty() { "" } else { " (σ limit)" });
+        table.push(
+            line("reverse_six_bar", motion, 100.0, noisy, &f) + if extra.is_empty() { "" } else { " (no σ share limit)" },
+        );
         f
     });
     eprintln!("{}", table.join("\n"));
     figs
 }
 
-/// Pooled share of ok rows within 2σ, per component, then the worst component.
+/// Pooled share of ok rows within 2σ, per component, then the worst component
+/// (1 when no row is ok).
 fn pooled_coverage(figs: &[&Figures]) -> f64 {
     let ok: usize = figs.iter().map(|f| f.ok).sum();
+    if ok == 0 {
+        return 1.0;
+    }
     (0..3)
         .map(|i| figs.iter().map(|f| f.inside[i]).sum::<usize>() as f64 / ok as f64)
         .fold(1.0, f64::min)
@@ -390,46 +396,57 @@ fn pooled_coverage(figs: &[&Figures]) -> f64 {
 /// The accuracy targets at 100 Hz on the default loader, Model F, default settings:
 /// the 1 Hz ripple and the pass through the singular direction.
 ///
-/// - F_buck error on the ripple, noise-free: max ≤ 2e-3 of peak (target). The 95th
-///   percentile target (5e-4) is not met: 5.6e-4 with the narrowest order-3 window
-///   (5 samples); the assertion below only guards against a regression (1e-3).
+/// - F_buck error on the ripple, noise-free: max ≤ 2e-3 and 95th percentile ≤ 5e-4
+///   of peak (the targets).
 /// - σ coverage over both motions pooled: a calibrated σ covers 95.45 % at 2σ, so one
 ///   short log alone may fall below 95 % by chance; the seed is fixed (2023), not chosen.
-///   The rms of error/σ must not exceed 1.25 (the σ must not understate the error).
-/// - No ok row off by more than 5 % of peak: noise-free with the defaults; with noise
-///   only with the σ limit [`SD_LIMIT`] (the defaults leave such rows ok: printed).
+///   Checked on the ok rows of the defaults and, for the noisy logs, on every row the
+///   κ limit leaves ok (the run without the σ share limit), where the σ is what tells
+///   the user that one row is a poor measurement. The rms of error/σ must not exceed
+///   1.25 there (the σ must not understate the error).
+/// - No ok row off by more than 5 % of peak, with the defaults, with and without noise.
 #[test]
 fn hard_motions_at_100_hz() {
-    let [r_clean, r_noisy, r_limited] = three_runs(Motion::Ripple1Hz);
-    let [s_clean, s_noisy, s_limited] = three_runs(Motion::SingularPass);
+    let [r_clean, r_noisy, r_all] = three_runs(Motion::Ripple1Hz);
+    let [s_clean, s_noisy, s_all] = three_runs(Motion::SingularPass);
     assert!(
         r_clean.buck_max <= 2e-3,
         "F_buck max error / peak {:.2e}",
         r_clean.buck_max
     );
     assert!(
-        r_clean.buck_p95 <= 1e-3,
+        r_clean.buck_p95 <= 5e-4,
         "F_buck p95 error / peak {:.2e}",
         r_clean.buck_p95
     );
-    assert_eq!(r_clean.flagged + r_noisy.flagged, 0, "nothing to flag on the ripple");
-    for f in [&s_clean, &s_noisy, &s_limited] {
+    assert_eq!(r_clean.flagged, 0, "nothing to flag on the noise-free ripple");
+    assert_eq!(r_all.flagged, 0, "κ flags nothing on the ripple");
+    for f in [&s_clean, &s_noisy, &s_all] {
         assert!(f.flagged > 0, "the pass through the singular direction is flagged");
     }
     let clean = pooled_coverage(&[&r_clean, &s_clean]);
     let noisy = pooled_coverage(&[&r_noisy, &s_noisy]);
-    eprintln!("pooled σ coverage: noise-free {clean:.4}, noisy {noisy:.4}");
-    assert!(clean >= 0.95 && noisy >= 0.95, "σ coverage {clean:.3} / {noisy:.3}");
-    // The σ holds a bias bound, so it may exceed the error's spread (rms z below 1:
-    // measured 0.53–0.56 on the noisy ripple, 0.92 on the noisy singular pass),
+    let all = pooled_coverage(&[&r_all, &s_all]);
+    eprintln!("pooled σ coverage: noise-free {clean:.4}, noisy {noisy:.4}, noisy without the share limit {all:.4}");
+    assert!(
+        clean >= 0.95 && noisy >= 0.95 && all >= 0.95,
+        "σ coverage {clean:.3} / {noisy:.3} / {all:.3}"
+    );
+    // The σ holds a bias bound, so it may exceed the error's spread (rms z below 1),
     // but it must not fall short of it.
-    for f in [&r_noisy, &s_noisy] {
+    for f in [&r_all, &s_all] {
         eprintln!("rms z (F_vehicle, F_buck,x0, F_buck,y0): {:?}", f.z_rms);
         assert!(f.z_rms.iter().all(|z| *z <= 1.25), "z rms {:?}", f.z_rms);
     }
-    for f in [&r_clean, &r_limited, &s_clean, &s_limited] {
+    for f in [&r_clean, &r_noisy, &s_clean, &s_noisy] {
         assert_eq!(f.over_5pct, 0, "a row with error > 5 % of peak is ok");
     }
+    // The noisy ripple's single rows are poor measurements (force noise alone is
+    // 2–9 % of peak): without the share limit some are ok and off by more than 5 %.
+    eprintln!(
+        "noisy ripple: {} of {} rows ok by default, {} ok rows > 5 % without the share limit",
+        r_noisy.ok, r_noisy.rows, r_all.over_5pct
+    );
 }
 
 /// The conditioning figure, computed from two Phi_d2 evaluations, equals the
@@ -464,31 +481,36 @@ fn conditioning_figure_is_one_over_sin_of_eq_40() {
 }
 
 /// The full table: both linkages, every motion, 50/100/200 Hz, with and without
-/// noise, with the σ limit [`SD_LIMIT`] (asserted: no ok row off by > 5 % of peak)
-/// and with the defaults alone (printed).
+/// noise, with the defaults (asserted: no ok row off by > 5 % of peak; σ coverage of
+/// the ok rows ≥ 95 % where at least 100 rows are ok) and without the σ share limit
+/// (printed).
 #[test]
 #[ignore]
 fn hard_motion_table() {
     let mut table = vec![header()];
     let mut worst_ok = 0usize;
-    let mut defaults_only = vec![header()];
+    let mut low_coverage = Vec::new();
+    let mut no_limit = vec![header()];
     for linkage in ["reverse_six_bar", "tp_linkage"] {
         for motion in MOTIONS {
             for rate in [50.0, 100.0, 200.0] {
                 let log = simulate(linkage, motion, rate);
                 for noisy in [false, true] {
-                    let (f, _) = run(linkage, &log, noisy, &SD_LIMIT);
+                    let (f, _) = run(linkage, &log, noisy, &[]);
                     worst_ok += f.over_5pct;
                     table.push(line(linkage, motion, rate, noisy, &f));
                     eprintln!("{}", table.last().unwrap());
-                    // The same log with the defaults alone (no σ limit).
-                    let (f, _) = run(linkage, &log, noisy, &[]);
-                    defaults_only.push(line(linkage, motion, rate, noisy, &f));
+                    if f.ok >= 100 && f.coverage < 0.95 {
+                        low_coverage.push(table.last().unwrap().clone());
+                    }
+                    let (f, _) = run(linkage, &log, noisy, &NO_SHARE_LIMIT);
+                    no_limit.push(line(linkage, motion, rate, noisy, &f));
                 }
             }
         }
     }
     println!("{}", table.join("\n"));
-    println!("\nWithout --max-sd-buck:\n{}", defaults_only.join("\n"));
+    println!("\nWithout the σ share limit:\n{}", no_limit.join("\n"));
     assert_eq!(worst_ok, 0, "rows with error > 5 % of peak marked ok");
+    assert!(low_coverage.is_empty(), "σ coverage below 95 %:\n{}", low_coverage.join("\n"));
 }

@@ -1,36 +1,62 @@
 //! The differentiator's bandwidth, chosen by the data: per channel and per row, a
-//! Savitzky–Golay window picked from a ladder of candidates, its bias bound, and the
-//! sensor-noise estimate from the high-frequency residual when no σ is stated.
+//! Savitzky–Golay window and order picked from a ladder of candidates, its bias bound,
+//! and the sensor-noise estimate from the high-frequency residual when no σ is stated.
 //!
+//! - **The ladder** ([`LADDER`]): windows of order 5 from 7 to 51 samples, then order 3
+//!   at 35 and 51, ordered by falling noise gain ‖c_2‖. For a smooth motion an order-5
+//!   window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of an order-3 window's β₄ y'''' dt²
+//!   (for a 1 Hz, 2 cm ripple at 100 Hz: 1.3e-6 m/s² at 7 samples against 1.2e-3 m/s² at
+//!   5), so at equal noise an order-5 window is the less biased one; order 3 is kept
+//!   for the widest smoothing of a gentle, noisy motion.
 //! - **Selection** (intersection of confidence intervals, ICI): the acceleration
-//!   estimates ŷ''_m of the ladder's windows N_0 < N_1 < … are compared with their
-//!   noise 1σ s_m = σ ‖c_2,m‖. The chosen window is the widest m whose intervals
-//!   [ŷ''_i − Γ s_i, ŷ''_i + Γ s_i], i ≤ m, still share a point: a wider window is
-//!   taken only while its bias stays within the noise of the narrower ones. With no
-//!   noise the narrowest window wins (its bias is the smallest).
+//!   estimates ŷ''_m of the ladder's rungs are compared with their noise 1σ
+//!   s_m = σ ‖c_2,m‖. The chosen rung is the last m whose intervals
+//!   [ŷ''_i − Γ s_i, ŷ''_i + Γ s_i], i ≤ m, still share a point: a smoother rung is
+//!   taken only while its bias stays within the noise of the noisier ones. With no
+//!   noise the first rung wins (its bias is the smallest).
 //! - **Bias bound** (the remainder of the fit, see [`super::savgol::error_bound_factor`]):
-//!   |ŷ^(d) − y^(d)| ≤ max|y''''| Σ_j |c_d[j]| |τ_j|⁴ / 4!. The fourth derivative is
-//!   estimated from two ladder windows at the same row: to leading order ŷ''_m − y'' =
-//!   β_m y'''' with β_m = Σ_j c_2,m[j] τ_j⁴ / 4!, so y'''' ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b).
-//!   Only its part above one σ of its own noise counts ("significant"); the largest
-//!   of the estimates at the window's centre and ends, times a safety factor, bounds
-//!   the maximum over the window.
+//!   |ŷ^(d) − y^(d)| ≤ max|y^(p+1)| Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!. The derivative
+//!   y^(p+1) is estimated from two rungs of the same order at the same row: to leading
+//!   order ŷ''_m − y'' = β_m y^(p+1) with β_m = Σ_j c_2,m[j] τ_j^(p+1) / (p+1)!, so
+//!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). Only its part above one σ of its own noise
+//!   counts ("significant"); the largest of the estimates at the window's centre and
+//!   ends, times a safety factor, bounds the maximum over the window.
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
 //!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
 //!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
 //!   adds y⁽⁶⁾ dt⁶, negligible at 50–200 Hz (1e-9 m for a 2 cm, 1 Hz ripple at 100 Hz).
 
+use nalgebra::SMatrix;
+
 use super::savgol::{fit_coefficients, UniformTable};
 
-/// Candidate windows (samples), all of order 3, narrowest first.
-pub const LADDER: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
+/// The candidates (window in samples, polynomial order), in the order the ICI rule
+/// walks them: falling noise gain of the acceleration (unit spacing: 0.93 at 7/5 down
+/// to 0.0051 at 51/5, then 0.0037 at 35/3 and 0.0014 at 51/3).
+pub const LADDER: [(usize, usize); 12] = [
+    (7, 5),
+    (9, 5),
+    (11, 5),
+    (13, 5),
+    (17, 5),
+    (21, 5),
+    (25, 5),
+    (31, 5),
+    (41, 5),
+    (51, 5),
+    (35, 3),
+    (51, 3),
+];
 /// Widest candidate window.
 pub const MAX_WINDOW: usize = 51;
-/// Polynomial order of every ladder window.
+/// Order of the fallback fit of a segment shorter than every candidate.
 pub const LADDER_ORDER: usize = 3;
+/// Order-3 windows whose pairs estimate y'''' for a fixed order-3 window's bias bound
+/// (the two widest inside it).
+const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
-/// Factor on the estimated |y''''| for its maximum over the window.
+/// Factor on the estimated |y^(p+1)| for its maximum over the window.
 pub const BIAS_SAFETY: f64 = 1.5;
 
 /// One window length's unit-spaced coefficients and the figures the selection needs,
@@ -40,10 +66,13 @@ pub struct Rung {
     pub table: UniformTable,
     /// Per position: ‖c_2‖ (noise gain of the acceleration), unit spacing.
     norm2: Vec<f64>,
-    /// Per position: β = Σ_j c_2[j] τ_j⁴ / 4! (signed leading bias of the acceleration).
+    /// Per position: β = Σ_j c_2[j] τ_j^(p+1) / (p+1)! (signed leading bias of the acceleration).
     beta: Vec<f64>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!.
     bound: Vec<[f64; 3]>,
+    /// The centred fit from window moments S_m = Σ_j j^m (y_j − y_centre), m = 0…5:
+    /// (value − y_centre, first, second derivative) = Σ_m w[d][m] S_m at unit spacing.
+    moments: [[f64; 6]; 3],
 }
 
 impl Rung {
@@ -56,11 +85,12 @@ impl Rung {
             let (c0, c1, c2) = table.rows(i);
             let tau = |j: usize| j as f64 - i as f64;
             norm2.push(c2.iter().map(|c| c * c).sum::<f64>().sqrt());
-            beta.push((0..n).map(|j| c2[j] * tau(j).powi(4)).sum::<f64>() / 24.0);
+            beta.push((0..n).map(|j| c2[j] * tau(j).powi(k)).sum::<f64>() / fact);
             let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
             bound.push([b(c0), b(c1), b(c2)]);
         }
         Some(Rung {
+            moments: central_moment_weights(n, order)?,
             table,
             norm2,
             beta,
@@ -75,16 +105,43 @@ impl Rung {
     pub fn is_empty(&self) -> bool {
         self.table.is_empty()
     }
+
+    pub fn order(&self) -> usize {
+        self.table.order()
+    }
 }
 
-/// N, Σ j² and Σ j⁴ over j = −h…h.
-#[inline]
-fn power_sums(h: usize) -> (f64, f64, f64) {
-    let hf = h as f64;
-    let n = 2.0 * hf + 1.0;
-    let p2 = hf * (hf + 1.0) * n / 3.0;
-    let p4 = hf * (hf + 1.0) * n * (3.0 * hf * hf + 3.0 * hf - 1.0) / 15.0;
-    (n, p2, p4)
+/// The centred least-squares fit of order p over j = −h…h in terms of the moments
+/// S_m = Σ_j j^m (y_j − y_0): with the Gram matrix G_ab = Σ_j j^(a+b), the fitted
+/// coefficients are a = G⁻¹ S (the constant's part, y_0 Σ_j j^m, fits to a = e_0 and is
+/// added back as y_0). Solved in u = j/h for conditioning: a_d = Σ_m (G_u⁻¹)_dm S_m / h^(d+m).
+/// Rows: value offset a_0, first derivative a_1, second derivative 2 a_2.
+fn central_moment_weights(n: usize, order: usize) -> Option<[[f64; 6]; 3]> {
+    if n % 2 == 0 || n < order + 1 {
+        return Some([[0.0; 6]; 3]);
+    }
+    let h = (n / 2) as f64;
+    let mut g = SMatrix::<f64, 6, 6>::zeros();
+    for j in -(n as i64 / 2)..=(n as i64 / 2) {
+        let u = j as f64 / h;
+        for a in 0..=order {
+            for b in 0..=order {
+                g[(a, b)] += u.powi((a + b) as i32);
+            }
+        }
+    }
+    for k in order + 1..6 {
+        g[(k, k)] = 1.0;
+    }
+    let inv = g.try_inverse()?;
+    let mut w = [[0.0; 6]; 3];
+    for (d, row) in w.iter_mut().enumerate() {
+        let f = if d == 2 { 2.0 } else { 1.0 };
+        for (m, x) in row.iter_mut().enumerate().take(order + 1) {
+            *x = f * inv[(d, m)] / h.powi((d + m) as i32);
+        }
+    }
+    Some(w)
 }
 
 /// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
@@ -101,6 +158,8 @@ pub struct ChannelFit {
     /// First row of the window (segment-relative) and its length; 0 when no fit.
     pub start: usize,
     pub len: usize,
+    /// The ladder rung used (None: a fixed window, or a segment shorter than every rung).
+    pub rung: Option<usize>,
     /// Bias bound of (ŷ, ŷ', ŷ'').
     pub bias: [f64; 3],
     /// Whether the fit was solved in the actual (uneven) times.
@@ -110,8 +169,8 @@ pub struct ChannelFit {
 /// Scratch and tables of the differentiator, built once; `fit` allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Differentiator {
-    /// The ladder (always built: it also serves the fourth-derivative pilot).
-    ladder: Vec<Rung>,
+    /// The ladder's rungs ([`LADDER`]), then the order-3 pilot rungs ([`PILOT_WINDOWS`]).
+    rungs: Vec<Rung>,
     /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
     fixed: Option<Rung>,
     tau: Vec<f64>,
@@ -130,30 +189,33 @@ struct Cand {
 impl Differentiator {
     /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
     pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
-        let ladder = LADDER
+        let rungs = LADDER
             .iter()
-            .map(|&n| Rung::new(n, LADDER_ORDER))
+            .copied()
+            .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
+            .map(|(n, p)| Rung::new(n, p))
             .collect::<Option<Vec<_>>>()?;
         let fixed = match fixed {
             Some((n, p)) => Some(Rung::new(n, p)?),
             None => None,
         };
         let nmax = fixed.as_ref().map_or(0, |r| r.len()).max(MAX_WINDOW);
+        let count = rungs.len();
         Some(Differentiator {
-            ladder,
+            rungs,
             fixed,
             tau: vec![0.0; nmax],
-            scratch: vec![0.0; 3 * nmax * (LADDER.len() + 1)],
+            scratch: vec![0.0; 3 * nmax * (count + 1)],
         })
     }
 
     /// The ladder's choice and the derivatives of row `k` from the window moments,
     /// without coefficients: for the data-chosen window at an interior row of a
     /// uniformly sampled segment (every rung centred), when no σ is wanted. The same
-    /// fits as [`Self::fit`] (checked in the tests): for a centred window j = −h…h the
-    /// cubic's even and odd parts decouple, so with S_p = Σ j^p (y_j − y_0) and the
-    /// power sums P_p = Σ j^p, a0 = (P4 S0 − P2 S2)/(N P4 − P2²), a2 = (N S2 − P2 S0)/(N P4 − P2²)
-    /// and a1 = (P6 S1 − P4 S3)/(P2 P6 − P4²); one pass of ≤ 51 samples serves every rung.
+    /// fits as [`Self::fit`] (checked in the tests): one pass over ≤ 51 samples
+    /// accumulates S_m = Σ j^m (y_j − y_0), m = 0…5, for every rung, and each rung's
+    /// fit is a fixed combination of them ([`central_moment_weights`]). A centred
+    /// window's acceleration uses only the even moments, its rate only the odd ones.
     /// None when the row is not interior (then use `fit`).
     pub fn fit_central(
         &self,
@@ -167,45 +229,52 @@ impl Differentiator {
             return None;
         }
         let y0 = y(k);
-        let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        // The moments over j = −h…h for every h reached so far (the ladder's windows
+        // do not grow monotonically: 51/5 comes before 35/3).
+        let mut snap = [[0.0f64; 6]; MAX_WINDOW / 2 + 1];
+        let mut s = [0.0f64; 6];
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        let mut best: Option<(usize, [f64; 4])> = None;
+        let mut best: Option<(usize, [f64; 6])> = None;
         let mut h = 0usize;
         let s2dt = 1.0 / (dt * dt);
-        for (m, r) in self.ladder.iter().enumerate() {
+        for (m, r) in self.rungs[..LADDER.len()].iter().enumerate() {
             let hm = r.len() / 2;
             while h < hm {
                 h += 1;
                 let (a, b) = (y(k + h) - y0, y(k - h) - y0);
                 let j = h as f64;
                 let (e, o) = (a + b, a - b);
-                s0 += e;
-                s1 += j * o;
-                s2 += j * j * e;
-                s3 += j * j * j * o;
+                let j2 = j * j;
+                s[0] += e;
+                s[1] += j * o;
+                s[2] += j2 * e;
+                s[3] += j2 * j * o;
+                s[4] += j2 * j2 * e;
+                s[5] += j2 * j2 * j * o;
+                snap[h] = s;
             }
-            let (n, p2, p4) = power_sums(hm);
-            let acc = 2.0 * (n * s2 - p2 * s0) / (n * p4 - p2 * p2) * s2dt;
+            let s = snap[hm];
+            let w = &r.moments[2];
+            let acc = (w[0] * s[0] + w[2] * s[2] + w[4] * s[4]) * s2dt;
             let sd = sigma * r.norm2[hm] * s2dt;
             lo = lo.max(acc - ICI_GAMMA * sd);
             hi = hi.min(acc + ICI_GAMMA * sd);
             if lo > hi {
                 break;
             }
-            best = Some((m, [s0, s1, s2, s3]));
+            best = Some((m, s));
         }
-        let (m, [s0, s1, s2, s3]) = best?;
-        let hm = LADDER[m] / 2;
-        let (n, p2, p4) = power_sums(hm);
-        let p6: f64 = (1..=hm).map(|j| 2.0 * (j as f64).powi(6)).sum();
-        let de = n * p4 - p2 * p2;
-        let v = y0 + (p4 * s0 - p2 * s2) / de;
-        let d1 = (p6 * s1 - p4 * s3) / (p2 * p6 - p4 * p4) / dt;
-        let d2 = 2.0 * (n * s2 - p2 * s0) / de * s2dt;
+        let (m, s) = best?;
+        let (n, _) = LADDER[m];
+        let w = &self.rungs[m].moments;
+        let v = y0 + w[0][0] * s[0] + w[0][2] * s[2] + w[0][4] * s[4];
+        let d1 = (w[1][1] * s[1] + w[1][3] * s[3] + w[1][5] * s[5]) / dt;
+        let d2 = (w[2][0] * s[0] + w[2][2] * s[2] + w[2][4] * s[4]) * s2dt;
         Some((
             ChannelFit {
-                start: k - hm,
-                len: LADDER[m],
+                start: k - n / 2,
+                len: n,
+                rung: Some(m),
                 bias: [0.0; 3],
                 uneven: false,
             },
@@ -222,9 +291,22 @@ impl Differentiator {
         self.fixed.is_some()
     }
 
-    /// Order of the fixed window (the ladder's is 3).
+    /// Order of the fixed window (the ladder's fallback for short segments is 3).
     pub fn order(&self) -> usize {
         self.fixed.as_ref().map_or(LADDER_ORDER, |r| r.table.order())
+    }
+
+    /// The pilot pair for rung `a` (an index into `rungs`): another rung of the same
+    /// order that fits in `len` rows, the next smoother one if there is one.
+    fn partner(&self, a: usize, within: &[usize], len: usize) -> Option<usize> {
+        let p = self.rungs[a].order();
+        let same = |&&i: &&usize| i != a && self.rungs[i].order() == p && self.rungs[i].len() <= len;
+        let pos = within.iter().position(|&i| i == a)?;
+        within[pos + 1..]
+            .iter()
+            .find(same)
+            .or_else(|| within[..pos].iter().rev().find(same))
+            .copied()
     }
 
     /// Differentiates row `k` of a segment of `seg` rows with times `t(j)` and values
@@ -246,36 +328,33 @@ impl Differentiator {
     ) -> Option<ChannelFit> {
         let nmax = self.max_window();
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
-        // Candidates that fit in the segment.
-        let rungs = LADDER.iter().take_while(|&&n| n <= seg).count();
         let mut chosen: Option<usize> = None;
         if fixed_n.is_none() {
             let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-            let mut open = true;
-            for m in 0..rungs {
-                let c = self.candidate(&t, &y, k, seg, dt, m, sigma)?;
-                if open {
-                    lo = lo.max(c.a - ICI_GAMMA * c.s);
-                    hi = hi.min(c.a + ICI_GAMMA * c.s);
-                    if lo > hi {
-                        open = false;
-                    } else {
-                        chosen = Some(m);
-                    }
+            for (m, &(n, _)) in LADDER.iter().enumerate() {
+                if n > seg {
+                    continue;
                 }
-                if !open {
+                let c = self.candidate(&t, &y, k, seg, dt, m, sigma)?;
+                lo = lo.max(c.a - ICI_GAMMA * c.s);
+                hi = hi.min(c.a + ICI_GAMMA * c.s);
+                if lo > hi {
                     break;
                 }
+                chosen = Some(m);
             }
         }
         // The window used.
         let (n, rung): (usize, Option<&Rung>) = match (fixed_n, chosen) {
             (Some(n), _) => (n.min(seg), self.fixed.as_ref().filter(|_| n <= seg)),
-            (None, Some(m)) => (LADDER[m], Some(&self.ladder[m])),
-            // A segment shorter than the narrowest rung: fit all of it.
+            (None, Some(m)) => (LADDER[m].0, Some(&self.rungs[m])),
+            // A segment shorter than every rung: fit all of it.
             (None, None) => (seg, None),
         };
-        let order = self.order();
+        let order = match (fixed_n, chosen) {
+            (None, Some(m)) => LADDER[m].1,
+            _ => self.order(),
+        };
         if n < order + 1 {
             return None;
         }
@@ -312,23 +391,24 @@ impl Differentiator {
             }
         };
         let mut bias = [0.0; 3];
-        if want_bias && order == LADDER_ORDER && rungs >= 2 {
-            // Pilot pair: the chosen rung and the next wider one, over the segment; for a
-            // fixed window the two widest rungs inside it, over the window alone (so the
-            // real-time estimator, which holds only the window, gets the same numbers).
-            let (base, len, at) = match fixed_n {
-                Some(_) => (start, n, i),
-                None => (0, seg, k),
+        if want_bias {
+            // Pilot pair: the chosen rung and another of its order, over the segment;
+            // for a fixed order-3 window the two widest order-3 pilot rungs inside it,
+            // over the window alone (so the real-time estimator, which holds only the
+            // window, gets the same numbers).
+            let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
+            let ladder: [usize; LADDER.len()] = std::array::from_fn(|i| i);
+            let pair = match (fixed_n, chosen) {
+                (Some(_), _) if order == 3 => {
+                    let fits = PILOT_WINDOWS.iter().take_while(|&&w| w <= n).count();
+                    (fits >= 2).then(|| (pilots[fits - 1], pilots[fits - 2], start, n, i))
+                }
+                (None, Some(m)) => self.partner(m, &ladder, seg).map(|b| (m, b, 0, seg, k)),
+                _ => None,
             };
-            let fits = LADDER.iter().take_while(|&&w| w <= len).count();
-            if fits >= 2 {
-                let a = match fixed_n {
-                    Some(_) => fits - 1,
-                    None => chosen.unwrap_or(0),
-                };
-                let (a, b) = if a + 1 < fits { (a, a + 1) } else { (a - 1, a) };
+            if let Some((a, b, base, len, at)) = pair {
                 let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
-                // The largest estimate over the window's extent (y'''' may jump inside it).
+                // The largest estimate over the window's extent (y^(p+1) may jump inside it).
                 let h = n / 2;
                 let mut m4 = 0.0f64;
                 for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
@@ -340,13 +420,14 @@ impl Differentiator {
         Some(ChannelFit {
             start,
             len: n,
+            rung: if fixed_n.is_none() { chosen } else { None },
             bias,
             uneven,
         })
     }
 
-    /// The fourth derivative's significant part at row `j` from rungs `a` and `b`:
-    /// |ŷ''_a − ŷ''_b| / |β_a − β_b| less one σ of that estimate (not below 0).
+    /// The derivative y^(p+1)'s significant part at row `j` from rungs `a` and `b` (of
+    /// one order p): |ŷ''_a − ŷ''_b| / |β_a − β_b| less one σ of that estimate (not below 0).
     #[allow(clippy::too_many_arguments)]
     fn pilot(
         &mut self,
@@ -370,7 +451,8 @@ impl Differentiator {
         Some((m4 - sd).max(0.0))
     }
 
-    /// Acceleration estimate of ladder rung `m` at row `k`, with its noise σ and β.
+    /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
+    /// noise σ and β.
     #[allow(clippy::too_many_arguments)]
     fn candidate(
         &mut self,
@@ -382,8 +464,9 @@ impl Differentiator {
         m: usize,
         sigma: f64,
     ) -> Option<Cand> {
-        let r = &self.ladder[m];
+        let r = &self.rungs[m];
         let n = r.len();
+        let order = r.order();
         let (start, i) = place(k, n, seg);
         match dt {
             Some(dt) => {
@@ -393,7 +476,7 @@ impl Differentiator {
                 Some(Cand {
                     a,
                     s: sigma * r.norm2[i] * s2,
-                    beta: r.beta[i] * dt * dt,
+                    beta: r.beta[i] * dt.powi(order as i32 - 1),
                 })
             }
             None => {
@@ -406,12 +489,14 @@ impl Differentiator {
                 let block = &mut self.scratch[base..base + 3 * n];
                 let (c0, rest) = block.split_at_mut(n);
                 let (c1, c2) = rest.split_at_mut(n);
-                if !fit_coefficients(&self.tau[..n], LADDER_ORDER, c0, c1, c2) {
+                if !fit_coefficients(&self.tau[..n], order, c0, c1, c2) {
                     return None;
                 }
                 let a: f64 = (0..n).map(|j| c2[j] * y(start + j)).sum();
                 let norm = c2.iter().map(|c| c * c).sum::<f64>().sqrt();
-                let beta = (0..n).map(|j| c2[j] * self.tau[j].powi(4)).sum::<f64>() / 24.0;
+                let k1 = order as i32 + 1;
+                let fact: f64 = (1..=k1).map(f64::from).product();
+                let beta = (0..n).map(|j| c2[j] * self.tau[j].powi(k1)).sum::<f64>() / fact;
                 Some(Cand {
                     a,
                     s: sigma * norm,
@@ -421,6 +506,7 @@ impl Differentiator {
         }
     }
 }
+
 
 /// White-noise 1σ of a sampled channel from its sixth divided differences: for every
 /// seven consecutive samples, D = Σ_j w_j y_j with w_j = 1/Π_{i≠j}(t_j − t_i) (any
@@ -487,7 +573,7 @@ mod tests {
     }
 
     #[test]
-    fn without_noise_the_narrowest_window_wins_and_its_bias_bound_holds() {
+    fn without_noise_the_first_rung_wins_and_its_bias_bound_holds() {
         let mut d = Differentiator::new(None).unwrap();
         let dt = 0.01;
         let w = 2.0 * std::f64::consts::PI;
@@ -496,8 +582,8 @@ mod tests {
         let mut out = vec![0.0; 3 * MAX_WINDOW];
         for k in [2usize, 40, 97] {
             let f = d.fit(t, y, k, 100, Some(dt), 0.0, true, &mut out).unwrap();
-            assert_eq!(f.len, 5);
-            let acc: f64 = (0..5).map(|j| out[2 * MAX_WINDOW + j] * y(f.start + j)).sum();
+            assert_eq!((f.len, f.rung), (LADDER[0].0, Some(0)));
+            let acc: f64 = (0..f.len).map(|j| out[2 * MAX_WINDOW + j] * y(f.start + j)).sum();
             let truth = -0.02 * w * w * (w * k as f64 * dt).sin();
             assert!(
                 (acc - truth).abs() <= f.bias[2],
@@ -526,7 +612,7 @@ mod tests {
                 let f = d
                     .fit(|j| j as f64 * dt, y, k, 200, Some(dt), sigma, false, &mut out)
                     .unwrap();
-                assert_eq!((fast.start, fast.len), (f.start, f.len), "σ {sigma}, k {k}");
+                assert_eq!((fast.start, fast.len, fast.rung), (f.start, f.len, f.rung), "σ {sigma}, k {k}");
                 for dd in 0..3 {
                     let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
                     let x: f64 = c.iter().enumerate().map(|(j, c)| c * y(f.start + j)).sum();

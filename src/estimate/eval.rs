@@ -20,8 +20,9 @@ pub enum Status {
     NoAssembly(&'static str),
     /// The estimate is singular (or not finite) here.
     Singular,
-    /// Values are written, but the row is past the conditioning threshold (near the
-    /// estimator's singular load direction, or its 1σ above the user's limit).
+    /// Values are written, but the row is past the conditioning threshold: near the
+    /// estimator's singular load direction, or its 1σ above the limits (a share of the
+    /// run's load scale by default, or the user's limit on F_buck).
     IllConditioned,
     /// The row's input is unusable: the column name, or `too_few_rows` (no
     /// polynomial fit possible), `time_not_increasing`, `non_finite`.
@@ -135,17 +136,64 @@ pub struct Conditioning {
     pub max_cond: f64,
     /// Largest 1σ of |F_buck| (N) still `ok`, when σ is computed.
     pub max_sd_buck: Option<f64>,
+    /// Largest 1σ of F_vehicle and of |F_buck| still `ok`, as a share of the run's load
+    /// scale ([`LoadScale`]), when σ is computed.
+    pub max_sd_share: Option<f64>,
+    /// The run's load scale so far (F_vehicle, F_buck), N: set by the caller from its
+    /// [`LoadScale`] before each row.
+    pub scale: [f64; 2],
 }
 
 /// Default largest κ: within asin(1/4) ≈ 14.5° of the singular load direction a row
 /// is ill-conditioned.
 pub const DEFAULT_MAX_COND: f64 = 4.0;
 
+/// Default largest 1σ as a share of the load scale: 1.5 %, so that an `ok` row's error
+/// reaches 5 % of the run's peak load only beyond 3.3σ.
+pub const DEFAULT_MAX_SD_SHARE: f64 = 0.015;
+
+/// Lower confidence bounds are taken this many σ below the estimate.
+const SCALE_SIGMAS: f64 = 3.0;
+
 impl Default for Conditioning {
     fn default() -> Self {
         Conditioning {
             max_cond: DEFAULT_MAX_COND,
             max_sd_buck: None,
+            max_sd_share: Some(DEFAULT_MAX_SD_SHARE),
+            scale: [0.0; 2],
+        }
+    }
+}
+
+/// The run's load scale, known without the truth: per load (F_vehicle, |F_buck|), the
+/// largest lower confidence bound |F̂| − 3σ over the rows so far (at least 0). The
+/// true peak is at least that (but for a > 3σ error), so a σ below a share of it is
+/// below that share of the true peak. It only grows, row by row, in time order.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoadScale {
+    pub peak: [f64; 2],
+}
+
+/// Lower confidence bounds (F_vehicle, |F_buck|) of one row's loads.
+fn lower_bounds(e: &Estimate, sd: &[f64; 4]) -> [f64; 2] {
+    let b = e.f_buck_x0.hypot(e.f_buck_y0);
+    [
+        (e.f_vehicle.abs() - SCALE_SIGMAS * sd[0]).max(0.0),
+        (b - SCALE_SIGMAS * sd[1].hypot(sd[2])).max(0.0),
+    ]
+}
+
+impl LoadScale {
+    /// Takes in a row's loads and σ (rows without σ leave the scale as it is).
+    pub fn update(&mut self, e: &Evaluation) {
+        if let (Some(est), Some(sd)) = (&e.estimate, &e.sd) {
+            let l = lower_bounds(est, sd);
+            for i in 0..2 {
+                if l[i].is_finite() {
+                    self.peak[i] = self.peak[i].max(l[i]);
+                }
+            }
         }
     }
 }
@@ -242,9 +290,23 @@ pub fn propagate(j: &SMatrix<f64, 4, 12>, cov: &InputCovariance) -> [[f64; 4]; 4
     out
 }
 
-fn status_of(k: f64, sd_buck: Option<f64>, c: &Conditioning) -> Status {
-    let sd_past = matches!((sd_buck, c.max_sd_buck), (Some(s), Some(m)) if !(s <= m));
-    if !(k <= c.max_cond) || sd_past {
+/// `ok`, or `ill_conditioned` for κ above its limit, or a 1σ above the absolute limit on
+/// F_buck or above the share limit of the load scale (which includes this row's own
+/// lower bound).
+fn status_of(k: f64, loads: Option<(&Estimate, &[f64; 4])>, c: &Conditioning) -> Status {
+    let mut past = !(k <= c.max_cond);
+    if let Some((e, sd)) = loads {
+        let sd_buck = sd[1].hypot(sd[2]);
+        if let Some(m) = c.max_sd_buck {
+            past |= !(sd_buck <= m);
+        }
+        if let Some(share) = c.max_sd_share {
+            let own = lower_bounds(e, sd);
+            let scale = [c.scale[0].max(own[0]), c.scale[1].max(own[1])];
+            past |= !(sd[0] <= share * scale[0]) || !(sd_buck <= share * scale[1]);
+        }
+    }
+    if past {
         Status::IllConditioned
     } else {
         Status::Ok
@@ -303,7 +365,7 @@ pub fn evaluate(
                 }
                 let k = conditioning(variant, m, &fv, phi_r, phi0, &ej.estimate);
                 Evaluation {
-                    status: status_of(k, Some(sd[1].hypot(sd[2])), cond),
+                    status: status_of(k, Some((&ej.estimate, &sd)), cond),
                     estimate: Some(ej.estimate),
                     jacobian: Some(ej.jacobian),
                     sd: Some(sd),

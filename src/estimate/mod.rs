@@ -161,6 +161,14 @@ fn parse_sigma(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A share (0.015, 1.5%), or `none` (no limit: infinity).
+fn parse_sd_share(s: &str) -> Result<f64, String> {
+    if s.trim().eq_ignore_ascii_case("none") {
+        return Ok(f64::INFINITY);
+    }
+    outcome::parse_share(s)
+}
+
 /// The log-reading flags shared by `estimate` and `weigh`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LogArgs {
@@ -213,6 +221,13 @@ pub struct LogArgs {
     /// are `ill_conditioned` (values still written).
     #[arg(long = "max-sd-buck", value_name = "N", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub max_sd_buck: Option<f64>,
+
+    /// Largest 1σ of F_vehicle and of F_buck of an `ok` row, when σ is computed, as a
+    /// share of the run's load scale (per load, the largest |F| − 3σ so far), e.g. 1.5%;
+    /// rows above it are `ill_conditioned` (values still written). Default for
+    /// `estimate`: 1.5 %; `weigh` (which averages rows): none. `none` switches it off.
+    #[arg(long = "max-sd-share", value_name = "SHARE", value_parser = parse_sd_share, allow_hyphen_values = true)]
+    pub max_sd_share: Option<f64>,
 
     /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
     #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]
@@ -591,6 +606,11 @@ pub(crate) fn process(
         conditioning: eval::Conditioning {
             max_cond: args.max_cond,
             max_sd_buck: args.max_sd_buck,
+            max_sd_share: args
+                .max_sd_share
+                .or((!weigh_mode).then_some(eval::DEFAULT_MAX_SD_SHARE))
+                .filter(|s| s.is_finite()),
+            scale: [0.0; 2],
         },
         given: [
             layout.given[0].is_some(),
@@ -1020,9 +1040,9 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
         Bandwidth::Auto => {
             writeln!(
                 f,
-                "  derivatives of {}: Savitzky–Golay order 3, window chosen per channel and row (windows {:?})",
+                "  derivatives of {}: Savitzky–Golay, window and order chosen per channel and row (window/order {})",
                 read.filtered.join(", "),
-                bandwidth::LADDER
+                bandwidth::LADDER.map(|(n, p)| format!("{n}/{p}")).join(", ")
             )?;
             for (c, name) in ["s_v", "l_lift", "l_tilt"].iter().enumerate() {
                 let n: u64 = st.window_counts[c].iter().sum();
@@ -1031,7 +1051,7 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
                         .iter()
                         .zip(bandwidth::LADDER)
                         .filter(|(k, _)| **k > 0)
-                        .map(|(k, w)| format!("{w}: {:.1} %", 100.0 * *k as f64 / n as f64))
+                        .map(|(k, (w, p))| format!("{w}/{p}: {:.1} %", 100.0 * *k as f64 / n as f64))
                         .collect();
                     writeln!(f, "    {name}: {}", share.join(", "))?;
                 }

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use crate::runtime::{DriveMotion, Variant};
 
 use super::bandwidth::{noise_from_residual, place, ChannelFit, Differentiator, LADDER};
-use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, Status, Strokes};
+use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, LoadScale, Status, Strokes};
 use super::input::Row;
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
@@ -121,7 +121,7 @@ pub struct FilterStats {
     pub uneven_windows: u64,
     /// Segments (1 + the gaps that split the log).
     pub segments: u64,
-    /// Per filtered channel: rows per ladder window (auto bandwidth).
+    /// Per filtered channel: rows per ladder rung (auto bandwidth), in [`LADDER`] order.
     pub window_counts: [[u64; LADDER.len()]; 3],
     /// The noise 1σ used per (s_v, l_lift, l_tilt, f_lift, f_tilt), and whether each was estimated.
     pub noise: Option<[f64; 5]>,
@@ -146,6 +146,8 @@ pub struct Engine<'v> {
     s_int: f64,
     /// Noise 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt) once known.
     sigma: Option<[f64; 5]>,
+    /// The run's load scale for the σ share limit.
+    scale: LoadScale,
     pub stats: FilterStats,
 }
 
@@ -179,6 +181,7 @@ impl<'v> Engine<'v> {
             last_v: None,
             s_int: 0.0,
             sigma: None,
+            scale: LoadScale::default(),
             stats: FilterStats {
                 segments: 1,
                 ..FilterStats::default()
@@ -371,7 +374,7 @@ impl<'v> Engine<'v> {
                 if let Some((fit, v)) = self.diff.fit_central(|j| rows[j].y[c], kr, seg, dt, sigma[c]) {
                     fits[c] = fit;
                     moments_only[c] = true;
-                    if let Some(m) = LADDER.iter().position(|&n| n == fit.len) {
+                    if let Some(m) = fit.rung {
                         self.stats.window_counts[c][m] += 1;
                     }
                     if c == 0 && cfg.travel_velocity {
@@ -395,10 +398,8 @@ impl<'v> Engine<'v> {
                 break;
             };
             fits[c] = fit;
-            if cfg.bandwidth == Bandwidth::Auto {
-                if let Some(m) = LADDER.iter().position(|&n| n == fit.len) {
-                    self.stats.window_counts[c][m] += 1;
-                }
+            if let Some(m) = fit.rung {
+                self.stats.window_counts[c][m] += 1;
             }
             let (c0, rest) = out.split_at(nmax);
             let (c1, c2) = rest.split_at(nmax);
@@ -435,6 +436,10 @@ impl<'v> Engine<'v> {
         cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
         let noise = cfg.noise.unwrap_or_default();
         cov.phi0 = noise.phi0 * noise.phi0;
+        let conditioning = Conditioning {
+            scale: self.scale.peak,
+            ..cfg.conditioning
+        };
         let eval = if fit_ok {
             evaluate(
                 self.variant,
@@ -444,11 +449,12 @@ impl<'v> Engine<'v> {
                 row.phi_r,
                 row.phi0,
                 cfg.noise.as_ref().map(|_| &cov),
-                &cfg.conditioning,
+                &conditioning,
             )
         } else {
             Evaluation::failed(Status::BadInput("too_few_rows"))
         };
+        self.scale.update(&eval);
         let seg_base = first;
         let coeffs: [[&[f64]; 3]; 3] = std::array::from_fn(|c| {
             let out = &self.coeffs[3 * nmax * c..][..3 * nmax];

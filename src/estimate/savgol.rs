@@ -1,7 +1,7 @@
 //! Savitzky–Golay differentiation: a local least-squares polynomial fit.
 //!
 //! For samples y_j at times t_j (j = 0..n) and an evaluation time t*, fit
-//! p(τ) = a0 + a1 τ + a2 τ² [+ a3 τ³] to (τ_j = t_j − t*, y_j) by least squares and
+//! p(τ) = a0 + a1 τ + … + a_p τ^p (p = 2 … 5) to (τ_j = t_j − t*, y_j) by least squares and
 //! read the value, first and second derivative at τ = 0: (a0, a1, 2 a2). Each is a
 //! linear combination of the samples, y^(d)(t*) ≈ Σ_j c_d[j] y_j, and the
 //! coefficient rows c_0, c_1, c_2 are what this module computes.
@@ -22,16 +22,17 @@
 //! ([`covariance`]): the three estimates are correlated with each other, and the
 //! estimates at neighbouring times are correlated through overlapping windows.
 
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{SMatrix, SVector};
 
-/// Highest polynomial order supported.
-pub const MAX_ORDER: usize = 3;
+/// Highest polynomial order supported (the CLI's fixed window takes 2 or 3; the
+/// data-chosen ladder also uses order 5).
+pub const MAX_ORDER: usize = 5;
 
 /// Least-squares coefficients at τ = 0 for samples at `tau` (t_j − t*, any
 /// spacing, any order of magnitude): writes c_0 (value), c_1 (first derivative,
 /// per unit of τ) and c_2 (second derivative) into the three slices (each
 /// `tau.len()` long). Returns false, leaving them unspecified, when the fit is
-/// not determined (fewer than `order + 1` distinct times) or `order` is not 2 or 3.
+/// not determined (fewer than `order + 1` distinct times) or `order` is not 2 … 5.
 pub fn fit_coefficients(tau: &[f64], order: usize, c0: &mut [f64], c1: &mut [f64], c2: &mut [f64]) -> bool {
     let n = tau.len();
     if !(2..=MAX_ORDER).contains(&order) || n < order + 1 || c0.len() != n || c1.len() != n || c2.len() != n {
@@ -44,19 +45,21 @@ pub fn fit_coefficients(tau: &[f64], order: usize, c0: &mut [f64], c1: &mut [f64
     }
     let basis = |t: f64| {
         let u = t / scale;
-        let mut v = Vector4::new(1.0, u, u * u, u * u * u);
-        for k in order + 1..4 {
-            v[k] = 0.0;
+        let mut v = SVector::<f64, 6>::zeros();
+        let mut x = 1.0;
+        for k in 0..=order {
+            v[k] = x;
+            x *= u;
         }
         v
     };
-    let mut m = Matrix4::<f64>::zeros();
+    let mut m = SMatrix::<f64, 6, 6>::zeros();
     for &t in tau {
         let v = basis(t);
         m += v * v.transpose();
     }
-    // Unused powers are decoupled (identity rows), so one 4×4 solve serves order 2 and 3.
-    for k in order + 1..4 {
+    // Unused powers are decoupled (identity rows), so one 6×6 solve serves every order.
+    for k in order + 1..6 {
         m[(k, k)] = 1.0;
     }
     let Some(ch) = m.cholesky() else { return false };

@@ -24,7 +24,7 @@
 use crate::runtime::{DriveMotion, Estimate, Variant};
 
 use super::bandwidth::Differentiator;
-use super::eval::{evaluate, Conditioning, InputCovariance, Status, Strokes};
+use super::eval::{evaluate, Conditioning, InputCovariance, LoadScale, Status, Strokes};
 use super::pipeline::{NoiseSd, UNIFORM_TOL};
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
@@ -79,6 +79,8 @@ pub struct StreamingEstimator<'v, const N: usize> {
     strokes: Strokes,
     cfg: StreamingConfig,
     conditioning: Conditioning,
+    /// The run's load scale for the σ share limit (kept across `reset`).
+    scale: LoadScale,
     diff: Differentiator,
     auto: bool,
     ring: [Sample; N],
@@ -134,6 +136,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             strokes,
             cfg,
             conditioning: Conditioning::default(),
+            scale: LoadScale::default(),
             diff,
             auto,
             ring: [Sample::default(); N],
@@ -146,7 +149,8 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         })
     }
 
-    /// Sets the thresholds of the `ill_conditioned` status (default: κ ≤ 4).
+    /// Sets the thresholds of the `ill_conditioned` status (default: κ ≤ 4 and, with
+    /// noise configured, 1σ ≤ 1.5 % of the load scale; see [`Conditioning`]).
     pub fn set_conditioning(&mut self, c: Conditioning) {
         self.conditioning = c;
     }
@@ -278,8 +282,12 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             row.phi_r,
             row.phi0,
             cov.as_ref(),
-            &self.conditioning,
+            &Conditioning {
+                scale: self.scale.peak,
+                ..self.conditioning
+            },
         );
+        self.scale.update(&e);
         Some(Output {
             t: row.t,
             status: e.status,

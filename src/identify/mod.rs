@@ -211,6 +211,7 @@ fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: &str) -> LogA
         // No external load: the bucket-force conditioning does not concern the fit.
         max_cond: f64::INFINITY,
         max_sd_buck: None,
+        max_sd_share: None,
         sigma_length: None,
         sigma_pressure: None,
         sigma_force: None,
