@@ -695,6 +695,10 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         &input,
         &output,
         &[
+            // The load passes through zero at the log's start, where the σ share limit
+            // (against the load scale so far) flags rows; here only κ sets the status.
+            "--max-sd-share",
+            "none",
             "--phi-r",
             "4pi/3",
             "--sigma-length",
@@ -729,6 +733,10 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         },
     )
     .unwrap();
+    est.set_conditioning(linkgen::estimate::Conditioning {
+        max_sd_share: None,
+        ..Default::default()
+    });
     let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
     let before = ALLOCS.with(|c| c.get());
     let outs: Vec<Option<linkgen::estimate::Output>> = {

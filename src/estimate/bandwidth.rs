@@ -2,12 +2,10 @@
 //! Savitzky–Golay window and order picked from a ladder of candidates, its bias bound,
 //! and the sensor-noise estimate from the high-frequency residual when no σ is stated.
 //!
-//! - **The ladder** ([`LADDER`]): windows of order 5 from 7 to 51 samples, then order 3
-//!   at 35 and 51, ordered by falling noise gain ‖c_2‖. For a smooth motion an order-5
-//!   window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of an order-3 window's β₄ y'''' dt²
-//!   (for a 1 Hz, 2 cm ripple at 100 Hz: 1.3e-6 m/s² at 7 samples against 1.2e-3 m/s² at
-//!   5), so at equal noise an order-5 window is the less biased one; order 3 is kept
-//!   for the widest smoothing of a gentle, noisy motion.
+//! - **The ladder** ([`LADDER`]): windows of order 3 from 5 to 51 samples, ordered by
+//!   falling noise gain ‖c_2‖. Each rung carries its own order (up to 5): an order-5
+//!   window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of β₄ y'''' dt², and the bias
+//!   bound, the pilot pairs and the moment fits below are written for either.
 //! - **Selection** (intersection of confidence intervals, ICI): the acceleration
 //!   estimates ŷ''_m of the ladder's rungs are compared with their noise 1σ
 //!   s_m = σ ‖c_2,m‖. The chosen rung is the last m whose intervals
@@ -20,7 +18,9 @@
 //!   order ŷ''_m − y'' = β_m y^(p+1) with β_m = Σ_j c_2,m[j] τ_j^(p+1) / (p+1)!, so
 //!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). Only its part above one σ of its own noise
 //!   counts ("significant"); the largest of the estimates at the window's centre and
-//!   ends, times a safety factor, bounds the maximum over the window.
+//!   ends, times a safety factor, bounds the maximum over the window. An order-5 fit
+//!   also reproduces cubics, so the order-3 remainder bounds it too; the larger of the
+//!   two is kept, since a motion that is only C3 (y'''' jumps) has no y⁽⁶⁾ bound.
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
 //!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
 //!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
@@ -31,22 +31,12 @@ use nalgebra::SMatrix;
 use super::savgol::{fit_coefficients, UniformTable};
 
 /// The candidates (window in samples, polynomial order), in the order the ICI rule
-/// walks them: falling noise gain of the acceleration (unit spacing: 0.93 at 7/5 down
-/// to 0.0051 at 51/5, then 0.0037 at 35/3 and 0.0014 at 51/3).
-pub const LADDER: [(usize, usize); 12] = [
-    (7, 5),
-    (9, 5),
-    (11, 5),
-    (13, 5),
-    (17, 5),
-    (21, 5),
-    (25, 5),
-    (31, 5),
-    (41, 5),
-    (51, 5),
-    (35, 3),
-    (51, 3),
-];
+/// walks them: falling noise gain of the acceleration (unit spacing: 0.53 at 5/3 down
+/// to 0.0014 at 51/3). The machinery takes any order up to 5 per rung; an order-5 first
+/// rung (7/5) cut the noise-free 1 Hz ripple's F_buck error at 100 Hz from 5.6e-4 to
+/// 6.6e-7 of peak (95th percentile), but the 200-cycle weighing test's payload
+/// coverage fell from 190 to 180 of 200 (z spread 1.11 to 1.27), so it is not used.
+pub const LADDER: [(usize, usize); 8] = [(5, 3), (7, 3), (9, 3), (13, 3), (17, 3), (25, 3), (35, 3), (51, 3)];
 /// Widest candidate window.
 pub const MAX_WINDOW: usize = 51;
 /// Order of the fallback fit of a segment shorter than every candidate.
@@ -54,6 +44,9 @@ pub const LADDER_ORDER: usize = 3;
 /// Order-3 windows whose pairs estimate y'''' for a fixed order-3 window's bias bound
 /// (the two widest inside it).
 const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
+/// Rungs used only as the pilot partner of a ladder rung with no other of its order
+/// (for an order-5 rung 7/5 it would be 9/5; the order-3 ladder needs none).
+const PILOT_EXTRA: [(usize, usize); 0] = [];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
 /// Factor on the estimated |y^(p+1)| for its maximum over the window.
@@ -70,6 +63,9 @@ pub struct Rung {
     beta: Vec<f64>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!.
     bound: Vec<[f64; 3]>,
+    /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|⁴ / 4! (the order-3 remainder,
+    /// also valid for an order-5 fit, which reproduces cubics too).
+    bound4: Vec<[f64; 3]>,
     /// The centred fit from window moments S_m = Σ_j j^m (y_j − y_centre), m = 0…5:
     /// (value − y_centre, first, second derivative) = Σ_m w[d][m] S_m at unit spacing.
     moments: [[f64; 6]; 3],
@@ -80,7 +76,7 @@ impl Rung {
         let table = UniformTable::new(n, order)?;
         let k = order as i32 + 1;
         let fact: f64 = (1..=k).map(f64::from).product();
-        let (mut norm2, mut beta, mut bound) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut norm2, mut beta, mut bound, mut bound4) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for i in 0..n {
             let (c0, c1, c2) = table.rows(i);
             let tau = |j: usize| j as f64 - i as f64;
@@ -88,6 +84,8 @@ impl Rung {
             beta.push((0..n).map(|j| c2[j] * tau(j).powi(k)).sum::<f64>() / fact);
             let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
             bound.push([b(c0), b(c1), b(c2)]);
+            let b4 = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(4)).sum::<f64>() / 24.0;
+            bound4.push([b4(c0), b4(c1), b4(c2)]);
         }
         Some(Rung {
             moments: central_moment_weights(n, order)?,
@@ -95,6 +93,7 @@ impl Rung {
             norm2,
             beta,
             bound,
+            bound4,
         })
     }
 
@@ -169,7 +168,8 @@ pub struct ChannelFit {
 /// Scratch and tables of the differentiator, built once; `fit` allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Differentiator {
-    /// The ladder's rungs ([`LADDER`]), then the order-3 pilot rungs ([`PILOT_WINDOWS`]).
+    /// The ladder's rungs ([`LADDER`]), the order-3 pilot rungs ([`PILOT_WINDOWS`]),
+    /// then the pilot-only rungs ([`PILOT_EXTRA`]).
     rungs: Vec<Rung>,
     /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
     fixed: Option<Rung>,
@@ -193,6 +193,7 @@ impl Differentiator {
             .iter()
             .copied()
             .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
+            .chain(PILOT_EXTRA.iter().copied())
             .map(|(n, p)| Rung::new(n, p))
             .collect::<Option<Vec<_>>>()?;
         let fixed = match fixed {
@@ -230,7 +231,7 @@ impl Differentiator {
         }
         let y0 = y(k);
         // The moments over j = −h…h for every h reached so far (the ladder's windows
-        // do not grow monotonically: 51/5 comes before 35/3).
+        // need not grow monotonically, e.g. an order-5 7/5 before 5/3).
         let mut snap = [[0.0f64; 6]; MAX_WINDOW / 2 + 1];
         let mut s = [0.0f64; 6];
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
@@ -296,17 +297,17 @@ impl Differentiator {
         self.fixed.as_ref().map_or(LADDER_ORDER, |r| r.table.order())
     }
 
-    /// The pilot pair for rung `a` (an index into `rungs`): another rung of the same
-    /// order that fits in `len` rows, the next smoother one if there is one.
-    fn partner(&self, a: usize, within: &[usize], len: usize) -> Option<usize> {
+    /// The pilot partner of ladder rung `a`: another rung of its order that fits in
+    /// `len` rows, the next smoother one in the ladder if there is one, else the
+    /// previous one, else a pilot-only rung ([`PILOT_EXTRA`]).
+    fn partner(&self, a: usize, len: usize) -> Option<usize> {
         let p = self.rungs[a].order();
-        let same = |&&i: &&usize| i != a && self.rungs[i].order() == p && self.rungs[i].len() <= len;
-        let pos = within.iter().position(|&i| i == a)?;
-        within[pos + 1..]
-            .iter()
+        let same = |i: &usize| *i != a && self.rungs[*i].order() == p && self.rungs[*i].len() <= len;
+        let extra = self.rungs.len() - PILOT_EXTRA.len();
+        (a + 1..LADDER.len())
             .find(same)
-            .or_else(|| within[..pos].iter().rev().find(same))
-            .copied()
+            .or_else(|| (0..a).rev().find(same))
+            .or_else(|| (extra..self.rungs.len()).find(same))
     }
 
     /// Differentiates row `k` of a segment of `seg` rows with times `t(j)` and values
@@ -361,7 +362,7 @@ impl Differentiator {
         let (start, i) = place(k, n, seg);
         let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
         let (c1, c2) = rest.split_at_mut(nmax);
-        let (bound, uneven) = match (dt, rung) {
+        let (bound, bound4, uneven) = match (dt, rung) {
             (Some(dt), Some(r)) => {
                 let (u0, u1, u2) = r.table.rows(i);
                 let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
@@ -372,8 +373,10 @@ impl Differentiator {
                 }
                 let b = r.bound[i];
                 let p1 = (order + 1) as i32;
+                let b4 = r.bound4[i];
                 (
                     [b[0] * dt.powi(p1), b[1] * dt.powi(p1 - 1), b[2] * dt.powi(p1 - 2)],
+                    [b4[0] * dt.powi(4), b4[1] * dt.powi(3), b4[2] * dt.powi(2)],
                     false,
                 )
             }
@@ -387,7 +390,12 @@ impl Differentiator {
                 }
                 let tau = &self.tau[..n];
                 let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
-                ([b(&c0[..n]), b(&c1[..n]), b(&c2[..n])], true)
+                let b4 = |c: &[f64]| super::savgol::error_bound_factor(tau, c, 3);
+                (
+                    [b(&c0[..n]), b(&c1[..n]), b(&c2[..n])],
+                    [b4(&c0[..n]), b4(&c1[..n]), b4(&c2[..n])],
+                    true,
+                )
             }
         };
         let mut bias = [0.0; 3];
@@ -397,24 +405,39 @@ impl Differentiator {
             // over the window alone (so the real-time estimator, which holds only the
             // window, gets the same numbers).
             let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
-            let ladder: [usize; LADDER.len()] = std::array::from_fn(|i| i);
             let pair = match (fixed_n, chosen) {
                 (Some(_), _) if order == 3 => {
                     let fits = PILOT_WINDOWS.iter().take_while(|&&w| w <= n).count();
                     (fits >= 2).then(|| (pilots[fits - 1], pilots[fits - 2], start, n, i))
                 }
-                (None, Some(m)) => self.partner(m, &ladder, seg).map(|b| (m, b, 0, seg, k)),
+                (None, Some(m)) => self.partner(m, seg).map(|b| (m, b, 0, seg, k)),
                 _ => None,
             };
             if let Some((a, b, base, len, at)) = pair {
                 let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
                 // The largest estimate over the window's extent (y^(p+1) may jump inside it).
                 let h = n / 2;
-                let mut m4 = 0.0f64;
+                let mut m = 0.0f64;
                 for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                    m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?);
+                    m = m.max(self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?);
                 }
-                bias = bound.map(|f| f * BIAS_SAFETY * m4);
+                bias = bound.map(|f| f * BIAS_SAFETY * m);
+                if order > 3 {
+                    // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
+                    // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
+                    // too, and the larger of the two bounds is kept.
+                    // The two narrowest order-3 pilot rungs (5/3 and 7/3).
+                    let (a3, b3) = (LADDER.len(), LADDER.len() + 1);
+                    if self.rungs[b3].len() <= len {
+                        let mut m4 = 0.0f64;
+                        for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
+                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?);
+                        }
+                        for d in 0..3 {
+                            bias[d] = bias[d].max(bound4[d] * BIAS_SAFETY * m4);
+                        }
+                    }
+                }
             }
         }
         Some(ChannelFit {
@@ -506,7 +529,6 @@ impl Differentiator {
         }
     }
 }
-
 
 /// White-noise 1σ of a sampled channel from its sixth divided differences: for every
 /// seven consecutive samples, D = Σ_j w_j y_j with w_j = 1/Π_{i≠j}(t_j − t_i) (any
@@ -612,7 +634,11 @@ mod tests {
                 let f = d
                     .fit(|j| j as f64 * dt, y, k, 200, Some(dt), sigma, false, &mut out)
                     .unwrap();
-                assert_eq!((fast.start, fast.len, fast.rung), (f.start, f.len, f.rung), "σ {sigma}, k {k}");
+                assert_eq!(
+                    (fast.start, fast.len, fast.rung),
+                    (f.start, f.len, f.rung),
+                    "σ {sigma}, k {k}"
+                );
                 for dd in 0..3 {
                     let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
                     let x: f64 = c.iter().enumerate().map(|(j, c)| c * y(f.start + j)).sum();
