@@ -143,6 +143,24 @@ fn central_moment_weights(n: usize, order: usize) -> Option<[[f64; 6]; 3]> {
     Some(w)
 }
 
+/// S_m = Σ_{j=−h…h} j^m (y_{k+j} − y_k), m = 0…5.
+fn moments(y: &impl Fn(usize) -> f64, k: usize, h: usize) -> [f64; 6] {
+    let y0 = y(k);
+    let mut s = [0.0f64; 6];
+    for i in 1..=h {
+        let (a, b) = (y(k + i) - y0, y(k - i) - y0);
+        let j = i as f64;
+        let (e, o, j2) = (a + b, a - b, j * j);
+        s[0] += e;
+        s[1] += j * o;
+        s[2] += j2 * e;
+        s[3] += j2 * j * o;
+        s[4] += j2 * j2 * e;
+        s[5] += j2 * j2 * j * o;
+    }
+    s
+}
+
 /// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
 /// shifted inward at the segment's ends. Returns (start, position of k).
 #[inline]
@@ -230,9 +248,6 @@ impl Differentiator {
             return None;
         }
         let y0 = y(k);
-        // The moments over j = −h…h for every h reached so far (the ladder's windows
-        // need not grow monotonically, e.g. an order-5 7/5 before 5/3).
-        let mut snap = [[0.0f64; 6]; MAX_WINDOW / 2 + 1];
         let mut s = [0.0f64; 6];
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         let mut best: Option<(usize, [f64; 6])> = None;
@@ -252,9 +267,10 @@ impl Differentiator {
                 s[3] += j2 * j * o;
                 s[4] += j2 * j2 * e;
                 s[5] += j2 * j2 * j * o;
-                snap[h] = s;
             }
-            let s = snap[hm];
+            // A rung narrower than one before it (a ladder need not grow monotonically,
+            // e.g. an order-5 7/5 before 5/3) sums its own moments afresh.
+            let s = if hm < h { moments(&y, k, hm) } else { s };
             let w = &r.moments[2];
             let acc = (w[0] * s[0] + w[2] * s[2] + w[4] * s[4]) * s2dt;
             let sd = sigma * r.norm2[hm] * s2dt;
