@@ -20,6 +20,14 @@ fn parse_sigma(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A share (0.015, 1.5%), or `none` (no limit: infinity).
+fn parse_sd_share(s: &str) -> Result<f64, String> {
+    if s.trim().eq_ignore_ascii_case("none") {
+        return Ok(f64::INFINITY);
+    }
+    outcome::parse_share(s)
+}
+
 /// The log-reading flags shared by `estimate` and `weigh`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LogArgs {
@@ -73,6 +81,13 @@ pub struct LogArgs {
     /// are `ill_conditioned` (values still written).
     #[arg(long = "max-sd-buck", value_name = "N", value_parser = parse_sigma, allow_hyphen_values = true)]
     pub max_sd_buck: Option<f64>,
+
+    /// Largest 1σ of F_vehicle and of F_buck of an `ok` row, when σ is computed, as a
+    /// share of the run's load scale (per load, the largest |F| − 3σ so far), e.g. 1.5%;
+    /// rows above it are `ill_conditioned` (values still written). Default for
+    /// `estimate`: 1.5 %; `weigh` (which averages rows): none. `none` switches it off.
+    #[arg(long = "max-sd-share", value_name = "SHARE", value_parser = parse_sd_share, allow_hyphen_values = true)]
+    pub max_sd_share: Option<f64>,
 
     /// 1σ white noise of the length sensors (l_lift, l_tilt), m.
     #[arg(long = "sigma-length", value_name = "M", value_parser = parse_sigma, allow_hyphen_values = true)]

@@ -76,7 +76,7 @@ pub(crate) fn process(
     }
     let cfg = FilterConfig {
         load_sd: purpose != Purpose::Body,
-        ..filter_config(s, args, &layout, pressure_scale)
+        ..filter_config(s, args, &layout, pressure_scale, weigh_mode)
     };
     let filtered: Vec<&'static str> = ["s_v", "l_lift", "l_tilt"]
         .iter()
@@ -225,7 +225,7 @@ pub(crate) fn wants_sd(args: &LogArgs) -> bool {
 }
 
 /// The filter's configuration from the flags and the log's columns.
-fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f64) -> FilterConfig {
+fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f64, weigh_mode: bool) -> FilterConfig {
     let force_sd = match args.sigma_pressure {
         Some(sp) => [
             Some(s.areas.force_sd(0, sp * pressure_scale)),
@@ -251,6 +251,12 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
         conditioning: eval::Conditioning {
             max_cond: args.max_cond,
             max_sd_buck: args.max_sd_buck,
+            // A σ share limit by default for `estimate`; `weigh` averages rows instead.
+            max_sd_share: args
+                .max_sd_share
+                .or((!weigh_mode).then_some(eval::DEFAULT_MAX_SD_SHARE))
+                .filter(|s| s.is_finite()),
+            scale: [0.0; 2],
         },
         given: [
             layout.given[0].is_some(),

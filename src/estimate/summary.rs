@@ -91,9 +91,9 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
         Bandwidth::Auto => {
             writeln!(
                 f,
-                "  derivatives of {}: Savitzky–Golay order 3, window chosen per channel and row (windows {:?})",
+                "  derivatives of {}: Savitzky–Golay, window and order chosen per channel and row (window/order {})",
                 read.filtered.join(", "),
-                bandwidth::LADDER
+                bandwidth::LADDER.map(|(n, p)| format!("{n}/{p}")).join(", ")
             )?;
             for (c, name) in ["s_v", "l_lift", "l_tilt"].iter().enumerate() {
                 let n: u64 = st.window_counts[c].iter().sum();
@@ -102,7 +102,7 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
                         .iter()
                         .zip(bandwidth::LADDER)
                         .filter(|(k, _)| **k > 0)
-                        .map(|(k, w)| format!("{w}: {:.1} %", 100.0 * *k as f64 / n as f64))
+                        .map(|(k, (w, p))| format!("{w}/{p}: {:.1} %", 100.0 * *k as f64 / n as f64))
                         .collect();
                     writeln!(f, "    {name}: {}", share.join(", "))?;
                 }
