@@ -34,20 +34,7 @@ pub fn bring_all(root: &Path, spec_dir: &Path, generated_dir: &Path, out_dir: &P
         println!("cargo:rerun-if-changed={}", spec.display());
         names.push(bring(root, &spec, generated_dir, out_dir)?);
     }
-    let mut reg = String::from("// Every linkage of the spec folder, written by build.rs.\n");
-    for n in &names {
-        reg.push_str(&format!(
-            "#[doc = \"The linkage generated from `{n}.toml`.\"]\n\
-             #[allow(clippy::all, clippy::pedantic, unused_variables, unused_imports, non_snake_case)]\n\
-             pub mod {n} {{ include!(concat!(env!(\"OUT_DIR\"), \"/{n}.rs\")); }}\n"
-        ));
-    }
-    let list: Vec<String> = names.iter().map(|n| format!("&{n}::LINKAGE_IMPL")).collect();
-    reg.push_str(&format!(
-        "/// Every generated linkage, in file-name order.\npub static LINKAGES: [&dyn crate::runtime::Linkage; {}] = [{}];\n",
-        names.len(),
-        list.join(", ")
-    ));
+    let reg = crate::emit::registry(&names).map_err(|e| e.to_string())?;
     std::fs::write(out_dir.join("linkages.rs"), reg).map_err(|e| e.to_string())?;
     Ok(names)
 }

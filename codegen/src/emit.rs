@@ -5,12 +5,13 @@
 //! one submodule per variant, the trait impls that let the runtime iterate
 //! over every variant, and the header (generator version, input hash, op counts).
 
+use std::collections::BTreeSet;
+
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
-use serde_json::Value;
 
-use crate::expr::{emit, ident, literal, OpCounts};
-use crate::ir::{Function, Ir, Stmt, IR_VERSION};
+use crate::expr::{constant, emit, ident, OpCounts};
+use crate::ir::{Adapter, CheckKind, Function, Implements, Ir, Path, Seg, Stmt, Trait, Ty, Value, IR_VERSION};
 use crate::EmitError;
 
 /// The emitted module text and its per-function operation counts.
@@ -19,144 +20,119 @@ pub struct Emitted {
     pub ops: Vec<(String, OpCounts)>,
 }
 
-fn ty(v: &Value) -> Result<TokenStream, EmitError> {
-    let a = v.as_array().ok_or_else(|| EmitError::Ir(format!("bad type {v}")))?;
-    let kind = a.first().and_then(Value::as_str).unwrap_or("");
-    let int = |i: usize| a.get(i).and_then(Value::as_u64).map(|n| n as usize);
-    Ok(match (kind, int(1), int(2)) {
-        ("f64", _, _) => quote!(f64),
-        ("vec", Some(2), _) => quote!(Vector2<f64>),
-        ("vec", Some(3), _) => quote!(Vector3<f64>),
-        ("mat", Some(3), Some(3)) => quote!(Matrix3<f64>),
-        ("mat", Some(r), Some(c)) => {
-            let (r, c) = (Literal::usize_unsuffixed(r), Literal::usize_unsuffixed(c));
+/// A type's tokens: nalgebra's fixed-size vectors and matrices, runtime and generated structs.
+pub fn ty(t: &Ty) -> TokenStream {
+    match t {
+        Ty::F64 => quote!(f64),
+        Ty::Vec(d) if d.0 == 2 => quote!(Vector2<f64>),
+        Ty::Vec(_) => quote!(Vector3<f64>),
+        Ty::Mat(3, 3) => quote!(Matrix3<f64>),
+        Ty::Mat(r, c) => {
+            let (r, c) = (Literal::usize_unsuffixed(*r), Literal::usize_unsuffixed(*c));
             quote!(SMatrix<f64, #r, #c>)
         }
-        ("named", _, _) => {
-            let n = ident(a.get(1).and_then(Value::as_str).unwrap_or(""))?;
+        Ty::Named(n) => {
+            let n = n.ident();
             quote!(#n)
         }
-        ("ref", _, _) => {
-            let inner = ty(a.get(1).ok_or_else(|| EmitError::Ir("ref of nothing".into()))?)?;
+        Ty::Ref(inner) => {
+            let inner = ty(inner);
             quote!(&#inner)
         }
-        _ => return Err(EmitError::Ir(format!("unknown type {v}"))),
-    })
+    }
+}
+
+fn exprs<'a>(es: impl IntoIterator<Item = &'a crate::ir::Expr>, ops: &mut OpCounts) -> Result<Vec<TokenStream>, EmitError> {
+    es.into_iter().map(|e| emit(e, ops)).collect()
 }
 
 fn value(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
-    let a = v.as_array().ok_or_else(|| EmitError::Ir(format!("bad value {v}")))?;
-    let kind = a.first().and_then(Value::as_str).unwrap_or("");
-    let list = |i: usize| {
-        a.get(i)
-            .and_then(Value::as_array)
-            .ok_or_else(|| EmitError::Ir(format!("bad value {v}")))
-    };
-    Ok(match kind {
-        "f64" => emit(a.get(1).ok_or_else(|| EmitError::Ir("f64 of nothing".into()))?, ops)?,
-        "vec" => {
-            let es = list(1)?.iter().map(|e| emit(e, ops)).collect::<Result<Vec<_>, _>>()?;
-            match es.len() {
-                2 => quote!(Vector2::new(#(#es),*)),
-                3 => quote!(Vector3::new(#(#es),*)),
-                n => return Err(EmitError::Ir(format!("vector of {n}"))),
+    Ok(match v {
+        Value::F64(e) => emit(e, ops)?,
+        Value::Vec(es) => {
+            let es = exprs(&es.0, ops)?;
+            if es.len() == 2 {
+                quote!(Vector2::new(#(#es),*))
+            } else {
+                quote!(Vector3::new(#(#es),*))
             }
         }
-        "mat" => {
-            let r = a.get(1).and_then(Value::as_u64).unwrap_or(0) as usize;
-            let c = a.get(2).and_then(Value::as_u64).unwrap_or(0) as usize;
-            let es = list(3)?.iter().map(|e| emit(e, ops)).collect::<Result<Vec<_>, _>>()?;
-            if es.len() != r * c {
-                return Err(EmitError::Ir(format!("matrix {r}x{c} with {} entries", es.len())));
-            }
-            if r == 3 && c == 3 {
+        Value::Mat(m) => {
+            let es = exprs(&m.entries, ops)?;
+            if (m.rows, m.cols) == (3, 3) {
                 quote!(Matrix3::new(#(#es),*))
             } else {
                 // Row-major entries; a fixed-size array, so nothing allocates.
-                let (r, c) = (Literal::usize_unsuffixed(r), Literal::usize_unsuffixed(c));
+                let (r, c) = (Literal::usize_unsuffixed(m.rows), Literal::usize_unsuffixed(m.cols));
                 quote!(SMatrix::<f64, #r, #c>::from_row_slice(&[#(#es),*]))
             }
         }
-        "struct" => {
-            let name = ident(a.get(1).and_then(Value::as_str).unwrap_or(""))?;
-            let mut fields = Vec::new();
-            for f in list(2)? {
-                let fa = f.as_array().ok_or_else(|| EmitError::Ir("bad field".into()))?;
-                let fname = ident(fa.first().and_then(Value::as_str).unwrap_or(""))?;
-                let fv = value(
-                    fa.get(1).ok_or_else(|| EmitError::Ir("field without value".into()))?,
-                    ops,
-                )?;
-                fields.push(quote!(#fname: #fv));
+        Value::Struct(name, fields) => {
+            let name = name.ident();
+            let mut out = Vec::new();
+            for (f, fv) in fields {
+                let f = f.ident();
+                let fv = value(fv, ops)?;
+                out.push(quote!(#f: #fv));
             }
-            quote!(#name { #(#fields),* })
+            quote!(#name { #(#out),* })
         }
-        other => return Err(EmitError::Ir(format!("unknown value kind '{other}'"))),
     })
 }
 
-fn path(p: &[Value]) -> Result<TokenStream, EmitError> {
+fn path(p: &Path) -> TokenStream {
     let mut out = TokenStream::new();
-    for (i, seg) in p.iter().enumerate() {
+    for (i, seg) in p.0.iter().enumerate() {
         match seg {
-            Value::String(s) => {
-                let id = ident(s)?;
+            Seg::Field(n) => {
+                let id = n.ident();
                 out = if i == 0 { quote!(#id) } else { quote!(#out.#id) };
             }
-            Value::Number(n) => {
-                let k = n.as_u64().ok_or_else(|| EmitError::Ir("bad index".into()))? as usize;
-                let k = Literal::usize_unsuffixed(k);
+            Seg::Index(k) => {
+                let k = Literal::usize_unsuffixed(*k);
                 out = quote!(#out[#k]);
             }
-            _ => return Err(EmitError::Ir("bad path".into())),
         }
     }
-    Ok(out)
+    out
 }
 
 /// One generated function.
 pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
-    let ctx = |e: EmitError| EmitError::Ir(format!("function {}: {e}", f.name));
-    let name = ident(&f.name).map_err(ctx)?;
+    let ctx = |e: EmitError| EmitError::Ir(format!("function {}: {e}", f.name.as_str()));
+    let name = f.name.ident();
     let mut ops = OpCounts::default();
-    let mut args = Vec::new();
-    for (n, t) in &f.args {
-        let id = ident(n).map_err(ctx)?;
-        let t = ty(t).map_err(ctx)?;
-        args.push(quote!(#id: #t));
-    }
+    let args = f.args.iter().map(|(n, t)| {
+        let (id, t) = (n.ident(), ty(t));
+        quote!(#id: #t)
+    });
     let mut stmts = Vec::new();
     for b in &f.binds {
-        let id = ident(&b.var).map_err(ctx)?;
-        let p = path(&b.path).map_err(ctx)?;
+        let id = b.var.ident();
+        let p = path(&b.path);
         stmts.push(quote!(let #id = #p;));
         // Measured inputs must be finite (parameters are the caller's own).
-        if f.fallible && b.path.first().and_then(Value::as_str) != Some("params") {
+        if f.fallible && b.path.root() != "params" {
             let name = b.var.as_str();
             stmts.push(quote!(if !#id.is_finite() { return Err(EvalError::NonFinite { input: #name }); }));
         }
     }
     for s in &f.body {
         match s {
-            Stmt::Let { name, expr } => {
-                let id = ident(name).map_err(ctx)?;
-                let e = emit(expr, &mut ops).map_err(ctx)?;
+            Stmt::Let(name, e) => {
+                let id = name.ident();
+                let e = emit(e, &mut ops).map_err(ctx)?;
                 stmts.push(quote!(let #id = #e;));
             }
-            Stmt::Check {
-                check,
-                strict,
-                kind,
-                label,
-            } => {
-                let id = ident(check).map_err(ctx)?;
-                let err = match kind.as_str() {
-                    "triangle" => quote!(EvalError::NoAssembly { triangle: #label }),
-                    "singular" => quote!(EvalError::Singular { condition: #label }),
-                    k => return Err(ctx(EmitError::Ir(format!("unknown check kind '{k}'")))),
+            Stmt::Check(c) => {
+                let id = c.var.ident();
+                let label = &c.label;
+                let err = match c.kind {
+                    CheckKind::Triangle => quote!(EvalError::NoAssembly { triangle: #label }),
+                    CheckKind::Singular => quote!(EvalError::Singular { condition: #label }),
                 };
                 // Written as !(x > 0) so that a NaN input fails the check too.
-                let cond = if *strict {
+                let cond = if c.strict {
                     quote!(!(#id > 0.0))
                 } else {
                     quote!(!(#id >= 0.0))
@@ -165,7 +141,7 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
             }
         }
     }
-    let ret = ty(&f.ret).map_err(ctx)?;
+    let ret = ty(&f.ret);
     let v = value(&f.value, &mut ops).map_err(ctx)?;
     let doc = format!(" {}", f.doc);
     let counts = format!(
@@ -202,49 +178,124 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
     ))
 }
 
+/// The trait methods that `functions` implement, from their catalogue entries
+/// (`implements`): each method calls its generated function, an argument named
+/// `params` taking the model's own `self.params`. `owner` is the trait these
+/// functions may implement (the linkage's or a variant's); a method named twice
+/// is an error, so is a method of the other trait.
+pub fn trait_methods(functions: &[Function], owner: Trait) -> Result<Vec<TokenStream>, EmitError> {
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    for f in functions {
+        for imp in &f.implements {
+            let err = |why: String| EmitError::Ir(format!("function {} implements {:?}::{}: {why}", f.name.as_str(), imp.trait_, imp.method.as_str()));
+            if imp.trait_ != owner {
+                return Err(err(format!("it is a {owner:?} function")));
+            }
+            if !seen.insert(imp.method.as_str().to_string()) {
+                return Err(err("another function implements it too".into()));
+            }
+            out.push(trait_method(f, imp, owner).map_err(|e| err(e.to_string()))?);
+        }
+    }
+    Ok(out)
+}
+
+fn trait_method(f: &Function, imp: &Implements, owner: Trait) -> Result<TokenStream, EmitError> {
+    let (fname, method) = (f.name.ident(), imp.method.ident());
+    let mut params = Vec::new();
+    let mut call = Vec::new();
+    for (n, t) in &f.args {
+        if n.as_str() == "params" {
+            if owner != Trait::Variant {
+                return Err(EmitError::Ir("only a variant's model has parameters".into()));
+            }
+            call.push(quote!(&self.params));
+        } else {
+            let (id, t) = (n.ident(), ty(t));
+            params.push(quote!(#id: #t));
+            call.push(quote!(#id));
+        }
+    }
+    // Every trait method is fallible; an infallible function's value is wrapped.
+    let result = if f.fallible {
+        quote!(#fname(#(#call),*))
+    } else {
+        quote!(Ok::<_, EvalError>(#fname(#(#call),*)))
+    };
+    let (ret, body) = match &imp.adapter {
+        Adapter::Call => (ty(&f.ret), result),
+        Adapter::Field(field, t) => {
+            let field = field.ident();
+            (ty(t), quote!(#result.map(|v| v.#field)))
+        }
+        Adapter::Lookup { key, path, ty: t } => {
+            let key = key.ident();
+            params.push(quote!(#key: &str));
+            let path = path.iter().map(|p| p.ident());
+            let t = ty(t);
+            (quote!(Option<#t>), quote!(#result.map(|v| v #(.#path)* .get(#key))))
+        }
+        Adapter::RowMajorInto(out) => {
+            if !matches!(f.ret, Ty::Mat(..)) {
+                return Err(EmitError::Ir("row_major_into needs a matrix".into()));
+            }
+            let out = out.ident();
+            params.push(quote!(#out: &mut [f64]));
+            // nalgebra stores column-major: the transpose's storage is row-major.
+            let body = quote! {
+                let y = #result?.transpose();
+                #out.iter_mut().zip(y.iter()).for_each(|(o, v)| *o = *v);
+                Ok(())
+            };
+            (quote!(()), body)
+        }
+    };
+    Ok(quote! {
+        fn #method(&self, #(#params),*) -> Result<#ret, EvalError> { #body }
+    })
+}
+
 fn structs(ir: &Ir) -> Result<TokenStream, EmitError> {
     let mut out = TokenStream::new();
     for s in &ir.structs {
-        let name = ident(&s.name)?;
+        let name = s.name.ident();
         let doc = format!(" {}", s.doc);
-        let mut fields = Vec::new();
-        let mut arms = Vec::new();
-        let mut fty = None;
-        for f in &s.fields {
-            let id = ident(&f.name)?;
-            let t = ty(&f.ty)?;
-            let d = format!(" {}", f.doc);
-            fields.push(quote!(#[doc = #d] pub #id: #t));
-            fty = Some(t);
-            arms.push(id);
-        }
+        let fields = s.fields.iter().map(|f| {
+            let (id, t, d) = (f.name.ident(), ty(&f.ty), format!(" {}", f.doc));
+            quote!(#[doc = #d] pub #id: #t)
+        });
         out.extend(quote! {
             #[doc = #doc]
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct #name { #(#fields),* }
         });
-        // By-name access for the runtime, which knows names only from the spec.
-        let lookup = ["Points", "Poses", "BodyStates", "PointStates"];
-        if lookup.contains(&s.name.as_str()) {
-            let t = fty.unwrap_or(quote!(f64));
-            let spec_names: Vec<&String> = if s.name == "Points" || s.name == "PointStates" {
-                ir.points.iter().collect()
-            } else {
-                ir.bodies.iter().collect()
-            };
-            let pairs = spec_names.iter().zip(arms.iter()).map(|(n, id)| {
-                let n = n.as_str();
-                quote!(#n => Some(self.#id))
-            });
-            out.extend(quote! {
-                impl #name {
-                    /// The entry for a spec name (as written in the spec), if there is one.
-                    pub fn get(&self, name: &str) -> Option<#t> {
-                        match name { #(#pairs,)* _ => None }
-                    }
-                }
-            });
+        // By-name access for the runtime, which knows names only from the spec:
+        // for a struct whose fields hold spec names (`key`), all of one type.
+        let keys: Vec<&str> = s.fields.iter().filter_map(|f| f.key.as_deref()).collect();
+        if keys.is_empty() {
+            continue;
         }
+        let first = &s.fields[0].ty;
+        if keys.len() != s.fields.len() || s.fields.iter().any(|f| &f.ty != first) {
+            return Err(EmitError::Ir(format!(
+                "struct {}: a keyed struct needs a key on every field and one field type",
+                s.name.as_str()
+            )));
+        }
+        let t = ty(first);
+        let pairs = s.fields.iter().zip(&keys).map(|(f, k)| {
+            let id = f.name.ident();
+            quote!(#k => Some(self.#id))
+        });
+        out.extend(quote! {
+            impl #name {
+                /// The entry for a spec name (as written in the spec), if there is one.
+                pub fn get(&self, name: &str) -> Option<#t> {
+                    match name { #(#pairs,)* _ => None }
+                }
+            }
+        });
     }
     Ok(out)
 }
@@ -255,12 +306,12 @@ fn params(ir: &Ir) -> Result<TokenStream, EmitError> {
     let mut names = Vec::new();
     let mut ids = Vec::new();
     for p in &ir.params {
-        let id = ident(&p.name)?;
+        let id = p.name.ident();
         let d = format!(" {}", p.doc);
         fields.push(quote!(#[doc = #d] pub #id: f64));
-        let v = number_value(&p.value)?;
+        let v = constant(p.value.0)?;
         inits.push(quote!(#id: #v));
-        names.push(p.name.clone());
+        names.push(p.name.as_str());
         ids.push(id);
     }
     let n = Literal::usize_unsuffixed(names.len());
@@ -319,7 +370,7 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
                 .iter()
                 .position(|n| n == name)
                 .ok_or_else(|| EmitError::Ir(format!("base parameter {} names unknown {name}", b.name)))?;
-            let c = number_f64(v)?;
+            let c = v.0;
             map[i * p + k] = c;
             terms.push(if c == 1.0 {
                 name.clone()
@@ -350,13 +401,7 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
         Literal::usize_unsuffixed(unident.len()),
     );
     let rp = Literal::usize_unsuffixed(r * p);
-    let map_lits: Vec<TokenStream> = map
-        .iter()
-        .map(|v| {
-            let l = literal(&format!("{:?}", v.abs()))?;
-            Ok(if *v < 0.0 { quote!(-#l) } else { quote!(#l) })
-        })
-        .collect::<Result<_, EmitError>>()?;
+    let map_lits: Vec<TokenStream> = map.iter().map(|v| constant(*v)).collect::<Result<_, EmitError>>()?;
     let mut to_pi = Vec::new();
     let mut from_pi = Vec::new();
     for (bi, body) in ir.bodies.iter().enumerate() {
@@ -410,43 +455,6 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
     Ok((tokens, header))
 }
 
-fn number_f64(v: &Value) -> Result<f64, EmitError> {
-    let a = v.as_array().ok_or_else(|| EmitError::Ir("bad number".into()))?;
-    match a.first().and_then(Value::as_str) {
-        Some("num") => a
-            .get(1)
-            .and_then(Value::as_str)
-            .and_then(|t| t.parse::<f64>().ok())
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| EmitError::Ir("bad number".into())),
-        Some("neg") => Ok(-number_f64(
-            a.get(1).ok_or_else(|| EmitError::Ir("bad number".into()))?,
-        )?),
-        _ => Err(EmitError::Ir("bad number".into())),
-    }
-}
-
-fn number_value(v: &Value) -> Result<TokenStream, EmitError> {
-    let a = v.as_array().ok_or_else(|| EmitError::Ir("bad number".into()))?;
-    match a.first().and_then(Value::as_str) {
-        Some("num") => {
-            let l = literal(a.get(1).and_then(Value::as_str).unwrap_or(""))?;
-            Ok(quote!(#l))
-        }
-        Some("neg") => {
-            let inner = number_value(a.get(1).ok_or_else(|| EmitError::Ir("bad number".into()))?)?;
-            Ok(quote!(-#inner))
-        }
-        _ => Err(EmitError::Ir("bad number".into())),
-    }
-}
-
-fn find<'a>(fs: &'a [Function], name: &str) -> Result<&'a Function, EmitError> {
-    fs.iter()
-        .find(|f| f.name == name)
-        .ok_or_else(|| EmitError::Ir(format!("IR lacks function {name}")))
-}
-
 /// Header line prefix of a derivation warning recorded in a generated module.
 pub const WARNING_PREFIX: &str = "// warning: ";
 
@@ -467,55 +475,34 @@ pub fn module(
             ir.ir_version
         )));
     }
-    for name in [
-        "phi_k2",
-        "tip",
-        "drive_from_joint",
-        "points",
-        "poses",
-        "joint_kinematics",
-        "phi_k2_bodies",
-        "regressor",
-        "regressor_joint",
-        "base_regressor",
-    ] {
-        find(&ir.functions, name)?;
-    }
     let mut all_ops = Vec::new();
     let mut fns = TokenStream::new();
     for f in &ir.functions {
         let (t, o) = function(f)?;
         fns.extend(t);
-        all_ops.push((f.name.clone(), o));
+        all_ops.push((f.name.as_str().to_string(), o));
     }
+    let linkage_methods = trait_methods(&ir.functions, Trait::Linkage)?;
     let nb = Literal::usize_unsuffixed(ir.bodies.len());
     let np = Literal::usize_unsuffixed(ir.points.len());
     let bodies = &ir.bodies;
     let points = &ir.points;
-    let linkage = &ir.linkage;
+    let linkage = ir.linkage.as_str();
     let mut variant_mods = TokenStream::new();
     let mut statics = Vec::new();
     for v in &ir.variants {
-        for name in [
-            "d_matrices",
-            "phi_d1",
-            "phi_d1_joint",
-            "phi_d2",
-            "phi_d2_jacobian",
-            "energy",
-        ] {
-            find(&v.functions, name)?;
-        }
-        let m = ident(&v.name)?;
+        let m = v.name.ident();
         let mut vf = TokenStream::new();
         for f in &v.functions {
             let (t, o) = function(f)?;
             vf.extend(t);
-            all_ops.push((format!("{}::{}", v.name, f.name), o));
+            all_ops.push((format!("{}::{}", v.name.as_str(), f.name.as_str()), o));
         }
-        let vname = &v.name;
+        let methods = trait_methods(&v.functions, Trait::Variant)
+            .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
+        let vname = v.name.as_str();
         // Titles are spec free text: they stay in the spec, not in generated code.
-        let doc = format!(" Variant `{}` of the spec.", v.name);
+        let doc = format!(" Variant `{vname}` of the spec.");
         variant_mods.extend(quote! {
             #[doc = #doc]
             pub mod #m {
@@ -529,12 +516,7 @@ pub fn module(
                 impl Variant for Model {
                     fn linkage(&self) -> &'static str { LINKAGE }
                     fn name(&self) -> &'static str { #vname }
-                    fn phi_d1(&self, m: &DriveMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> { phi_d1(&self.params, m, phi0) }
-                    fn phi_d1_joint(&self, j: &JointMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> { phi_d1_joint(&self.params, j, phi0) }
-                    fn phi_d2(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<Estimate, EvalError> { phi_d2(&self.params, m, f, phi_r, phi0) }
-                    fn phi_d2_jacobian(&self, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<EstimateJacobian, EvalError> { phi_d2_jacobian(&self.params, m, f, phi_r, phi0) }
-                    fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError> { energy(&self.params, j, phi0) }
-                    fn d1(&self, q: &Vector3<f64>, phi0: f64) -> Result<Matrix3<f64>, EvalError> { d_matrices(&self.params, q, phi0).map(|d| d.d1) }
+                    #(#methods)*
                 }
             }
         });
@@ -543,7 +525,7 @@ pub fn module(
     let nv = Literal::usize_unsuffixed(statics.len());
     let mut with_params = Vec::new();
     for v in &ir.variants {
-        let (m, vname) = (ident(&v.name)?, &v.name);
+        let (m, vname) = (v.name.ident(), v.name.as_str());
         with_params.push(quote!(#vname => Some(Box::new(#m::Model { params }))));
     }
     let tokens = quote! {
@@ -586,13 +568,7 @@ pub fn module(
             fn body_names(&self) -> &'static [&'static str] { &BODY_NAMES }
             fn point_names(&self) -> &'static [&'static str] { &POINT_NAMES }
             fn variants(&self) -> &'static [&'static dyn Variant] { &VARIANTS }
-            fn phi_k2(&self, m: &DriveMotion) -> Result<JointMotion, EvalError> { phi_k2(m) }
-            fn tip(&self, j: &JointMotion) -> Result<TipState, EvalError> { tip(j) }
-            fn drive_from_joint(&self, j: &JointMotion) -> Result<DriveMotion, EvalError> { drive_from_joint(j) }
-            fn point(&self, drive: &Vector3<f64>, name: &str) -> Result<Option<Vector2<f64>>, EvalError> { points(drive).map(|p| p.get(name)) }
-            fn pose(&self, drive: &Vector3<f64>, body: &str) -> Result<Option<Pose>, EvalError> { poses(drive).map(|p| p.get(body)) }
-            fn body_state(&self, m: &DriveMotion, body: &str) -> Result<Option<BodyState>, EvalError> { phi_k2_bodies(m).map(|b| b.get(body)) }
-            fn point_state(&self, j: &JointMotion, name: &str) -> Result<Option<PointState>, EvalError> { joint_kinematics(j).map(|k| k.points.get(name)) }
+            #(#linkage_methods)*
             fn param_names(&self) -> &'static [&'static str] { &Params::NAMES }
             fn default_param_values(&self) -> Vec<f64> { Params::DEFAULT.values().to_vec() }
             fn variant_with_params(&self, variant: &str, values: &[f64]) -> Option<Box<dyn Variant>> {
@@ -603,16 +579,6 @@ pub fn module(
             fn base_names(&self) -> &'static [&'static str] { &BASE_NAMES }
             fn base_map(&self) -> &'static [f64] { &BASE_MAP }
             fn unidentifiable(&self) -> &'static [&'static str] { &UNIDENTIFIABLE }
-            fn regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError> {
-                let y = regressor(m, phi0)?.transpose();
-                out.iter_mut().zip(y.iter()).for_each(|(o, v)| *o = *v);
-                Ok(())
-            }
-            fn base_regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError> {
-                let y = base_regressor(m, phi0)?.transpose();
-                out.iter_mut().zip(y.iter()).for_each(|(o, v)| *o = *v);
-                Ok(())
-            }
         }
     };
     let file: syn::File =
@@ -654,4 +620,35 @@ pub fn module(
         code: format!("{header}\n{body}"),
         ops: all_ops,
     })
+}
+
+/// The registry of a spec folder's linkages (`OUT_DIR/linkages.rs`): one module
+/// per linkage, including its generated file from OUT_DIR, and `LINKAGES`, in
+/// the order given (file-name order).
+pub fn registry(names: &[String]) -> Result<String, EmitError> {
+    let mut mods = Vec::new();
+    let mut impls = Vec::new();
+    for n in names {
+        let m = ident(n)?;
+        let doc = format!("The linkage generated from `{n}.toml`.");
+        let file = format!("/{n}.rs");
+        mods.push(quote! {
+            #[doc = #doc]
+            #[allow(clippy::all, clippy::pedantic, unused_variables, unused_imports, non_snake_case)]
+            pub mod #m { include!(concat!(env!("OUT_DIR"), #file)); }
+        });
+        impls.push(quote!(&#m::LINKAGE_IMPL));
+    }
+    let n = Literal::usize_unsuffixed(names.len());
+    let tokens = quote! {
+        #(#mods)*
+        /// Every generated linkage, in file-name order.
+        pub static LINKAGES: [&dyn crate::runtime::Linkage; #n] = [#(#impls),*];
+    };
+    let file: syn::File =
+        syn::parse2(tokens).map_err(|e| EmitError::Ir(format!("emitted registry does not parse: {e}")))?;
+    Ok(format!(
+        "// Every linkage of the spec folder, written by build.rs.\n{}",
+        prettyplease::unparse(&file)
+    ))
 }

@@ -6,8 +6,7 @@
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
-use serde_json::Value;
-
+use crate::ir::{Exponent, Expr, Name, Operands};
 use crate::EmitError;
 
 /// Floating-point operations in a generated function.
@@ -44,32 +43,28 @@ enum Prec {
     Atom = 4,
 }
 
-/// A validated Rust identifier from an IR name.
+/// A validated Rust identifier from a name the emitter makes itself (the IR's
+/// own names are [`Name`]s, checked when they were read).
 pub fn ident(name: &str) -> Result<Ident, EmitError> {
-    let ok = !name.is_empty()
-        && name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !ok {
-        return Err(EmitError::Ir(format!("'{name}' is not an identifier")));
-    }
-    syn::parse_str::<Ident>(name).map_err(|_| EmitError::Ir(format!("'{name}' is a Rust keyword")))
+    Name::try_from(name.to_string()).map(|n| n.ident()).map_err(EmitError::Ir)
 }
 
-/// A finite f64 literal from the IR's decimal text.
-pub fn literal(text: &str) -> Result<Literal, EmitError> {
-    let v: f64 = text
-        .parse()
-        .map_err(|_| EmitError::Ir(format!("bad number '{text}'")))?;
+/// The f64 literal of a finite, non-negative value.
+pub fn literal(v: f64) -> Result<Literal, EmitError> {
     if !v.is_finite() || v < 0.0 {
-        return Err(EmitError::Ir(format!(
-            "number '{text}' must be finite and non-negative"
-        )));
+        return Err(EmitError::Ir(format!("number {v} must be finite and non-negative")));
     }
     // Shortest round-trip text (`{:?}`: 0.1, 12000.0, 2e-12): always a valid
     // float literal, and the same on every machine.
     format!("{v:?}")
         .parse::<Literal>()
-        .map_err(|_| EmitError::Ir(format!("bad number '{text}'")))
+        .map_err(|_| EmitError::Ir(format!("bad number {v}")))
+}
+
+/// A constant as tokens: a literal, negated when below zero.
+pub fn constant(v: f64) -> Result<TokenStream, EmitError> {
+    let l = literal(v.abs())?;
+    Ok(if v < 0.0 { quote!(-#l) } else { quote!(#l) })
 }
 
 fn wrap(e: (TokenStream, Prec), need: Prec) -> TokenStream {
@@ -81,51 +76,33 @@ fn wrap(e: (TokenStream, Prec), need: Prec) -> TokenStream {
     }
 }
 
-fn items(v: &Value) -> Result<(&str, &[Value]), EmitError> {
-    let a = v
-        .as_array()
-        .ok_or_else(|| EmitError::Ir(format!("expression is not a list: {v}")))?;
-    let op = a
-        .first()
-        .and_then(Value::as_str)
-        .ok_or_else(|| EmitError::Ir(format!("expression has no operator: {v}")))?;
-    Ok((op, &a[1..]))
-}
-
 /// Emits one expression tree, counting its operations into `ops`.
-pub fn emit(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
-    Ok(node(v, ops)?.0)
+pub fn emit(e: &Expr, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
+    Ok(node(e, ops)?.0)
 }
 
-fn node(v: &Value, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
-    let (op, args) = items(v)?;
-    let arg = |i: usize| {
-        args.get(i)
-            .ok_or_else(|| EmitError::Ir(format!("'{op}' lacks operand {i}")))
-    };
-    Ok(match op {
-        "num" => {
-            let s = arg(0)?.as_str().ok_or_else(|| EmitError::Ir("num needs text".into()))?;
-            let l = literal(s)?;
+fn method(x: &Expr, name: &str, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
+    let x = wrap(node(x, ops)?, Prec::Atom);
+    let m = Ident::new(name, Span::call_site());
+    Ok((quote!(#x.#m()), Prec::Atom))
+}
+
+fn node(e: &Expr, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
+    Ok(match e {
+        Expr::Num(n) => {
+            let l = literal(n.0)?;
             (quote!(#l), Prec::Atom)
         }
-        "var" => {
-            let s = arg(0)?
-                .as_str()
-                .ok_or_else(|| EmitError::Ir("var needs a name".into()))?;
-            let id = ident(s)?;
+        Expr::Var(v) => {
+            let id = v.ident();
             (quote!(#id), Prec::Atom)
         }
-        "add" => {
-            if args.is_empty() {
-                return Err(EmitError::Ir("empty add".into()));
-            }
-            let mut out = wrap(node(&args[0], ops)?, Prec::Add);
-            for t in &args[1..] {
+        Expr::Add(Operands(terms)) => {
+            let mut out = wrap(node(&terms[0], ops)?, Prec::Add);
+            for t in &terms[1..] {
                 ops.add += 1;
-                let (top, targs) = items(t)?;
-                if top == "neg" {
-                    let inner = wrap(node(&targs[0], ops)?, Prec::Mul);
+                if let Expr::Neg(inner) = t {
+                    let inner = wrap(node(inner, ops)?, Prec::Mul);
                     out = quote!(#out - #inner);
                 } else {
                     let inner = wrap(node(t, ops)?, Prec::Mul);
@@ -134,81 +111,74 @@ fn node(v: &Value, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError>
             }
             (out, Prec::Add)
         }
-        "mul" => {
-            if args.is_empty() {
-                return Err(EmitError::Ir("empty mul".into()));
-            }
-            let mut out = wrap(node(&args[0], ops)?, Prec::Unary);
-            for f in &args[1..] {
+        Expr::Mul(Operands(factors)) => {
+            let mut out = wrap(node(&factors[0], ops)?, Prec::Unary);
+            for f in &factors[1..] {
                 ops.mul += 1;
                 let inner = wrap(node(f, ops)?, Prec::Unary);
                 out = quote!(#out * #inner);
             }
             (out, Prec::Mul)
         }
-        "div" => {
+        Expr::Div(n, d) => {
             ops.div += 1;
-            let n = wrap(node(arg(0)?, ops)?, Prec::Mul);
-            let d = wrap(node(arg(1)?, ops)?, Prec::Unary);
+            let n = wrap(node(n, ops)?, Prec::Mul);
+            let d = wrap(node(d, ops)?, Prec::Unary);
             (quote!(#n / #d), Prec::Mul)
         }
-        "neg" => {
-            let inner = node(arg(0)?, ops)?;
-            match inner.1 {
+        Expr::Neg(a) => {
+            let (t, p) = node(a, ops)?;
+            match p {
                 // -(a * b) and (-a) * b are the same IEEE value: no parentheses needed.
-                Prec::Mul => {
-                    let t = inner.0;
-                    (quote!(-#t), Prec::Mul)
-                }
-                Prec::Add => {
-                    let t = inner.0;
-                    (quote!(-(#t)), Prec::Unary)
-                }
-                _ => {
-                    let t = inner.0;
-                    (quote!(-#t), Prec::Unary)
-                }
+                Prec::Mul => (quote!(-#t), Prec::Mul),
+                Prec::Add => (quote!(-(#t)), Prec::Unary),
+                _ => (quote!(-#t), Prec::Unary),
             }
         }
-        "powi" => {
-            let n = arg(1)?
-                .as_u64()
-                .filter(|n| (2..=16).contains(n))
-                .ok_or_else(|| EmitError::Ir("powi needs 2..=16".into()))?;
-            let base = node(arg(0)?, ops)?;
-            ops.mul += n as u32 - 1;
+        Expr::Powi(a, Exponent(n)) => {
+            let base = node(a, ops)?;
+            ops.mul += n - 1;
             if base.1 == Prec::Atom {
                 // Small integer powers as products (x*x*x), not powi/powf.
                 let b = base.0;
                 let mut out = quote!(#b);
-                for _ in 1..n {
+                for _ in 1..*n {
                     out = quote!(#out * #b);
                 }
                 (out, Prec::Mul)
             } else {
                 let b = wrap(base, Prec::Atom);
-                let n = n as i32;
+                let n = *n as i32;
                 (quote!(#b.powi(#n)), Prec::Atom)
             }
         }
-        "sqrt" | "sin" | "cos" | "acos" | "asin" | "abs" => {
-            match op {
-                "sqrt" => ops.sqrt += 1,
-                "sin" | "cos" => ops.trig += 1,
-                "acos" | "asin" => ops.inv_trig += 1,
-                _ => {}
-            }
-            let x = wrap(node(arg(0)?, ops)?, Prec::Atom);
-            let m = Ident::new(op, Span::call_site());
-            (quote!(#x.#m()), Prec::Atom)
+        Expr::Sqrt(x) => {
+            ops.sqrt += 1;
+            method(x, "sqrt", ops)?
         }
-        "atan2" => {
+        Expr::Sin(x) => {
+            ops.trig += 1;
+            method(x, "sin", ops)?
+        }
+        Expr::Cos(x) => {
+            ops.trig += 1;
+            method(x, "cos", ops)?
+        }
+        Expr::Acos(x) => {
             ops.inv_trig += 1;
-            let y = wrap(node(arg(0)?, ops)?, Prec::Atom);
-            let x = node(arg(1)?, ops)?.0;
+            method(x, "acos", ops)?
+        }
+        Expr::Asin(x) => {
+            ops.inv_trig += 1;
+            method(x, "asin", ops)?
+        }
+        Expr::Abs(x) => method(x, "abs", ops)?,
+        Expr::Atan2(y, x) => {
+            ops.inv_trig += 1;
+            let y = wrap(node(y, ops)?, Prec::Atom);
+            let x = node(x, ops)?.0;
             (quote!(#y.atan2(#x)), Prec::Atom)
         }
-        other => return Err(EmitError::Ir(format!("unknown operator '{other}'"))),
     })
 }
 
@@ -217,46 +187,58 @@ mod tests {
     use super::*;
     use serde_json::json;
 
-    fn show(v: Value) -> (String, OpCounts) {
+    fn expr(v: serde_json::Value) -> Result<Expr, String> {
+        serde_json::from_value(v).map_err(|e| e.to_string())
+    }
+
+    fn show(v: serde_json::Value) -> (String, OpCounts) {
         let mut ops = OpCounts::default();
-        let t = emit(&v, &mut ops).unwrap();
+        let t = emit(&expr(v).unwrap(), &mut ops).unwrap();
         (t.to_string(), ops)
     }
 
     #[test]
     fn subtraction_keeps_the_tree_shape() {
         // a - (b + c) must keep its parentheses; a + b*c needs none.
-        let (s, ops) = show(json!([
-            "add",
-            ["var", "a"],
-            ["neg", ["add", ["var", "b"], ["var", "c"]]]
-        ]));
+        let (s, ops) = show(json!({"add": [{"var": "a"}, {"neg": {"add": [{"var": "b"}, {"var": "c"}]}}]}));
         assert_eq!(s, "a - (b + c)");
         assert_eq!(ops.add, 2);
-        let (s, _) = show(json!(["add", ["var", "a"], ["mul", ["var", "b"], ["var", "c"]]]));
+        let (s, _) = show(json!({"add": [{"var": "a"}, {"mul": [{"var": "b"}, {"var": "c"}]}]}));
         assert_eq!(s, "a + b * c");
     }
 
     #[test]
     fn division_parenthesises_a_product_denominator() {
-        let (s, ops) = show(json!(["div", ["var", "a"], ["mul", ["var", "b"], ["var", "c"]]]));
+        let (s, ops) = show(json!({"div": [{"var": "a"}, {"mul": [{"var": "b"}, {"var": "c"}]}]}));
         assert_eq!(s, "a / (b * c)");
         assert_eq!((ops.div, ops.mul), (1, 1));
     }
 
     #[test]
     fn small_powers_are_products_and_roots_are_methods() {
-        let (s, ops) = show(json!(["sqrt", ["add", ["powi", ["var", "x"], 3], ["num", "1.5"]]]));
+        let (s, ops) = show(json!({"sqrt": {"add": [{"powi": [{"var": "x"}, 3]}, {"num": "1.5"}]}}));
         assert_eq!(s, "(x * x * x + 1.5) . sqrt ()");
         assert_eq!((ops.mul, ops.add, ops.sqrt), (2, 1, 1));
+        let (s, ops) = show(json!({"atan2": [{"neg": {"var": "y"}}, {"cos": {"var": "x"}}]}));
+        assert_eq!(s, "(- y) . atan2 (x . cos ())");
+        assert_eq!((ops.inv_trig, ops.trig), (1, 1));
     }
 
     #[test]
-    fn bad_names_and_numbers_are_rejected() {
-        let mut ops = OpCounts::default();
-        assert!(emit(&json!(["var", "fn"]), &mut ops).is_err());
-        assert!(emit(&json!(["var", "a b"]), &mut ops).is_err());
-        assert!(emit(&json!(["num", "nan"]), &mut ops).is_err());
-        assert!(emit(&json!(["num", "1; drop"]), &mut ops).is_err());
+    fn bad_names_and_numbers_are_rejected_where_they_are_read() {
+        for (bad, why) in [
+            (json!({"var": "fn"}), "'fn' is a Rust keyword"),
+            (json!({"var": "a b"}), "'a b' is not an identifier"),
+            (json!({"num": "nan"}), "number 'nan' must be finite"),
+            (json!({"num": "1; drop"}), "bad number '1; drop'"),
+            (json!({"num": "-1.0"}), "must be finite and non-negative"),
+            (json!({"powi": [{"var": "x"}, 40]}), "powi exponent 40 is not in 2..=16"),
+            (json!({"add": []}), "at least one operand"),
+            (json!({"div": [{"var": "x"}]}), "invalid length 1"),
+            (json!({"exp": {"var": "x"}}), "unknown variant `exp`"),
+        ] {
+            let e = expr(bad.clone()).expect_err(&bad.to_string());
+            assert!(e.contains(why), "{bad}: {e}");
+        }
     }
 }

@@ -203,8 +203,10 @@ pub fn generate_with(python: &str, root: &Path, spec: &Path, scratch: &Path) -> 
     let ir_path = scratch.join(format!("{name}.ir.json"));
     let warnings = run_derive(python, root, spec, &name, &hash, &ir_path)?;
     let ir_text = std::fs::read_to_string(&ir_path).map_err(io(&ir_path))?;
-    let ir: ir::Ir =
-        serde_json::from_str(&ir_text).map_err(|e| EmitError::Ir(format!("{}: {e}", ir_path.display())))?;
+    let ir = ir::parse(&ir_text).map_err(|e| match e {
+        EmitError::Ir(m) => EmitError::Ir(format!("{}: {m}", ir_path.display())),
+        e => e,
+    })?;
     let rel = spec
         .strip_prefix(root)
         .unwrap_or(spec)
