@@ -182,7 +182,7 @@ class Variant:
         r3 = jox[2] * jox[2] + joy[2] * joy[2]
         scale2 = r2 * a[2][1] * a[2][1] + a[1][1] * a[1][1] * r3
         sing = t.let("load_singular", det * det - F(1e-12) * scale2)
-        t.check(sing, "bucket force direction phi_R parallel to the boom line", strict=True, kind="singular")
+        t.check(sing, singular_label(spec), strict=True, kind="singular")
         inv = t.let("inv_load_det", 1 / det)
         t.guard(inv, sing)
         f_mag = t.let(f"f_buck_{vn}", (resid[1] * a[2][1] - resid[2] * a[1][1]) * inv)
@@ -191,6 +191,20 @@ class Variant:
         fy = t.let(f"f_buck_y0_{vn}", f_mag * uy)
         f_vehicle = t.let(f"f_vehicle_{vn}", resid[0] - (f_mag * a[0][0] + m_o * a[0][1]))
         return f_vehicle, fx, fy, m_o
+
+
+def singular_label(spec):
+    """Eq. 40's singular load direction in the spec's own names. When the first
+    angle coordinate is a body's absolute angle about its pin on the vehicle,
+    measured along a line that ends at the bucket's pin O, then O moves only
+    with that coordinate, square to the line, and the determinant vanishes
+    exactly when the load is parallel to the line. Otherwise the label says
+    what fails without naming a line."""
+    o, c = bucket_origin(spec), spec.joint_coords[1]
+    pinned = any(at == c.base and {x, y} == {spec.vehicle, c.body} for (_, at, x, y) in spec.revolutes)
+    if c.kind == "angle" and not c.relative_to and pinned and c.end == o and c.body in spec.bodies_of(o):
+        return f"bucket force direction phi_R parallel to the line {c.base}-{o} of {c.name}"
+    return "bucket force direction phi_R leaves the load equations singular (Eq. 40)"
 
 
 def bucket_body(spec):

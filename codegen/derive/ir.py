@@ -1,10 +1,13 @@
 """The intermediate representation (IR) that crosses from Python to Rust.
 
 Owns the IR's shape (documented in docs/ir.md, version IR_VERSION): per
-function, its arguments, the bindings of input symbols to argument fields,
-a straight-line list of assignments after SymPy CSE (stable names, tape
-order), run-time checks, and a typed return value. Expressions are trees of
-plain operators; the Rust emitter walks them (SymPy's own printers are not used).
+function, its catalogue entry (name, doc, arguments, return type, the runtime
+trait methods it implements), the bindings of input symbols to argument
+fields, a straight-line list of assignments after SymPy CSE (stable names,
+tape order), run-time checks, and a typed return value. Every node is written
+in serde's external tagging ({"add": [...]}, "f64"), which the Rust side reads
+into typed enums. Expressions are trees of plain operators; the Rust emitter
+walks them (SymPy's own printers are not used).
 """
 
 import sys
@@ -13,32 +16,81 @@ import sympy as sp
 
 sys.setrecursionlimit(100000)
 
-IR_VERSION = 2
+IR_VERSION = 3
+
+# ---------------------------------------------------------------- types
+F64 = "f64"
+
+
+def vec(n):
+    return {"vec": n}
+
+
+def mat(r, c):
+    return {"mat": [r, c]}
+
+
+def named(n):
+    return {"named": n}
+
+
+def ref(t):
+    return {"ref": t}
+
+
+# ---------------------------------------------------------------- catalogue
+# How a runtime trait method is made from a generated function (docs/ir.md).
+CALL = "call"
+
+
+def field(name, ty):
+    """The method returns one field of the function's value."""
+    return {"field": [name, ty]}
+
+
+def lookup(key, ty, path=()):
+    """The method takes `key: &str` and returns the value's (or its field
+    path's) entry for that spec name, Option<ty>."""
+    return {"lookup": {"key": key, "path": list(path), "ty": ty}}
+
+
+def row_major_into(out):
+    """The method copies the function's matrix row-major into `out: &mut [f64]`."""
+    return {"row_major_into": out}
+
+
+def linkage_method(method, adapter=CALL):
+    return {"trait": "Linkage", "method": method, "adapter": adapter}
+
+
+def variant_method(method, adapter=CALL):
+    return {"trait": "Variant", "method": method, "adapter": adapter}
 
 
 def num(v):
     v = float(v)
     if v != v or v in (float("inf"), float("-inf")):
         raise ValueError(f"non-finite constant {v}")
-    return ["num", repr(abs(v))] if v >= 0 else ["neg", ["num", repr(-v)]]
+    return {"num": repr(abs(v))} if v >= 0 else {"neg": {"num": repr(-v)}}
 
 
 def tree(e):
     """A SymPy expression as an IR expression tree."""
     if e.is_Symbol:
-        return ["var", e.name]
+        return {"var": e.name}
     if e.is_Number:
         return num(e)
     if isinstance(e, sp.Add):
-        return ["add"] + [tree(a) for a in ordered_args(e)]
+        return {"add": [tree(a) for a in ordered_args(e)]}
     if isinstance(e, sp.Mul):
         return mul_tree(e)
     if isinstance(e, sp.Pow):
         return pow_tree(e.base, e.exp)
-    for cls, name in ((sp.sin, "sin"), (sp.cos, "cos"), (sp.atan2, "atan2"), (sp.acos, "acos"),
-                      (sp.asin, "asin"), (sp.Abs, "abs")):
+    if isinstance(e, sp.atan2):
+        return {"atan2": [tree(a) for a in e.args]}
+    for cls, name in ((sp.sin, "sin"), (sp.cos, "cos"), (sp.acos, "acos"), (sp.asin, "asin"), (sp.Abs, "abs")):
         if isinstance(e, cls):
-            return [name] + [tree(a) for a in e.args]
+            return {name: tree(e.args[0])}
     raise ValueError(f"unsupported expression node {type(e).__name__}: {e}")
 
 
@@ -69,10 +121,10 @@ def mul_tree(e):
             numer.append(tree(f))
     if not numer:
         numer = [num(1)]
-    top = numer[0] if len(numer) == 1 else ["mul"] + numer
+    top = numer[0] if len(numer) == 1 else {"mul": numer}
     if denom:
-        top = ["div", top, denom[0] if len(denom) == 1 else ["mul"] + denom]
-    return ["neg", top] if sign else top
+        top = {"div": [top, denom[0] if len(denom) == 1 else {"mul": denom}]}
+    return {"neg": top} if sign else top
 
 
 def pow_tree(base, exp):
@@ -80,23 +132,26 @@ def pow_tree(base, exp):
     if exp.is_Integer:
         n = int(exp)
         if n > 0:
-            return b if n == 1 else ["powi", b, n]
-        return ["div", num(1), pow_tree(base, -exp)]
+            return b if n == 1 else {"powi": [b, n]}
+        return {"div": [num(1), pow_tree(base, -exp)]}
     if exp == sp.Rational(1, 2):
-        return ["sqrt", b]
+        return {"sqrt": b}
     if exp == sp.Rational(-1, 2):
-        return ["div", num(1), ["sqrt", b]]
+        return {"div": [num(1), {"sqrt": b}]}
     if exp.is_Rational and exp.q == 2 and exp > 0:
-        return ["mul", pow_tree(base, sp.Integer(exp.p // 2)), ["sqrt", b]]
+        return {"mul": [pow_tree(base, sp.Integer(exp.p // 2)), {"sqrt": b}]}
     raise ValueError(f"unsupported power {base}**{exp}")
 
 
 class Function:
-    """One generated function: straight-line code from the tape."""
+    """One generated function: its catalogue entry (name, doc, arguments,
+    return type, the trait methods it implements) and straight-line code from
+    the tape."""
 
-    def __init__(self, tape, name, doc, args, ret, fallible=True):
+    def __init__(self, tape, name, doc, args, ret, implements=(), fallible=True):
         self.tape, self.name, self.doc = tape, name, doc
         self.args, self.ret, self.fallible = args, ret, fallible
+        self.implements = list(implements)
         self.binds = []  # (Symbol, path)
         self.aliases = []  # (Symbol, expr)
         self.value = None
@@ -156,10 +211,9 @@ class Function:
                 visit(d)
         stmts = []
         for s in emitted:
-            stmts.append({"let": s.name, "expr": tree(final[s])})
+            stmts.append({"let": [s.name, tree(final[s])]})
             if s in tape.checks:
-                label, strict, kind = tape.checks[s]
-                stmts.append({"check": s.name, "strict": strict, "kind": kind, "label": label})
+                stmts.append(check(s, tape))
         used = set()
         for s in emitted:
             used |= final[s].free_symbols
@@ -170,18 +224,23 @@ class Function:
         # Checks on inputs themselves (e.g. a cylinder length > 0) come first.
         for s, _ in self.binds:
             if s in used and s in tape.checks:
-                label, strict, kind = tape.checks[s]
-                stmts.insert(0, {"check": s.name, "strict": strict, "kind": kind, "label": label})
+                stmts.insert(0, check(s, tape))
         return {
             "name": self.name,
             "doc": self.doc,
             "args": self.args,
             "ret": self.ret,
             "fallible": self.fallible,
+            "implements": self.implements,
             "binds": binds,
             "body": stmts,
             "value": value_ir(self.value, out_map),
         }
+
+
+def check(s, tape):
+    label, strict, kind = tape.checks[s]
+    return {"check": {"var": s.name, "strict": strict, "kind": kind, "label": label}}
 
 
 def collect(v, acc):
@@ -204,11 +263,11 @@ def value_ir(v, out_map):
 
     kind = v[0]
     if kind == "struct":
-        return ["struct", v[1], [[f, value_ir(fv, out_map)] for f, fv in v[2]]]
+        return {"struct": [v[1], [[f, value_ir(fv, out_map)] for f, fv in v[2]]]}
     if kind == "vec":
-        return ["vec", [ex(e) for e in v[1]]]
+        return {"vec": [ex(e) for e in v[1]]}
     if kind == "mat":
-        return ["mat", v[1], v[2], [ex(e) for e in v[3]]]
+        return {"mat": [v[1], v[2], [ex(e) for e in v[3]]]}
     if kind == "f64":
-        return ["f64", ex(v[1])]
+        return {"f64": ex(v[1])}
     raise ValueError(kind)
