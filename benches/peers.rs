@@ -134,12 +134,14 @@ fn peer_params(layout: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
-/// An IR number: `["num", "1.5"]` or `["neg", ["num", "1.5"]]`.
+/// An IR number: `{"num": "1.5"}` or `{"neg": {"num": "1.5"}}`.
 fn literal(v: &serde_json::Value) -> f64 {
-    match v[0].as_str() {
-        Some("num") => v[1].as_str().and_then(|t| t.parse().ok()).expect("an IR literal"),
-        Some("neg") => -literal(&v[1]),
-        _ => panic!("a parameter default is a literal, not {v}"),
+    if let Some(t) = v["num"].as_str() {
+        t.parse().expect("an IR literal")
+    } else if !v["neg"].is_null() {
+        -literal(&v["neg"])
+    } else {
+        panic!("a parameter default is a literal, not {v}")
     }
 }
 

@@ -3,7 +3,7 @@
 
 Stages, in the paper's order (one module each under codegen/derive/):
   spec.py        read and validate the spec (before SymPy is imported)
-  pipeline.py    the catalogue of generated functions, stage by stage
+  pipeline.py    stage order; derivation.py the tape, catalogue.py + regressor.py the generated functions
   topology.py    closed-loop solution order from the topology (Section 3.2)
   kinematics.py  poses and points, Rodrigues rotation (Eqs. 2-14)
   tape.py        staged chain-rule derivatives (velocities, accelerations, Jacobians)

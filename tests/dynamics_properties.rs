@@ -648,7 +648,10 @@ fn load_parallel_to_boom_is_singular() {
             ];
             for (name, r) in results {
                 match r {
-                    Err(EvalError::Singular { condition }) => assert!(!condition.is_empty()),
+                    // The condition names the line our own geometry found singular.
+                    Err(EvalError::Singular { condition }) => {
+                        assert!(condition.contains("parallel to the line O2-O3"), "{condition}")
+                    }
                     other => failures.push(format!("{name} at drive {:?}, phi_R {phi_r:.6}: {other:?}", drive)),
                 }
             }

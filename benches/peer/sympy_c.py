@@ -21,12 +21,15 @@ import sympy as sp
 
 
 def expr(node, sym):
-    op = node[0]
+    """An IR expression ({"op": operands}, docs/ir.md) as a SymPy expression."""
+    (op, arg), = node.items()
     if op == "num":
-        return sp.Float(node[1], 17)
+        return sp.Float(arg, 17)
     if op == "var":
-        return sym(node[1])
-    args = [expr(a, sym) for a in node[1:] if not isinstance(a, int)]
+        return sym(arg)
+    if op == "powi":
+        return sp.Pow(expr(arg[0], sym), arg[1], evaluate=False)
+    args = [expr(a, sym) for a in (arg if isinstance(arg, list) else [arg])]
     if op == "add":
         return sp.Add(*args, evaluate=False)
     if op == "mul":
@@ -35,8 +38,6 @@ def expr(node, sym):
         return sp.Mul(args[0], sp.Pow(args[1], -1, evaluate=False), evaluate=False)
     if op == "neg":
         return sp.Mul(-1, args[0], evaluate=False)
-    if op == "powi":
-        return sp.Pow(args[0], node[2], evaluate=False)
     if op == "sqrt":
         return sp.sqrt(args[0], evaluate=False)
     if op == "atan2":
@@ -60,9 +61,10 @@ def main(argv):
     ir = json.load(open(argv[1], encoding="utf-8"))
     f = function(ir, argv[2])
     params, inputs = layout(f)
+    _, fields = f["value"]["struct"]
     if argv[3] == "--layout":
         print(json.dumps({"params": [b["path"][1] for b in params], "inputs": [b["path"] for b in inputs],
-                          "outputs": [fld for fld, _ in f["value"][2]]}))
+                          "outputs": [fld for fld, _ in fields]}))
         return 0
     cache = {}
     sym = lambda n: cache.setdefault(n, sp.Symbol(n, real=True))
@@ -75,13 +77,15 @@ def main(argv):
     checks = 0
     for s in f["body"]:
         if "let" in s:
-            lines.append(f"    const double {s['let']} = {sp.ccode(expr(s['expr'], sym), standard='C99')};")
+            name, e = s["let"]
+            lines.append(f"    const double {name} = {sp.ccode(expr(e, sym), standard='C99')};")
         else:
             checks += 1
-            cmp = ">" if s["strict"] else ">="
-            lines.append(f"    if (!({s['check']} {cmp} 0.0)) return {checks};")
-    for i, (_, val) in enumerate(f["value"][2]):
-        lines.append(f"    out[{i}] = {sp.ccode(expr(val[1], sym), standard='C99')};")
+            c = s["check"]
+            cmp = ">" if c["strict"] else ">="
+            lines.append(f"    if (!({c['var']} {cmp} 0.0)) return {checks};")
+    for i, (_, val) in enumerate(fields):
+        lines.append(f"    out[{i}] = {sp.ccode(expr(val['f64'], sym), standard='C99')};")
     lines += ["    return 0;", "}", ""]
     with open(argv[3], "w", encoding="utf-8") as out:
         out.write("\n".join(lines))

@@ -3,7 +3,10 @@
 //! Owns the generated module's shape: Params with the spec's defaults, the
 //! per-linkage structs, straight-line functions with their run-time checks,
 //! one submodule per variant, the trait impls that let the runtime iterate
-//! over every variant, and the header (generator version, input hash, op counts).
+//! over every variant, and the header (generator version, input hash, op counts);
+//! and the registry of a spec folder's modules ([`registry`]). The trait methods
+//! that generated functions implement come from the IR's catalogue (each
+//! function's `implements`), so no generated function is named here.
 
 use std::collections::BTreeSet;
 
@@ -42,7 +45,10 @@ pub fn ty(t: &Ty) -> TokenStream {
     }
 }
 
-fn exprs<'a>(es: impl IntoIterator<Item = &'a crate::ir::Expr>, ops: &mut OpCounts) -> Result<Vec<TokenStream>, EmitError> {
+fn exprs<'a>(
+    es: impl IntoIterator<Item = &'a crate::ir::Expr>,
+    ops: &mut OpCounts,
+) -> Result<Vec<TokenStream>, EmitError> {
     es.into_iter().map(|e| emit(e, ops)).collect()
 }
 
@@ -188,27 +194,35 @@ pub fn trait_methods(functions: &[Function], owner: Trait) -> Result<Vec<TokenSt
     let mut out = Vec::new();
     for f in functions {
         for imp in &f.implements {
-            let err = |why: String| EmitError::Ir(format!("function {} implements {:?}::{}: {why}", f.name.as_str(), imp.trait_, imp.method.as_str()));
+            let err = |why: String| {
+                EmitError::Ir(format!(
+                    "function {} implements {:?}::{}: {why}",
+                    f.name.as_str(),
+                    imp.trait_,
+                    imp.method.as_str()
+                ))
+            };
             if imp.trait_ != owner {
                 return Err(err(format!("it is a {owner:?} function")));
             }
             if !seen.insert(imp.method.as_str().to_string()) {
                 return Err(err("another function implements it too".into()));
             }
-            out.push(trait_method(f, imp, owner).map_err(|e| err(e.to_string()))?);
+            out.push(trait_method(f, imp, owner).map_err(err)?);
         }
     }
     Ok(out)
 }
 
-fn trait_method(f: &Function, imp: &Implements, owner: Trait) -> Result<TokenStream, EmitError> {
+/// One trait method, or why its catalogue entry cannot make one.
+fn trait_method(f: &Function, imp: &Implements, owner: Trait) -> Result<TokenStream, String> {
     let (fname, method) = (f.name.ident(), imp.method.ident());
     let mut params = Vec::new();
     let mut call = Vec::new();
     for (n, t) in &f.args {
         if n.as_str() == "params" {
             if owner != Trait::Variant {
-                return Err(EmitError::Ir("only a variant's model has parameters".into()));
+                return Err("only a variant's model has parameters".into());
             }
             call.push(quote!(&self.params));
         } else {
@@ -238,7 +252,7 @@ fn trait_method(f: &Function, imp: &Implements, owner: Trait) -> Result<TokenStr
         }
         Adapter::RowMajorInto(out) => {
             if !matches!(f.ret, Ty::Mat(..)) {
-                return Err(EmitError::Ir("row_major_into needs a matrix".into()));
+                return Err("row_major_into needs a function that returns a matrix".into());
             }
             let out = out.ident();
             params.push(quote!(#out: &mut [f64]));

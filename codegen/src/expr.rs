@@ -4,10 +4,10 @@
 //! written as products, square roots and trigonometry as method calls, and
 //! literals parsed as f64 (never copied as text). SymPy's printers are not used.
 
-use proc_macro2::{Ident, Literal, Span, TokenStream};
-use quote::quote;
 use crate::ir::{Exponent, Expr, Name, Operands};
 use crate::EmitError;
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::quote;
 
 /// Floating-point operations in a generated function.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -46,7 +46,9 @@ enum Prec {
 /// A validated Rust identifier from a name the emitter makes itself (the IR's
 /// own names are [`Name`]s, checked when they were read).
 pub fn ident(name: &str) -> Result<Ident, EmitError> {
-    Name::try_from(name.to_string()).map(|n| n.ident()).map_err(EmitError::Ir)
+    Name::try_from(name.to_string())
+        .map(|n| n.ident())
+        .map_err(EmitError::Ir)
 }
 
 /// The f64 literal of a finite, non-negative value.

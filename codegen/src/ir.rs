@@ -302,7 +302,7 @@ pub enum CheckKind {
 
 /// One segment of a bind path: a field name or an index.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a path segment: a field name or an index")]
 pub enum Seg {
     Index(usize),
     Field(Name),
@@ -472,4 +472,224 @@ pub struct BaseParam {
     pub name: String,
     /// `[standard name, coefficient]`: pi_b = sum coefficient * pi_standard.
     pub combination: Vec<(String, Constant)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::{json, Value as Json};
+
+    /// A small IR that is valid in every node: one linkage function with a
+    /// bind, a let, a check, a struct value and a catalogue entry.
+    fn minimal() -> Json {
+        json!({
+            "ir_version": 3, "generator_version": "0.1.0", "spec_hash": "", "linkage": "toy", "title": "Toy",
+            "bodies": ["vehicle"], "points": ["A"], "joint_coordinates": ["s_v"], "drive_coordinates": ["travel"],
+            "params": [{"name": "m_vehicle", "value": {"neg": {"num": "1.5"}}, "doc": "mass"}],
+            "structs": [{"name": "Points", "doc": "points", "fields": [{"name": "a", "ty": {"vec": 2}, "doc": "point A", "key": "A"}]}],
+            "inertial": {"standard": [{"name": "m_vehicle", "body": "vehicle", "kind": "izz_o"}], "samples": 1,
+                         "base": [{"name": "m_vehicle", "combination": [["m_vehicle", {"num": "1.0"}]]}], "unidentifiable": []},
+            "functions": [{
+                "name": "points", "doc": "Points.", "args": [["drive_q", {"ref": {"vec": 3}}]],
+                "ret": {"named": "Points"}, "fallible": true,
+                "implements": [{"trait": "Linkage", "method": "point",
+                                "adapter": {"lookup": {"key": "name", "path": [], "ty": {"vec": 2}}}}],
+                "binds": [{"var": "s_v", "path": ["drive_q", 0]}],
+                "body": [{"let": ["x", {"add": [{"var": "s_v"}, {"powi": [{"var": "s_v"}, 2]}]}]},
+                         {"check": {"var": "x", "strict": true, "kind": "triangle", "label": "A-B-C"}}],
+                "value": {"struct": ["Points", [["a", {"vec": [{"var": "x"}, {"num": "0.0"}]}]]]}
+            }],
+            "variants": []
+        })
+    }
+
+    fn parse_json(v: &Json) -> Result<Ir, String> {
+        parse(&v.to_string()).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_minimal_ir_is_valid() {
+        let ir = parse_json(&minimal()).unwrap();
+        let f = &ir.functions[0];
+        assert_eq!(f.implements[0].method.as_str(), "point");
+        assert_eq!(ir.params[0].value.0, -1.5);
+        assert!(matches!(&f.body[0], Stmt::Let(n, Expr::Add(_)) if n.as_str() == "x"));
+    }
+
+    /// Every malformed node is refused where it is read, with its path in
+    /// the IR and the reason.
+    #[test]
+    fn malformed_nodes_are_named_by_path_and_reason() {
+        let cases: &[(&str, Json, &str, &str)] = &[
+            (
+                "/functions/0/body/0/let/1",
+                json!({"exp": {"var": "x"}}),
+                "functions[0].body[0].let[1]",
+                "unknown variant `exp`",
+            ),
+            (
+                "/functions/0/body/0/let/1/add/0/var",
+                json!("fn"),
+                "functions[0].body[0].let[1].add[0].var",
+                "'fn' is a Rust keyword",
+            ),
+            (
+                "/functions/0/body/0/let/0",
+                json!("a b"),
+                "functions[0].body[0].let[0]",
+                "'a b' is not an identifier",
+            ),
+            (
+                "/functions/0/body/0/let/1/add/1/powi/1",
+                json!(40),
+                "functions[0].body[0].let[1].add[1].powi[1]",
+                "not in 2..=16",
+            ),
+            (
+                "/functions/0/body/0/let/1/add",
+                json!([]),
+                "functions[0].body[0].let[1].add",
+                "at least one operand",
+            ),
+            (
+                "/functions/0/body/1/check/kind",
+                json!("polygon"),
+                "functions[0].body[1].check.kind",
+                "unknown variant `polygon`",
+            ),
+            (
+                "/functions/0/body/1",
+                json!({"assert": "x"}),
+                "functions[0].body[1]",
+                "unknown variant `assert`",
+            ),
+            (
+                "/functions/0/value/struct/1/0/1/vec",
+                json!([{"num": "1.0"}]),
+                "functions[0].value.struct[1][0][1].vec",
+                "2 or 3 entries, not 1",
+            ),
+            (
+                "/functions/0/value/struct/1/0/1",
+                json!({"mat": [2, 2, [{"num": "1.0"}]]}),
+                "functions[0].value.struct[1][0][1].mat",
+                "a 2 x 2 matrix with 1 entries",
+            ),
+            (
+                "/functions/0/value/struct/1/0/1/vec/1/num",
+                json!("nan"),
+                "functions[0].value.struct[1][0][1].vec[1].num",
+                "number 'nan' must be finite",
+            ),
+            (
+                "/functions/0/value/struct/1/0/1/vec/1/num",
+                json!("-2"),
+                "functions[0].value.struct[1][0][1].vec[1].num",
+                "non-negative",
+            ),
+            (
+                "/functions/0/ret",
+                json!({"vec": 4}),
+                "functions[0].ret.vec",
+                "2 or 3 entries, not 4",
+            ),
+            (
+                "/functions/0/args/0/1",
+                json!({"tensor": 3}),
+                "functions[0].args[0][1]",
+                "unknown variant `tensor`",
+            ),
+            (
+                "/functions/0/binds/0/path",
+                json!([0, "q"]),
+                "functions[0].binds[0].path",
+                "starts with an argument name",
+            ),
+            (
+                "/functions/0/binds/0/path/1",
+                json!(-1),
+                "functions[0].binds[0].path[1]",
+                "a path segment: a field name or an index",
+            ),
+            (
+                "/functions/0/implements/0/trait",
+                json!("Vehicle"),
+                "functions[0].implements[0].trait",
+                "unknown variant `Vehicle`",
+            ),
+            (
+                "/functions/0/implements/0/adapter",
+                json!("teleport"),
+                "functions[0].implements[0].adapter",
+                "unknown variant `teleport`",
+            ),
+            (
+                "/functions/0/implements/0/adapter/lookup/ty",
+                json!("f32"),
+                "functions[0].implements[0].adapter.lookup.ty",
+                "unknown variant `f32`",
+            ),
+            (
+                "/functions/0/fallible",
+                json!("yes"),
+                "functions[0].fallible",
+                "expected a boolean",
+            ),
+            (
+                "/params/0/value",
+                json!({"var": "x"}),
+                "params[0].value",
+                "a constant must be",
+            ),
+            (
+                "/structs/0/fields/0/ty",
+                json!({"ref": "str"}),
+                "structs[0].fields[0].ty.ref",
+                "unknown variant `str`",
+            ),
+            (
+                "/inertial/standard/0/kind",
+                json!("mz"),
+                "inertial.standard[0].kind",
+                "unknown variant `mz`",
+            ),
+            ("/linkage", json!("toy-linkage"), "linkage", "not an identifier"),
+        ];
+        for (at, bad, path, why) in cases {
+            let mut v = minimal();
+            *v.pointer_mut(at)
+                .unwrap_or_else(|| panic!("{at} is not in the minimal IR")) = bad.clone();
+            let e = parse_json(&v).expect_err(at);
+            assert!(
+                e.contains(&format!("at {path}:")) && e.contains(why),
+                "{at} = {bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn missing_and_unknown_fields_are_named() {
+        let mut v = minimal();
+        v["functions"][0].as_object_mut().unwrap().remove("implements");
+        let e = parse_json(&v).unwrap_err();
+        assert!(
+            e.contains("at functions[0]:") && e.contains("missing field `implements`"),
+            "{e}"
+        );
+        let mut v = minimal();
+        v["functions"][0]["inline"] = json!(true);
+        let e = parse_json(&v).unwrap_err();
+        assert!(
+            e.contains("at functions[0]") && e.contains("unknown field `inline`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn another_ir_version_is_refused() {
+        let mut v = minimal();
+        v["ir_version"] = json!(2);
+        let e = parse_json(&v).unwrap_err();
+        assert!(e.contains("IR version 2 (this emitter reads 3)"), "{e}");
+    }
 }
