@@ -119,31 +119,73 @@ fn check_scope(what: &str, items: &[syn::Item], functions: &[ir::Function], owne
     }
 }
 
+/// The emitted module of the smallest committed IR (the four-bar fixture):
+/// emitting and parsing every IR in a debug build would cost a minute.
 #[test]
 fn every_catalogue_entry_is_emitted_and_every_trait_method_implemented() {
     let (linkage, variant) = (trait_methods("Linkage"), trait_methods("Variant"));
-    for path in committed_irs() {
-        let what = path.display().to_string();
-        let ir = ir::parse(&std::fs::read_to_string(&path).unwrap()).unwrap_or_else(|e| panic!("{what}: {e}"));
-        let file = emit(&ir);
-        check_scope(&what, &file.items, &ir.functions, Trait::Linkage, &linkage);
-        assert!(!ir.variants.is_empty(), "{what}");
-        for v in &ir.variants {
-            let m = file
-                .items
+    let path = root().join("generated/fixtures/four_bar_bucket.ir.json");
+    let what = path.display().to_string();
+    let ir = ir::parse(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let file = emit(&ir);
+    check_scope(&what, &file.items, &ir.functions, Trait::Linkage, &linkage);
+    assert!(!ir.variants.is_empty(), "{what}");
+    for v in &ir.variants {
+        let m = file
+            .items
+            .iter()
+            .find_map(|i| match i {
+                syn::Item::Mod(m) if m.ident == v.name.as_str() => m.content.as_ref().map(|c| &c.1),
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("{what}: no module for variant {}", v.name.as_str()));
+        check_scope(
+            &format!("{what}::{}", v.name.as_str()),
+            m,
+            &v.functions,
+            Trait::Variant,
+            &variant,
+        );
+    }
+}
+
+/// The trait methods a catalogue names, per trait, with their functions.
+fn catalogue_methods(functions: &[ir::Function]) -> BTreeSet<(String, String)> {
+    functions
+        .iter()
+        .flat_map(|f| {
+            f.implements
                 .iter()
-                .find_map(|i| match i {
-                    syn::Item::Mod(m) if m.ident == v.name.as_str() => m.content.as_ref().map(|c| &c.1),
-                    _ => None,
-                })
-                .unwrap_or_else(|| panic!("{what}: no module for variant {}", v.name.as_str()));
-            check_scope(
-                &format!("{what}::{}", v.name.as_str()),
-                m,
-                &v.functions,
-                Trait::Variant,
-                &variant,
-            );
+                .map(move |i| (i.method.as_str().to_string(), f.name.as_str().to_string()))
+        })
+        .collect()
+}
+
+/// Every committed IR has the same catalogue of trait methods (the derivation's
+/// one list), and the emitter makes each method from it.
+#[test]
+fn every_committed_ir_carries_the_same_catalogue() {
+    let irs: Vec<(String, Ir)> = committed_irs()
+        .into_iter()
+        .map(|p| {
+            (
+                p.display().to_string(),
+                ir::parse(&std::fs::read_to_string(&p).unwrap()).unwrap(),
+            )
+        })
+        .collect();
+    let (first, reference) = &irs[0];
+    let linkage = catalogue_methods(&reference.functions);
+    let variant = catalogue_methods(&reference.variants[0].functions);
+    assert!(!linkage.is_empty() && !variant.is_empty(), "{first}");
+    for (what, ir) in &irs {
+        assert_eq!(catalogue_methods(&ir.functions), linkage, "{what} vs {first}");
+        let methods = linkgen_codegen::emit::trait_methods(&ir.functions, Trait::Linkage).unwrap();
+        assert_eq!(methods.len(), linkage.len(), "{what}");
+        for v in &ir.variants {
+            assert_eq!(catalogue_methods(&v.functions), variant, "{what}::{}", v.name.as_str());
+            let methods = linkgen_codegen::emit::trait_methods(&v.functions, Trait::Variant).unwrap();
+            assert_eq!(methods.len(), variant.len(), "{what}::{}", v.name.as_str());
         }
     }
 }
@@ -242,9 +284,83 @@ fn the_registry_is_emitted_from_the_names() {
         })
         .collect();
     assert_eq!(mods, ["alpha", "beta_2"]);
-    assert!(
-        reg.contains("\"/alpha.rs\"") && reg.contains("[&alpha::LINKAGE_IMPL, &beta_2::LINKAGE_IMPL]"),
-        "{reg}"
-    );
+    assert!(reg.contains("\"/alpha.rs\"") && reg.contains("\"/beta_2.rs\""), "{reg}");
+    let list = file
+        .items
+        .iter()
+        .find_map(|i| match i {
+            syn::Item::Static(s) if s.ident == "LINKAGES" => Some(s.expr.to_token_stream().to_string()),
+            _ => None,
+        })
+        .expect("LINKAGES");
+    assert_eq!(list, "[& alpha :: LINKAGE_IMPL , & beta_2 :: LINKAGE_IMPL ,]");
     assert!(linkgen_codegen::emit::registry(&["not-a-name".into()]).is_err());
+}
+
+/// Generated docs and messages use the spec's own names: every cylinder
+/// length `l_*` and force `F_*` a doc names is one of the linkage's drive
+/// cylinders, the coordinate lists are the spec's, and a singular-load message
+/// that names a line names two of the spec's points and its coordinate.
+#[test]
+fn generated_docs_and_messages_name_the_specs_own_coordinates() {
+    for path in committed_irs() {
+        let what = path.display().to_string();
+        let ir = ir::parse(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let cylinders: Vec<&str> = ir.drive_coordinates[1..].iter().map(|c| c.as_str()).collect();
+        let joint: Vec<&str> = ir.joint_coordinates.iter().map(|c| c.as_str()).collect();
+        let all: Vec<&ir::Function> = ir
+            .functions
+            .iter()
+            .chain(ir.variants.iter().flat_map(|v| &v.functions))
+            .collect();
+        for f in &all {
+            for word in f.doc.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_')) {
+                if let Some(c) = word.strip_prefix("l_") {
+                    assert!(
+                        cylinders.contains(&c),
+                        "{what}: {} documents {word}: {}",
+                        f.name.as_str(),
+                        f.doc
+                    );
+                }
+                if let Some(c) = word.strip_prefix("F_") {
+                    let ok = cylinders.contains(&c) || ["vehicle", "buck"].contains(&c);
+                    assert!(ok, "{what}: {} documents {word}: {}", f.name.as_str(), f.doc);
+                }
+            }
+            for s in &f.body {
+                if let ir::Stmt::Check(c) = s {
+                    if c.kind != ir::CheckKind::Singular {
+                        continue;
+                    }
+                    assert!(!c.label.contains("boom"), "{what}: {}", c.label);
+                    if let Some(rest) = c.label.split(" parallel to the line ").nth(1) {
+                        let (line, coord) = rest.split_once(" of ").unwrap();
+                        let (a, b) = line.split_once('-').unwrap();
+                        assert!(
+                            ir.points.iter().any(|p| p == a) && ir.points.iter().any(|p| p == b),
+                            "{what}: {}",
+                            c.label
+                        );
+                        assert!(joint.contains(&coord), "{what}: {}", c.label);
+                    }
+                }
+            }
+        }
+        let phi_k2 = all.iter().find(|f| f.name.as_str() == "phi_k2").unwrap();
+        let drive = format!(
+            "(s_v, {})",
+            cylinders
+                .iter()
+                .map(|c| format!("l_{c}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        assert!(
+            phi_k2.doc.contains(&format!("({})", joint.join(", "))),
+            "{what}: {}",
+            phi_k2.doc
+        );
+        assert!(phi_k2.doc.contains(&drive), "{what}: {}", phi_k2.doc);
+    }
 }
