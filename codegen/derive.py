@@ -5,7 +5,7 @@ The spec's TOML is read and checked by the Rust crate linkgen-spec, which
 writes the canonical JSON this script reads (docs/canonical-spec.md).
 Stages, in the paper's order (one module each under codegen/derive/):
   spec.py        load the canonical JSON (before SymPy is imported)
-  pipeline.py    the catalogue of generated functions, stage by stage
+  pipeline.py    stage order; derivation.py the tape, catalogue.py + regressor.py the generated functions
   topology.py    closed-loop solution order from the topology (Section 3.2)
   kinematics.py  poses and points, Rodrigues rotation (Eqs. 2-14)
   tape.py        staged chain-rule derivatives (velocities, accelerations, Jacobians)
