@@ -555,6 +555,7 @@ mod tests {
             name: name.into(),
             title: title.into(),
             kinetic: BTreeMap::new(),
+            potential: None,
             inertia_coordinates: Vec::new(),
             cylinders: Vec::new(),
         };
@@ -570,15 +571,14 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         let bad_exact = text.replace("exact = \"model_f\"", "exact = \"model_g\"");
         assert_ne!(bad_exact, text);
-        let spec: Spec = toml::from_str(&bad_exact).unwrap();
-        let (entry, reason) = spec.check().unwrap_err();
-        assert_eq!(entry, "comparison.exact");
+        let e = Spec::parse(&bad_exact, &path).unwrap_err();
+        let reason = e.to_string();
+        assert_eq!(e.entry(), "comparison.exact");
         assert!(reason.contains("model_g") && reason.contains("model_f"), "{reason}");
         let bad_limit = text.replace("limit = 0.20", "limit = -0.2");
         assert_ne!(bad_limit, text);
-        let spec: Spec = toml::from_str(&bad_limit).unwrap();
-        let (entry, _) = spec.check().unwrap_err();
-        assert_eq!(entry, "comparison.claim[0].limit");
+        let e = Spec::parse(&bad_limit, &path).unwrap_err();
+        assert_eq!(e.entry(), "comparison.claim[0].limit");
     }
 
     #[test]
