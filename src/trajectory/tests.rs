@@ -37,6 +37,48 @@ fn probe_times(t_max: f64) -> Vec<f64> {
     ts
 }
 
+/// Position, rate and acceleration of the tip and its attitude, as three components each.
+fn pose(a: &TipTarget) -> [f64; 3] {
+    [a.pos[0], a.pos[1], a.attitude]
+}
+fn rate(a: &TipTarget) -> [f64; 3] {
+    [a.vel[0], a.vel[1], a.attitude_rate]
+}
+fn accel(a: &TipTarget) -> [f64; 3] {
+    [a.acc[0], a.acc[1], a.attitude_acc]
+}
+
+/// At every probe time, `exact(a)` against `fd(minus, a, plus)` of the targets at
+/// t − h, t, t + h, componentwise within `tol`.
+fn matches_differences(
+    h: f64,
+    tol: f64,
+    exact: fn(&TipTarget) -> [f64; 3],
+    fd: impl Fn(&TipTarget, &TipTarget, &TipTarget) -> [f64; 3],
+) {
+    let p = params();
+    for t in probe_times(p.t_max) {
+        let (minus, a, plus) = (tip_target(&p, t - h), tip_target(&p, t), tip_target(&p, t + h));
+        let (got, want) = (exact(&a), fd(&minus, &a, &plus));
+        for k in 0..3 {
+            assert!(
+                close(got[k], want[k], tol),
+                "t={t} component {k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
+}
+
+/// The central difference of `f` over [t − h, t + h].
+fn central(f: fn(&TipTarget) -> [f64; 3], h: f64) -> impl Fn(&TipTarget, &TipTarget, &TipTarget) -> [f64; 3] {
+    move |m, _, p| {
+        let (fm, fp) = (f(m), f(p));
+        [0, 1, 2].map(|k| (fp[k] - fm[k]) / (2.0 * h))
+    }
+}
+
 /// Velocity and attitude rate against central differences of position/attitude.
 ///
 /// Central difference error is h²/6·|f'''| (truncation) + ε|f|/h (rounding). Here
@@ -47,19 +89,7 @@ fn probe_times(t_max: f64) -> Vec<f64> {
 /// (≥ 1e-2).
 #[test]
 fn velocity_matches_central_difference() {
-    let p = params();
-    let h = 1e-4;
-    for t in probe_times(p.t_max) {
-        let a = tip_target(&p, t);
-        let plus = tip_target(&p, t + h);
-        let minus = tip_target(&p, t - h);
-        for k in 0..2 {
-            let fd = (plus.pos[k] - minus.pos[k]) / (2.0 * h);
-            assert!(close(a.vel[k], fd, 1e-7), "t={t} k={k}: {} vs {fd}", a.vel[k]);
-        }
-        let fd = (plus.attitude - minus.attitude) / (2.0 * h);
-        assert!(close(a.attitude_rate, fd, 1e-7), "t={t}: attitude rate");
-    }
+    matches_differences(1e-4, 1e-7, rate, central(pose, 1e-4));
 }
 
 /// Accelerations against the second central difference of position.
@@ -69,38 +99,18 @@ fn velocity_matches_central_difference() {
 /// bound 1e-6.
 #[test]
 fn acceleration_matches_second_difference() {
-    let p = params();
     let h = 1e-3;
-    for t in probe_times(p.t_max) {
-        let a = tip_target(&p, t);
-        let plus = tip_target(&p, t + h);
-        let minus = tip_target(&p, t - h);
-        for k in 0..2 {
-            let fd = (plus.pos[k] - 2.0 * a.pos[k] + minus.pos[k]) / (h * h);
-            assert!(close(a.acc[k], fd, 1e-6), "t={t} k={k}: {} vs {fd}", a.acc[k]);
-        }
-        let fd = (plus.attitude - 2.0 * a.attitude + minus.attitude) / (h * h);
-        assert!(close(a.attitude_acc, fd, 1e-6), "t={t}: attitude acc");
-    }
+    matches_differences(h, 1e-6, accel, |m, a, p| {
+        let (fm, fa, fp) = (pose(m), pose(a), pose(p));
+        [0, 1, 2].map(|k| (fp[k] - 2.0 * fa[k] + fm[k]) / (h * h))
+    });
 }
 
 /// Acceleration against the central difference of the analytic velocity (h = 1e-4,
 /// same error budget as the velocity test).
 #[test]
 fn acceleration_matches_difference_of_velocity() {
-    let p = params();
-    let h = 1e-4;
-    for t in probe_times(p.t_max) {
-        let a = tip_target(&p, t);
-        let plus = tip_target(&p, t + h);
-        let minus = tip_target(&p, t - h);
-        for k in 0..2 {
-            let fd = (plus.vel[k] - minus.vel[k]) / (2.0 * h);
-            assert!(close(a.acc[k], fd, 1e-7), "t={t} k={k}");
-        }
-        let fd = (plus.attitude_rate - minus.attitude_rate) / (2.0 * h);
-        assert!(close(a.attitude_acc, fd, 1e-7), "t={t}: attitude acc");
-    }
+    matches_differences(1e-4, 1e-7, accel, central(rate, 1e-4));
 }
 
 #[test]

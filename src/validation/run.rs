@@ -208,17 +208,7 @@ pub fn compute(
         )?);
     }
 
-    let coord = |i: usize| {
-        spec.coordinates
-            .joint
-            .get(i)
-            .map_or(format!("q{i}"), |c| c.name.clone())
-    };
-    let cyl = |i: usize| {
-        spec.drive_cylinders()
-            .get(i)
-            .map_or(format!("cyl{i}"), |c| c.name.clone())
-    };
+    let (joint_names, cylinder_names) = label_names(spec);
     Ok(Validation {
         spec_path: setup.spec_path.clone(),
         linkage: setup.linkage.name().to_string(),
@@ -239,14 +229,30 @@ pub fn compute(
             .exact_variant()
             .filter(|e| variants.iter().any(|v| v.name() == *e))
             .map(str::to_string),
-        joint_names: [coord(0), coord(1), coord(2)],
-        cylinder_names: [cyl(0), cyl(1)],
+        joint_names,
+        cylinder_names,
         load_point: load_name.to_string(),
         tip_point: tip_name.to_string(),
         motion,
         kinematics,
         runs,
     })
+}
+
+/// The joint coordinates' and drive cylinders' names from the spec, for labels.
+fn label_names(spec: &linkgen_spec::Spec) -> ([String; 3], [String; 2]) {
+    let coord = |i: usize| {
+        spec.coordinates
+            .joint
+            .get(i)
+            .map_or(format!("q{i}"), |c| c.name.clone())
+    };
+    let cyl = |i: usize| {
+        spec.drive_cylinders()
+            .get(i)
+            .map_or(format!("cyl{i}"), |c| c.name.clone())
+    };
+    ([coord(0), coord(1), coord(2)], [cyl(0), cyl(1)])
 }
 
 fn reference_err(stage: &str) -> impl Fn(ReferenceError) -> ValidationError + '_ {
