@@ -422,8 +422,8 @@ fn hard_motions_at_100_hz() {
         r_clean.buck_p95
     );
     // κ flags nothing on the ripple; the σ share limit only the end rows of the log,
-    // whose one-sided fits carry the largest bias bound (measured: the first and the
-    // last row, 2 of 600).
+    // whose one-sided fits carry the largest bias bound (measured: the first row, 1 of
+    // 600).
     assert!(
         r_clean.flagged * 100 <= r_clean.rows,
         "noise-free ripple: {} of {} rows flagged",
