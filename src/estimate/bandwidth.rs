@@ -148,17 +148,21 @@ fn moments(y: &impl Fn(usize) -> f64, k: usize, h: usize) -> [f64; 6] {
     let y0 = y(k);
     let mut s = [0.0f64; 6];
     for i in 1..=h {
-        let (a, b) = (y(k + i) - y0, y(k - i) - y0);
-        let j = i as f64;
-        let (e, o, j2) = (a + b, a - b, j * j);
-        s[0] += e;
-        s[1] += j * o;
-        s[2] += j2 * e;
-        s[3] += j2 * j * o;
-        s[4] += j2 * j2 * e;
-        s[5] += j2 * j2 * j * o;
+        add_pair(&mut s, y(k + i) - y0, y(k - i) - y0, i as f64);
     }
     s
+}
+
+/// Adds the pair at ±j (differences a = y_{k+j} − y_k, b = y_{k−j} − y_k) to the moments.
+#[inline(always)]
+fn add_pair(s: &mut [f64; 6], a: f64, b: f64, j: f64) {
+    let (e, o, j2) = (a + b, a - b, j * j);
+    s[0] += e;
+    s[1] += j * o;
+    s[2] += j2 * e;
+    s[3] += j2 * j * o;
+    s[4] += j2 * j2 * e;
+    s[5] += j2 * j2 * j * o;
 }
 
 /// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
@@ -257,16 +261,7 @@ impl Differentiator {
             let hm = r.len() / 2;
             while h < hm {
                 h += 1;
-                let (a, b) = (y(k + h) - y0, y(k - h) - y0);
-                let j = h as f64;
-                let (e, o) = (a + b, a - b);
-                let j2 = j * j;
-                s[0] += e;
-                s[1] += j * o;
-                s[2] += j2 * e;
-                s[3] += j2 * j * o;
-                s[4] += j2 * j2 * e;
-                s[5] += j2 * j2 * j * o;
+                add_pair(&mut s, y(k + h) - y0, y(k - h) - y0, h as f64);
             }
             // A rung narrower than one before it (a ladder need not grow monotonically,
             // e.g. an order-5 7/5 before 5/3) sums its own moments afresh.
