@@ -71,6 +71,28 @@ fn slices<'a, const N: usize>(
     Ok((out, n))
 }
 
+/// Evaluates `f` on each of `n` samples into `K` value columns and the status
+/// codes: a sample whose evaluation fails keeps NaN values and gets its status.
+fn per_sample<const K: usize>(
+    n: usize,
+    f: impl Fn(usize) -> Result<[f64; K], EvalError>,
+) -> (Vec<Vec<f64>>, Vec<u8>, StatusTable) {
+    let mut values = vec![vec![f64::NAN; n]; K];
+    let mut status = vec![0u8; n];
+    let mut table = StatusTable::new();
+    for i in 0..n {
+        match f(i) {
+            Ok(out) => {
+                for (column, y) in values.iter_mut().zip(out) {
+                    column[i] = y;
+                }
+            }
+            Err(e) => status[i] = table.code(&e),
+        }
+    }
+    (values, status, table)
+}
+
 fn unknown(kind: &str, name: &str, known: &[&str]) -> PyErr {
     PyValueError::new_err(format!("unknown {kind} `{name}`; known: {}", known.join(", ")))
 }
@@ -169,22 +191,10 @@ impl Linkage {
         )?;
         let lk = self.inner;
         let (values, status, table) = py.detach(|| {
-            let mut values = vec![vec![f64::NAN; n]; 9];
-            let mut status = vec![0u8; n];
-            let mut table = StatusTable::new();
-            for i in 0..n {
-                match lk.phi_k2(&motion(&x, i)) {
-                    Ok(j) => {
-                        for k in 0..3 {
-                            values[k][i] = j.q[k];
-                            values[3 + k][i] = j.qd[k];
-                            values[6 + k][i] = j.qdd[k];
-                        }
-                    }
-                    Err(e) => status[i] = table.code(&e),
-                }
-            }
-            (values, status, table)
+            per_sample::<9>(n, |i| {
+                let j = lk.phi_k2(&motion(&x, i))?;
+                Ok([j.q[0], j.q[1], j.q[2], j.qd[0], j.qd[1], j.qd[2], j.qdd[0], j.qdd[1], j.qdd[2]])
+            })
         });
         columns(py, &JOINT_NAMES, values, status, table)
     }
@@ -285,30 +295,17 @@ impl Variant {
         )?;
         let v = self.inner;
         let (values, status, table) = py.detach(|| {
-            let mut values = vec![vec![f64::NAN; n]; 4];
-            let mut status = vec![0u8; n];
-            let mut table = StatusTable::new();
-            for i in 0..n {
+            per_sample::<4>(n, |i| {
                 let f = Vector2::new(x[9][i], x[10][i]);
+                let e = v.phi_d2(&motion(&x, i), &f, x[11][i], x[12][i])?;
+                let out = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
                 // A non-finite output (overflowing finite inputs) is `singular`, as in the CLI.
-                let r = v.phi_d2(&motion(&x, i), &f, x[11][i], x[12][i]).and_then(|e| {
-                    let out = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
-                    if out.iter().all(|y| y.is_finite()) {
-                        Ok(out)
-                    } else {
-                        Err(EvalError::Singular { condition: "non-finite result" })
-                    }
-                });
-                match r {
-                    Ok(out) => {
-                        for k in 0..4 {
-                            values[k][i] = out[k];
-                        }
-                    }
-                    Err(e) => status[i] = table.code(&e),
+                if out.iter().all(|y| y.is_finite()) {
+                    Ok(out)
+                } else {
+                    Err(EvalError::Singular { condition: "non-finite result" })
                 }
-            }
-            (values, status, table)
+            })
         });
         columns(py, &ESTIMATE_NAMES, values, status, table)
     }
