@@ -51,8 +51,15 @@ fn status_text(e: &EvalError) -> String {
 /// Borrows `N` named 1-D float64 arrays of one common length as slices.
 fn slices<'a, const N: usize>(
     names: [&str; N],
-    arrays: [&'a PyReadonlyArray1<'_, f64>; N],
+    arrays: &'a [PyReadonlyArray1<'_, f64>],
 ) -> PyResult<([&'a [f64]; N], usize)> {
+    if arrays.len() != N {
+        return Err(PyValueError::new_err(format!(
+            "expected {N} arrays ({}), got {}",
+            names.join(", "),
+            arrays.len()
+        )));
+    }
     let mut out: [&[f64]; N] = [&[]; N];
     for (i, a) in arrays.iter().enumerate() {
         out[i] = a.as_slice().map_err(|_| {
@@ -169,26 +176,10 @@ impl Linkage {
     }
 
     /// Phi_k2 (Eq. 14): joint-space motion (s_v, theta2, theta3 with rates) per
-    /// sample from the drive-space motion. Returns a dict of arrays and status codes.
-    #[pyo3(signature = (s_v, l_lift, l_tilt, s_v_dot, l_lift_dot, l_tilt_dot, s_v_ddot, l_lift_ddot, l_tilt_ddot))]
-    #[allow(clippy::too_many_arguments)]
-    fn phi_k2<'py>(
-        &self,
-        py: Python<'py>,
-        s_v: PyReadonlyArray1<'py, f64>,
-        l_lift: PyReadonlyArray1<'py, f64>,
-        l_tilt: PyReadonlyArray1<'py, f64>,
-        s_v_dot: PyReadonlyArray1<'py, f64>,
-        l_lift_dot: PyReadonlyArray1<'py, f64>,
-        l_tilt_dot: PyReadonlyArray1<'py, f64>,
-        s_v_ddot: PyReadonlyArray1<'py, f64>,
-        l_lift_ddot: PyReadonlyArray1<'py, f64>,
-        l_tilt_ddot: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let (x, n) = slices(
-            MOTION_NAMES,
-            [&s_v, &l_lift, &l_tilt, &s_v_dot, &l_lift_dot, &l_tilt_dot, &s_v_ddot, &l_lift_ddot, &l_tilt_ddot],
-        )?;
+    /// sample from the drive-space motion, given as the nine arrays of
+    /// `MOTION_NAMES` in order. Returns a dict of arrays and status codes.
+    fn phi_k2<'py>(&self, py: Python<'py>, arrays: Vec<PyReadonlyArray1<'py, f64>>) -> PyResult<Bound<'py, PyDict>> {
+        let (x, n) = slices(MOTION_NAMES, &arrays)?;
         let lk = self.inner;
         let (values, status, table) = py.detach(|| {
             per_sample::<9>(n, |i| {
@@ -205,6 +196,22 @@ const MOTION_NAMES: [&str; 9] =
     ["s_v", "l_lift", "l_tilt", "s_v_dot", "l_lift_dot", "l_tilt_dot", "s_v_ddot", "l_lift_ddot", "l_tilt_ddot"];
 const JOINT_NAMES: [&str; 9] =
     ["s_v", "theta2", "theta3", "s_v_dot", "theta2_dot", "theta3_dot", "s_v_ddot", "theta2_ddot", "theta3_ddot"];
+/// Phi_d2's inputs: the motion, the cylinder forces, phi_r and phi0.
+const ESTIMATE_INPUTS: [&str; 13] = [
+    "s_v",
+    "l_lift",
+    "l_tilt",
+    "s_v_dot",
+    "l_lift_dot",
+    "l_tilt_dot",
+    "s_v_ddot",
+    "l_lift_ddot",
+    "l_tilt_ddot",
+    "f_lift",
+    "f_tilt",
+    "phi_r",
+    "phi0",
+];
 const ESTIMATE_NAMES: [&str; 4] = ["f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3"];
 
 fn motion(x: &[&[f64]], i: usize) -> DriveMotion {
@@ -239,60 +246,11 @@ impl Variant {
 
     /// Phi_d2 (Eq. 42) per sample: F_vehicle, F_buck in O0 and 3M_buck from the
     /// drive-space motion, the cylinder forces (N, positive extends), the load
-    /// direction phi_r and the pitch phi0 (rad). Returns a dict of arrays and
-    /// status codes; a sample that cannot be evaluated has NaN values and a status.
-    #[pyo3(signature = (s_v, l_lift, l_tilt, s_v_dot, l_lift_dot, l_tilt_dot, s_v_ddot, l_lift_ddot, l_tilt_ddot, f_lift, f_tilt, phi_r, phi0))]
-    #[allow(clippy::too_many_arguments)]
-    fn phi_d2<'py>(
-        &self,
-        py: Python<'py>,
-        s_v: PyReadonlyArray1<'py, f64>,
-        l_lift: PyReadonlyArray1<'py, f64>,
-        l_tilt: PyReadonlyArray1<'py, f64>,
-        s_v_dot: PyReadonlyArray1<'py, f64>,
-        l_lift_dot: PyReadonlyArray1<'py, f64>,
-        l_tilt_dot: PyReadonlyArray1<'py, f64>,
-        s_v_ddot: PyReadonlyArray1<'py, f64>,
-        l_lift_ddot: PyReadonlyArray1<'py, f64>,
-        l_tilt_ddot: PyReadonlyArray1<'py, f64>,
-        f_lift: PyReadonlyArray1<'py, f64>,
-        f_tilt: PyReadonlyArray1<'py, f64>,
-        phi_r: PyReadonlyArray1<'py, f64>,
-        phi0: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let names = [
-            MOTION_NAMES[0],
-            MOTION_NAMES[1],
-            MOTION_NAMES[2],
-            MOTION_NAMES[3],
-            MOTION_NAMES[4],
-            MOTION_NAMES[5],
-            MOTION_NAMES[6],
-            MOTION_NAMES[7],
-            MOTION_NAMES[8],
-            "f_lift",
-            "f_tilt",
-            "phi_r",
-            "phi0",
-        ];
-        let (x, n) = slices(
-            names,
-            [
-                &s_v,
-                &l_lift,
-                &l_tilt,
-                &s_v_dot,
-                &l_lift_dot,
-                &l_tilt_dot,
-                &s_v_ddot,
-                &l_lift_ddot,
-                &l_tilt_ddot,
-                &f_lift,
-                &f_tilt,
-                &phi_r,
-                &phi0,
-            ],
-        )?;
+    /// direction phi_r and the pitch phi0 (rad), as the arrays of `ESTIMATE_INPUTS`
+    /// in order. Returns a dict of arrays and status codes; a sample that cannot
+    /// be evaluated has NaN values and a status.
+    fn phi_d2<'py>(&self, py: Python<'py>, arrays: Vec<PyReadonlyArray1<'py, f64>>) -> PyResult<Bound<'py, PyDict>> {
+        let (x, n) = slices(ESTIMATE_INPUTS, &arrays)?;
         let v = self.inner;
         let (values, status, table) = py.detach(|| {
             per_sample::<4>(n, |i| {
@@ -319,5 +277,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Linkage>()?;
     m.add_class::<Variant>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MOTION", MOTION_NAMES.to_vec())?;
+    m.add("ESTIMATE_INPUTS", ESTIMATE_INPUTS.to_vec())?;
     Ok(())
 }

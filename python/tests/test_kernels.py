@@ -146,7 +146,7 @@ def test_the_gil_is_released_during_the_loop():
     try:
         # The compiled call alone: no Python bytecode runs in this thread between the reads.
         before = count[0]
-        v._core.phi_d2(*cols)
+        v._core.phi_d2(cols)
         during = count[0] - before
     finally:
         stop.set()

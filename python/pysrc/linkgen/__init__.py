@@ -25,17 +25,7 @@ __all__ = ["Linkage", "Variant", "linkages", "default_linkage", "MOTION", "__ver
 __version__ = _core.__version__
 
 #: The drive-space motion columns, as in the CLI's logs (docs/estimate.md).
-MOTION = (
-    "s_v",
-    "l_lift",
-    "l_tilt",
-    "s_v_dot",
-    "l_lift_dot",
-    "l_tilt_dot",
-    "s_v_ddot",
-    "l_lift_ddot",
-    "l_tilt_ddot",
-)
+MOTION = tuple(_core.MOTION)
 
 
 def linkages() -> list[str]:
@@ -107,8 +97,8 @@ class Variant:
         if unknown:
             raise ValueError(f"unknown argument(s): {', '.join(unknown)}; the motion columns are {', '.join(MOTION)}")
         values = dict(motion, f_lift=f_lift, f_tilt=f_tilt, phi_r=phi_r, phi0=phi0)
-        names = MOTION + ("f_lift", "f_tilt", "phi_r", "phi0")
-        return _with_status(self._core.phi_d2(*_columns(names, values, scalars=("phi_r", "phi0"))))
+        names = tuple(_core.ESTIMATE_INPUTS)
+        return _with_status(self._core.phi_d2(_columns(names, values, scalars=("phi_r", "phi0"))))
 
 
 class Linkage:
@@ -139,4 +129,4 @@ class Linkage:
         unknown = sorted(set(motion) - set(MOTION))
         if unknown:
             raise ValueError(f"unknown argument(s): {', '.join(unknown)}; the motion columns are {', '.join(MOTION)}")
-        return _with_status(self._core.phi_k2(*_columns(MOTION, motion)))
+        return _with_status(self._core.phi_k2(_columns(MOTION, motion)))
