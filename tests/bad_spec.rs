@@ -746,6 +746,12 @@ fn used_keys(text: &str) -> std::collections::BTreeSet<String> {
     add("top", &raw);
     for (key, v) in &raw {
         match v {
+            Value::Table(t) if key == "comparison" => {
+                add("comparison", t);
+                for c in t.get("claim").and_then(Value::as_array).into_iter().flatten() {
+                    add("comparison.claim", c.as_table().unwrap());
+                }
+            }
             Value::Table(t) if key == "coordinates" => {
                 add("coordinates", t);
                 for jc in t.get("joint").and_then(Value::as_array).into_iter().flatten() {

@@ -397,6 +397,16 @@ impl Ck<'_> {
                 self.known_keys(t, &top(key), key, key)?;
             }
         }
+        if let Some(Value::Table(c)) = raw.get("comparison") {
+            if let Some(Value::Array(claims)) = c.get("claim") {
+                for (i, claim) in claims.iter().enumerate() {
+                    let p = top("comparison").k("claim").i(i);
+                    let entry = format!("comparison.claim[{i}]");
+                    let t = self.table(claim, &p, &entry)?;
+                    self.known_keys(t, &p, &entry, "comparison.claim")?;
+                }
+            }
+        }
         self.run_tables(raw)?;
         let name = self.name_of(raw, &P::default(), "name")?;
         let title = self.text(raw, &P::default(), "title", "title")?.unwrap_or_else(|| name.clone());

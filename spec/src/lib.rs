@@ -579,6 +579,10 @@ mod tests {
         assert_ne!(bad_limit, text);
         let e = Spec::parse(&bad_limit, &path).unwrap_err();
         assert_eq!(e.entry(), "comparison.claim[0].limit");
+        let misspelt = text.replacen("limit = 0.20", "limt = 0.20", 1);
+        let e = Spec::parse(&misspelt, &path).unwrap_err();
+        assert_eq!(e.entry(), "comparison.claim[0]");
+        assert!(e.to_string().contains("unknown key limt"), "{e}");
     }
 
     #[test]
