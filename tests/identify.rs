@@ -508,8 +508,10 @@ fn validate_with_params_runs_on_the_calibrated_machine() {
         worst(&reference_only)
     );
     assert!(worst(&calibrated) < 1e-9, "{}", worst(&calibrated));
+    // Relative to F_lift's peak: the true machine moves it by 1.5 %; with the
+    // spec's parameters it would not move at all.
     assert!(
-        lift_change > 0.02,
+        lift_change > 0.005,
         "the params file did not reach the reference ({lift_change})"
     );
     assert!(worst(&reference_only) > 1e-3, "{}", worst(&reference_only));
