@@ -30,6 +30,7 @@ pub mod input;
 pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;
+pub mod payload_column;
 pub mod pipeline;
 mod reader;
 mod run;

@@ -49,6 +49,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::lift_phase;
 use super::outcome::{FailureTally, TallySink};
 use super::output::{rejects_path, with_outputs};
+use super::payload_column::PayloadColumns;
 use super::pipeline::{Evaluated, NoiseSd};
 use super::weigh::{Cycle, WeighArgs, WeighSummary};
 use super::{process, EstimateError, Purpose, Session};
@@ -90,10 +91,8 @@ pub struct BodyFit {
 pub struct PayloadModel {
     n_std: usize,
     pi_spec: Vec<f64>,
-    /// Columns of (m, m c_x, m c_y, izz_o) of the bucket in Y.
-    bucket: [usize; 4],
-    /// u_m, u_x, u_y (see the module doc).
-    u: [[f64; 4]; 3],
+    /// The bucket's columns of Y and u_m, u_x, u_y (see the module doc).
+    columns: PayloadColumns,
     com_sd: f64,
 }
 
@@ -131,25 +130,10 @@ impl PayloadModel {
             };
             pi_spec.push(v);
         }
-        let col = |p: &str| -> Result<usize, String> {
-            let want = format!("{p}_{body}");
-            names
-                .iter()
-                .position(|n| *n == want)
-                .ok_or_else(|| format!("the regressor has no column `{want}`"))
-        };
-        let bucket = [col("m")?, col("mx")?, col("my")?, col("izz_o")?];
-        let [cx, cy] = payload.com;
-        let k = payload.gyration;
         Ok(PayloadModel {
             n_std: names.len(),
             pi_spec,
-            bucket,
-            u: [
-                [1.0, cx, cy, cx * cx + cy * cy + k * k],
-                [0.0, 1.0, 0.0, 2.0 * cx],
-                [0.0, 0.0, 1.0, 2.0 * cy],
-            ],
+            columns: PayloadColumns::new(linkage, body, payload)?,
             com_sd: payload.com_sd,
         })
     }
@@ -167,16 +151,11 @@ impl PayloadModel {
     /// (rows F_lift, F_tilt) and A (2 × 3).
     fn split(&self, y: &[f64]) -> ([f64; 2], [[f64; 3]; 2]) {
         let n = self.n_std;
-        let mut f0 = [0.0; 2];
-        let mut a = [[0.0; 3]; 2];
-        for i in 0..2 {
+        let f0 = std::array::from_fn(|i| {
             let row = &y[(1 + i) * n..(2 + i) * n];
-            f0[i] = row.iter().zip(&self.pi_spec).map(|(y, p)| y * p).sum();
-            for (p, u) in self.u.iter().enumerate() {
-                a[i][p] = (0..4).map(|l| row[self.bucket[l]] * u[l]).sum();
-            }
-        }
-        (f0, a)
+            row.iter().zip(&self.pi_spec).map(|(y, p)| y * p).sum()
+        });
+        (f0, self.columns.of(y))
     }
 }
 

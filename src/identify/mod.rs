@@ -1,24 +1,27 @@
 //! `linkgen identify`: calibrate a machine's inertial parameters from its own logs.
 //!
-//! The logs are read by the same reader and derivative filter as `estimate`
-//! (`estimate::process` feeding a [`Sink`]); per good row the generated base
-//! regressor gives the two equations (F_lift, F_tilt) = Y_b π_b. [`solve`]
-//! fits π_b by robust weighted least squares with a 1σ per parameter and
-//! checks the excitation; [`physical`] completes π_b to a physically possible
-//! parameter set closest to the spec's; [`params_file`] writes it for
-//! `--params`. The logs must have no external load on the bucket.
+//! [`read`] turns the logs, through the same reader and derivative filter as
+//! `estimate`, into two equations per good row, (F_lift, F_tilt) = Y_b π_b
+//! (the generated base regressor), less the forces of a known payload
+//! ([`known_load`]). [`solve`] fits π_b by robust weighted least squares with a
+//! 1σ per parameter and checks the excitation; [`physical`] completes π_b to a
+//! physically possible parameter set closest to the spec's; [`report`] words the
+//! warnings and the summary; [`params_file`] writes the set for `--params`.
+//! Besides the declared payloads, the logs must have no external load on the bucket.
 
+pub mod known_load;
 pub mod params_file;
 pub mod physical;
+pub mod read;
+pub mod report;
 pub mod solve;
 
-use std::fmt;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::estimate::pipeline::{Item, Sink};
-use crate::estimate::{process, EstimateError, LogArgs, Purpose, Session};
+use crate::estimate::EstimateError;
 use crate::runtime::Linkage;
+use known_load::KnownLoads;
 
 /// Rows per block of the 1σ's sandwich, in units of the filter window: long
 /// enough that the filter's correlation between neighbouring blocks is small.
@@ -28,7 +31,8 @@ pub const BLOCK_WINDOWS: usize = 10;
 /// sensor noise (a warning).
 pub const OUTLIER_FRACTION: f64 = 0.02;
 
-/// `linkgen identify`: base inertial parameters from logs without external load.
+/// `linkgen identify`: base inertial parameters from logs without external load,
+/// or with a known payload in the bucket.
 #[derive(Debug, Clone, clap::Args)]
 pub struct IdentifyArgs {
     /// Linkage spec file; its file stem names the compiled linkage. Default:
@@ -36,9 +40,17 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "FILE")]
     pub spec: Option<PathBuf>,
 
-    /// One or more sensor logs (CSV, columns as for `estimate`), with no load on the bucket.
+    /// One or more sensor logs (CSV, columns as for `estimate`), with no load on the
+    /// bucket other than the payload declared by `--payload-mass`.
     #[arg(long, value_name = "LOG.csv", num_args = 1.., required = true)]
     pub input: Vec<PathBuf>,
+
+    /// The known payload in the bucket of each log, kg: one value per `--input`, in
+    /// the same order (0 for an empty bucket). The payload is the spec's `[payload]`
+    /// rigid body (its nominal centre of mass and radius of gyration); its forces are
+    /// subtracted before the fit. Default: every bucket empty.
+    #[arg(long, value_name = "KG", num_args = 1.., allow_negative_numbers = true)]
+    pub payload_mass: Vec<f64>,
 
     /// The params file to write (TOML; apply it with `--params`).
     #[arg(long, value_name = "PARAMS.toml")]
@@ -72,6 +84,8 @@ pub enum IdentifyError {
     NotExcited { names: Vec<String>, detail: String },
     #[error("{rows} usable rows for {params} base parameters: too few; no params file written")]
     TooFewRows { rows: usize, params: usize },
+    #[error("{0}; no params file written")]
+    KnownLoad(String),
     #[error("{0}")]
     Output(String),
 }
@@ -93,6 +107,8 @@ pub struct BaseEstimate {
 pub struct IdentifySummary {
     pub linkage: String,
     pub inputs: Vec<PathBuf>,
+    /// The payload declared for each input, kg (0: an empty bucket).
+    pub payload_kg: Vec<f64>,
     pub output: PathBuf,
     pub rows: usize,
     pub skipped: u64,
@@ -109,48 +125,6 @@ pub struct IdentifySummary {
     pub projected: bool,
     pub iterations: usize,
     pub seconds: f64,
-}
-
-struct RegressorSink<'a> {
-    linkage: &'static dyn Linkage,
-    stack: &'a mut solve::Stack,
-    buf: Vec<f64>,
-    block_len: u64,
-    block0: u32,
-    rows: u64,
-    skipped: u64,
-}
-
-impl Sink for RegressorSink<'_> {
-    fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
-        let Item::Good(ev) = item else {
-            self.skipped += 1;
-            return Ok(());
-        };
-        // Phi_d2's own status: only a singular load direction (irrelevant
-        // here, there is no load) does not disqualify the row.
-        let usable = matches!(
-            ev.eval.status,
-            crate::estimate::Status::Ok | crate::estimate::Status::Singular
-        );
-        if !usable
-            || self
-                .linkage
-                .base_regressor_into(&ev.motion, ev.row.phi0, &mut self.buf)
-                .is_err()
-        {
-            self.skipped += 1;
-            return Ok(());
-        }
-        if !(ev.row.f.iter().all(|f| f.is_finite()) && self.buf.iter().all(|v| v.is_finite())) {
-            self.skipped += 1;
-            return Ok(());
-        }
-        let block = self.block0 + (self.rows / self.block_len) as u32;
-        self.stack.push(&self.buf, ev.row.f, block);
-        self.rows += 1;
-        Ok(())
-    }
 }
 
 /// The standard parameters π of a parameter set (names as the generated
@@ -195,262 +169,131 @@ pub fn values_of(linkage: &dyn Linkage, pi: &[f64], base: &[f64]) -> Vec<f64> {
     v
 }
 
-fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: Option<&str>) -> LogArgs {
-    LogArgs {
-        spec: args.spec.clone(),
-        variant: variant.map(str::to_string),
-        input: input.to_path_buf(),
-        bar: args.bar,
-        phi0: args.phi0,
-        phi_r: None,
-        // identify keeps its own fixed window (wider than estimate's choice: the
-        // fit averages over many rows, so acceleration noise matters more than bias).
-        window: Some(args.window),
-        order: Some(args.order),
-        sd: false,
-        // No external load: the bucket-force conditioning does not concern the fit.
-        max_cond: f64::INFINITY,
-        max_sd_buck: None,
-        max_sd_share: None,
-        sigma_length: None,
-        sigma_pressure: None,
-        sigma_force: None,
-        sigma_sv: None,
-        sigma_phi0: None,
-        keep_going: false,
-        // identify writes no per-row output, and a failed share is its own check.
-        max_failed_share: 1.0,
-        max_pressure: crate::estimate::sanity::DEFAULT_MAX_PRESSURE_BAR,
-        params: None,
+/// The fit completed to a physically possible parameter set.
+struct Completed {
+    /// K π of the spec's parameters, and of the written ones.
+    base_spec: Vec<f64>,
+    base_out: Vec<f64>,
+    /// The written standard parameters.
+    pi_out: Vec<f64>,
+    projected: bool,
+}
+
+/// Projects the fit onto physically possible parameter sets ([`physical`]).
+fn complete(linkage: &dyn Linkage, fit: &solve::Fit) -> Result<Completed, IdentifyError> {
+    let n_base = linkage.base_names().len();
+    let pi_spec = standard_of(linkage, &linkage.default_param_values());
+    let k = linkage.base_map();
+    let (pi_out, projected) = physical::constrained(k, n_base, &pi_spec, &fit.pi, &fit.information)
+        .ok_or_else(|| IdentifyError::Output("the base map or the information matrix is singular".into()))?;
+    Ok(Completed {
+        base_spec: physical::base_of(k, n_base, &pi_spec),
+        base_out: physical::base_of(k, n_base, &pi_out),
+        pi_out,
+        projected,
+    })
+}
+
+/// The fit's refusal in the user's terms: the base parameters the logs do not excite.
+fn fit_error(e: solve::FitError, names: &[&str]) -> IdentifyError {
+    match e {
+        solve::FitError::TooFewRows { rows, params } => IdentifyError::TooFewRows { rows, params },
+        solve::FitError::NotExcited { weak } => {
+            let mut who: Vec<String> = weak
+                .iter()
+                .flat_map(|(_, w)| w.iter().map(|&i| names[i].to_string()))
+                .collect();
+            who.sort();
+            who.dedup();
+            let detail = format!(
+                "{} direction(s) of the {} base parameters carry no information (relative eigenvalue {:.1e} of the normalised information matrix)",
+                weak.len(),
+                names.len(),
+                weak.first().map(|w| w.0).unwrap_or(0.0)
+            );
+            IdentifyError::NotExcited { names: who, detail }
+        }
     }
+}
+
+/// Every warning of a fit, in the order they are printed.
+fn warnings(fit: &solve::Fit, logs: &read::Logs, done: &Completed, loads: &KnownLoads, names: &[&str]) -> Vec<String> {
+    let mut w: Vec<String> = report::excitation_warning(fit, names).into_iter().collect();
+    if done.projected {
+        w.push(report::projection_warning(fit, &done.base_out, names));
+    }
+    w.extend(report::outlier_warning(fit, &logs.stack));
+    let residuals = logs.stack.residuals(&done.base_out);
+    w.extend(report::per_log_warnings(&logs.rows, loads.masses(), &residuals));
+    w
+}
+
+/// One row per base parameter: the spec's value, the fit with its 1σ, the written value.
+fn base_table(names: &[&'static str], fit: &solve::Fit, done: &Completed) -> Vec<BaseEstimate> {
+    (0..names.len())
+        .map(|i| BaseEstimate {
+            name: names[i],
+            spec: done.base_spec[i],
+            identified: fit.pi[i],
+            sd: fit.sd[i],
+            written: done.base_out[i],
+        })
+        .collect()
+}
+
+/// The written standard parameters as `Params` names and values (without `g`).
+fn written_params(linkage: &dyn Linkage, pi_out: &[f64]) -> Vec<(&'static str, f64)> {
+    let values = values_of(linkage, pi_out, &linkage.default_param_values());
+    linkage
+        .param_names()
+        .iter()
+        .copied()
+        .zip(values)
+        .filter(|(n, _)| *n != "g")
+        .collect()
+}
+
+/// Writes the params file through a temporary file and a rename; never over an input.
+fn write_params(args: &IdentifyArgs, linkage: &dyn Linkage, s: &IdentifySummary) -> Result<(), IdentifyError> {
+    let comments = report::params_comments(s, linkage.unidentifiable());
+    let text = params_file::render(linkage.name(), &comments, &s.params);
+    let spec_path = args.spec.clone().unwrap_or_else(crate::estimate::default_spec_path);
+    let mut inputs: Vec<&std::path::Path> = args.input.iter().map(|p| p.as_path()).collect();
+    inputs.push(&spec_path);
+    params_file::write_atomic(&args.output, &text, &inputs).map_err(IdentifyError::Output)
 }
 
 /// Reads every log, fits, checks and writes the params file (temp file and rename).
 pub fn run_identify(args: &IdentifyArgs) -> Result<IdentifySummary, IdentifyError> {
     let start = Instant::now();
-    // The variant only carries the reader's per-row checks; any of the spec's will do.
-    // The spec's exact variant, else its first.
-    let probe = Session::new(&log_args(args, &args.input[0], None)).or_else(|e| match e {
-        EstimateError::NoExactVariant { .. } => {
-            let spec = args.spec.clone().unwrap_or_else(crate::estimate::default_spec_path);
-            let stem = spec
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let first = crate::generated::linkage(&stem).and_then(|l| l.variants().first().map(|v| v.name()));
-            Session::new(&log_args(args, &args.input[0], first))
-        }
-        e => Err(e),
-    })?;
-    let variant = probe.variant.name();
+    let probe = read::probe_session(args)?;
     let linkage = probe.linkage;
-    let n_base = linkage.base_names().len();
-    let mut stack = solve::Stack::new(n_base);
-    let mut skipped = 0;
-    let mut log_rows = Vec::new();
-    let block_len = (BLOCK_WINDOWS * args.window).max(100) as u64;
-    for input in &args.input {
-        let log = log_args(args, input, Some(variant));
-        let s = Session::new(&log)?;
-        let before = stack.rows();
-        let block0 = stack.block.last().map(|b| b + 1).unwrap_or(0);
-        let mut sink = RegressorSink {
-            linkage,
-            stack: &mut stack,
-            buf: vec![0.0; 2 * n_base],
-            block_len,
-            block0,
-            rows: 0,
-            skipped: 0,
-        };
-        process(&s, &log, Purpose::Loads, &mut sink, None)?;
-        skipped += sink.skipped;
-        log_rows.push((input.clone(), before, stack.rows()));
-    }
+    let payload = probe.payload.as_ref().zip(probe.payload_body.as_deref());
+    let loads = KnownLoads::new(&args.payload_mass, &args.input, linkage, payload, &probe.spec_path)?;
+    let logs = read::read_logs(args, &probe, &loads)?;
     let names = linkage.base_names();
-    let fit = solve::fit(&stack).map_err(|e| match e {
-        solve::FitError::TooFewRows { rows, params } => IdentifyError::TooFewRows { rows, params },
-        solve::FitError::NotExcited { weak } => {
-            let mut who: Vec<String> = weak.iter().flat_map(|(_, w)| w.iter().map(|&i| names[i].to_string())).collect();
-            who.sort();
-            who.dedup();
-            let detail = format!(
-                "{} direction(s) of the {n_base} base parameters carry no information (relative eigenvalue {:.1e} of the normalised information matrix)",
-                weak.len(),
-                weak.first().map(|w| w.0).unwrap_or(0.0)
-            );
-            IdentifyError::NotExcited { names: who, detail }
-        }
-    })?;
-    let defaults = linkage.default_param_values();
-    let pi_spec = standard_of(linkage, &defaults);
-    let k = linkage.base_map();
-    let base_spec = physical::base_of(k, n_base, &pi_spec);
-    let mut warnings = Vec::new();
-    if fit.condition > solve::POOR_CONDITION {
-        let mut who: Vec<&str> = fit.weak.iter().flat_map(|(_, w)| w.iter().map(|&i| names[i])).collect();
-        who.sort();
-        who.dedup();
-        warnings.push(format!(
-            "poor excitation: condition number {:.2e} (> {:.0e}); weakly excited: {}",
-            fit.condition,
-            solve::POOR_CONDITION,
-            who.join(", ")
-        ));
-    }
-    let (pi_out, projected) = physical::constrained(k, n_base, &pi_spec, &fit.pi, &fit.information)
-        .ok_or_else(|| IdentifyError::Output("the base map or the information matrix is singular".into()))?;
-    if projected {
-        let moved: Vec<String> = (0..n_base)
-            .map(|i| (i, physical::base_of(k, n_base, &pi_out)[i]))
-            .filter(|(i, v)| (v - fit.pi[*i]).abs() > fit.sd[*i])
-            .map(|(i, v)| format!("{} by {:+.2}σ", names[i], (v - fit.pi[i]) / fit.sd[i]))
-            .collect();
-        warnings.push(format!(
-            "the least-squares parameters are not physically possible (a mass or an inertia about the centre of mass \
-             not positive); projected back by a constrained solve (closest consistent set in the metric of the fit's \
-             information matrix); moved by more than 1σ: {}",
-            if moved.is_empty() {
-                "none".to_string()
-            } else {
-                moved.join(", ")
-            }
-        ));
-    }
-    let base_out = physical::base_of(k, n_base, &pi_out);
-    let res_before = stack.residuals(&base_spec);
-    let res_after = stack.residuals(&base_out);
-    let (rms_before, rms_after) = (solve::rms(&res_before), solve::rms(&res_after));
-    // (An exact fit's residuals are rounding noise: no outlier question then.)
-    let exact = (0..2).all(|c| fit.scale[c] < 1e-9 * solve::rms(&stack.y)[c]);
-    if fit.outliers > OUTLIER_FRACTION && !exact {
-        warnings.push(format!(
-            "{:.1} % of the equations are beyond 3 robust σ (0.3 % for Gaussian noise): a load on the bucket, a bad \
-             sensor or an unmodelled force?",
-            100.0 * fit.outliers
-        ));
-    }
-    // A log whose residuals stand out from the others' probably carries a load.
-    if log_rows.len() > 1 {
-        let per: Vec<(PathBuf, f64)> = log_rows
-            .iter()
-            .map(|(p, a, b)| {
-                let r = solve::rms(&res_after[2 * a..2 * b]);
-                (p.clone(), (r[0] * r[0] + r[1] * r[1]).sqrt())
-            })
-            .collect();
-        let mut sorted: Vec<f64> = per.iter().map(|x| x.1).collect();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2];
-        for (p, r) in &per {
-            if *r > 3.0 * median && median > 0.0 {
-                warnings.push(format!(
-                    "`{}`: residual RMS {r:.1} N is {:.1}× the logs' median: a load on the bucket where none was declared?",
-                    p.display(),
-                    r / median
-                ));
-            }
-        }
-    }
-    let values = values_of(linkage, &pi_out, &defaults);
-    let params: Vec<(&'static str, f64)> = linkage
-        .param_names()
-        .iter()
-        .copied()
-        .zip(values.iter().copied())
-        .filter(|(n, _)| *n != "g")
-        .collect();
-    let base: Vec<BaseEstimate> = (0..n_base)
-        .map(|i| BaseEstimate {
-            name: names[i],
-            spec: base_spec[i],
-            identified: fit.pi[i],
-            sd: fit.sd[i],
-            written: base_out[i],
-        })
-        .collect();
-    let mut comments = vec![
-        format!("Identified by `linkgen identify` from {} rows of {}.", stack.rows(), args
-            .input
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")),
-        "Apply with --params on top of the spec's defaults. Not identifiable from the cylinder forces (kept at the spec's values):".into(),
-        format!("  {}", linkage.unidentifiable().join(", ")),
-        "Base parameters (name: identified ± 1σ):".into(),
-    ];
-    for b in &base {
-        comments.push(format!("  {}: {:.6e} ± {:.2e}", b.name, b.written, b.sd));
-    }
-    comments.extend(warnings.iter().map(|w| format!("warning: {w}")));
-    let text = params_file::render(linkage.name(), &comments, &params);
-    let spec_path = args.spec.clone().unwrap_or_else(crate::estimate::default_spec_path);
-    let mut inputs: Vec<&std::path::Path> = args.input.iter().map(|p| p.as_path()).collect();
-    inputs.push(&spec_path);
-    params_file::write_atomic(&args.output, &text, &inputs).map_err(IdentifyError::Output)?;
-    Ok(IdentifySummary {
+    let fit = solve::fit(&logs.stack).map_err(|e| fit_error(e, names))?;
+    let done = complete(linkage, &fit)?;
+    let summary = IdentifySummary {
         linkage: linkage.name().into(),
         inputs: args.input.clone(),
+        payload_kg: loads.masses().to_vec(),
         output: args.output.clone(),
-        rows: stack.rows(),
-        skipped,
-        base,
-        rms_before,
-        rms_after,
+        rows: logs.stack.rows(),
+        skipped: logs.skipped,
+        base: base_table(names, &fit, &done),
+        rms_before: solve::rms(&logs.stack.residuals(&done.base_spec)),
+        rms_after: solve::rms(&logs.stack.residuals(&done.base_out)),
         condition: fit.condition,
-        warnings,
-        params,
-        projected,
+        warnings: warnings(&fit, &logs, &done, &loads, names),
+        params: written_params(linkage, &done.pi_out),
+        projected: done.projected,
         iterations: fit.iterations,
+        seconds: 0.0,
+    };
+    write_params(args, linkage, &summary)?;
+    Ok(IdentifySummary {
         seconds: start.elapsed().as_secs_f64(),
+        ..summary
     })
-}
-
-impl fmt::Display for IdentifySummary {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(
-            f,
-            "linkgen identify: {} from {} rows ({} skipped) of {} log(s) in {:.2} s; {} IRLS iterations; condition number {:.3e}",
-            self.linkage,
-            self.rows,
-            self.skipped,
-            self.inputs.len(),
-            self.seconds,
-            self.iterations,
-            self.condition
-        )?;
-        writeln!(f, "\n| base parameter | spec | identified | 1σ | change |")?;
-        writeln!(f, "|---|---:|---:|---:|---:|")?;
-        for b in &self.base {
-            let change = if b.spec != 0.0 {
-                format!("{:+.2} %", 100.0 * (b.written - b.spec) / b.spec.abs())
-            } else {
-                "-".into()
-            };
-            writeln!(
-                f,
-                "| {} | {:.6e} | {:.6e} | {:.2e} | {change} |",
-                b.name, b.spec, b.written, b.sd
-            )?;
-        }
-        writeln!(f, "\n| residual RMS (N) | spec's parameters | identified | ratio |")?;
-        writeln!(f, "|---|---:|---:|---:|")?;
-        for (i, n) in ["F_lift", "F_tilt"].iter().enumerate() {
-            let ratio = if self.rms_after[i] > 0.0 {
-                format!("{:.1}×", self.rms_before[i] / self.rms_after[i])
-            } else {
-                "∞".into()
-            };
-            writeln!(
-                f,
-                "| {n} | {:.3} | {:.3} | {ratio} |",
-                self.rms_before[i], self.rms_after[i]
-            )?;
-        }
-        for w in &self.warnings {
-            writeln!(f, "\nwarning: {w}")?;
-        }
-        write!(f, "\nWrote {}", self.output.display())
-    }
 }

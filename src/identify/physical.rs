@@ -90,33 +90,82 @@ pub fn constrained(
     pib: &[f64],
     h: &DMatrix<f64>,
 ) -> Option<(Vec<f64>, bool)> {
-    let p = pi_spec.len();
-    let nb = p / 4;
-    let omega: Vec<f64> = (0..p).map(|j| pi_spec[4 * (j / 4)].abs().max(1e-9)).collect();
-    let km = DMatrix::from_row_slice(n_base, p, k);
-    let a = DMatrix::from_fn(n_base, p, |i, j| km[(i, j)] * omega[j]);
-    let e = DVector::from_column_slice(pib) - &km * DVector::from_column_slice(pi_spec);
-    let q = a.transpose() * h * &a;
-    let eps = 1e-12 * q.trace() / p as f64;
-    let qe = &q + DMatrix::identity(p, p) * eps;
-    let rhs = a.transpose() * h * &e;
-    // The unconstrained minimiser as ε -> 0: K π = π̂_b exactly, the rest at the
-    // spec's values (minimum norm in the scaled variables).
-    let x_star = a.transpose() * (&a * a.transpose()).cholesky()?.solve(&e);
-    let to_pi = |x: &DVector<f64>| -> Vec<f64> { (0..p).map(|j| pi_spec[j] + omega[j] * x[j]).collect() };
-    let pi_star = to_pi(&x_star);
+    let (problem, x_star) = Problem::new(k, n_base, pi_spec, pib, h)?;
+    let pi_star = problem.to_pi(&x_star);
     if inconsistent(&pi_star, pi_spec).is_empty() {
         return Some((pi_star, false));
     }
-    let f = |x: &DVector<f64>| -> f64 { 0.5 * (x.transpose() * &qe * x)[(0, 0)] - rhs.dot(x) };
     // A strictly feasible start on the segment from the spec's values.
     let (t, _) = project(pi_spec, &pi_star);
     let mut x = &x_star * (0.99 * t);
-    let barrier = |x: &DVector<f64>, mu: f64| -> Option<f64> {
-        let pi = to_pi(x);
-        let mut s = f(x);
-        for b in 0..nb {
-            for (c, _, _) in body_constraints(&pi, pi_spec, b) {
+    let mut mu = (problem.f(&x) - problem.f(&x_star)).abs().max(1e-300) / (2 * problem.bodies()) as f64;
+    for _ in 0..14 {
+        x = problem.centre(x, mu)?;
+        mu *= 0.1;
+    }
+    Some((problem.to_pi(&x), true))
+}
+
+/// The projection in scaled variables x, π = π_s + Ω x (Ω: each body's spec
+/// mass): f(x) = ½ xᵀ Q_ε x − rhsᵀ x, Q = Aᵀ H A, A = K Ω.
+struct Problem<'a> {
+    pi_spec: &'a [f64],
+    omega: Vec<f64>,
+    qe: DMatrix<f64>,
+    rhs: DVector<f64>,
+}
+
+impl<'a> Problem<'a> {
+    /// The problem and its unconstrained minimiser as ε → 0: K π = π̂_b exactly,
+    /// the rest at the spec's values (minimum norm in the scaled variables).
+    fn new(
+        k: &[f64],
+        n_base: usize,
+        pi_spec: &'a [f64],
+        pib: &[f64],
+        h: &DMatrix<f64>,
+    ) -> Option<(Self, DVector<f64>)> {
+        let p = pi_spec.len();
+        let omega: Vec<f64> = (0..p).map(|j| pi_spec[4 * (j / 4)].abs().max(1e-9)).collect();
+        let km = DMatrix::from_row_slice(n_base, p, k);
+        let a = DMatrix::from_fn(n_base, p, |i, j| km[(i, j)] * omega[j]);
+        let e = DVector::from_column_slice(pib) - &km * DVector::from_column_slice(pi_spec);
+        let q = a.transpose() * h * &a;
+        let eps = 1e-12 * q.trace() / p as f64;
+        let qe = &q + DMatrix::identity(p, p) * eps;
+        let rhs = a.transpose() * h * &e;
+        let x_star = a.transpose() * (&a * a.transpose()).cholesky()?.solve(&e);
+        Some((
+            Problem {
+                pi_spec,
+                omega,
+                qe,
+                rhs,
+            },
+            x_star,
+        ))
+    }
+
+    fn bodies(&self) -> usize {
+        self.pi_spec.len() / 4
+    }
+
+    fn to_pi(&self, x: &DVector<f64>) -> Vec<f64> {
+        (0..self.pi_spec.len())
+            .map(|j| self.pi_spec[j] + self.omega[j] * x[j])
+            .collect()
+    }
+
+    fn f(&self, x: &DVector<f64>) -> f64 {
+        0.5 * (x.transpose() * &self.qe * x)[(0, 0)] - self.rhs.dot(x)
+    }
+
+    /// f − μ Σ ln c over every body's constraints; None outside the feasible set.
+    fn barrier(&self, x: &DVector<f64>, mu: f64) -> Option<f64> {
+        let pi = self.to_pi(x);
+        let mut s = self.f(x);
+        for b in 0..self.bodies() {
+            for (c, _, _) in body_constraints(&pi, self.pi_spec, b) {
                 if c.is_nan() || c <= 0.0 {
                     return None;
                 }
@@ -124,53 +173,62 @@ pub fn constrained(
             }
         }
         Some(s)
-    };
-    let mut mu = (f(&x) - f(&x_star)).abs().max(1e-300) / (2 * nb) as f64;
-    for _ in 0..14 {
-        for _ in 0..50 {
-            let pi = to_pi(&x);
-            let mut g = &qe * &x - &rhs;
-            let mut hh = qe.clone();
-            for b in 0..nb {
-                for (c, dc, d2c) in body_constraints(&pi, pi_spec, b) {
-                    for i in 0..4 {
-                        let gi = omega[4 * b + i] * dc[i];
-                        g[4 * b + i] -= mu * gi / c;
-                        for j in 0..4 {
-                            let gj = omega[4 * b + j] * dc[j];
-                            hh[(4 * b + i, 4 * b + j)] +=
-                                mu * (gi * gj / (c * c) - omega[4 * b + i] * omega[4 * b + j] * d2c[i][j] / c);
-                        }
+    }
+
+    /// The barrier function's gradient and Hessian in x.
+    fn gradient_hessian(&self, x: &DVector<f64>, mu: f64) -> (DVector<f64>, DMatrix<f64>) {
+        let pi = self.to_pi(x);
+        let om = &self.omega;
+        let mut g = &self.qe * x - &self.rhs;
+        let mut hh = self.qe.clone();
+        for b in 0..self.bodies() {
+            for (c, dc, d2c) in body_constraints(&pi, self.pi_spec, b) {
+                for i in 0..4 {
+                    let gi = om[4 * b + i] * dc[i];
+                    g[4 * b + i] -= mu * gi / c;
+                    for j in 0..4 {
+                        let gj = om[4 * b + j] * dc[j];
+                        hh[(4 * b + i, 4 * b + j)] +=
+                            mu * (gi * gj / (c * c) - om[4 * b + i] * om[4 * b + j] * d2c[i][j] / c);
                     }
                 }
             }
-            let step = match hh.clone().cholesky() {
+        }
+        (g, hh)
+    }
+
+    /// Damped Newton steps on the barrier function at a fixed μ (at most 50),
+    /// from a strictly feasible x; None if x is not.
+    fn centre(&self, mut x: DVector<f64>, mu: f64) -> Option<DVector<f64>> {
+        for _ in 0..50 {
+            let (g, hh) = self.gradient_hessian(&x, mu);
+            let step = match hh.cholesky() {
                 Some(ch) => ch.solve(&(-&g)),
                 None => -&g,
             };
             let dec = -g.dot(&step);
-            if dec < 1e-14 * f(&x).abs().max(1e-300) {
+            if dec < 1e-14 * self.f(&x).abs().max(1e-300) {
                 break;
             }
-            let now = barrier(&x, mu)?;
-            let mut s = 1.0;
-            let mut moved = false;
-            for _ in 0..60 {
-                let trial = &x + &step * s;
-                if let Some(v) = barrier(&trial, mu) {
-                    if v <= now - 1e-4 * s * dec {
-                        x = trial;
-                        moved = true;
-                        break;
-                    }
-                }
-                s *= 0.5;
-            }
-            if !moved {
-                break;
+            let now = self.barrier(&x, mu)?;
+            match self.line_search(&x, &step, dec, now, mu) {
+                Some(next) => x = next,
+                None => break,
             }
         }
-        mu *= 0.1;
+        Some(x)
     }
-    Some((to_pi(&x), true))
+
+    /// Backtracking (Armijo, halving up to 60 times) that stays inside the feasible set.
+    fn line_search(&self, x: &DVector<f64>, step: &DVector<f64>, dec: f64, now: f64, mu: f64) -> Option<DVector<f64>> {
+        let mut s = 1.0;
+        for _ in 0..60 {
+            let trial = x + step * s;
+            if self.barrier(&trial, mu).is_some_and(|v| v <= now - 1e-4 * s * dec) {
+                return Some(trial);
+            }
+            s *= 0.5;
+        }
+        None
+    }
 }

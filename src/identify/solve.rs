@@ -21,6 +21,10 @@ pub const NOT_EXCITED: f64 = 1e-10;
 /// Above this condition number the excitation is poor (a warning).
 pub const POOR_CONDITION: f64 = 1e8;
 
+/// Weak directions of the information matrix: per direction its relative
+/// eigenvalue and the base parameters it is made of.
+pub type Weak = Vec<(f64, Vec<usize>)>;
+
 /// The stacked equations: per row two base-regressor rows and two forces.
 #[derive(Debug, Default)]
 pub struct Stack {
@@ -97,7 +101,7 @@ pub struct Fit {
     pub condition: f64,
     /// Per weak direction (eigenvalue below POOR_CONDITION⁻¹ of the largest):
     /// its relative eigenvalue and the base parameters it is made of.
-    pub weak: Vec<(f64, Vec<usize>)>,
+    pub weak: Weak,
     /// Robust residual scale per channel, N.
     pub scale: [f64; 2],
     /// Fraction of equations beyond 3 robust σ (0.27 % for Gaussian residuals).
@@ -110,7 +114,7 @@ pub struct Fit {
 
 /// The excitation of the stacked regressor: condition number and the base
 /// parameters of every weak direction, or the not-excited ones.
-pub fn excitation(h: &DMatrix<f64>) -> (f64, Vec<(f64, Vec<usize>)>) {
+pub fn excitation(h: &DMatrix<f64>) -> (f64, Weak) {
     let n = h.nrows();
     let d: Vec<f64> = (0..n).map(|i| h[(i, i)].max(0.0).sqrt()).collect();
     let hn = DMatrix::from_fn(n, n, |i, j| {
@@ -183,58 +187,121 @@ pub enum FitError {
     /// Too few equations for the parameters.
     TooFewRows { rows: usize, params: usize },
     /// Directions of the parameter space the data do not excite.
-    NotExcited { weak: Vec<(f64, Vec<usize>)> },
+    NotExcited { weak: Weak },
 }
 
-/// Robust WLS (IRLS with Huber weights), starting from ordinary least squares.
+/// Robust WLS (IRLS with Huber weights), starting from ordinary least squares;
+/// the 1σ from the block sandwich.
 pub fn fit(stack: &Stack) -> Result<Fit, FitError> {
+    let (condition, weak) = check_excitation(stack)?;
+    let Irls {
+        pi,
+        w,
+        scale,
+        iterations,
+    } = irls(stack, &weak)?;
+    let res = stack.residuals(pi.as_slice());
+    let (information, _) = normal(stack, &w);
+    Ok(Fit {
+        pi: pi.iter().copied().collect(),
+        sd: sandwich_sd(stack, &w, &res, &information),
+        condition,
+        weak,
+        scale,
+        outliers: outlier_fraction(&res, scale),
+        iterations,
+        information,
+    })
+}
+
+/// Enough equations, and every direction excited: the condition number and the
+/// weak directions of the unweighted information matrix.
+fn check_excitation(stack: &Stack) -> Result<(f64, Weak), FitError> {
     let r = stack.n_base;
-    let m = stack.y.len();
-    if m < 2 * r {
+    if stack.y.len() < 2 * r {
         return Err(FitError::TooFewRows {
             rows: stack.rows(),
             params: r,
         });
     }
-    let mut w = vec![1.0; m];
-    let (h, _) = normal(stack, &w);
+    let (h, _) = normal(stack, &vec![1.0; stack.y.len()]);
     let (cond, weak) = excitation(&h);
-    let dead: Vec<(f64, Vec<usize>)> = weak.iter().filter(|(l, _)| *l < NOT_EXCITED).cloned().collect();
+    let dead: Weak = weak.iter().filter(|(l, _)| *l < NOT_EXCITED).cloned().collect();
     if !dead.is_empty() {
         return Err(FitError::NotExcited { weak: dead });
     }
-    let mut pi: Option<DVector<f64>> = None;
+    Ok((cond, weak))
+}
+
+/// The converged IRLS state.
+struct Irls {
+    pi: DVector<f64>,
+    /// Per equation: Huber's weight over the channel's σ².
+    w: Vec<f64>,
+    scale: [f64; 2],
+    iterations: usize,
+}
+
+/// Iteratively reweighted least squares: solve the weighted normal equations,
+/// re-estimate each channel's robust scale, re-weight; until π moves by ≤ 1e-8
+/// relative (at most 50 rounds).
+fn irls(stack: &Stack, weak: &[(f64, Vec<usize>)]) -> Result<Irls, FitError> {
+    let mut w = vec![1.0; stack.y.len()];
+    let mut pi = DVector::zeros(stack.n_base);
     let mut scale = [1.0; 2];
-    let mut iterations = 0;
     let y_rms = rms(&stack.y);
     for it in 0..50 {
-        iterations = it + 1;
         let (h, b) = normal(stack, &w);
-        let new = solve(&h, &b).ok_or_else(|| FitError::NotExcited { weak: weak.clone() })?;
-        let converged = pi.as_ref().is_some_and(|old| {
-            new.iter()
-                .zip(old.iter())
-                .all(|(a, o)| (a - o).abs() <= 1e-8 * a.abs().max(o.abs()).max(1e-300))
-        });
-        pi = Some(new);
-        let res = stack.residuals(pi.as_ref().map(|p| p.as_slice()).unwrap_or(&[]));
-        for c in 0..2 {
-            // A floor keeps an exact (noise-free) fit from dividing by zero.
-            scale[c] = mad_scale(&res, c).max(1e-13 * y_rms[c]).max(f64::MIN_POSITIVE);
-        }
-        for (e, r) in res.iter().enumerate() {
-            let s = scale[e % 2];
-            let u = (r / s).abs();
-            w[e] = if u <= HUBER_K { 1.0 } else { HUBER_K / u } / (s * s);
-        }
+        let new = solve(&h, &b).ok_or_else(|| FitError::NotExcited { weak: weak.to_vec() })?;
+        let converged = it > 0 && settled(&new, &pi);
+        pi = new;
+        let res = stack.residuals(pi.as_slice());
+        scale = robust_scales(&res, y_rms);
+        huber_weights(&res, scale, &mut w);
         if converged {
-            break;
+            return Ok(Irls {
+                pi,
+                w,
+                scale,
+                iterations: it + 1,
+            });
         }
     }
-    let pi = pi.unwrap_or_else(|| DVector::zeros(r));
-    let res = stack.residuals(pi.as_slice());
-    let (h, _) = normal(stack, &w);
-    // Block sandwich: g_b = Σ_{equations in block b} w a r.
+    Ok(Irls {
+        pi,
+        w,
+        scale,
+        iterations: 50,
+    })
+}
+
+/// Every entry moved by at most 1e-8 of its size.
+fn settled(new: &DVector<f64>, old: &DVector<f64>) -> bool {
+    new.iter()
+        .zip(old.iter())
+        .all(|(a, o)| (a - o).abs() <= 1e-8 * a.abs().max(o.abs()).max(1e-300))
+}
+
+/// Per channel 1.4826·MAD of the residuals; a floor keeps an exact
+/// (noise-free) fit from dividing by zero.
+fn robust_scales(res: &[f64], y_rms: [f64; 2]) -> [f64; 2] {
+    std::array::from_fn(|c| mad_scale(res, c).max(1e-13 * y_rms[c]).max(f64::MIN_POSITIVE))
+}
+
+/// Huber's weight ψ(u)/u over σ_c² per equation, u = r/σ_c.
+fn huber_weights(res: &[f64], scale: [f64; 2], w: &mut [f64]) {
+    for (e, r) in res.iter().enumerate() {
+        let s = scale[e % 2];
+        let u = (r / s).abs();
+        w[e] = if u <= HUBER_K { 1.0 } else { HUBER_K / u } / (s * s);
+    }
+}
+
+/// The 1σ per parameter from the block sandwich H⁻¹ (Σ_b g_b g_bᵀ) H⁻¹ · m/(m − r),
+/// g_b = Σ_{equations in block b} w a r; infinite when H is singular.
+fn sandwich_sd(stack: &Stack, w: &[f64], res: &[f64], h: &DMatrix<f64>) -> Vec<f64> {
+    let r = stack.n_base;
+    let m = stack.y.len();
     let mut meat = DMatrix::<f64>::zeros(r, r);
     let mut g = DVector::<f64>::zeros(r);
     let mut current = stack.block.first().copied().unwrap_or(0);
@@ -247,39 +314,30 @@ pub fn fit(stack: &Stack) -> Result<Fit, FitError> {
             flush(&mut g, &mut meat);
             current = blk;
         }
-        for c in 0..2 {
-            let e = 2 * row + c;
-            let a = &stack.a[e * r..(e + 1) * r];
+        for e in [2 * row, 2 * row + 1] {
             let k = w[e] * res[e];
-            for i in 0..r {
-                g[i] += k * a[i];
+            for (gi, a) in g.iter_mut().zip(&stack.a[e * r..(e + 1) * r]) {
+                *gi += k * a;
             }
         }
     }
     flush(&mut g, &mut meat);
     let dof = (m as f64 / (m - r).max(1) as f64).max(1.0);
-    let (sd, information) = match h.clone().try_inverse() {
+    match h.clone().try_inverse() {
         Some(hi) => {
             let cov = &hi * meat * &hi * dof;
-            let sd = (0..r).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
-            (sd, h.clone())
+            (0..r).map(|i| cov[(i, i)].max(0.0).sqrt()).collect()
         }
-        None => (vec![f64::INFINITY; r], h.clone()),
-    };
-    let outliers = res
+        None => vec![f64::INFINITY; r],
+    }
+}
+
+/// The fraction of equations beyond 3 robust σ.
+fn outlier_fraction(res: &[f64], scale: [f64; 2]) -> f64 {
+    let beyond = res
         .iter()
         .enumerate()
         .filter(|(e, r)| (*r / scale[e % 2]).abs() > 3.0)
-        .count() as f64
-        / m as f64;
-    Ok(Fit {
-        pi: pi.iter().copied().collect(),
-        sd,
-        condition: cond,
-        weak,
-        scale,
-        outliers,
-        iterations,
-        information,
-    })
+        .count();
+    beyond as f64 / res.len().max(1) as f64
 }
