@@ -22,6 +22,7 @@ use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::loading::CycleShape;
 use common::{io_argv, spec_path};
 
 // ------------------------------------------------------------------ allocation counter
@@ -309,65 +310,8 @@ fn sampled_positions_at_100_hz() {
 
 // ------------------------------------------------------------------ done-when 3: weigh
 
-/// A loading cycle: the bucket at the dig pose's height, curled back (l_tilt
-/// fixed), lifts at a steady rate for a few seconds with the payload, holds,
-/// dumps, lowers empty. Smooth (C2) ramps; s_v creeps sinusoidally.
-struct CycleShape {
-    t_hold: f64,
-    t_ramp: f64,
-    t_lift: f64,
-    l0: f64,
-    rate: f64,
-}
-
-impl CycleShape {
-    fn duration(&self) -> f64 {
-        2.0 * (2.0 * self.t_hold + 2.0 * self.t_ramp + self.t_lift)
-    }
-    /// Lift length and its two derivatives at time τ into the cycle.
-    fn lift(&self, tau: f64) -> [f64; 3] {
-        let half = self.duration() / 2.0;
-        let (sgn, tt, base) = if tau < half {
-            (1.0, tau, self.l0)
-        } else {
-            (-1.0, tau - half, self.l0 + self.stroke())
-        };
-        let [x, v, a] = self.profile(tt);
-        [base + sgn * x, sgn * v, sgn * a]
-    }
-    fn stroke(&self) -> f64 {
-        self.rate * (self.t_lift + self.t_ramp)
-    }
-    /// Displacement, rate and acceleration of hold - ramp up - steady - ramp down - hold.
-    fn profile(&self, t: f64) -> [f64; 3] {
-        let (th, tr, tl, v) = (self.t_hold, self.t_ramp, self.t_lift, self.rate);
-        // Ramp speed v·s(u), s(u) = u − sin(2πu)/(2π) (C1 speed, zero acceleration at both ends).
-        let ramp = |u: f64| -> [f64; 3] {
-            let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
-            let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
-            let a = v / tr * (1.0 - (2.0 * PI * u).cos());
-            [x, s, a]
-        };
-        let x_ramp = v * tr / 2.0;
-        if t < th {
-            [0.0, 0.0, 0.0]
-        } else if t < th + tr {
-            ramp((t - th) / tr)
-        } else if t < th + tr + tl {
-            [x_ramp + v * (t - th - tr), v, 0.0]
-        } else if t < th + 2.0 * tr + tl {
-            let u = (t - th - tr - tl) / tr;
-            let [x, s, a] = ramp(1.0 - u);
-            [x_ramp + v * tl + (x_ramp - x), s, -a]
-        } else {
-            [2.0 * x_ramp + v * tl, 0.0, 0.0]
-        }
-    }
-    fn loaded(&self, tau: f64) -> bool {
-        tau < self.duration() / 2.0 + self.t_hold * 0.5
-    }
-}
-
+/// A loading cycle ([`CycleShape`]) at the dig pose's height, curled back (l_tilt
+/// fixed), lifting with the payload; s_v creeps sinusoidally.
 fn cycle_drive(shape: &CycleShape, t0: f64) -> impl Fn(f64) -> DriveSample + '_ {
     move |t: f64| {
         let tau = t - t0;

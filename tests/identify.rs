@@ -12,6 +12,7 @@ use std::path::Path;
 
 use clap::Parser;
 use linkgen::estimate::Areas;
+use linkgen::identify::physical::base_of;
 use linkgen::identify::{run_identify, standard_of, IdentifyArgs, IdentifyError, IdentifySummary};
 use linkgen::reference::{DriveSample, ReferenceModel};
 use linkgen::runtime::Linkage;
@@ -19,6 +20,7 @@ use linkgen::spec::Spec;
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::loading::{with_payload, CycleShape};
 use common::model_spec_path as spec_path;
 
 #[derive(Parser)]
@@ -96,6 +98,13 @@ fn simulate(truth: &Spec, ts: impl Iterator<Item = f64>, phi0: f64) -> Vec<Truth
     .collect()
 }
 
+/// The true machine carrying a payload of `kg` as the spec's `[payload]` body
+/// (its nominal centre of mass and radius of gyration) merged into the bucket.
+fn loaded_truth(truth: &Spec, kg: f64) -> Spec {
+    let p = truth.payload.as_ref().expect("the spec has a [payload]");
+    with_payload(truth, "bucket", kg, p.com, p.gyration)
+}
+
 /// How a log is written.
 #[derive(Clone, Copy)]
 enum Log {
@@ -103,6 +112,15 @@ enum Log {
     Exact,
     /// Positions only, pressures in bar; 1σ noise on lengths (m) and pressures (bar).
     Noisy { sd_l: f64, sd_p_bar: f64, seed: u64 },
+}
+
+/// The noisy log of the tests: 0.1 mm on the lengths, 0.5 bar on the pressures.
+fn noisy(seed: u64) -> Log {
+    Log::Noisy {
+        sd_l: 1e-4,
+        sd_p_bar: 0.5,
+        seed,
+    }
 }
 
 fn write_log(path: &Path, spec: &Spec, rows: &[Truth], how: Log) {
@@ -194,9 +212,7 @@ fn base_of_spec(l: &dyn Linkage, s: &Spec) -> Vec<f64> {
             values[names.iter().position(|x| *x == k).unwrap()] = v;
         }
     }
-    let pi = standard_of(l, &values);
-    let (p, r, k) = (pi.len(), l.base_names().len(), l.base_map());
-    (0..r).map(|i| (0..p).map(|j| k[i * p + j] * pi[j]).sum()).collect()
+    base_of(l.base_map(), l.base_names().len(), &standard_of(l, &values))
 }
 
 #[test]
@@ -263,26 +279,29 @@ fn model_error(l: &dyn Linkage, rows: &[Truth], pib: &[f64], phi0: f64) -> [f64;
 }
 
 /// Positions only at 100 Hz, 0.1 mm and 0.5 bar noise: every base parameter
-/// within 3σ of the truth, and the cylinder-force model error down ≥ 10×.
-fn noisy_case(name: &str, seconds: f64, seed: u64) {
+/// within 3σ of the truth, and the cylinder-force model error down ≥ 10×. With
+/// `payload_kg` > 0 the log carries that payload (the spec's `[payload]` body,
+/// merged into the true bucket), declared with `--payload-mass`; the model error
+/// is then against the empty true machine on the same motion.
+fn noisy_case(name: &str, seconds: f64, seed: u64, payload_kg: f64) {
     let l = linkage(name);
     let truth = true_spec(name);
     let n = (seconds * 100.0) as usize;
-    let rows = simulate(&truth, (0..n).map(|k| k as f64 * 0.01), 0.0);
+    let times = || (0..n).map(|k| k as f64 * 0.01);
+    let rows = simulate(&truth, times(), 0.0);
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.csv");
-    write_log(
-        &log,
-        &truth,
-        &rows,
-        Log::Noisy {
-            sd_l: 1e-4,
-            sd_p_bar: 0.5,
-            seed,
-        },
-    );
+    let mass = payload_kg.to_string();
+    let mut flags = vec!["--bar"];
+    if payload_kg > 0.0 {
+        let loaded = simulate(&loaded_truth(&truth, payload_kg), times(), 0.0);
+        write_log(&log, &truth, &loaded, noisy(seed));
+        flags.extend(["--payload-mass", &mass]);
+    } else {
+        write_log(&log, &truth, &rows, noisy(seed));
+    }
     let out = dir.path().join("params.toml");
-    let s = identify(name, &[&log], &out, &["--bar"]).unwrap();
+    let s = identify(name, &[&log], &out, &flags).unwrap();
     println!("{s}");
     let want = base_of_spec(l, &truth);
     // z of the least-squares values and of the written ones (after the
@@ -303,7 +322,7 @@ fn noisy_case(name: &str, seconds: f64, seed: u64) {
     let before = model_error(l, &rows, &pib_spec, 0.0);
     let after = model_error(l, &rows, &pib_out, 0.0);
     println!(
-        "{name}, {seconds} s: worst |z| written {worst:.2}, least squares {worst_ls:.2}; model error RMS F_lift {:.1} -> {:.1} N ({:.0}x), F_tilt {:.1} -> {:.1} N ({:.0}x); residual RMS vs the noisy log {:?} -> {:?}",
+        "{name}, {seconds} s, payload {payload_kg} kg: worst |z| written {worst:.2}, least squares {worst_ls:.2}; model error RMS F_lift {:.1} -> {:.1} N ({:.0}x), F_tilt {:.1} -> {:.1} N ({:.0}x); residual RMS vs the noisy log {:?} -> {:?}",
         before[0], after[0], before[0] / after[0], before[1], after[1], before[1] / after[1], s.rms_before, s.rms_after
     );
     assert!(worst <= 3.0, "{name}: a base parameter is {worst:.2} σ from the truth");
@@ -319,14 +338,21 @@ fn noisy_case(name: &str, seconds: f64, seed: u64) {
 
 #[test]
 fn noisy_positions_only_one_minute() {
-    noisy_case("reverse_six_bar", 60.0, 2023);
+    noisy_case("reverse_six_bar", 60.0, 2023, 0.0);
+}
+
+#[test]
+fn noisy_positions_only_one_minute_with_a_known_payload() {
+    noisy_case("reverse_six_bar", 60.0, 2026, 2500.0);
 }
 
 #[test]
 #[ignore = "long logs: 3 minutes at 100 Hz per linkage (run once for the README's figures)"]
 fn noisy_positions_only_three_minutes_both_linkages() {
-    noisy_case("reverse_six_bar", 180.0, 2024);
-    noisy_case("tp_linkage", 180.0, 2025);
+    noisy_case("reverse_six_bar", 180.0, 2024, 0.0);
+    noisy_case("tp_linkage", 180.0, 2025, 0.0);
+    noisy_case("reverse_six_bar", 180.0, 2027, 2500.0);
+    noisy_case("tp_linkage", 180.0, 2028, 2500.0);
 }
 
 #[test]
@@ -532,58 +558,6 @@ fn validate_with_params_runs_on_the_calibrated_machine() {
 
 // ------------------------------------------------------------------ weighing on a calibrated machine
 
-/// A lift cycle as in tests/estimate.rs: hold, smooth ramp to a steady lift
-/// rate, steady lift, ramp down, hold, then the same down; the payload is in
-/// the bucket during the way up.
-struct CycleShape {
-    t_hold: f64,
-    t_ramp: f64,
-    t_lift: f64,
-    l0: f64,
-    rate: f64,
-}
-
-impl CycleShape {
-    fn duration(&self) -> f64 {
-        2.0 * (2.0 * self.t_hold + 2.0 * self.t_ramp + self.t_lift)
-    }
-    fn lift(&self, tau: f64) -> [f64; 3] {
-        let half = self.duration() / 2.0;
-        let (sgn, tt, base) = if tau < half {
-            (1.0, tau, self.l0)
-        } else {
-            (-1.0, tau - half, self.l0 + self.rate * (self.t_lift + self.t_ramp))
-        };
-        let [x, v, a] = self.profile(tt);
-        [base + sgn * x, sgn * v, sgn * a]
-    }
-    fn profile(&self, t: f64) -> [f64; 3] {
-        let (th, tr, tl, v) = (self.t_hold, self.t_ramp, self.t_lift, self.rate);
-        let ramp = |u: f64| -> [f64; 3] {
-            let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
-            let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
-            let a = v / tr * (1.0 - (2.0 * PI * u).cos());
-            [x, s, a]
-        };
-        let x_ramp = v * tr / 2.0;
-        if t < th {
-            [0.0, 0.0, 0.0]
-        } else if t < th + tr {
-            ramp((t - th) / tr)
-        } else if t < th + tr + tl {
-            [x_ramp + v * (t - th - tr), v, 0.0]
-        } else if t < th + 2.0 * tr + tl {
-            let [x, s, a] = ramp(1.0 - (t - th - tr - tl) / tr);
-            [x_ramp + v * tl + (x_ramp - x), s, -a]
-        } else {
-            [2.0 * x_ramp + v * tl, 0.0, 0.0]
-        }
-    }
-    fn loaded(&self, tau: f64) -> bool {
-        tau < self.duration() / 2.0 + self.t_hold * 0.5
-    }
-}
-
 /// Payload bias of `weigh` over 200 noisy cycles of the true machine, with the
 /// spec's parameters and with the ones `identify` found from a 3-minute
 /// load-free log of the same machine.
@@ -596,16 +570,7 @@ fn weighing_bias_on_a_calibrated_machine() {
     // 1. Calibrate.
     let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
     let log = dir.path().join("calib.csv");
-    write_log(
-        &log,
-        &truth,
-        &rows,
-        Log::Noisy {
-            sd_l: 1e-4,
-            sd_p_bar: 0.5,
-            seed: 77,
-        },
-    );
+    write_log(&log, &truth, &rows, noisy(77));
     let params = dir.path().join("params.toml");
     let s = identify(name, &[&log], &params, &["--bar"]).unwrap();
     println!("{s}");
@@ -743,16 +708,7 @@ fn million_row_log() {
     let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
     let dir = tempfile::tempdir().unwrap();
     let one = dir.path().join("one.csv");
-    write_log(
-        &one,
-        &truth,
-        &rows,
-        Log::Noisy {
-            sd_l: 1e-4,
-            sd_p_bar: 0.5,
-            seed: 5,
-        },
-    );
+    write_log(&one, &truth, &rows, noisy(5));
     let text = std::fs::read_to_string(&one).unwrap();
     let (header, body) = text.split_once('\n').unwrap();
     let mut out = String::with_capacity(90 << 20);
@@ -822,4 +778,110 @@ fn an_undeclared_load_is_reported() {
         "{:?}",
         s.warnings
     );
+}
+
+/// A known payload is subtracted before the fit: three noise-free logs with
+/// exact derivatives (empty, 1.5 t, 3 t in the bucket, simulated by the reference
+/// as one rigid body with the bucket) recover the true base parameters as the
+/// load-free logs do. Declared wrongly, the log stands out and is reported.
+#[test]
+fn known_payloads_recover_the_true_base_parameters() {
+    let payloads = [0.0, 1500.0, 3000.0];
+    for name in ["reverse_six_bar", "tp_linkage"] {
+        let l = linkage(name);
+        let truth = true_spec(name);
+        let dir = tempfile::tempdir().unwrap();
+        let mut logs = Vec::new();
+        for (k, &kg) in payloads.iter().enumerate() {
+            let machine = if kg > 0.0 {
+                loaded_truth(&truth, kg)
+            } else {
+                truth.clone()
+            };
+            let rows = simulate(&machine, (0..150).map(|i| 20.0 * k as f64 + i as f64 * 0.1), 0.03);
+            let p = dir.path().join(format!("log{k}.csv"));
+            write_log(&p, &truth, &rows, Log::Exact);
+            logs.push(p);
+        }
+        let refs: Vec<&Path> = logs.iter().map(|p| p.as_path()).collect();
+        let out = dir.path().join("params.toml");
+        let declared = |masses: &str| {
+            let mut flags = vec!["--phi0", "0.03", "--payload-mass"];
+            flags.extend(masses.split(' '));
+            identify(name, &refs, &out, &flags).unwrap()
+        };
+        let s = declared("0 1500 3000");
+        println!("{s}");
+        let want = base_of_spec(l, &truth);
+        let spec = base_of_spec(l, &Spec::from_path(&spec_path(name)).unwrap());
+        let worst = s
+            .base
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (b.written - want[i]).abs() / want[i].abs().max(1e-3 * spec[i].abs()))
+            .fold(0.0, f64::max);
+        println!("{name}, known payloads 0/1.5/3 t: worst relative error {worst:.1e}");
+        assert!(worst <= 1e-6, "{name}: worst relative error {worst:.2e}");
+        assert!(
+            !s.warnings.iter().any(|w| w.contains("load on the bucket")),
+            "{name}: {:?}",
+            s.warnings
+        );
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(
+            text.contains("Known payloads") && text.contains("log2.csv: 3000 kg"),
+            "{text}"
+        );
+        if name != "reverse_six_bar" {
+            continue;
+        }
+        // The 3 t payload left undeclared, then declared as 2 t: log2 is reported.
+        for (masses, says) in [
+            ("0 1500 0", "where none was declared"),
+            ("0 1500 2000", "other than the declared 2000 kg"),
+        ] {
+            let s = declared(masses);
+            println!("declared {masses}: {:?}", s.warnings);
+            let log2 = |w: &&String| w.contains("log2.csv") && w.contains(says);
+            assert!(s.warnings.iter().any(|w| log2(&w)), "{masses}: {:?}", s.warnings);
+            assert!(
+                !s.warnings
+                    .iter()
+                    .any(|w| w.contains("log0.csv") || w.contains("log1.csv")),
+                "{masses}: {:?}",
+                s.warnings
+            );
+        }
+    }
+}
+
+/// A negative or non-finite payload, or one mass too few, is an error that
+/// names the flag, and no params file (nor a temporary one) is written.
+#[test]
+fn a_bad_payload_mass_is_refused_and_writes_nothing() {
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let rows = simulate(&truth, (0..50).map(|k| k as f64 * 0.1), 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    write_log(&log, &truth, &rows, Log::Exact);
+    let out = dir.path().join("params.toml");
+    for (masses, says) in [
+        (vec!["-5"], "not a mass"),
+        (vec!["NaN"], "not a mass"),
+        (vec!["inf"], "not a mass"),
+        (vec!["100", "200"], "2 value(s) for 1 --input log(s)"),
+    ] {
+        let mut flags = vec!["--payload-mass"];
+        flags.extend(&masses);
+        let e = identify(name, &[&log], &out, &flags).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, IdentifyError::KnownLoad(_)), "{masses:?}: {msg}");
+        assert!(
+            msg.contains("--payload-mass") && msg.contains(says),
+            "{masses:?}: {msg}"
+        );
+        assert!(msg.contains("no params file written"), "{msg}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the log");
+    }
 }

@@ -22,6 +22,7 @@ use linkgen::spec::Spec;
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::loading::{smooth_move, with_payload};
 use common::{io_argv, spec_path};
 
 fn spec() -> Spec {
@@ -53,42 +54,7 @@ fn weigh(input: &Path, output: &Path, extra: &[&str]) -> WeighSummary {
 /// The reference model of the spec with a payload (mass m, centre of mass c in
 /// the bucket frame, radius of gyration k) merged into the bucket as one rigid body.
 fn loaded_model(base: &Spec, m: f64, c: [f64; 2], k: f64) -> ReferenceModel {
-    let mut s = base.clone();
-    let b = s.bodies.iter_mut().find(|b| b.name == "bucket").unwrap();
-    let mt = b.mass + m;
-    let com = [(b.mass * b.com[0] + m * c[0]) / mt, (b.mass * b.com[1] + m * c[1]) / mt];
-    let d2 = |p: [f64; 2]| (p[0] - com[0]).powi(2) + (p[1] - com[1]).powi(2);
-    // Parallel axis theorem for both parts about the composite centre of mass.
-    b.izz = b.izz + b.mass * d2(b.com) + m * (k * k + d2(c));
-    b.inertia = None;
-    b.mass = mt;
-    b.com = com;
-    ReferenceModel::new(&s).unwrap()
-}
-
-/// A smooth move of `dist` in `dur` s with C1 ramps of `tr` s at both ends
-/// (the ramp speed is v·(u − sin 2πu / 2π)): displacement, rate, acceleration at t.
-fn smooth_move(dist: f64, dur: f64, tr: f64, t: f64) -> [f64; 3] {
-    let v = dist / (dur - tr);
-    let ramp = |u: f64| -> [f64; 3] {
-        let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
-        let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
-        let a = v / tr * (1.0 - (2.0 * PI * u).cos());
-        [x, s, a]
-    };
-    let x_ramp = v * tr / 2.0;
-    if t <= 0.0 {
-        [0.0; 3]
-    } else if t < tr {
-        ramp(t / tr)
-    } else if t < dur - tr {
-        [x_ramp + v * (t - tr), v, 0.0]
-    } else if t < dur {
-        let [x, s, a] = ramp((dur - t) / tr);
-        [dist - x, s, -a]
-    } else {
-        [dist, 0.0, 0.0]
-    }
+    ReferenceModel::new(&with_payload(base, "bucket", m, c, k)).unwrap()
 }
 
 /// A sin² acceleration pulse of peak `a` over [0, T]: displacement, speed, acceleration.

@@ -5,10 +5,12 @@
 //! (the generated base regressor), less the forces of a known payload
 //! ([`known_load`]). [`solve`] fits π_b by robust weighted least squares with a
 //! 1σ per parameter and checks the excitation; [`physical`] completes π_b to a
-//! physically possible parameter set closest to the spec's; [`report`] words the
+//! physically possible parameter set closest to the spec's; [`consistency`]
+//! holds each log against the others (a load nobody declared); [`report`] words the
 //! warnings and the summary; [`params_file`] writes the set for `--params`.
 //! Besides the declared payloads, the logs must have no external load on the bucket.
 
+pub mod consistency;
 pub mod known_load;
 pub mod params_file;
 pub mod physical;
@@ -223,8 +225,12 @@ fn warnings(fit: &solve::Fit, logs: &read::Logs, done: &Completed, loads: &Known
         w.push(report::projection_warning(fit, &done.base_out, names));
     }
     w.extend(report::outlier_warning(fit, &logs.stack));
-    let residuals = logs.stack.residuals(&done.base_out);
-    w.extend(report::per_log_warnings(&logs.rows, loads.masses(), &residuals));
+    let rows: Vec<_> = logs.rows.iter().map(|(_, r)| r.clone()).collect();
+    let left_out = consistency::leave_one_out(&logs.stack, &rows, fit.scale);
+    // Rounding noise of a noise-free fit is no standard to hold a log to.
+    let y = solve::rms(&logs.stack.y);
+    let floor = 1e-6 * (y[0] * y[0] + y[1] * y[1]).sqrt();
+    w.extend(report::per_log_warnings(&logs.rows, loads.masses(), &left_out, floor));
     w
 }
 

@@ -1,11 +1,13 @@
 //! What `identify` says about a fit: the warnings (poor excitation, a physical
-//! projection, residuals that are not sensor noise: a load nobody declared), the
+//! projection, residuals that are not sensor noise, a log that disagrees with the
+//! others: a load nobody declared), the
 //! params file's comment header, and the printed summary.
 
 use std::fmt;
 use std::ops::Range;
 use std::path::PathBuf;
 
+use super::consistency::{LeftOut, DISAGREEMENT};
 use super::{solve, IdentifySummary, OUTLIER_FRACTION};
 
 /// Poor excitation: the condition number and the weakly excited base parameters.
@@ -57,22 +59,14 @@ pub fn outlier_warning(fit: &solve::Fit, stack: &solve::Stack) -> Option<String>
     })
 }
 
-/// A log whose residual RMS is 3× the logs' median probably carries a load
-/// other than the one declared for it (`payload_kg`, 0 for none).
-pub fn per_log_warnings(logs: &[(PathBuf, Range<usize>)], payload_kg: &[f64], residuals: &[f64]) -> Vec<String> {
-    if logs.len() < 2 {
-        return Vec::new();
-    }
-    let per: Vec<f64> = logs
-        .iter()
-        .map(|(_, rows)| {
-            let r = solve::rms(&residuals[2 * rows.start..2 * rows.end]);
-            (r[0] * r[0] + r[1] * r[1]).sqrt()
-        })
-        .collect();
-    let mut sorted = per.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
+/// The logs that disagree with the others ([`consistency`]): probably a load
+/// other than the one declared for them (`payload_kg`, 0 for none).
+pub fn per_log_warnings(
+    logs: &[(PathBuf, Range<usize>)],
+    payload_kg: &[f64],
+    left_out: &[Option<LeftOut>],
+    floor: f64,
+) -> Vec<String> {
     let declared = |m: f64| {
         if m > 0.0 {
             format!("other than the declared {m} kg payload")
@@ -81,16 +75,19 @@ pub fn per_log_warnings(logs: &[(PathBuf, Range<usize>)], payload_kg: &[f64], re
         }
     };
     logs.iter()
-        .zip(&per)
         .zip(payload_kg)
-        .filter(|((_, r), _)| **r > 3.0 * median && median > 0.0)
-        .map(|(((p, _), r), m)| {
-            format!(
-                "`{}`: residual RMS {r:.1} N is {:.1}× the logs' median: a load on the bucket {}?",
+        .zip(left_out)
+        .filter_map(|(((p, _), m), lo)| {
+            let lo = lo.filter(|lo| lo.ratio(floor) > DISAGREEMENT)?;
+            Some(format!(
+                "`{}`: residual RMS {:.1} N with the parameters the other logs give, {:.1}× theirs ({:.1} N): a load \
+                 on the bucket {} (in this log, or in the others)?",
                 p.display(),
-                r / median,
+                lo.rms_log,
+                lo.ratio(floor),
+                lo.rms_others,
                 declared(*m)
-            )
+            ))
         })
         .collect()
 }

@@ -144,10 +144,23 @@ pub fn excitation(h: &DMatrix<f64>) -> (f64, Weak) {
 
 /// Weighted normal equations H = Σ w a a^T, b = Σ w a y (scaled columns).
 fn normal(stack: &Stack, w: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+    normal_of(stack, w, 0..stack.rows())
+}
+
+/// The weighted normal equations of the log rows `rows` alone.
+pub fn normal_of(stack: &Stack, w: &[f64], rows: std::ops::Range<usize>) -> (DMatrix<f64>, DVector<f64>) {
     let r = stack.n_base;
     let mut h = DMatrix::<f64>::zeros(r, r);
     let mut b = DVector::<f64>::zeros(r);
-    for (e, (&y, &we)) in stack.y.iter().zip(w).enumerate() {
+    let equations = 2 * rows.start..2 * rows.end;
+    for (e, (&y, &we)) in stack
+        .y
+        .iter()
+        .zip(w)
+        .enumerate()
+        .skip(equations.start)
+        .take(equations.len())
+    {
         if we == 0.0 {
             continue;
         }
@@ -168,7 +181,8 @@ fn normal(stack: &Stack, w: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
     (h, b)
 }
 
-fn solve(h: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+/// H x = b by Cholesky after Jacobi scaling; None when H is not positive definite.
+pub fn solve(h: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
     // Jacobi scaling before Cholesky: the columns' units differ (kg, kg m, kg m²).
     let n = h.nrows();
     let d: Vec<f64> = (0..n).map(|i| h[(i, i)].sqrt()).collect();

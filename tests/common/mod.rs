@@ -1,8 +1,11 @@
 //! Helpers shared by the test crates: where the specs are, the default spec and its
-//! points, and the command lines of the log-reading commands.
+//! points, the command lines of the log-reading commands, and ([`loading`]) the
+//! loading cycles and payloads of the weighing and calibration tests.
 //!
 //! Each test crate compiles this module on its own and uses part of it.
 #![allow(dead_code)]
+
+pub mod loading;
 
 use std::path::{Path, PathBuf};
 
