@@ -12,6 +12,10 @@
 //! and pitch, to 1e-10 relative (1e-9 for the base map's 10 printed digits).
 
 use linkgen::generated::{reverse_six_bar, tp_linkage, LINKAGES};
+// The standard parameters (m, m c, Izz + m |c|²) from the parameter values, and
+// K π: the runtime's own conversions (plain arithmetic, not generated code).
+use linkgen::identify::physical::base_of;
+use linkgen::identify::standard_of;
 use linkgen::runtime::{DriveMotion, Linkage};
 use linkgen::spec::Spec;
 use nalgebra::{DMatrix, Vector2, Vector3};
@@ -129,7 +133,7 @@ fn base_regressor_reproduces_the_cylinder_forces_for_any_parameters() {
                 .iter()
                 .map(|x| x * rng.gen_range(0.5..1.5) + rng.gen_range(-50.0..50.0))
                 .collect();
-            let pib: Vec<f64> = (0..r).map(|i| (0..p).map(|j| k[i * p + j] * pi[j]).sum()).collect();
+            let pib = base_of(k, r, &pi);
             for (m, phi0) in grid(&spec, 20 + trial) {
                 let Some(fd) = y_times(l, &m, phi0, &pi) else { continue };
                 let mut yb = vec![0.0; 2 * r];
@@ -196,24 +200,4 @@ fn base_sets_differ_between_linkages_and_vehicle_parameters_are_not_identifiable
             );
         }
     }
-}
-
-/// The standard parameters of the linkage's default `Params`, computed here
-/// from the spec's definitions (m, m c, Izz + m |c|²), not by the generated code.
-fn standard_of(l: &dyn Linkage, values: &[f64]) -> Vec<f64> {
-    let names = l.param_names();
-    let get = |n: String| values[names.iter().position(|x| *x == n).unwrap()];
-    l.body_names()
-        .iter()
-        .flat_map(|b| {
-            let b = b.to_lowercase();
-            let (m, cx, cy, izz) = (
-                get(format!("m_{b}")),
-                get(format!("com_{b}_x")),
-                get(format!("com_{b}_y")),
-                get(format!("izz_{b}")),
-            );
-            [m, m * cx, m * cy, izz + m * (cx * cx + cy * cy)]
-        })
-        .collect()
 }
