@@ -8,7 +8,7 @@
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use clap::Parser;
 use linkgen::estimate::Areas;
@@ -184,6 +184,13 @@ fn write_log(path: &Path, spec: &Spec, rows: &[Truth], how: Log) {
     std::fs::write(path, s).unwrap();
 }
 
+/// `log.csv` (forces, exact derivatives) written in `dir`, and the params file's path there.
+fn exact_log_in(dir: &Path, truth: &Spec, rows: &[Truth]) -> (PathBuf, PathBuf) {
+    let log = dir.join("log.csv");
+    write_log(&log, truth, rows, Log::Exact);
+    (log, dir.join("params.toml"))
+}
+
 fn identify(name: &str, inputs: &[&Path], output: &Path, extra: &[&str]) -> Result<IdentifySummary, IdentifyError> {
     let mut v: Vec<String> = vec![
         "x".into(),
@@ -222,9 +229,7 @@ fn exact_derivatives_recover_the_true_base_parameters() {
         let truth = true_spec(name);
         let rows = simulate(&truth, (0..300).map(|k| k as f64 * 0.1), 0.03);
         let dir = tempfile::tempdir().unwrap();
-        let log = dir.path().join("log.csv");
-        write_log(&log, &truth, &rows, Log::Exact);
-        let out = dir.path().join("params.toml");
+        let (log, out) = exact_log_in(dir.path(), &truth, &rows);
         let s = identify(name, &[&log], &out, &["--phi0", "0.03"]).unwrap();
         println!("{s}");
         let want = base_of_spec(l, &truth);
@@ -431,9 +436,7 @@ fn identified_params_file_applies_through_params() {
     let truth = true_spec(name);
     let rows = simulate(&truth, (0..200).map(|k| 0.5 + k as f64 * 0.15), 0.0);
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("log.csv");
-    write_log(&log, &truth, &rows, Log::Exact);
-    let out = dir.path().join("params.toml");
+    let (log, out) = exact_log_in(dir.path(), &truth, &rows);
     identify(name, &[&log], &out, &[]).unwrap();
     let calibrated = linkgen::identify::params_file::variant_with_file(&out, l, "model_f").unwrap();
     let spec_f = l.variants().iter().copied().find(|v| v.name() == "model_f").unwrap();
@@ -764,19 +767,19 @@ fn an_undeclared_load_is_reported() {
     let refs: Vec<&Path> = logs.iter().map(|p| p.as_path()).collect();
     let s = identify(name, &refs, &out, &[]).unwrap();
     println!("{s}");
+    only_log2_reported(&s.warnings, "load on the bucket where none was declared");
+}
+
+/// Of three logs, log2 alone is reported, with `says`.
+fn only_log2_reported(warnings: &[String], says: &str) {
+    let names = |w: &&String, logs: &[&str]| logs.iter().any(|l| w.contains(l));
     assert!(
-        s.warnings
-            .iter()
-            .any(|w| w.contains("log2.csv") && w.contains("load on the bucket")),
-        "{:?}",
-        s.warnings
+        warnings.iter().any(|w| names(&w, &["log2.csv"]) && w.contains(says)),
+        "{says}: {warnings:?}"
     );
     assert!(
-        !s.warnings
-            .iter()
-            .any(|w| w.contains("log0.csv") || w.contains("log1.csv")),
-        "{:?}",
-        s.warnings
+        !warnings.iter().any(|w| names(&w, &["log0.csv", "log1.csv"])),
+        "{warnings:?}"
     );
 }
 
@@ -842,15 +845,7 @@ fn known_payloads_recover_the_true_base_parameters() {
         ] {
             let s = declared(masses);
             println!("declared {masses}: {:?}", s.warnings);
-            let log2 = |w: &&String| w.contains("log2.csv") && w.contains(says);
-            assert!(s.warnings.iter().any(|w| log2(&w)), "{masses}: {:?}", s.warnings);
-            assert!(
-                !s.warnings
-                    .iter()
-                    .any(|w| w.contains("log0.csv") || w.contains("log1.csv")),
-                "{masses}: {:?}",
-                s.warnings
-            );
+            only_log2_reported(&s.warnings, says);
         }
     }
 }
@@ -863,9 +858,7 @@ fn a_bad_payload_mass_is_refused_and_writes_nothing() {
     let truth = true_spec(name);
     let rows = simulate(&truth, (0..50).map(|k| k as f64 * 0.1), 0.0);
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("log.csv");
-    write_log(&log, &truth, &rows, Log::Exact);
-    let out = dir.path().join("params.toml");
+    let (log, out) = exact_log_in(dir.path(), &truth, &rows);
     for (masses, says) in [
         (vec!["-5"], "not a mass"),
         (vec!["NaN"], "not a mass"),

@@ -21,6 +21,9 @@ use linkgen::spec::Spec;
 use nalgebra::{DMatrix, Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
+mod common;
+use common::stroke_grid::stroke_grid;
+
 fn spec_of(l: &dyn Linkage) -> Spec {
     Spec::from_path(std::path::Path::new(&format!(
         "{}/model/{}.toml",
@@ -33,23 +36,17 @@ fn spec_of(l: &dyn Linkage) -> Spec {
 /// Drive motions on a 6 x 6 grid of the stroke box, with random rates and accelerations.
 fn grid(spec: &Spec, seed: u64) -> Vec<(DriveMotion, f64)> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let cyl = spec.drive_cylinders();
-    let mut out = Vec::new();
-    for i in 0..6 {
-        for j in 0..6 {
-            let l = |c: usize, k: usize| {
-                let s = cyl[c].stroke;
-                s[0] + (s[1] - s[0]) * (0.02 + 0.96 * k as f64 / 5.0)
-            };
+    stroke_grid(spec, 6)
+        .into_iter()
+        .map(|[lift, tilt]| {
             let m = DriveMotion {
-                q: Vector3::new(rng.gen_range(-1.0..1.0), l(0, i), l(1, j)),
+                q: Vector3::new(rng.gen_range(-1.0..1.0), lift, tilt),
                 qd: Vector3::from_fn(|_, _| rng.gen_range(-0.3..0.3)),
                 qdd: Vector3::from_fn(|_, _| rng.gen_range(-0.5..0.5)),
             };
-            out.push((m, rng.gen_range(-0.15..0.15)));
-        }
-    }
-    out
+            (m, rng.gen_range(-0.15..0.15))
+        })
+        .collect()
 }
 
 fn exact_variant(l: &dyn Linkage) -> &'static dyn linkgen::runtime::Variant {

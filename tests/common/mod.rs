@@ -6,6 +6,7 @@
 #![allow(dead_code)]
 
 pub mod loading;
+pub mod stroke_grid;
 
 use std::path::{Path, PathBuf};
 
