@@ -352,7 +352,7 @@ fn noisy_positions_only_one_minute_with_a_known_payload() {
 }
 
 #[test]
-#[ignore = "long logs: 3 minutes at 100 Hz per linkage (run once for the README's figures)"]
+#[ignore = "long logs: 3 minutes at 100 Hz per linkage, empty and with a known payload (run once for the README's figures)"]
 fn noisy_positions_only_three_minutes_both_linkages() {
     noisy_case("reverse_six_bar", 180.0, 2024, 0.0);
     noisy_case("tp_linkage", 180.0, 2025, 0.0);
