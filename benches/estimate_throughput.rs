@@ -110,20 +110,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_f/savgol_21/with_sigma", |b| {
-        let a = args(
-            &plain,
-            &out,
-            &[
-                "--sigma-length",
-                "1e-4",
-                "--sigma-force",
-                "2000",
-                "--window",
-                "21",
-                "--order",
-                "3",
-            ],
-        );
+        let flags = "--sigma-length 1e-4 --sigma-force 2000 --window 21 --order 3";
+        let a = args(&plain, &out, &flags.split_whitespace().collect::<Vec<_>>());
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_1/savgol_21", |b| {

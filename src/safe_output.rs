@@ -31,21 +31,40 @@ pub enum OutputError {
     SameAsInput { output: PathBuf, input: PathBuf },
     #[error("refusing to replace `{}`: it is a {kind}, not a regular file; write to a regular file path, or use `-` for stdout", path.display())]
     NotRegular { path: PathBuf, kind: &'static str },
-    #[error("{action} `{}`: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+/// A filesystem operation on one path failed: what was being done, on which path,
+/// and the system's reason (`creating folder `out`: permission denied`). Every error
+/// type that touches files (`OutputError`, the report's, `validate`'s, `estimate`'s)
+/// carries this one type, so the message has one format.
+#[derive(Debug, thiserror::Error)]
+#[error("{action} `{}`: {source}", path.display())]
+pub struct IoError {
+    pub action: &'static str,
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl IoError {
+    pub fn new(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        IoError {
+            action,
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// The `map_err` form: `.map_err(IoError::on("reading", path))?`.
+    pub fn on<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> IoError + 'a {
+        move |source| IoError::new(action, path, source)
+    }
 }
 
 fn io_err<'a>(action: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> OutputError + 'a {
-    move |source| OutputError::Io {
-        action,
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| IoError::new(action, path, source).into()
 }
 
 /// The kind of a non-regular file, for messages.
@@ -311,11 +330,10 @@ impl PendingFile {
         tmp.as_file().sync_all().map_err(io_err("syncing", &self.path))?;
         ensure_replaceable(&self.target)?;
         let mut files = live();
-        let res = tmp.persist(&self.target).map(drop).map_err(|e| OutputError::Io {
-            action: "renaming into",
-            path: self.target.clone(),
-            source: e.error,
-        });
+        let res = tmp
+            .persist(&self.target)
+            .map(drop)
+            .map_err(|e| IoError::new("renaming into", &self.target, e.error).into());
         files.retain(|p| p != &self.path);
         res
     }

@@ -9,7 +9,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{io_argv, spec_path};
+use common::{io_argv, read_csv_cells, spec_path};
 
 const BIN: &str = env!("CARGO_BIN_EXE_linkgen");
 
@@ -36,9 +36,15 @@ fn run(args: &[&str]) -> Output {
     Command::new(BIN).args(args).output().unwrap()
 }
 
+/// `linkgen estimate --spec <default> --input … --output … extra…`, not yet run.
+fn estimate_cmd(input: &Path, output: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(BIN);
+    c.args(io_argv("estimate", input, output, extra));
+    c
+}
+
 fn estimate(input: &Path, output: &Path, extra: &[&str]) -> Output {
-    let a = io_argv("estimate", input, output, extra);
-    Command::new(BIN).args(&a).output().unwrap()
+    estimate_cmd(input, output, extra).output().unwrap()
 }
 
 fn stderr(o: &Output) -> String {
@@ -47,17 +53,6 @@ fn stderr(o: &Output) -> String {
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// (header, rows) of a CSV of numbers and words.
-fn read(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(str::to_string).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(str::to_string).collect())
-        .collect();
-    (h, rows)
 }
 
 fn write(path: &Path, header: &[String], rows: &[Vec<String>]) {
@@ -77,7 +72,7 @@ fn col(h: &[String], name: &str) -> usize {
 
 /// A copy of motion.csv in `dir` with `edit` applied to every data row.
 fn edited(dir: &Path, name: &str, edit: impl Fn(&[String], &mut Vec<String>)) -> PathBuf {
-    let (h, mut rows) = read(&main_job().join("motion.csv"));
+    let (h, mut rows) = read_csv_cells(&main_job().join("motion.csv"));
     for r in rows.iter_mut() {
         edit(&h, r);
     }
@@ -90,7 +85,7 @@ fn edited(dir: &Path, name: &str, edit: impl Fn(&[String], &mut Vec<String>)) ->
 fn pressure_log(dir: &Path, name: &str, unit: f64) -> PathBuf {
     let spec = linkgen::spec::Spec::from_path(&spec_path()).unwrap();
     let areas = linkgen::estimate::Areas::from_spec(&spec).unwrap();
-    let (h, rows) = read(&main_job().join("motion.csv"));
+    let (h, rows) = read_csv_cells(&main_job().join("motion.csv"));
     let keep: Vec<usize> = (0..h.len()).filter(|&i| h[i] != "f_lift" && h[i] != "f_tilt").collect();
     let mut header: Vec<String> = keep.iter().map(|&i| h[i].clone()).collect();
     header.extend(["p_lift_head", "p_lift_rod", "p_tilt_head", "p_tilt_rod"].map(String::from));
@@ -120,7 +115,7 @@ fn pressure_log(dir: &Path, name: &str, unit: f64) -> PathBuf {
 }
 
 fn column_f64(path: &Path, name: &str) -> Vec<f64> {
-    let (h, rows) = read(path);
+    let (h, rows) = read_csv_cells(path);
     let i = col(&h, name);
     rows.iter().map(|r| r[i].parse().unwrap_or(f64::NAN)).collect()
 }
@@ -133,7 +128,7 @@ fn temp_files(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-// ---------------------------------------------------------------- item 8
+// ---------------------------------------------------------------- the main job's log
 
 #[test]
 fn estimate_reads_the_main_jobs_own_motion_csv() {
@@ -156,7 +151,7 @@ fn estimate_reads_the_main_jobs_own_motion_csv() {
     }
 }
 
-// ---------------------------------------------------------------- item 1
+// ---------------------------------------------------------------- outputs that are inputs
 
 #[test]
 fn output_that_is_the_input_is_refused_and_the_input_kept() {
@@ -197,7 +192,7 @@ fn output_that_is_the_input_is_refused_and_the_input_kept() {
     assert_eq!(temp_files(dir.path()), Vec::<String>::new());
 }
 
-// ---------------------------------------------------------------- item 2
+// ---------------------------------------------------------------- non-regular outputs, stdin and stdout
 
 #[test]
 fn non_regular_outputs_are_refused_and_stdout_streams() {
@@ -239,7 +234,7 @@ fn non_regular_outputs_are_refused_and_stdout_streams() {
     assert!(stderr(&o).contains("--keep-going"), "{}", stderr(&o));
 }
 
-// ---------------------------------------------------------------- item 3
+// ---------------------------------------------------------------- signals
 
 /// A log long enough (positions only, the filter runs) to be stopped halfway.
 fn big_log(dir: &Path, rows: usize) -> PathBuf {
@@ -282,14 +277,7 @@ fn sigterm_and_sigint_remove_the_temporary_file_and_keep_the_old_output() {
     let out = dir.path().join("loads.csv");
     for (sig, code) in [("TERM", 143), ("INT", 130)] {
         std::fs::write(&out, "previous\n").unwrap();
-        let child = Command::new(BIN)
-            .args([
-                "estimate",
-                "--input",
-                log.to_str().unwrap(),
-                "--output",
-                out.to_str().unwrap(),
-            ])
+        let child = estimate_cmd(&log, &out, &[])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -325,14 +313,7 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(13);
     let mut killed = 0;
     for _ in 0..6 {
-        let mut child = Command::new(BIN)
-            .args([
-                "estimate",
-                "--input",
-                log.to_str().unwrap(),
-                "--output",
-                out.to_str().unwrap(),
-            ])
+        let mut child = estimate_cmd(&log, &out, &[])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -354,16 +335,7 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     let stale = temp_files(dir.path());
     assert!(!stale.is_empty(), "SIGKILL leaves its temporary file for the next run");
     // The next run on the same output reports and removes them.
-    let o = Command::new(BIN)
-        .args([
-            "estimate",
-            "--input",
-            log.to_str().unwrap(),
-            "--output",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = estimate(&log, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary = stdout(&o);
     for name in &stale {
@@ -373,7 +345,7 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), rows + 1);
 }
 
-// ---------------------------------------------------------------- item 4
+// ---------------------------------------------------------------- unit sanity
 
 #[test]
 fn pressures_in_the_wrong_unit_fail_naming_the_cause() {
@@ -447,7 +419,7 @@ fn implausible_values_are_bad_input_rows() {
     });
     let o = estimate(&spike, &out, &["--keep-going"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let (h, rows) = read(&out);
+    let (h, rows) = read_csv_cells(&out);
     let st = col(&h, "status");
     let bad: Vec<&Vec<String>> = rows.iter().filter(|r| r[st] != "ok").collect();
     assert_eq!(bad.len(), 1);
@@ -465,7 +437,7 @@ fn implausible_values_are_bad_input_rows() {
     );
 
     let in_bar = pressure_log(dir.path(), "bar.csv", 1e5);
-    let (h, mut rows) = read(&in_bar);
+    let (h, mut rows) = read_csv_cells(&in_bar);
     rows[5][col(&h, "p_tilt_rod")] = "5000".into();
     write(&in_bar, &h, &rows);
     let o = estimate(&in_bar, &out, &["--bar"]);
@@ -481,7 +453,7 @@ fn implausible_values_are_bad_input_rows() {
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
 }
 
-// ---------------------------------------------------------------- item 5
+// ---------------------------------------------------------------- exit codes
 
 #[test]
 fn nothing_estimated_or_too_many_failed_exit_non_zero() {
@@ -499,7 +471,7 @@ fn nothing_estimated_or_too_many_failed_exit_non_zero() {
         stderr(&o)
     );
     // The output is complete: every row with its status.
-    assert_eq!(read(&out).1.len(), 201);
+    assert_eq!(read_csv_cells(&out).1.len(), 201);
 
     let some = edited(dir.path(), "some.csv", |h, r| {
         let t: f64 = r[0].parse().unwrap();
@@ -542,7 +514,7 @@ fn nothing_estimated_or_too_many_failed_exit_non_zero() {
     );
 }
 
-// ---------------------------------------------------------------- item 6
+// ---------------------------------------------------------------- strict CSV
 
 #[test]
 fn strict_csv_duplicates_truncation_blank_lines() {
@@ -581,10 +553,10 @@ fn strict_csv_duplicates_truncation_blank_lines() {
     .unwrap();
     let o = estimate(&blank, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(read(&out).1.len(), 201);
+    assert_eq!(read_csv_cells(&out).1.len(), 201);
 }
 
-// ---------------------------------------------------------------- item 7
+// ---------------------------------------------------------------- small confusions
 
 #[test]
 fn small_confusions_are_cleared() {

@@ -43,7 +43,7 @@
 //! * "m4 l2 s2", "m4 l2^2", "m4 l2 c2" (1D12, 1D22, 2D12, and in Models 2 and 3):
 //!   read as the rocker as a point mass at O4, i.e. l2 -> l2' = |O2O4| and
 //!   theta2 -> theta2' (primes lost; paper-notes §3, §4).
-//! * "1D11 = sum m_i": bodies 1-4 (body 5 has no kinetic energy; item 5).
+//! * "1D11 = sum m_i": bodies 1-4 (body 5 has no kinetic energy; paper-notes §5).
 //! * 4D24, 4D25, 4D34, 4D35: the "l2 c(2+0)" in chain 2 is l2' cos(theta2'+phi0)
 //!   and "c 2 4 + 04" is cos(theta2'+theta4+phi0+phi4). Printed 4D35 has lost
 //!   its parentheses; read as

@@ -22,7 +22,8 @@ use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
 mod common;
-use common::{io_argv, spec_path};
+use common::lift_cycle::CycleShape;
+use common::{edited_spec_copy, io_argv, read_csv_cells, spec_path};
 
 // ------------------------------------------------------------------ allocation counter
 // Counts allocations per thread, to show that StreamingEstimator::push does not allocate.
@@ -143,18 +144,23 @@ fn simulate(
         .collect()
 }
 
-fn fmt(x: f64) -> String {
-    format!("{x:e}")
+/// A log of exact positions and cylinder forces only (`t,s_v,l_lift,l_tilt,f_lift,f_tilt`):
+/// the derivatives are left to the command's filter.
+fn write_positions_log(path: &Path, truth: &[Truth]) {
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in truth {
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
+    }
+    std::fs::write(path, s).unwrap();
 }
 
-fn read_output(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
+fn fmt(x: f64) -> String {
+    format!("{x:e}")
 }
 
 fn no_temp_files(dir: &Path) -> bool {
@@ -165,7 +171,7 @@ fn no_temp_files(dir: &Path) -> bool {
 
 const PHI_R: f64 = 4.0 * PI / 3.0;
 
-// ------------------------------------------------------------------ done-when 1
+// ------------------------------------------------------------------ exact derivatives
 
 #[test]
 fn exact_derivatives_give_model_f_loads() {
@@ -191,7 +197,7 @@ fn exact_derivatives_give_model_f_loads() {
     let output = dir.path().join("out/loads.csv");
     let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
     eprintln!("{sum}");
-    let (h, rows) = read_output(&output);
+    let (h, rows) = read_csv_cells(&output);
     assert_eq!(
         h,
         ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]
@@ -216,7 +222,7 @@ fn exact_derivatives_give_model_f_loads() {
     assert!(no_temp_files(&dir.path().join("out")));
 }
 
-// ------------------------------------------------------------------ done-when 2
+// ------------------------------------------------------------------ positions only
 
 /// Positions only at 100 Hz, derivatives by the fixed window 21, order 3 (`--window 21 --order 3`).
 /// The bound is derived, not tuned: a cubic fit reproduces cubics, so the error
@@ -234,19 +240,10 @@ fn sampled_positions_at_100_hz() {
     let truth = simulate(&rm, &ts, motion, load, 0.0);
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("log.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("loads.csv");
     run_estimate(&est_args(&input, &output, &["--window", "21", "--order", "3"])).unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
     let (win, order) = (21usize, 3usize);
     let h = win / 2;
     let table = UniformTable::new(win, order).unwrap();
@@ -307,67 +304,10 @@ fn sampled_positions_at_100_hz() {
     );
 }
 
-// ------------------------------------------------------------------ done-when 3: weigh
+// ------------------------------------------------------------------ weigh
 
-/// A loading cycle: the bucket at the dig pose's height, curled back (l_tilt
-/// fixed), lifts at a steady rate for a few seconds with the payload, holds,
-/// dumps, lowers empty. Smooth (C2) ramps; s_v creeps sinusoidally.
-struct CycleShape {
-    t_hold: f64,
-    t_ramp: f64,
-    t_lift: f64,
-    l0: f64,
-    rate: f64,
-}
-
-impl CycleShape {
-    fn duration(&self) -> f64 {
-        2.0 * (2.0 * self.t_hold + 2.0 * self.t_ramp + self.t_lift)
-    }
-    /// Lift length and its two derivatives at time τ into the cycle.
-    fn lift(&self, tau: f64) -> [f64; 3] {
-        let half = self.duration() / 2.0;
-        let (sgn, tt, base) = if tau < half {
-            (1.0, tau, self.l0)
-        } else {
-            (-1.0, tau - half, self.l0 + self.stroke())
-        };
-        let [x, v, a] = self.profile(tt);
-        [base + sgn * x, sgn * v, sgn * a]
-    }
-    fn stroke(&self) -> f64 {
-        self.rate * (self.t_lift + self.t_ramp)
-    }
-    /// Displacement, rate and acceleration of hold - ramp up - steady - ramp down - hold.
-    fn profile(&self, t: f64) -> [f64; 3] {
-        let (th, tr, tl, v) = (self.t_hold, self.t_ramp, self.t_lift, self.rate);
-        // Ramp speed v·s(u), s(u) = u − sin(2πu)/(2π) (C1 speed, zero acceleration at both ends).
-        let ramp = |u: f64| -> [f64; 3] {
-            let x = v * tr * (u * u / 2.0 + ((2.0 * PI * u).cos() - 1.0) / (4.0 * PI * PI));
-            let s = v * (u - (2.0 * PI * u).sin() / (2.0 * PI));
-            let a = v / tr * (1.0 - (2.0 * PI * u).cos());
-            [x, s, a]
-        };
-        let x_ramp = v * tr / 2.0;
-        if t < th {
-            [0.0, 0.0, 0.0]
-        } else if t < th + tr {
-            ramp((t - th) / tr)
-        } else if t < th + tr + tl {
-            [x_ramp + v * (t - th - tr), v, 0.0]
-        } else if t < th + 2.0 * tr + tl {
-            let u = (t - th - tr - tl) / tr;
-            let [x, s, a] = ramp(1.0 - u);
-            [x_ramp + v * tl + (x_ramp - x), s, -a]
-        } else {
-            [2.0 * x_ramp + v * tl, 0.0, 0.0]
-        }
-    }
-    fn loaded(&self, tau: f64) -> bool {
-        tau < self.duration() / 2.0 + self.t_hold * 0.5
-    }
-}
-
+/// The drive of one cycle from `t0`: the bucket at the dig pose's height, curled back
+/// (l_tilt fixed), the lift cylinder as `shape`, s_v creeping sinusoidally.
 fn cycle_drive(shape: &CycleShape, t0: f64) -> impl Fn(f64) -> DriveSample + '_ {
     move |t: f64| {
         let tau = t - t0;
@@ -490,7 +430,7 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
         ],
     ))
     .unwrap();
-    let (h, rows) = read_output(&output);
+    let (h, rows) = read_csv_cells(&output);
     assert_eq!(h[7], "payload_kg");
     assert_eq!(rows.len(), sum.cycles.len());
     (truths, sum)
@@ -514,7 +454,7 @@ fn coverage(truths: &[f64], sum: &linkgen::estimate::WeighSummary) -> (usize, f6
     (inside, mean, sd)
 }
 
-/// Done-when: with 0.1 mm on the lengths and 0.5 bar on the pressures, the payload
+/// The weighing target: with 0.1 mm on the lengths and 0.5 bar on the pressures, the payload
 /// lies within its reported 2σ in ≥ 95 % of 200 cycles. The seed is fixed (2023)
 /// and was not chosen: for an exactly calibrated σ, 2σ covers 95.45 % and the
 /// chance of ≥ 190/200 is about 2/3, so the z-score spread (≈ 1 when calibrated)
@@ -589,24 +529,10 @@ fn propagated_sigma_matches_monte_carlo() {
         let input = dir.path().join("mc.csv");
         std::fs::write(&input, s).unwrap();
         let output = dir.path().join("mc_out.csv");
-        run_estimate(&est_args(
-            &input,
-            &output,
-            &[
-                "--phi-r",
-                "3pi/2",
-                "--sigma-length",
-                "1e-4",
-                "--sigma-force",
-                "2000",
-                "--window",
-                "21",
-                "--order",
-                "3",
-            ],
-        ))
-        .unwrap();
-        let (h, rows) = read_output(&output);
+        let flags = "--phi-r 3pi/2 --sigma-length 1e-4 --sigma-force 2000 --window 21 --order 3";
+        let flags: Vec<&str> = flags.split_whitespace().collect();
+        run_estimate(&est_args(&input, &output, &flags)).unwrap();
+        let (h, rows) = read_csv_cells(&output);
         assert_eq!(
             &h[6..],
             ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]
@@ -665,16 +591,7 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
     let (truth, _) = streaming_log();
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("s.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("o.csv");
     run_estimate(&est_args(
         &input,
@@ -699,7 +616,7 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         ],
     ))
     .unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
 
     let strokes = Strokes::from_spec(&spec()).unwrap();
     let noise = NoiseSd {
@@ -796,6 +713,18 @@ fn small_log(dir: &Path, body: &str) -> PathBuf {
     p
 }
 
+/// Runs `estimate` on a log of `body`, which must be refused: the error, after checking
+/// that the refusal left neither an output nor a temporary file.
+fn refused(dir: &Path, body: &str, extra: &[&str]) -> EstimateError {
+    let input = small_log(dir, body);
+    let out = dir.join("o.csv");
+    let err = run_estimate(&est_args(&input, &out, extra)).unwrap_err();
+    eprintln!("{err}");
+    assert!(!out.exists(), "no output on failure");
+    assert!(no_temp_files(dir));
+    err
+}
+
 const GOOD_HEAD: &str = "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n";
 
 fn good_rows(n: usize) -> String {
@@ -807,11 +736,8 @@ fn good_rows(n: usize) -> String {
 #[test]
 fn missing_columns_are_listed_with_the_present_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let input = small_log(dir.path(), "t,s_v,l_tilt,p_lift_head,f_tilt\n0,0,2,1,1\n");
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let err = refused(dir.path(), "t,s_v,l_tilt,p_lift_head,f_tilt\n0,0,2,1,1\n", &[]);
     let msg = err.to_string();
-    eprintln!("{msg}");
     assert!(matches!(err, EstimateError::MissingColumns { .. }));
     for m in ["l_lift", "p_lift_rod", "p_tilt_head", "p_tilt_rod"] {
         assert!(msg.contains(m), "{msg}");
@@ -820,8 +746,6 @@ fn missing_columns_are_listed_with_the_present_ones() {
         msg.contains("columns present: t, s_v, l_tilt, p_lift_head, f_tilt"),
         "{msg}"
     );
-    assert!(!out.exists());
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -831,17 +755,11 @@ fn non_numeric_cell_names_line_and_column() {
     body += &good_rows(30);
     body += "0.30,0,1.63,abc,2e5,4e4\n";
     body += "0.31,0,1.63,2.0,2e5,4e4\n";
-    let input = small_log(dir.path(), &body);
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap_err();
-    let msg = err.to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), &body, &["--phi-r", "4pi/3"]).to_string();
     assert!(
         msg.contains("line 32") && msg.contains("`l_tilt`") && msg.contains("`abc`"),
         "{msg}"
     );
-    assert!(!out.exists(), "no output on failure");
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -850,11 +768,8 @@ fn time_going_backwards_is_rejected_with_the_line() {
     let mut body = String::from(GOOD_HEAD);
     body += &good_rows(5);
     body += "0.02,0,1.6,2.0,2e5,4e4\n";
-    let input = small_log(dir.path(), &body);
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let err = refused(dir.path(), &body, &[]);
     let msg = err.to_string();
-    eprintln!("{msg}");
     assert!(
         matches!(
             err,
@@ -866,23 +781,15 @@ fn time_going_backwards_is_rejected_with_the_line() {
         ),
         "{msg}"
     );
-    assert!(!out.exists());
 }
 
 #[test]
 fn empty_file_and_header_only_are_clear() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o.csv");
-    let input = small_log(dir.path(), "");
-    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), "", &[]).to_string();
     assert!(msg.contains("is empty") && msg.contains("header"), "{msg}");
-    let input = small_log(dir.path(), GOOD_HEAD);
-    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), GOOD_HEAD, &[]).to_string();
     assert!(msg.contains("no data rows"), "{msg}");
-    assert!(!out.exists());
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -906,7 +813,7 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
     let out = dir.path().join("o.csv");
     let sum = run_estimate(&est_args(&input, &out, &["--keep-going"])).unwrap();
     eprintln!("{sum}");
-    let (_, out_rows) = read_output(&out);
+    let (_, out_rows) = read_csv_cells(&out);
     assert_eq!(out_rows.len(), 37, "40 lines less 3 without a usable time");
     let bad = out_rows.iter().find(|r| r[0] == "0.1").unwrap();
     assert_eq!(bad[5], "bad_input:l_tilt");
@@ -915,7 +822,7 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
         out_rows.iter().filter(|r| r[0] != "0.1").all(|r| r[5] == "ok"),
         "the filter skips the bad row"
     );
-    let (h, rej) = read_output(&dir.path().join("o.csv.rejects.csv"));
+    let (h, rej) = read_csv_cells(&dir.path().join("o.csv.rejects.csv"));
     assert_eq!(h, ["line", "reason"]);
     let lines: Vec<&str> = rej.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(lines, ["12", "22", "27", "32"]);
@@ -934,7 +841,7 @@ fn out_of_stroke_rows_keep_their_place() {
     let input = small_log(dir.path(), &body);
     let out = dir.path().join("o.csv");
     run_estimate(&est_args(&input, &out, &["--sigma-length", "1e-4"])).unwrap();
-    let (_, rows) = read_output(&out);
+    let (_, rows) = read_csv_cells(&out);
     assert_eq!(rows[0][5], "ok");
     assert_eq!(rows[1][5], "out_of_stroke:lift");
     assert!(rows[1][1..5].iter().chain(&rows[1][6..]).all(|c| c.is_empty()));
@@ -964,7 +871,7 @@ fn uneven_sampling_is_fitted_in_actual_time() {
     let out = dir.path().join("o.csv");
     let sum = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap();
     assert_eq!(sum.read.uneven_windows, 300);
-    let (_, rows) = read_output(&out);
+    let (_, rows) = read_csv_cells(&out);
     let mut worst: f64 = 0.0;
     for (r, x) in rows.iter().zip(&truth).skip(10).take(280) {
         let e = (r[2].parse::<f64>().unwrap() - x.loads[1]).hypot(r[3].parse::<f64>().unwrap() - x.loads[2]);
@@ -978,11 +885,7 @@ fn uneven_sampling_is_fitted_in_actual_time() {
 #[test]
 fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(spec_path())
-        .unwrap()
-        .replacen("bore = 0.160", "bore = 0.180", 1);
-    let spec = dir.path().join("reverse_six_bar.toml");
-    std::fs::write(&spec, text).unwrap();
+    let spec = edited_spec_copy(dir.path(), "bore = 0.160", "bore = 0.180");
     let input = dir.path().join("log.csv");
     std::fs::write(&input, "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.3,2.0,1e5,1e4\n").unwrap();
     let out = dir.path().join("loads.csv");
@@ -1010,19 +913,10 @@ fn streaming_auto_matches_offline_and_does_not_allocate() {
     let (truth, _) = streaming_log();
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("s.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("o.csv");
     run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
     let strokes = Strokes::from_spec(&spec()).unwrap();
     let mut est = StreamingEstimator::<51>::new_auto(
         model_f(),

@@ -16,6 +16,7 @@ use nalgebra::{Vector2, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
 
+use linkgen::estimate::input::DERIVATIVES;
 use linkgen::estimate::{
     eval, run_estimate, EstimateArgs, EstimateError, InputCovariance, NoiseSd, Sample, StreamingConfig,
     StreamingEstimator, Strokes,
@@ -58,6 +59,23 @@ where
 
 // ------------------------------------------------------------------ CSV reader
 
+/// A fuzz target's two tests: the normal run ([`cases`]) and the ignored
+/// 100 000-case run, on the same strategy and body.
+macro_rules! fuzz_target {
+    ($normal:ident, $long:ident, $name:literal, $strategy:ident, $body:ident) => {
+        #[test]
+        fn $normal() {
+            fuzz($name, cases(), $strategy(), $body);
+        }
+
+        #[test]
+        #[ignore = "100 000 cases: run with --release -- --ignored"]
+        fn $long() {
+            fuzz($name, LONG_RUN, $strategy(), $body);
+        }
+    };
+}
+
 #[derive(Parser)]
 struct EstCli {
     #[command(flatten)]
@@ -76,17 +94,18 @@ const COLUMN_SETS: [&[&str]; 4] = [
         "p_tilt_head",
         "p_tilt_rod",
     ],
+    // Every channel's logged derivatives, by the reader's own names.
     &[
         "t",
         "s_v",
         "l_lift",
         "l_tilt",
-        "s_v_dot",
-        "s_v_ddot",
-        "l_lift_dot",
-        "l_lift_ddot",
-        "l_tilt_dot",
-        "l_tilt_ddot",
+        DERIVATIVES[0][0],
+        DERIVATIVES[0][1],
+        DERIVATIVES[1][0],
+        DERIVATIVES[1][1],
+        DERIVATIVES[2][0],
+        DERIVATIVES[2][1],
         "f_lift",
         "f_tilt",
         "phi0",
@@ -325,16 +344,7 @@ fn csv_body(case: CsvCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_csv_reader() {
-    fuzz("csv reader", cases(), csv_case(), csv_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_csv_reader_long() {
-    fuzz("csv reader", LONG_RUN, csv_case(), csv_body);
-}
+fuzz_target!(fuzz_csv_reader, fuzz_csv_reader_long, "csv reader", csv_case, csv_body);
 
 // ------------------------------------------------------------------ spec reader
 
@@ -440,16 +450,13 @@ fn spec_case() -> impl Strategy<Value = Vec<SpecEdit>> {
     prop::collection::vec(spec_edit(), 1..4)
 }
 
-#[test]
-fn fuzz_spec_reader() {
-    fuzz("spec reader", cases(), spec_case(), spec_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_spec_reader_long() {
-    fuzz("spec reader", LONG_RUN, spec_case(), spec_body);
-}
+fuzz_target!(
+    fuzz_spec_reader,
+    fuzz_spec_reader_long,
+    "spec reader",
+    spec_case,
+    spec_body
+);
 
 // ------------------------------------------------------------------ streaming estimator
 
@@ -575,16 +582,13 @@ fn stream_body(case: StreamCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_streaming_estimator() {
-    fuzz("streaming estimator", cases(), stream_case(), stream_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_streaming_estimator_long() {
-    fuzz("streaming estimator", LONG_RUN, stream_case(), stream_body);
-}
+fuzz_target!(
+    fuzz_streaming_estimator,
+    fuzz_streaming_estimator_long,
+    "streaming estimator",
+    stream_case,
+    stream_body
+);
 
 // ------------------------------------------------------------------ generated functions
 
@@ -701,13 +705,10 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_generated_functions() {
-    fuzz("generated functions", cases(), gen_case(), gen_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_generated_functions_long() {
-    fuzz("generated functions", LONG_RUN, gen_case(), gen_body);
-}
+fuzz_target!(
+    fuzz_generated_functions,
+    fuzz_generated_functions_long,
+    "generated functions",
+    gen_case,
+    gen_body
+);

@@ -6,8 +6,8 @@
 
 use std::process::Command;
 
-use linkgen::trajectory::{sample_times, tip_target};
-use linkgen::validation::{self, IkError, InverseKinematics, Setup, ValidationConfig, ValidationError};
+use linkgen::trajectory::{sample_times, tip_target, TrajectoryParams};
+use linkgen::validation::{self, IkError, IkSample, InverseKinematics, Setup, ValidationConfig, ValidationError};
 
 mod common;
 use common::spec_path;
@@ -28,17 +28,22 @@ fn quiet() -> impl FnMut(validation::Progress<'_>) {
     |_| {}
 }
 
+/// The IK of the spec's planned path at [`SAMPLES`] times: the solver, the plan, the path.
+fn planned_path(s: &Setup) -> (InverseKinematics<'static>, TrajectoryParams, Vec<IkSample>) {
+    let c = config(s);
+    let ik = InverseKinematics::new(s.linkage, &s.spec).unwrap();
+    let plan = ik.plan(c.zeta, c.t_max, c.attitude_peak);
+    let path = ik.solve_path(&plan, &sample_times(plan.t_max, SAMPLES), || {}).unwrap();
+    (ik, plan, path)
+}
+
 /// The generated tip at the IK joint motion reproduces the plan: pose, rates and
 /// accelerations. The IK solves pose to 1e-13 and the rates by 3×3 solves of a
 /// well-conditioned Jacobian, so anything near 1e-9 would be a real defect.
 #[test]
 fn ik_round_trip_reproduces_the_plan() {
     let s = setup();
-    let c = config(&s);
-    let ik = InverseKinematics::new(s.linkage, &s.spec).unwrap();
-    let plan = ik.plan(c.zeta, c.t_max, c.attitude_peak);
-    let times = sample_times(plan.t_max, SAMPLES);
-    let path = ik.solve_path(&plan, &times, || {}).unwrap();
+    let (ik, plan, path) = planned_path(&s);
     assert_eq!(path.len(), SAMPLES);
     // The plan starts at the dig pose.
     let dig = ik.dig_pose();
@@ -91,10 +96,7 @@ fn ik_round_trip_reproduces_the_plan() {
 #[test]
 fn ik_drive_derivatives_match_central_differences() {
     let s = setup();
-    let c = config(&s);
-    let ik = InverseKinematics::new(s.linkage, &s.spec).unwrap();
-    let plan = ik.plan(c.zeta, c.t_max, c.attitude_peak);
-    let path = ik.solve_path(&plan, &sample_times(plan.t_max, SAMPLES), || {}).unwrap();
+    let (ik, plan, path) = planned_path(&s);
     for &t in &[0.37, 1.5, 2.5, 4.9, 5.0, 6.25, 8.8, 9.6] {
         let near = path
             .iter()
@@ -357,10 +359,16 @@ fn claims_and_the_exact_variant_come_from_the_spec() {
     let cc = run.claim_check().unwrap();
     assert_eq!(cc.rows.len(), 2);
     assert_eq!(cc.verdicts.len(), 1);
-    assert_eq!(cc.verdicts[0].statement, "Model 2 ≤ 50 % of Model 1 in F_buck,y0 and F_vehicle");
+    assert_eq!(
+        cc.verdicts[0].statement,
+        "Model 2 ≤ 50 % of Model 1 in F_buck,y0 and F_vehicle"
+    );
     let (m1, m2) = (run.variant("model_1").unwrap(), run.variant("model_2").unwrap());
     let y0 = &cc.rows[0];
-    assert_eq!((y0.force, y0.variant.as_str(), y0.against.as_str()), ("F_buck,y0", "Model 2", "Model 1"));
+    assert_eq!(
+        (y0.force, y0.variant.as_str(), y0.against.as_str()),
+        ("F_buck,y0", "Model 2", "Model 1")
+    );
     assert_eq!(y0.ratio_avg, m2.stats[2].avg / m1.stats[2].avg);
     assert_eq!(cc.rows[1].ratio_max, m2.stats[0].max / m1.stats[0].max);
     // The verdict is the rows' (Model 2's vehicle error is Model 1's size: not met).
@@ -438,11 +446,7 @@ fn cli_errors_are_clear_and_non_zero() {
 #[test]
 fn a_spec_that_differs_from_the_compiled_one_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(spec_path())
-        .unwrap()
-        .replacen("mass = 1600.0", "mass = 1900.0", 1);
-    let path = dir.path().join("reverse_six_bar.toml");
-    std::fs::write(&path, text).unwrap();
+    let path = common::edited_spec_copy(dir.path(), "mass = 1600.0", "mass = 1900.0");
     let err = Setup::load(&path).expect_err("a changed spec must not load");
     let msg = err.to_string();
     assert!(
@@ -452,4 +456,24 @@ fn a_spec_that_differs_from_the_compiled_one_is_refused() {
     // The unchanged file, copied elsewhere, still loads.
     std::fs::copy(spec_path(), &path).unwrap();
     assert!(Setup::load(&path).is_ok());
+}
+
+/// A spec edited in memory keeps the file's source hash, so the hash check cannot see
+/// a bad mass or inertia: `Setup::from_spec` checks the bodies again, located as the
+/// build locates them, before the reference simulator is built.
+#[test]
+fn a_spec_edited_in_memory_with_a_bad_body_is_refused_with_its_entry() {
+    let cases: [(&str, fn(&mut linkgen::spec::Body), &str); 3] = [
+        ("bucket", |b| b.mass = -1.0, "mass must be finite and > 0 (got -1)"),
+        ("boom", |b| b.mass = f64::NAN, "mass must be finite and > 0 (got NaN)"),
+        ("bucket", |b| b.izz = -5.0, "izz must be finite and >= 0 (got -5)"),
+    ];
+    for (body, edit, reason) in cases {
+        let mut spec = common::spec();
+        edit(spec.bodies.iter_mut().find(|b| b.name == body).unwrap());
+        let err = Setup::from_spec(&spec_path(), spec).expect_err("a bad body must be refused");
+        let want = format!("{}: body.{body}: {reason}", spec_path().display());
+        assert!(matches!(err, ValidationError::BadSpec(_)), "{err:?}");
+        assert_eq!(err.to_string(), want);
+    }
 }

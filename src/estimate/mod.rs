@@ -81,13 +81,8 @@ pub enum EstimateError {
     },
     #[error("{0}")]
     Args(String),
-    #[error("{action} `{}`: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] crate::safe_output::IoError),
     #[error("`{}`: {source}", path.display())]
     Csv {
         path: PathBuf,

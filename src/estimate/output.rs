@@ -34,11 +34,7 @@ impl Dest {
                 .truncate(true)
                 .open(p.path())
                 .map(|f| Box::new(f) as Box<dyn Write + Send>)
-                .map_err(|source| EstimateError::Io {
-                    action: "opening",
-                    path: p.path().into(),
-                    source,
-                }),
+                .map_err(|source| crate::safe_output::IoError::new("opening", p.path(), source).into()),
         }
     }
 }
@@ -113,11 +109,7 @@ pub(crate) struct Rejects {
 
 impl Rejects {
     pub(crate) fn create(tmp: &Path) -> Result<Self, EstimateError> {
-        let f = File::create(tmp).map_err(|source| EstimateError::Io {
-            action: "creating",
-            path: tmp.into(),
-            source,
-        })?;
+        let f = File::create(tmp).map_err(crate::safe_output::IoError::on("creating", tmp))?;
         let mut wtr = csv::Writer::from_writer(BufWriter::new(f));
         wtr.write_record(["line", "reason"])
             .map_err(|source| EstimateError::Csv {
@@ -131,15 +123,11 @@ impl Rejects {
         self.wtr.write_record([line.to_string().as_str(), reason])
     }
     pub(crate) fn finish(self, tmp: &Path) -> Result<(), EstimateError> {
-        let mut w = self.wtr.into_inner().map_err(|e| EstimateError::Io {
-            action: "writing",
-            path: tmp.into(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
-        w.flush().map_err(|source| EstimateError::Io {
-            action: "writing",
-            path: tmp.into(),
-            source,
-        })
+        let mut w = self
+            .wtr
+            .into_inner()
+            .map_err(|e| crate::safe_output::IoError::new("writing", tmp, std::io::Error::other(e.to_string())))?;
+        w.flush()
+            .map_err(|source| crate::safe_output::IoError::new("writing", tmp, source).into())
     }
 }

@@ -126,11 +126,7 @@ fn open_log(path: &Path) -> Result<(Box<dyn Read + Send>, Option<u64>), Estimate
     if crate::safe_output::is_stdio(path) {
         return Ok((Box::new(std::io::stdin()), None));
     }
-    let file = File::open(path).map_err(|source| EstimateError::Io {
-        action: "opening",
-        path: path.into(),
-        source,
-    })?;
+    let file = File::open(path).map_err(crate::safe_output::IoError::on("opening", path))?;
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
     if size == 0 {
         return Err(EstimateError::Empty { path: path.into() });

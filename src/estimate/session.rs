@@ -24,14 +24,7 @@ pub(crate) struct Session {
     pub bandwidth: pipeline::Bandwidth,
 }
 
-pub(crate) fn default_spec_path() -> PathBuf {
-    let rel = PathBuf::from(format!("model/{}.toml", crate::generated::DEFAULT_LINKAGE));
-    if rel.is_file() {
-        rel
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-    }
-}
+pub(crate) use crate::validation::default_spec_path;
 
 impl Session {
     pub fn new(args: &LogArgs) -> Result<Self, EstimateError> {

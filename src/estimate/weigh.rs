@@ -532,13 +532,8 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         let failures = std::mem::take(&mut tally.tally);
         sink.finish();
         let tmp = dest.label();
-        write_cycles(BufWriter::new(dest.open()?), &sink.cycles, s.variant.name()).map_err(|source| {
-            EstimateError::Io {
-                action: "writing",
-                path: tmp.into(),
-                source,
-            }
-        })?;
+        write_cycles(BufWriter::new(dest.open()?), &sink.cycles, s.variant.name())
+            .map_err(crate::safe_output::IoError::on("writing", tmp))?;
         Ok((
             read,
             (

@@ -775,11 +775,8 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
         let failures = std::mem::take(&mut tally.tally);
         sink.finish();
         let tmp = dest.label();
-        write_body_cycles(BufWriter::new(dest.open()?), &sink.cycles).map_err(|source| EstimateError::Io {
-            action: "writing",
-            path: tmp.into(),
-            source,
-        })?;
+        write_body_cycles(BufWriter::new(dest.open()?), &sink.cycles)
+            .map_err(crate::safe_output::IoError::on("writing", tmp))?;
         Ok((
             read,
             (

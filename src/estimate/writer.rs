@@ -170,16 +170,11 @@ pub(crate) fn write_output(
         spans,
         ..
     } = sink;
-    let w = wtr.into_inner().map_err(|e| EstimateError::Io {
-        action: "writing",
-        path: tmp.into(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
+    let w = wtr
+        .into_inner()
+        .map_err(|e| crate::safe_output::IoError::new("writing", tmp, std::io::Error::other(e.to_string())))?;
     // The commit syncs a file before its rename.
-    w.into_inner().map_err(|e| EstimateError::Io {
-        action: "writing",
-        path: tmp.into(),
-        source: e.into_error(),
-    })?;
+    w.into_inner()
+        .map_err(|e| crate::safe_output::IoError::new("writing", tmp, e.into_error()))?;
     Ok((rows, counts, spans))
 }

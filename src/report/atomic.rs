@@ -23,6 +23,13 @@ where
     Ok(())
 }
 
+/// Writes `text` to `path` through [`write_atomically`].
+pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), ReportError> {
+    write_atomically(path, |tmp| {
+        std::fs::write(tmp, text).map_err(|source| crate::safe_output::IoError::new("writing", tmp, source).into())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -48,11 +55,7 @@ mod tests {
         let link = dir.path().join("report.md");
         std::os::unix::fs::symlink(&target, &link).unwrap();
         let res = write_atomically(&link, |tmp| {
-            std::fs::write(tmp, "new").map_err(|source| ReportError::Io {
-                action: "writing",
-                path: tmp.into(),
-                source,
-            })
+            std::fs::write(tmp, "new").map_err(|source| crate::safe_output::IoError::new("writing", tmp, source).into())
         });
         assert!(res.unwrap_err().to_string().contains("symbolic link"));
         assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use super::atomic::write_atomically;
 use super::ReportError;
+use crate::safe_output::IoError;
 
 /// Writes `header` and `rows` to `path` as CSV.
 ///
@@ -34,11 +35,7 @@ fn write_rows(tmp: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f64>>)
         }
         w.write_record(row.iter().map(|v| number_text(*v))).map_err(csv_err)?;
     }
-    w.flush().map_err(|source| ReportError::Io {
-        action: "flushing",
-        path: tmp.to_path_buf(),
-        source,
-    })
+    w.flush().map_err(|source| IoError::new("flushing", tmp, source).into())
 }
 
 /// Shortest round-trip text of a number, in exponent form when very small or

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::atomic::write_atomically;
+use super::atomic::write_text;
 use super::table::markdown_table;
 use super::ReportError;
 
@@ -74,13 +74,7 @@ impl MarkdownDoc {
 
     /// Writes the document to `path` (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<(), ReportError> {
-        write_atomically(path, |tmp| {
-            std::fs::write(tmp, &self.text).map_err(|source| ReportError::Io {
-                action: "writing",
-                path: tmp.to_path_buf(),
-                source,
-            })
-        })
+        write_text(path, &self.text)
     }
 }
 

@@ -15,24 +15,18 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 
+pub(crate) use atomic::write_text;
 pub use csv_out::{read_csv, write_csv};
 pub use markdown::MarkdownDoc;
 pub use plot::{line_plot, line_plot_with, multi_panel_plot, xy_plot, Panel, PlotOptions, Series};
-pub use table::{
-    error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats, TABLE1_FORCES,
-};
+pub use table::{error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats, TABLE1_FORCES};
 
 /// Errors from writing report files.
 #[derive(Debug, Error)]
 pub enum ReportError {
     /// A filesystem operation failed.
-    #[error("{action} `{}`: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] crate::safe_output::IoError),
     /// The csv crate failed to write or read a record.
     #[error("CSV `{}`: {source}", path.display())]
     Csv {

@@ -104,13 +104,8 @@ pub enum ValidationError {
     },
     #[error(transparent)]
     Report(#[from] ReportError),
-    #[error("{action} `{}`: {source}", path.display())]
-    Io {
-        action: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] crate::safe_output::IoError),
 }
 
 /// A spec, its compiled linkage and its reference model.
@@ -239,8 +234,10 @@ impl Setup {
     }
 }
 
-/// The bodies' numbers with the build's rule and wording (`FILE: body.NAME: mass must
-/// be > 0`), so that `validate` names the file and entry as the build does.
+/// The bodies' numbers, by the build's rule, located as `FILE: body.NAME: REASON`. The
+/// spec reader checks them in the file; this catches a [`Spec`](linkgen_spec::Spec)
+/// edited in memory and handed to [`Setup::from_spec`] (its source hash still matches),
+/// before the reference simulator builds a body with no or negative mass.
 fn check_body_numbers(path: &Path, spec: &linkgen_spec::Spec) -> Result<(), ValidationError> {
     for b in &spec.bodies {
         let bad = if !(b.mass.is_finite() && b.mass > 0.0) {

@@ -184,11 +184,7 @@ pub fn compute(
     let spec = &setup.spec;
     let tip_name = spec.markers.tip.as_str();
     let bottom_name = spec.markers.bottom.as_str();
-    let load_name = spec
-        .markers
-        .load
-        .as_deref()
-        .ok_or_else(|| ValidationError::Parameter("the spec's [markers] has no `load` point R".into()))?;
+    let load_name = spec.load_marker();
 
     // 1. Plan and inverse kinematics.
     let ikin = InverseKinematics::new(setup.linkage, spec)?;

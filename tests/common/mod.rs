@@ -4,6 +4,8 @@
 //! Each test crate compiles this module on its own and uses part of it.
 #![allow(dead_code)]
 
+pub mod lift_cycle;
+
 use std::path::{Path, PathBuf};
 
 use linkgen::spec::Spec;
@@ -29,6 +31,17 @@ pub fn spec() -> Spec {
     Spec::from_path(&spec_path()).expect("spec parses")
 }
 
+/// The default spec with its first `from` replaced by `to`, written to
+/// `dir/<default stem>.toml` (the stem names the compiled linkage): a spec file that
+/// differs from the one the code was generated from.
+pub fn edited_spec_copy(dir: &Path, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(spec_path()).unwrap();
+    assert!(text.contains(from), "`{from}` is not in the default spec");
+    let path = dir.join(spec_path().file_name().unwrap());
+    std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    path
+}
+
 /// A named point's reference position (m, ground frame).
 pub fn pt(spec: &Spec, name: &str) -> Vector2<f64> {
     let p = spec.point(name).unwrap_or_else(|| panic!("point {name} in spec"));
@@ -48,4 +61,15 @@ pub fn io_argv(first: &str, input: &Path, output: &Path, extra: &[&str]) -> Vec<
     ]);
     v.extend(extra.iter().map(|s| s.to_string()));
     v
+}
+
+/// (header, rows) of a CSV file, every cell as text.
+pub fn read_csv_cells(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
+    (h, rows)
 }

@@ -88,18 +88,23 @@ pub(super) fn write_both(stem: &Path, size: (u32, u32), fig: &Figure<'_>) -> Res
     ensure_fonts()?;
     let svg = with_suffix(stem, "svg");
     write_atomically(&svg, |tmp| {
-        let root = SVGBackend::new(tmp, size).into_drawing_area();
-        draw_figure(&root, fig)
-            .and_then(|()| root.present().map_err(msg))
-            .map_err(|message| plot_err(&svg, message))
+        draw_and_present(SVGBackend::new(tmp, size).into_drawing_area(), fig, &svg)
     })?;
     let png = with_suffix(stem, "png");
     write_atomically(&png, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        draw_figure(&root, fig)
-            .and_then(|()| root.present().map_err(msg))
-            .map_err(|message| plot_err(&png, message))
+        draw_and_present(BitMapBackend::new(tmp, size).into_drawing_area(), fig, &png)
     })
+}
+
+/// Draws `fig` on `root` and flushes it; errors name `path` (the final file).
+fn draw_and_present<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    fig: &Figure<'_>,
+    path: &Path,
+) -> Result<(), ReportError> {
+    draw_figure(&root, fig)
+        .and_then(|()| root.present().map_err(msg))
+        .map_err(|message| plot_err(path, message))
 }
 
 pub(super) fn plot_err(path: &Path, message: String) -> ReportError {

@@ -218,13 +218,19 @@ fn legend_takes_a_free_corner() {
     assert!(matches!(pos, SeriesLabelPosition::LowerRight));
 }
 
+/// Two points only each: one line across the whole plot at mid height, one along the bottom.
+fn busy_series() -> [Series; 2] {
+    [
+        Series::new("mid", vec![(0.0, 9.0), (10.0, 9.0)]),
+        Series::new("low", vec![(0.0, 1.0), (10.0, 1.0)]),
+    ]
+}
+
 #[test]
 fn legend_sees_sparse_lines_and_makes_room_above() {
     // Two points only, one line across the whole plot at mid height, and one along
     // the bottom: no corner is free, so y is extended above the data.
-    let mid = Series::new("mid", vec![(0.0, 9.0), (10.0, 9.0)]);
-    let low = Series::new("low", vec![(0.0, 1.0), (10.0, 1.0)]);
-    let (pos, x, y) = legend_placement(&[mid, low], &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
+    let (pos, x, y) = legend_placement(&busy_series(), &(0.0..10.0), &(0.0..10.0), (0.3, 0.2));
     assert!(matches!(pos, SeriesLabelPosition::UpperRight));
     assert_eq!(x, 0.0..10.0);
     // The old top (10) is now the legend box's lower edge.
@@ -236,9 +242,7 @@ fn legend_sees_sparse_lines_and_makes_room_above() {
 fn a_tall_legend_gets_a_margin_on_the_right() {
     // The same busy plot with a box 60 % of the height: x grows instead, so that
     // the old right end (10) is the box's left edge and no data lie under it.
-    let mid = Series::new("mid", vec![(0.0, 9.0), (10.0, 9.0)]);
-    let low = Series::new("low", vec![(0.0, 1.0), (10.0, 1.0)]);
-    let (pos, x, y) = legend_placement(&[mid, low], &(0.0..10.0), &(0.0..10.0), (0.2, 0.6));
+    let (pos, x, y) = legend_placement(&busy_series(), &(0.0..10.0), &(0.0..10.0), (0.2, 0.6));
     assert!(matches!(pos, SeriesLabelPosition::UpperRight));
     assert_eq!(y, 0.0..10.0);
     assert!((x.end - 12.5).abs() < 1e-12 && x.start == 0.0);

@@ -10,6 +10,7 @@ mod summary;
 use std::path::{Path, PathBuf};
 
 use super::{Progress, Validation, ValidationError};
+use crate::safe_output::IoError;
 use csv::{write_forces_csv, write_motion_csv, write_tip_csv};
 use figures::write_figures;
 use report_md::report_markdown;
@@ -39,11 +40,7 @@ pub fn write_outputs(
     opts: OutputOptions,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Vec<PathBuf>, ValidationError> {
-    std::fs::create_dir_all(out).map_err(|source| ValidationError::Io {
-        action: "creating folder",
-        path: out.to_path_buf(),
-        source,
-    })?;
+    std::fs::create_dir_all(out).map_err(IoError::on("creating folder", out))?;
     let mut files = Vec::new();
     files.push(write_motion_csv(v, out)?);
     files.push(write_tip_csv(v, out)?);

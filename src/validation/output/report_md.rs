@@ -252,22 +252,15 @@ fn kinematics_section(doc: &mut MarkdownDoc, v: &Validation, figures: &[String])
             "paper error_avg (m)",
             "paper error_max (m)",
         ],
-        &[
+        &[("x0", &k.stats_x, &pk[0..2]), ("y0", &k.stats_y, &pk[2..4])].map(|(axis, ours, paper)| {
             vec![
-                "x0".into(),
-                format!("{:.3e}", k.stats_x.avg),
-                format!("{:.3e}", k.stats_x.max),
-                format!("{:.2e}", pk[0]),
-                format!("{:.2e}", pk[1]),
-            ],
-            vec![
-                "y0".into(),
-                format!("{:.3e}", k.stats_y.avg),
-                format!("{:.3e}", k.stats_y.max),
-                format!("{:.2e}", pk[2]),
-                format!("{:.2e}", pk[3]),
-            ],
-        ],
+                axis.to_string(),
+                format!("{:.3e}", ours.avg),
+                format!("{:.3e}", ours.max),
+                format!("{:.2e}", paper[0]),
+                format!("{:.2e}", paper[1]),
+            ]
+        }),
     );
     doc.paragraph(&format!(
         "Also from the reference: max attitude error {:.2e} rad, max tip velocity error {:.2e} m/s, \

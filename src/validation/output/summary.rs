@@ -111,12 +111,7 @@ pub(super) fn write_summary_json(v: &Validation, out: &Path) -> Result<PathBuf, 
     let text =
         serde_json::to_string_pretty(&summary).map_err(|e| ValidationError::Parameter(format!("summary.json: {e}")))?;
     let path = out.join("summary.json");
-    let tmp = out.join(format!(".summary.json.{}.tmp", std::process::id()));
-    let io = |action, path: &Path| {
-        let path = path.to_path_buf();
-        move |source| ValidationError::Io { action, path, source }
-    };
-    std::fs::write(&tmp, text).map_err(io("writing", &tmp))?;
-    std::fs::rename(&tmp, &path).map_err(io("renaming into", &path))?;
+    // Through safe_output, as every other output: complete or the previous file.
+    crate::report::write_text(&path, &text)?;
     Ok(path)
 }
