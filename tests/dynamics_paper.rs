@@ -290,15 +290,39 @@ struct Paper {
     d4: M35,
 }
 
-/// Eqs. 29-32 (Model N) and the Section 5.2 replacements (Models 1-3).
-fn paper(model: Model, g: &Geo, b: &Bodies, th2: f64, th3: f64, phi0: f64) -> Paper {
-    let [m1, m2, m3, m4, _m5] = b.m;
-    let (i2, i3) = (b.izz[1], b.izz[2]);
+/// Eq. 32, the gravity matrix 4D, the same in every model.
+fn eq32_gravity(g: &Geo, th2: f64, th3: f64, phi0: f64) -> M35 {
     let (l2, d2, d3, l2p, l4, d4, d5) = (g.l2, g.d2, g.d3, g.l2p, g.l4, g.d4, g.d5);
     let (phi2, phi3, phi4, phi5) = (g.phi2, g.phi3, g.phi4, g.phi5);
     let th2p = th2 + g.gamma;
     let (th4, th5) = g.th45(th3);
     let (dth4, dth5) = g.dth45(th3);
+    let c = f64::cos;
+    let sp0 = phi0.sin();
+    let d4_22 = d2 * c(th2 + phi0 + phi2);
+    let d4_23 = l2 * c(th2 + phi0) + d3 * c(th2 + th3 + phi0 + phi3);
+    let d4_24 = l2p * c(th2p + phi0) + d4 * c(th2p + th4 + phi0 + phi4);
+    let d4_25 = l2p * c(th2p + phi0) + l4 * c(th2p + th4 + phi0) + d5 * c(th2p + th4 + th5 + phi0 + phi5);
+    let d4_33 = d3 * c(th2 + th3 + phi0 + phi3);
+    let d4_34 = d4 * c(th2p + th4 + phi0 + phi4) * dth4;
+    let d4_35 = (l4 * c(th2p + th4 + phi0) + d5 * c(th2p + th4 + th5 + phi0 + phi5)) * dth4
+        + d5 * c(th2p + th4 + th5 + phi0 + phi5) * dth5;
+    #[rustfmt::skip]
+    let d4m = M35::from_row_slice(&[
+        sp0, sp0,   sp0,   sp0,   sp0,
+        0.0, d4_22, d4_23, d4_24, d4_25,
+        0.0, 0.0,   d4_33, d4_34, d4_35,
+    ]);
+    d4m
+}
+
+/// Eqs. 29-32 (Model N) and the Section 5.2 replacements (Models 1-3).
+fn paper(model: Model, g: &Geo, b: &Bodies, th2: f64, th3: f64, phi0: f64) -> Paper {
+    let [m1, m2, m3, m4, _m5] = b.m;
+    let (i2, i3) = (b.izz[1], b.izz[2]);
+    let (l2, d2, d3, l2p) = (g.l2, g.d2, g.d3, g.l2p);
+    let (phi2, phi3) = (g.phi2, g.phi3);
+    let th2p = th2 + g.gamma;
     let (s, c) = (f64::sin, f64::cos);
 
     // s2+2, s2, s23+3, s2', and the cosines; s3+3, c3+3
@@ -324,21 +348,7 @@ fn paper(model: Model, g: &Geo, b: &Bodies, th2: f64, th3: f64, phi0: f64) -> Pa
     let f13 = -2.0 * m3 * d3 * c233;
     let f23 = -2.0 * m3 * l2 * d3 * s33;
     // ---- Eq. 32: complete in every model
-    let sp0 = s(phi0);
-    let d4_22 = d2 * c(th2 + phi0 + phi2);
-    let d4_23 = l2 * c(th2 + phi0) + d3 * c(th2 + th3 + phi0 + phi3);
-    let d4_24 = l2p * c(th2p + phi0) + d4 * c(th2p + th4 + phi0 + phi4);
-    let d4_25 = l2p * c(th2p + phi0) + l4 * c(th2p + th4 + phi0) + d5 * c(th2p + th4 + th5 + phi0 + phi5);
-    let d4_33 = d3 * c(th2 + th3 + phi0 + phi3);
-    let d4_34 = d4 * c(th2p + th4 + phi0 + phi4) * dth4;
-    let d4_35 = (l4 * c(th2p + th4 + phi0) + d5 * c(th2p + th4 + th5 + phi0 + phi5)) * dth4
-        + d5 * c(th2p + th4 + th5 + phi0 + phi5) * dth5;
-    #[rustfmt::skip]
-    let d4m = M35::from_row_slice(&[
-        sp0, sp0,   sp0,   sp0,   sp0,
-        0.0, d4_22, d4_23, d4_24, d4_25,
-        0.0, 0.0,   d4_33, d4_34, d4_35,
-    ]);
+    let d4m = eq32_gravity(g, th2, th3, phi0);
 
     match model {
         Model::N => Paper {

@@ -664,19 +664,15 @@ fn load_parallel_to_boom_is_singular() {
     );
 }
 
-/// Out-of-reach drive lengths: Err(NoAssembly{triangle}) naming a triangle of
-/// three spec points "P-J-K" that contains the failing cylinder's two pins;
-/// a bucket angle the four-bar cannot reach: the O4-O5-O6 triangle. Never NaN.
-#[test]
-fn out_of_reach_is_no_assembly_naming_a_triangle() {
-    let spec = spec();
-    let names: Vec<&str> = spec.points.iter().map(|p| p.name.as_str()).collect();
-    let check = |r: Result<(), EvalError>, pins: [&str; 2], what: &str| match r {
+/// `r` is Err(NoAssembly{triangle}) naming a triangle of three spec points "P-J-K"
+/// that contains both `pins`.
+fn assert_no_assembly(spec: &Spec, r: Result<(), EvalError>, pins: [&str; 2], what: &str) {
+    match r {
         Err(EvalError::NoAssembly { triangle }) => {
             let parts: Vec<&str> = triangle.split('-').collect();
             assert_eq!(parts.len(), 3, "{what}: triangle '{triangle}'");
             assert!(
-                parts.iter().all(|p| names.contains(p)),
+                parts.iter().all(|p| spec.point(p).is_some()),
                 "{what}: '{triangle}' names unknown points"
             );
             assert!(
@@ -685,7 +681,15 @@ fn out_of_reach_is_no_assembly_naming_a_triangle() {
             );
         }
         other => panic!("{what}: expected Err(NoAssembly), got {other:?}"),
-    };
+    }
+}
+
+/// Out-of-reach drive lengths: Err(NoAssembly{triangle}) naming a triangle that
+/// contains the failing cylinder's two pins, from every function of the drive. Never NaN.
+#[test]
+fn out_of_reach_drive_is_no_assembly_naming_a_triangle() {
+    let spec = spec();
+    let check = |r, pins, what: &str| assert_no_assembly(&spec, r, pins, what);
     let f = Vector2::new(1e5, 1e4);
     for (drive, pins) in [
         (Vector3::new(0.0, 3.0, 2.0), ["A0", "A1"]),
@@ -720,9 +724,15 @@ fn out_of_reach_is_no_assembly_naming_a_triangle() {
             &format!("model_1 phi_d1 at {drive:?}"),
         );
     }
-    // joint space: the bucket turned by pi from its reference angle relative
-    // to the boom; the link O5-O6 cannot close (checked by our own distance
-    // bound on the four-bar O4-O5-O6-O3 first)
+}
+
+/// Joint space: the bucket turned by π from its reference angle relative to the boom;
+/// the link O5-O6 cannot close (checked by our own distance bound on the four-bar
+/// O4-O5-O6-O3 first), and every joint-space function names the O5-O6 triangle.
+#[test]
+fn unreachable_bucket_angle_is_no_assembly_of_the_four_bar() {
+    let spec = spec();
+    let check = |r, pins, what: &str| assert_no_assembly(&spec, r, pins, what);
     let (o2, o3, o4, o5, o6, tip) = (
         pt(&spec, "O2"),
         pt(&spec, "O3"),

@@ -586,6 +586,21 @@ fn streaming_log() -> (Vec<Truth>, f64) {
     (simulate(&rm, &ts, motion, load, 0.0), dt)
 }
 
+/// Every sample of `truth` through `est`, asserting that no push allocates.
+fn push_all<const N: usize>(
+    est: &mut StreamingEstimator<N>,
+    truth: &[Truth],
+) -> Vec<Option<linkgen::estimate::Output>> {
+    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
+    let mut outs = Vec::with_capacity(samples.len());
+    let before = ALLOCS.with(|c| c.get());
+    for s in &samples {
+        outs.push(est.push(s));
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    outs
+}
+
 #[test]
 fn streaming_central_matches_offline_and_does_not_allocate() {
     let (truth, _) = streaming_log();
@@ -593,27 +608,14 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
     let input = dir.path().join("s.csv");
     write_positions_log(&input, &truth);
     let output = dir.path().join("o.csv");
+    // The load passes through zero at the log's start, where the σ share limit
+    // (against the load scale so far) flags rows; here only κ sets the status.
+    let flags = "--max-sd-share none --phi-r 4pi/3 --sigma-length 1e-4 --sigma-force 100 --sigma-sv 0 \
+                 --window 21 --order 3";
     run_estimate(&est_args(
         &input,
         &output,
-        &[
-            // The load passes through zero at the log's start, where the σ share limit
-            // (against the load scale so far) flags rows; here only κ sets the status.
-            "--max-sd-share",
-            "none",
-            "--phi-r",
-            "4pi/3",
-            "--sigma-length",
-            "1e-4",
-            "--sigma-force",
-            "100",
-            "--sigma-sv",
-            "0",
-            "--window",
-            "21",
-            "--order",
-            "3",
-        ],
+        &flags.split_whitespace().collect::<Vec<_>>(),
     ))
     .unwrap();
     let (_, rows) = read_csv_cells(&output);
@@ -639,18 +641,7 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         max_sd_share: None,
         ..Default::default()
     });
-    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
-    let before = ALLOCS.with(|c| c.get());
-    let outs: Vec<Option<linkgen::estimate::Output>> = {
-        let mut v = Vec::with_capacity(samples.len());
-        let b = ALLOCS.with(|c| c.get());
-        for s in &samples {
-            v.push(est.push(s));
-        }
-        assert_eq!(ALLOCS.with(|c| c.get()), b, "push allocated");
-        v
-    };
-    let _ = before;
+    let outs = push_all(&mut est, &truth);
     assert!(outs[..20].iter().all(|o| o.is_none()), "warmup");
     for (k, o) in outs.iter().enumerate().skip(20) {
         let o = o.unwrap();
@@ -928,13 +919,7 @@ fn streaming_auto_matches_offline_and_does_not_allocate() {
         },
     )
     .unwrap();
-    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
-    let mut outs = Vec::with_capacity(samples.len());
-    let before = ALLOCS.with(|c| c.get());
-    for s in &samples {
-        outs.push(est.push(s));
-    }
-    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    let outs = push_all(&mut est, &truth);
     assert!(outs[..50].iter().all(|o| o.is_none()), "warmup");
     let mut worst: f64 = 0.0;
     for (k, o) in outs.iter().enumerate().skip(50) {

@@ -156,6 +156,79 @@ struct CsvCase {
     flags: Vec<&'static str>,
 }
 
+/// The header of column set `set` after the shape edits that touch it: rotated
+/// (by the seed), a column duplicated (edit 0) or dropped (1), an empty name (2).
+fn edited_header(set: usize, r: u64, shape_edits: &[u8]) -> Vec<String> {
+    let mut cols: Vec<String> = COLUMN_SETS[set].iter().map(|s| s.to_string()).collect();
+    if r % 3 == 0 {
+        let k = (r as usize / 3) % cols.len();
+        cols.rotate_left(k);
+    }
+    for e in shape_edits {
+        match e {
+            0 => {
+                let dup = cols[(r as usize) % cols.len()].clone();
+                cols.push(dup);
+            }
+            1 if cols.len() > 1 => {
+                let k = (r as usize / 7) % cols.len();
+                cols.remove(k);
+            }
+            2 => cols.push(String::new()),
+            _ => {}
+        }
+    }
+    cols
+}
+
+/// Row `i` of `n_rows` after the shape edits that touch rows: an extra field (edit 3),
+/// a blank line (4), the last line cut short (5), a repeated time (6).
+fn shaped_row(mut line: String, i: usize, n_rows: usize, shape_edits: &[u8]) -> String {
+    for e in shape_edits {
+        match e {
+            3 if i == n_rows / 2 => line.push_str(",9"),
+            4 if i == n_rows / 3 => line.clear(), // a blank line
+            5 if i + 1 == n_rows => {
+                let cut = line.len() / 2;
+                line.truncate(floor_boundary(&line, cut));
+            }
+            6 if i == 1 => line = line.replace(&plausible("t", 1, 0.0), "0"), // time repeats
+            _ => {}
+        }
+    }
+    line
+}
+
+/// A log of plausible rows with the header edits, glitched cells (row, column, text),
+/// the row edits, CRLF line ends (edit 7) and an optional final newline.
+fn structured_log(
+    set: usize,
+    r: u64,
+    n_rows: usize,
+    glitches: &[(usize, usize, String)],
+    shape_edits: &[u8],
+    trailing_nl: bool,
+) -> Vec<u8> {
+    let cols = edited_header(set, r, shape_edits);
+    let mut lines: Vec<String> = vec![cols.join(",")];
+    for i in 0..n_rows {
+        let x = ((i as f64) * 0.37 + (r % 100) as f64).sin();
+        let mut cells: Vec<String> = cols.iter().map(|c| plausible(c, i, x)).collect();
+        for (row, c, g) in glitches {
+            if *row == i && !cells.is_empty() {
+                let k = c % cells.len();
+                cells[k] = g.clone();
+            }
+        }
+        lines.push(shaped_row(cells.join(","), i, n_rows, shape_edits));
+    }
+    let mut text = lines.join(if shape_edits.contains(&7) { "\r\n" } else { "\n" });
+    if trailing_nl {
+        text.push('\n');
+    }
+    text.into_bytes()
+}
+
 fn csv_case() -> impl Strategy<Value = CsvCase> {
     let structured = (
         0..COLUMN_SETS.len(),
@@ -166,57 +239,7 @@ fn csv_case() -> impl Strategy<Value = CsvCase> {
         any::<bool>(),
     )
         .prop_map(|(set, seed, n_rows, glitches, shape_edits, trailing_nl)| {
-            let mut cols: Vec<String> = COLUMN_SETS[set].iter().map(|s| s.to_string()).collect();
-            // Header edits: shuffle, duplicate, drop, empty name.
-            let r = seed;
-            if r % 3 == 0 {
-                let k = (r as usize / 3) % cols.len();
-                cols.rotate_left(k);
-            }
-            for e in &shape_edits {
-                match e {
-                    0 => {
-                        let dup = cols[(r as usize) % cols.len()].clone();
-                        cols.push(dup);
-                    }
-                    1 if cols.len() > 1 => {
-                        let k = (r as usize / 7) % cols.len();
-                        cols.remove(k);
-                    }
-                    2 => cols.push(String::new()),
-                    _ => {}
-                }
-            }
-            let mut lines: Vec<String> = vec![cols.join(",")];
-            for i in 0..n_rows {
-                let x = ((i as f64) * 0.37 + (r % 100) as f64).sin();
-                let mut cells: Vec<String> = cols.iter().map(|c| plausible(c, i, x)).collect();
-                for (row, c, g) in &glitches {
-                    if *row == i && !cells.is_empty() {
-                        let k = c % cells.len();
-                        cells[k] = g.clone();
-                    }
-                }
-                let mut line = cells.join(",");
-                for e in &shape_edits {
-                    match e {
-                        3 if i == n_rows / 2 => line.push_str(",9"),
-                        4 if i == n_rows / 3 => line.clear(), // a blank line
-                        5 if i + 1 == n_rows => {
-                            let cut = line.len() / 2;
-                            line.truncate(floor_boundary(&line, cut));
-                        }
-                        6 if i == 1 => line = line.replace(&plausible("t", 1, 0.0), "0"), // time repeats
-                        _ => {}
-                    }
-                }
-                lines.push(line);
-            }
-            let mut text = lines.join(if shape_edits.contains(&7) { "\r\n" } else { "\n" });
-            if trailing_nl {
-                text.push('\n');
-            }
-            text.into_bytes()
+            structured_log(set, seed, n_rows, &glitches, &shape_edits, trailing_nl)
         });
     let bytes = prop_oneof![
         8 => structured,

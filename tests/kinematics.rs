@@ -387,93 +387,12 @@ fn phi_k2_rates_match_finite_differences() {
 fn body_rates_match_finite_differences() {
     let mut w = Worst::default();
     let names: Vec<String> = geo().bodies.iter().map(|b| b.0.clone()).collect();
-    // Drive side: phi_k2_bodies.
-    let angle = |t: f64, b: &str| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().angle;
-    let omega = |t: f64, b: &str| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().omega;
-    // Joint side: joint_kinematics.
-    let jangle = |t: f64, b: &str| {
-        g::joint_kinematics(&joint_motion(t))
-            .unwrap()
-            .bodies
-            .get(b)
-            .unwrap()
-            .angle
-    };
-    let jomega = |t: f64, b: &str| {
-        g::joint_kinematics(&joint_motion(t))
-            .unwrap()
-            .bodies
-            .get(b)
-            .unwrap()
-            .omega
-    };
     for t in times() {
-        let bs = g::phi_k2_bodies(&drive_motion(t)).unwrap();
-        let ks = g::joint_kinematics(&joint_motion(t)).unwrap();
-        let poses = g::poses(&drive_motion(t).q).unwrap();
         for b in &names {
-            let s = bs.get(b).unwrap();
-            // the angle is the pose's rotation, and the drive-position poses agree
-            w.add(
-                "angle = atan2(s, c) of the pose",
-                wrap(s.angle - s.pose.s.atan2(s.pose.c)).abs(),
-            );
-            let pp = poses.get(b).unwrap();
-            w.add(
-                "phi_k2_bodies pose = poses(q), m",
-                (pp.c - s.pose.c).abs() + (pp.s - s.pose.s).abs() + (pp.t - s.pose.t).norm(),
-            );
-            let fd_w = wrap(angle(t + H, b) - angle(t - H, b)) / (2.0 * H);
-            let fd_a = (omega(t + H, b) - omega(t - H, b)) / (2.0 * H);
-            let fd_a2 = wrap(angle(t + H2, b) - 2.0 * angle(t, b) + angle(t - H2, b)) / (H2 * H2);
-            w.add(
-                "phi_k2_bodies omega vs FD of angle (rel)",
-                rel((s.omega - fd_w).abs(), s.omega),
-            );
-            w.add(
-                "phi_k2_bodies alpha vs FD of omega (rel)",
-                rel((s.alpha - fd_a).abs(), s.alpha),
-            );
-            w.add(
-                "phi_k2_bodies alpha vs 2nd difference of angle (rel)",
-                rel((s.alpha - fd_a2).abs(), s.alpha),
-            );
-            let k = ks.bodies.get(b).unwrap();
-            let fd_w = wrap(jangle(t + H, b) - jangle(t - H, b)) / (2.0 * H);
-            let fd_a = (jomega(t + H, b) - jomega(t - H, b)) / (2.0 * H);
-            w.add(
-                "joint_kinematics omega vs FD of angle (rel)",
-                rel((k.omega - fd_w).abs(), k.omega),
-            );
-            w.add(
-                "joint_kinematics alpha vs FD of omega (rel)",
-                rel((k.alpha - fd_a).abs(), k.alpha),
-            );
-            w.add(
-                "body |omega| + |alpha| (scale)",
-                s.omega.abs() + s.alpha.abs() + k.omega.abs() + k.alpha.abs(),
-            );
+            drive_side_body_rates(&mut w, t, b);
+            joint_side_body_rates(&mut w, t, b);
         }
-        // the joint-space angles are the body rotations plus their reference angles
-        let j = g::phi_k2(&drive_motion(t)).unwrap();
-        let th2 = geo().theta_ref[0] + bs.boom.angle;
-        let th23 = geo().theta_ref[0] + geo().theta_ref[1] + bs.bucket.angle;
-        w.add(
-            "theta2, theta3 vs body rotations",
-            wrap(j.q[1] - th2).abs().max(wrap(j.q[1] + j.q[2] - th23).abs()),
-        );
-        w.add(
-            "theta rates vs body omega",
-            (j.qd[1] - bs.boom.omega)
-                .abs()
-                .max((j.qd[1] + j.qd[2] - bs.bucket.omega).abs()),
-        );
-        w.add(
-            "theta accelerations vs body alpha",
-            (j.qdd[1] - bs.boom.alpha)
-                .abs()
-                .max((j.qdd[1] + j.qdd[2] - bs.bucket.alpha).abs()),
-        );
+        joint_angles_are_body_rotations(&mut w, t);
     }
     w.report("body rates (drive side along a drive motion, joint side along a joint motion)");
     for k in [
@@ -496,78 +415,94 @@ fn body_rates_match_finite_differences() {
     }
 }
 
+/// Drive side (phi_k2_bodies along a drive motion) for body `b` at `t`: the angle is the
+/// pose's rotation, the pose is that of `poses(q)`, and ω, α match finite differences.
+fn drive_side_body_rates(w: &mut Worst, t: f64, b: &str) {
+    let angle = |t: f64| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().angle;
+    let omega = |t: f64| g::phi_k2_bodies(&drive_motion(t)).unwrap().get(b).unwrap().omega;
+    let bs = g::phi_k2_bodies(&drive_motion(t)).unwrap();
+    let s = bs.get(b).unwrap();
+    w.add(
+        "angle = atan2(s, c) of the pose",
+        wrap(s.angle - s.pose.s.atan2(s.pose.c)).abs(),
+    );
+    let poses = g::poses(&drive_motion(t).q).unwrap();
+    let pp = poses.get(b).unwrap();
+    w.add(
+        "phi_k2_bodies pose = poses(q), m",
+        (pp.c - s.pose.c).abs() + (pp.s - s.pose.s).abs() + (pp.t - s.pose.t).norm(),
+    );
+    let fd_w = wrap(angle(t + H) - angle(t - H)) / (2.0 * H);
+    let fd_a = (omega(t + H) - omega(t - H)) / (2.0 * H);
+    let fd_a2 = wrap(angle(t + H2) - 2.0 * angle(t) + angle(t - H2)) / (H2 * H2);
+    w.add(
+        "phi_k2_bodies omega vs FD of angle (rel)",
+        rel((s.omega - fd_w).abs(), s.omega),
+    );
+    w.add(
+        "phi_k2_bodies alpha vs FD of omega (rel)",
+        rel((s.alpha - fd_a).abs(), s.alpha),
+    );
+    w.add(
+        "phi_k2_bodies alpha vs 2nd difference of angle (rel)",
+        rel((s.alpha - fd_a2).abs(), s.alpha),
+    );
+    w.add("body |omega| + |alpha| (scale)", s.omega.abs() + s.alpha.abs());
+}
+
+/// Joint side (joint_kinematics along a joint motion) for body `b` at `t`: ω and α
+/// match finite differences of the angle and of ω.
+fn joint_side_body_rates(w: &mut Worst, t: f64, b: &str) {
+    let body = |t: f64| g::joint_kinematics(&joint_motion(t)).unwrap().bodies.get(b).unwrap();
+    let k = body(t);
+    let fd_w = wrap(body(t + H).angle - body(t - H).angle) / (2.0 * H);
+    let fd_a = (body(t + H).omega - body(t - H).omega) / (2.0 * H);
+    w.add(
+        "joint_kinematics omega vs FD of angle (rel)",
+        rel((k.omega - fd_w).abs(), k.omega),
+    );
+    w.add(
+        "joint_kinematics alpha vs FD of omega (rel)",
+        rel((k.alpha - fd_a).abs(), k.alpha),
+    );
+    w.add("body |omega| + |alpha| (scale)", k.omega.abs() + k.alpha.abs());
+}
+
+/// The joint-space angles at `t` are the body rotations plus their reference angles,
+/// and so are their rates and accelerations.
+fn joint_angles_are_body_rotations(w: &mut Worst, t: f64) {
+    let bs = g::phi_k2_bodies(&drive_motion(t)).unwrap();
+    let j = g::phi_k2(&drive_motion(t)).unwrap();
+    let th2 = geo().theta_ref[0] + bs.boom.angle;
+    let th23 = geo().theta_ref[0] + geo().theta_ref[1] + bs.bucket.angle;
+    w.add(
+        "theta2, theta3 vs body rotations",
+        wrap(j.q[1] - th2).abs().max(wrap(j.q[1] + j.q[2] - th23).abs()),
+    );
+    w.add(
+        "theta rates vs body omega",
+        (j.qd[1] - bs.boom.omega)
+            .abs()
+            .max((j.qd[1] + j.qd[2] - bs.bucket.omega).abs()),
+    );
+    w.add(
+        "theta accelerations vs body alpha",
+        (j.qdd[1] - bs.boom.alpha)
+            .abs()
+            .max((j.qdd[1] + j.qdd[2] - bs.bucket.alpha).abs()),
+    );
+}
+
 #[test]
 fn point_rates_match_finite_differences() {
     let mut w = Worst::default();
     let names: Vec<String> = geo().pts.keys().cloned().collect();
-    let pos = |t: f64, p: &str| {
-        let j = joint_motion(t);
-        g::joint_kinematics(&jm(j.q, Vector3::zeros(), Vector3::zeros()))
-            .unwrap()
-            .points
-            .get(p)
-            .unwrap()
-            .pos
-    };
-    let vel = |t: f64, p: &str| {
-        g::joint_kinematics(&joint_motion(t))
-            .unwrap()
-            .points
-            .get(p)
-            .unwrap()
-            .vel
-    };
     for t in times() {
-        let k = g::joint_kinematics(&joint_motion(t)).unwrap();
         for p in &names {
-            let s = k.points.get(p).unwrap();
-            assert_eq!(s.pos, pos(t, p), "positions must not depend on the rates");
-            let fd_v = (pos(t + H, p) - pos(t - H, p)) / (2.0 * H);
-            let fd_a = (vel(t + H, p) - vel(t - H, p)) / (2.0 * H);
-            let fd_a2 = (pos(t + H2, p) - 2.0 * pos(t, p) + pos(t - H2, p)) / (H2 * H2);
-            w.add("point vel vs FD of pos (rel)", rel((s.vel - fd_v).norm(), s.vel.norm()));
-            w.add("point acc vs FD of vel (rel)", rel((s.acc - fd_a).norm(), s.acc.norm()));
-            w.add(
-                "point acc vs 2nd difference of pos (rel)",
-                rel((s.acc - fd_a2).norm(), s.acc.norm()),
-            );
-            w.add("point |vel| + |acc| (scale)", s.vel.norm() + s.acc.norm());
+            point_rates(&mut w, t, p);
         }
-        // drive_from_joint: cylinder lengths and their rates
-        let dpos = |t: f64| drive_from_joint_q(&joint_motion(t));
-        let drate = |t: f64| g::drive_from_joint(&joint_motion(t)).unwrap().qd;
-        let dmo = g::drive_from_joint(&joint_motion(t)).unwrap();
-        let fd_v = d1(&dpos, t, H);
-        let fd_a = d1(&drate, t, H);
-        for i in 0..3 {
-            w.add(
-                "drive_from_joint qd vs FD of q (rel)",
-                rel((dmo.qd[i] - fd_v[i]).abs(), dmo.qd[i]),
-            );
-            w.add(
-                "drive_from_joint qdd vs FD of qd (rel)",
-                rel((dmo.qdd[i] - fd_a[i]).abs(), dmo.qdd[i]),
-            );
-        }
-        // tip: pose rates along the motion
-        let tpos = |t: f64| {
-            let j = joint_motion(t);
-            g::tip(&jm(j.q, Vector3::zeros(), Vector3::zeros())).unwrap().pose
-        };
-        let trate = |t: f64| g::tip(&joint_motion(t)).unwrap().vel;
-        let ts = g::tip(&joint_motion(t)).unwrap();
-        let fd_v = d1(&tpos, t, H);
-        let fd_a = d1(&trate, t, H);
-        for i in 0..3 {
-            w.add(
-                "tip vel vs FD of pose (rel)",
-                rel((ts.vel[i] - fd_v[i]).abs(), ts.vel[i]),
-            );
-            w.add(
-                "tip acc vs FD of vel (rel)",
-                rel((ts.acc[i] - fd_a[i]).abs(), ts.acc[i]),
-            );
-        }
+        drive_from_joint_rates(&mut w, t);
+        tip_rates(&mut w, t);
     }
     w.report("joint_kinematics points, drive_from_joint and tip along a joint motion");
     for k in [
@@ -581,6 +516,82 @@ fn point_rates_match_finite_differences() {
         w.assert_below(k, TOL_D1);
     }
     w.assert_below("point acc vs 2nd difference of pos (rel)", TOL_D2);
+}
+
+/// Point `p` of joint_kinematics at `t`: the position does not depend on the rates,
+/// and the velocity and acceleration match finite differences.
+fn point_rates(w: &mut Worst, t: f64, p: &str) {
+    let pos = |t: f64| {
+        let j = joint_motion(t);
+        g::joint_kinematics(&jm(j.q, Vector3::zeros(), Vector3::zeros()))
+            .unwrap()
+            .points
+            .get(p)
+            .unwrap()
+            .pos
+    };
+    let vel = |t: f64| {
+        g::joint_kinematics(&joint_motion(t))
+            .unwrap()
+            .points
+            .get(p)
+            .unwrap()
+            .vel
+    };
+    let k = g::joint_kinematics(&joint_motion(t)).unwrap();
+    let s = k.points.get(p).unwrap();
+    assert_eq!(s.pos, pos(t), "positions must not depend on the rates");
+    let fd_v = (pos(t + H) - pos(t - H)) / (2.0 * H);
+    let fd_a = (vel(t + H) - vel(t - H)) / (2.0 * H);
+    let fd_a2 = (pos(t + H2) - 2.0 * pos(t) + pos(t - H2)) / (H2 * H2);
+    w.add("point vel vs FD of pos (rel)", rel((s.vel - fd_v).norm(), s.vel.norm()));
+    w.add("point acc vs FD of vel (rel)", rel((s.acc - fd_a).norm(), s.acc.norm()));
+    w.add(
+        "point acc vs 2nd difference of pos (rel)",
+        rel((s.acc - fd_a2).norm(), s.acc.norm()),
+    );
+    w.add("point |vel| + |acc| (scale)", s.vel.norm() + s.acc.norm());
+}
+
+/// drive_from_joint at `t`: the cylinder rates match finite differences.
+fn drive_from_joint_rates(w: &mut Worst, t: f64) {
+    let dpos = |t: f64| drive_from_joint_q(&joint_motion(t));
+    let drate = |t: f64| g::drive_from_joint(&joint_motion(t)).unwrap().qd;
+    let dmo = g::drive_from_joint(&joint_motion(t)).unwrap();
+    let fd_v = d1(&dpos, t, H);
+    let fd_a = d1(&drate, t, H);
+    for i in 0..3 {
+        w.add(
+            "drive_from_joint qd vs FD of q (rel)",
+            rel((dmo.qd[i] - fd_v[i]).abs(), dmo.qd[i]),
+        );
+        w.add(
+            "drive_from_joint qdd vs FD of qd (rel)",
+            rel((dmo.qdd[i] - fd_a[i]).abs(), dmo.qdd[i]),
+        );
+    }
+}
+
+/// The tip at `t`: the pose rates along the motion match finite differences.
+fn tip_rates(w: &mut Worst, t: f64) {
+    let tpos = |t: f64| {
+        let j = joint_motion(t);
+        g::tip(&jm(j.q, Vector3::zeros(), Vector3::zeros())).unwrap().pose
+    };
+    let trate = |t: f64| g::tip(&joint_motion(t)).unwrap().vel;
+    let ts = g::tip(&joint_motion(t)).unwrap();
+    let fd_v = d1(&tpos, t, H);
+    let fd_a = d1(&trate, t, H);
+    for i in 0..3 {
+        w.add(
+            "tip vel vs FD of pose (rel)",
+            rel((ts.vel[i] - fd_v[i]).abs(), ts.vel[i]),
+        );
+        w.add(
+            "tip acc vs FD of vel (rel)",
+            rel((ts.acc[i] - fd_a[i]).abs(), ts.acc[i]),
+        );
+    }
 }
 
 fn drive_from_joint_q(j: &JointMotion) -> Vector3<f64> {

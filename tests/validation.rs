@@ -4,6 +4,7 @@
 //! Runs use 201 samples (Δt = 0.05 s) to keep debug-mode test time low; nothing
 //! here depends on the sample count except the run time.
 
+use std::path::Path;
 use std::process::Command;
 
 use linkgen::trajectory::{sample_times, tip_target, TrajectoryParams};
@@ -241,6 +242,47 @@ fn linkgen() -> Command {
     Command::new(env!("CARGO_BIN_EXE_linkgen"))
 }
 
+/// The figures `validate` writes for the default spec (two load directions).
+fn figure_stems() -> Vec<String> {
+    let mut figures = vec![
+        "fig09_drive_accelerations".to_string(),
+        "fig10_tip_path".into(),
+        "fig11_tip_errors".into(),
+    ];
+    for tag in ["phi_r_240deg", "phi_r_270deg"] {
+        for f in [
+            "fig13_driving_forces",
+            "fig14_vehicle_force",
+            "fig15_bucket_force_x0",
+            "fig16_bucket_force_y0",
+        ] {
+            figures.push(format!("{f}_{tag}"));
+        }
+    }
+    figures
+}
+
+/// Figure `f` in `out` is a PNG and an SVG, shown in the report, and its content is
+/// right: Figs. 14–16 hold one curve per variant plus the truth, and Fig. 13 names
+/// the spec's cylinders.
+fn check_figure(out: &Path, report: &str, f: &str) {
+    let png = std::fs::read(out.join(format!("{f}.png"))).unwrap();
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{f}.png is not a PNG");
+    let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
+    assert!(svg.contains("<svg"), "{f}.svg is not an SVG");
+    assert!(report.contains(&format!("{f}.png")), "report.md does not show {f}");
+    // plotters writes each text on a line of its own between the tags.
+    let texts = |label: &str| svg.matches(&format!(">\n{label}\n</text>")).count();
+    if f.starts_with("fig14") {
+        assert_eq!(texts("Model F"), 2, "{f}: Model F in both panels' legends");
+        assert_eq!(texts("reference"), 1, "{f}: the truth once");
+        assert_eq!(texts("F_vehicle (N)"), 1, "{f}: y label");
+    }
+    if f.starts_with("fig13") {
+        assert_eq!((texts("F_lift (N)"), texts("F_tilt (N)")), (1, 1), "{f}");
+    }
+}
+
 /// The CLI writes report.md, the CSV files, summary.json and every figure as PNG + SVG.
 #[test]
 fn cli_writes_report_csv_and_figures() {
@@ -280,39 +322,8 @@ fn cli_writes_report_csv_and_figures() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["runs"].as_array().map(Vec::len), Some(2));
-    let mut figures = vec![
-        "fig09_drive_accelerations".to_string(),
-        "fig10_tip_path".into(),
-        "fig11_tip_errors".into(),
-    ];
-    for tag in ["phi_r_240deg", "phi_r_270deg"] {
-        for f in [
-            "fig13_driving_forces",
-            "fig14_vehicle_force",
-            "fig15_bucket_force_x0",
-            "fig16_bucket_force_y0",
-        ] {
-            figures.push(format!("{f}_{tag}"));
-        }
-    }
-    for f in &figures {
-        let png = std::fs::read(out.join(format!("{f}.png"))).unwrap();
-        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{f}.png is not a PNG");
-        let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
-        assert!(svg.contains("<svg"), "{f}.svg is not an SVG");
-        assert!(report.contains(&format!("{f}.png")), "report.md does not show {f}");
-        // The figure's content, not only its file: Figs. 14–16 hold one curve per
-        // variant plus the truth, and name the spec's cylinders in Fig. 13.
-        // plotters writes each text on a line of its own between the tags.
-        let texts = |label: &str| svg.matches(&format!(">\n{label}\n</text>")).count();
-        if f.starts_with("fig14") {
-            assert_eq!(texts("Model F"), 2, "{f}: Model F in both panels' legends");
-            assert_eq!(texts("reference"), 1, "{f}: the truth once");
-            assert_eq!(texts("F_vehicle (N)"), 1, "{f}: y label");
-        }
-        if f.starts_with("fig13") {
-            assert_eq!((texts("F_lift (N)"), texts("F_tilt (N)")), (1, 1), "{f}");
-        }
+    for f in figure_stems() {
+        check_figure(&out, &report, &f);
     }
     // Without --variant, `estimate` takes the spec's exact variant ([comparison] exact).
     let loads = dir.path().join("loads.csv");

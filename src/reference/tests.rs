@@ -310,6 +310,66 @@ fn reported_energies_differentiate_to_the_exact_energy_rate() {
 
 // ---------------------------------------------------------------- 4. statics by hand
 
+/// The hand statics of the reference pose with a massless rocker and link (a two-force
+/// member along O5O6) and the load `f_load` at R, φ0 = 0.
+struct HandStatics {
+    /// The link line O5 → O6; `n_link` > 0 pushes the bucket along +u at O6.
+    u: Vector2<f64>,
+    n_link: f64,
+    f_tilt: f64,
+    f_lift: f64,
+    /// Force on the boom (and everything it carries) at O2 from the vehicle.
+    f_o2_on_boom: Vector2<f64>,
+    f_o3_on_bucket: Vector2<f64>,
+}
+
+/// Moments about O3 (bucket) give the link force, about O4 (rocker) the tilt force,
+/// about O2 (boom + rocker + link + bucket) the lift force.
+fn hand_statics(spec: &Spec, f_load: Vector2<f64>) -> HandStatics {
+    let gv = Vector2::new(0.0, -spec.gravity());
+    let (o2, o3, o4, o5, o6) = (
+        pt(spec, "O2"),
+        pt(spec, "O3"),
+        pt(spec, "O4"),
+        pt(spec, "O5"),
+        pt(spec, "O6"),
+    );
+    let (a0, a1, b0, b1, r) = (
+        pt(spec, "A0"),
+        pt(spec, "A1"),
+        pt(spec, "B0"),
+        pt(spec, "B1"),
+        pt(spec, "R"),
+    );
+    let (m2, m3) = (
+        spec.body("boom").expect("boom").mass,
+        spec.body("bucket").expect("bucket").mass,
+    );
+    let (c2, c3) = (com_ref(spec, "boom"), com_ref(spec, "bucket"));
+    let u = (o6 - o5).normalize(); // link line; n_link > 0 pushes the bucket along +u at O6
+    let e_tilt = (b1 - b0).normalize();
+    let e_lift = (a1 - a0).normalize();
+    // Bucket about O3.
+    let n_link = -(cross(c3 - o3, gv * m3) + cross(r - o3, f_load)) / cross(o6 - o3, u);
+    // Rocker about O4: link pushes the rocker with −n u at O5, tilt cylinder with f_tilt e_tilt at B1.
+    let f_tilt = cross(o5 - o4, u * n_link) / cross(b1 - o4, e_tilt);
+    // Boom + rocker + link + bucket about O2.
+    let f_lift =
+        -(cross(b1 - o2, e_tilt * f_tilt) + cross(c2 - o2, gv * m2) + cross(c3 - o2, gv * m3) + cross(r - o2, f_load))
+            / cross(a1 - o2, e_lift);
+    // Force on the boom (+ everything it carries) at O2 from the vehicle.
+    let f_o2_on_boom = -(e_lift * f_lift + e_tilt * f_tilt + gv * (m2 + m3) + f_load);
+    let f_o3_on_bucket = -(u * n_link + gv * m3 + f_load);
+    HandStatics {
+        u,
+        n_link,
+        f_tilt,
+        f_lift,
+        f_o2_on_boom,
+        f_o3_on_bucket,
+    }
+}
+
 #[test]
 fn static_reference_pose_matches_hand_moment_balances() {
     // Rocker and link made massless, so the link is a two-force member along
@@ -328,41 +388,16 @@ fn static_reference_pose_matches_hand_moment_balances() {
     }
     let model = ReferenceModel::new(&spec).expect("massless rocker/link spec builds");
     let g = spec.gravity();
-    let gv = Vector2::new(0.0, -g);
     let f_load = Vector2::new(0.0, -30_000.0);
-    let (o2, o3, o4, o5, o6) = (
-        pt(&spec, "O2"),
-        pt(&spec, "O3"),
-        pt(&spec, "O4"),
-        pt(&spec, "O5"),
-        pt(&spec, "O6"),
-    );
-    let (a0, a1, b0, b1, r) = (
-        pt(&spec, "A0"),
-        pt(&spec, "A1"),
-        pt(&spec, "B0"),
-        pt(&spec, "B1"),
-        pt(&spec, "R"),
-    );
-    let (m2, m3) = (
-        spec.body("boom").expect("boom").mass,
-        spec.body("bucket").expect("bucket").mass,
-    );
-    let (c2, c3) = (com_ref(&spec, "boom"), com_ref(&spec, "bucket"));
-    let u = (o6 - o5).normalize(); // link line; n_link > 0 pushes the bucket along +u at O6
-    let e_tilt = (b1 - b0).normalize();
-    let e_lift = (a1 - a0).normalize();
-    // Bucket about O3.
-    let n_link = -(cross(c3 - o3, gv * m3) + cross(r - o3, f_load)) / cross(o6 - o3, u);
-    // Rocker about O4: link pushes the rocker with −n u at O5, tilt cylinder with f_tilt e_tilt at B1.
-    let f_tilt = cross(o5 - o4, u * n_link) / cross(b1 - o4, e_tilt);
-    // Boom + rocker + link + bucket about O2.
-    let f_lift =
-        -(cross(b1 - o2, e_tilt * f_tilt) + cross(c2 - o2, gv * m2) + cross(c3 - o2, gv * m3) + cross(r - o2, f_load))
-            / cross(a1 - o2, e_lift);
-    // Force on the boom (+ everything it carries) at O2 from the vehicle.
-    let f_o2_on_boom = -(e_lift * f_lift + e_tilt * f_tilt + gv * (m2 + m3) + f_load);
-    let f_o3_on_bucket = -(u * n_link + gv * m3 + f_load);
+    let r = pt(&spec, "R");
+    let HandStatics {
+        u,
+        n_link,
+        f_tilt,
+        f_lift,
+        f_o2_on_boom,
+        f_o3_on_bucket,
+    } = hand_statics(&spec, f_load);
     let weight = model.total_mass() * g;
 
     let load = AppliedLoad {
