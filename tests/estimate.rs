@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 
 mod common;
 use common::loading::CycleShape;
-use common::{io_argv, spec_path};
+use common::{edited_spec_copy, io_argv, read_csv_cells, spec_path};
 
 // ------------------------------------------------------------------ allocation counter
 // Counts allocations per thread, to show that StreamingEstimator::push does not allocate.
@@ -144,18 +144,23 @@ fn simulate(
         .collect()
 }
 
-fn fmt(x: f64) -> String {
-    format!("{x:e}")
+/// A log of exact positions and cylinder forces only (`t,s_v,l_lift,l_tilt,f_lift,f_tilt`):
+/// the derivatives are left to the command's filter.
+fn write_positions_log(path: &Path, truth: &[Truth]) {
+    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
+    for x in truth {
+        writeln!(
+            s,
+            "{},{},{},{},{},{}",
+            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
+        )
+        .unwrap();
+    }
+    std::fs::write(path, s).unwrap();
 }
 
-fn read_output(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
+fn fmt(x: f64) -> String {
+    format!("{x:e}")
 }
 
 fn no_temp_files(dir: &Path) -> bool {
@@ -166,7 +171,7 @@ fn no_temp_files(dir: &Path) -> bool {
 
 const PHI_R: f64 = 4.0 * PI / 3.0;
 
-// ------------------------------------------------------------------ done-when 1
+// ------------------------------------------------------------------ exact derivatives
 
 #[test]
 fn exact_derivatives_give_model_f_loads() {
@@ -192,7 +197,7 @@ fn exact_derivatives_give_model_f_loads() {
     let output = dir.path().join("out/loads.csv");
     let sum = run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
     eprintln!("{sum}");
-    let (h, rows) = read_output(&output);
+    let (h, rows) = read_csv_cells(&output);
     assert_eq!(
         h,
         ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]
@@ -217,7 +222,7 @@ fn exact_derivatives_give_model_f_loads() {
     assert!(no_temp_files(&dir.path().join("out")));
 }
 
-// ------------------------------------------------------------------ done-when 2
+// ------------------------------------------------------------------ positions only
 
 /// Positions only at 100 Hz, derivatives by the fixed window 21, order 3 (`--window 21 --order 3`).
 /// The bound is derived, not tuned: a cubic fit reproduces cubics, so the error
@@ -235,19 +240,10 @@ fn sampled_positions_at_100_hz() {
     let truth = simulate(&rm, &ts, motion, load, 0.0);
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("log.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("loads.csv");
     run_estimate(&est_args(&input, &output, &["--window", "21", "--order", "3"])).unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
     let (win, order) = (21usize, 3usize);
     let h = win / 2;
     let table = UniformTable::new(win, order).unwrap();
@@ -308,10 +304,10 @@ fn sampled_positions_at_100_hz() {
     );
 }
 
-// ------------------------------------------------------------------ done-when 3: weigh
+// ------------------------------------------------------------------ weigh
 
-/// A loading cycle ([`CycleShape`]) at the dig pose's height, curled back (l_tilt
-/// fixed), lifting with the payload; s_v creeps sinusoidally.
+/// The drive of one cycle from `t0`: the bucket at the dig pose's height, curled back
+/// (l_tilt fixed), the lift cylinder as `shape`, s_v creeping sinusoidally.
 fn cycle_drive(shape: &CycleShape, t0: f64) -> impl Fn(f64) -> DriveSample + '_ {
     move |t: f64| {
         let tau = t - t0;
@@ -434,7 +430,7 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
         ],
     ))
     .unwrap();
-    let (h, rows) = read_output(&output);
+    let (h, rows) = read_csv_cells(&output);
     assert_eq!(h[7], "payload_kg");
     assert_eq!(rows.len(), sum.cycles.len());
     (truths, sum)
@@ -458,7 +454,7 @@ fn coverage(truths: &[f64], sum: &linkgen::estimate::WeighSummary) -> (usize, f6
     (inside, mean, sd)
 }
 
-/// Done-when: with 0.1 mm on the lengths and 0.5 bar on the pressures, the payload
+/// The weighing target: with 0.1 mm on the lengths and 0.5 bar on the pressures, the payload
 /// lies within its reported 2σ in ≥ 95 % of 200 cycles. The seed is fixed (2023)
 /// and was not chosen: for an exactly calibrated σ, 2σ covers 95.45 % and the
 /// chance of ≥ 190/200 is about 2/3, so the z-score spread (≈ 1 when calibrated)
@@ -533,24 +529,10 @@ fn propagated_sigma_matches_monte_carlo() {
         let input = dir.path().join("mc.csv");
         std::fs::write(&input, s).unwrap();
         let output = dir.path().join("mc_out.csv");
-        run_estimate(&est_args(
-            &input,
-            &output,
-            &[
-                "--phi-r",
-                "3pi/2",
-                "--sigma-length",
-                "1e-4",
-                "--sigma-force",
-                "2000",
-                "--window",
-                "21",
-                "--order",
-                "3",
-            ],
-        ))
-        .unwrap();
-        let (h, rows) = read_output(&output);
+        let flags = "--phi-r 3pi/2 --sigma-length 1e-4 --sigma-force 2000 --window 21 --order 3";
+        let flags: Vec<&str> = flags.split_whitespace().collect();
+        run_estimate(&est_args(&input, &output, &flags)).unwrap();
+        let (h, rows) = read_csv_cells(&output);
         assert_eq!(
             &h[6..],
             ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3", "cond"]
@@ -604,46 +586,39 @@ fn streaming_log() -> (Vec<Truth>, f64) {
     (simulate(&rm, &ts, motion, load, 0.0), dt)
 }
 
+/// Every sample of `truth` through `est`, asserting that no push allocates.
+fn push_all<const N: usize>(
+    est: &mut StreamingEstimator<N>,
+    truth: &[Truth],
+) -> Vec<Option<linkgen::estimate::Output>> {
+    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
+    let mut outs = Vec::with_capacity(samples.len());
+    let before = ALLOCS.with(|c| c.get());
+    for s in &samples {
+        outs.push(est.push(s));
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    outs
+}
+
 #[test]
 fn streaming_central_matches_offline_and_does_not_allocate() {
     let (truth, _) = streaming_log();
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("s.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("o.csv");
+    // The load passes through zero at the log's start, where the σ share limit
+    // (against the load scale so far) flags rows; here only κ sets the status.
+    let flags = "--max-sd-share none --phi-r 4pi/3 --sigma-length 1e-4 --sigma-force 100 --sigma-sv 0 \
+                 --window 21 --order 3";
     run_estimate(&est_args(
         &input,
         &output,
-        &[
-            // The load passes through zero at the log's start, where the σ share limit
-            // (against the load scale so far) flags rows; here only κ sets the status.
-            "--max-sd-share",
-            "none",
-            "--phi-r",
-            "4pi/3",
-            "--sigma-length",
-            "1e-4",
-            "--sigma-force",
-            "100",
-            "--sigma-sv",
-            "0",
-            "--window",
-            "21",
-            "--order",
-            "3",
-        ],
+        &flags.split_whitespace().collect::<Vec<_>>(),
     ))
     .unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
 
     let strokes = Strokes::from_spec(&spec()).unwrap();
     let noise = NoiseSd {
@@ -666,18 +641,7 @@ fn streaming_central_matches_offline_and_does_not_allocate() {
         max_sd_share: None,
         ..Default::default()
     });
-    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
-    let before = ALLOCS.with(|c| c.get());
-    let outs: Vec<Option<linkgen::estimate::Output>> = {
-        let mut v = Vec::with_capacity(samples.len());
-        let b = ALLOCS.with(|c| c.get());
-        for s in &samples {
-            v.push(est.push(s));
-        }
-        assert_eq!(ALLOCS.with(|c| c.get()), b, "push allocated");
-        v
-    };
-    let _ = before;
+    let outs = push_all(&mut est, &truth);
     assert!(outs[..20].iter().all(|o| o.is_none()), "warmup");
     for (k, o) in outs.iter().enumerate().skip(20) {
         let o = o.unwrap();
@@ -740,6 +704,18 @@ fn small_log(dir: &Path, body: &str) -> PathBuf {
     p
 }
 
+/// Runs `estimate` on a log of `body`, which must be refused: the error, after checking
+/// that the refusal left neither an output nor a temporary file.
+fn refused(dir: &Path, body: &str, extra: &[&str]) -> EstimateError {
+    let input = small_log(dir, body);
+    let out = dir.join("o.csv");
+    let err = run_estimate(&est_args(&input, &out, extra)).unwrap_err();
+    eprintln!("{err}");
+    assert!(!out.exists(), "no output on failure");
+    assert!(no_temp_files(dir));
+    err
+}
+
 const GOOD_HEAD: &str = "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n";
 
 fn good_rows(n: usize) -> String {
@@ -751,11 +727,8 @@ fn good_rows(n: usize) -> String {
 #[test]
 fn missing_columns_are_listed_with_the_present_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let input = small_log(dir.path(), "t,s_v,l_tilt,p_lift_head,f_tilt\n0,0,2,1,1\n");
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let err = refused(dir.path(), "t,s_v,l_tilt,p_lift_head,f_tilt\n0,0,2,1,1\n", &[]);
     let msg = err.to_string();
-    eprintln!("{msg}");
     assert!(matches!(err, EstimateError::MissingColumns { .. }));
     for m in ["l_lift", "p_lift_rod", "p_tilt_head", "p_tilt_rod"] {
         assert!(msg.contains(m), "{msg}");
@@ -764,8 +737,6 @@ fn missing_columns_are_listed_with_the_present_ones() {
         msg.contains("columns present: t, s_v, l_tilt, p_lift_head, f_tilt"),
         "{msg}"
     );
-    assert!(!out.exists());
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -775,17 +746,11 @@ fn non_numeric_cell_names_line_and_column() {
     body += &good_rows(30);
     body += "0.30,0,1.63,abc,2e5,4e4\n";
     body += "0.31,0,1.63,2.0,2e5,4e4\n";
-    let input = small_log(dir.path(), &body);
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap_err();
-    let msg = err.to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), &body, &["--phi-r", "4pi/3"]).to_string();
     assert!(
         msg.contains("line 32") && msg.contains("`l_tilt`") && msg.contains("`abc`"),
         "{msg}"
     );
-    assert!(!out.exists(), "no output on failure");
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -794,11 +759,8 @@ fn time_going_backwards_is_rejected_with_the_line() {
     let mut body = String::from(GOOD_HEAD);
     body += &good_rows(5);
     body += "0.02,0,1.6,2.0,2e5,4e4\n";
-    let input = small_log(dir.path(), &body);
-    let out = dir.path().join("o.csv");
-    let err = run_estimate(&est_args(&input, &out, &[])).unwrap_err();
+    let err = refused(dir.path(), &body, &[]);
     let msg = err.to_string();
-    eprintln!("{msg}");
     assert!(
         matches!(
             err,
@@ -810,23 +772,15 @@ fn time_going_backwards_is_rejected_with_the_line() {
         ),
         "{msg}"
     );
-    assert!(!out.exists());
 }
 
 #[test]
 fn empty_file_and_header_only_are_clear() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o.csv");
-    let input = small_log(dir.path(), "");
-    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), "", &[]).to_string();
     assert!(msg.contains("is empty") && msg.contains("header"), "{msg}");
-    let input = small_log(dir.path(), GOOD_HEAD);
-    let msg = run_estimate(&est_args(&input, &out, &[])).unwrap_err().to_string();
-    eprintln!("{msg}");
+    let msg = refused(dir.path(), GOOD_HEAD, &[]).to_string();
     assert!(msg.contains("no data rows"), "{msg}");
-    assert!(!out.exists());
-    assert!(no_temp_files(dir.path()));
 }
 
 #[test]
@@ -850,7 +804,7 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
     let out = dir.path().join("o.csv");
     let sum = run_estimate(&est_args(&input, &out, &["--keep-going"])).unwrap();
     eprintln!("{sum}");
-    let (_, out_rows) = read_output(&out);
+    let (_, out_rows) = read_csv_cells(&out);
     assert_eq!(out_rows.len(), 37, "40 lines less 3 without a usable time");
     let bad = out_rows.iter().find(|r| r[0] == "0.1").unwrap();
     assert_eq!(bad[5], "bad_input:l_tilt");
@@ -859,7 +813,7 @@ fn keep_going_writes_good_rows_and_lists_rejects() {
         out_rows.iter().filter(|r| r[0] != "0.1").all(|r| r[5] == "ok"),
         "the filter skips the bad row"
     );
-    let (h, rej) = read_output(&dir.path().join("o.csv.rejects.csv"));
+    let (h, rej) = read_csv_cells(&dir.path().join("o.csv.rejects.csv"));
     assert_eq!(h, ["line", "reason"]);
     let lines: Vec<&str> = rej.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(lines, ["12", "22", "27", "32"]);
@@ -878,7 +832,7 @@ fn out_of_stroke_rows_keep_their_place() {
     let input = small_log(dir.path(), &body);
     let out = dir.path().join("o.csv");
     run_estimate(&est_args(&input, &out, &["--sigma-length", "1e-4"])).unwrap();
-    let (_, rows) = read_output(&out);
+    let (_, rows) = read_csv_cells(&out);
     assert_eq!(rows[0][5], "ok");
     assert_eq!(rows[1][5], "out_of_stroke:lift");
     assert!(rows[1][1..5].iter().chain(&rows[1][6..]).all(|c| c.is_empty()));
@@ -908,7 +862,7 @@ fn uneven_sampling_is_fitted_in_actual_time() {
     let out = dir.path().join("o.csv");
     let sum = run_estimate(&est_args(&input, &out, &["--phi-r", "4pi/3"])).unwrap();
     assert_eq!(sum.read.uneven_windows, 300);
-    let (_, rows) = read_output(&out);
+    let (_, rows) = read_csv_cells(&out);
     let mut worst: f64 = 0.0;
     for (r, x) in rows.iter().zip(&truth).skip(10).take(280) {
         let e = (r[2].parse::<f64>().unwrap() - x.loads[1]).hypot(r[3].parse::<f64>().unwrap() - x.loads[2]);
@@ -922,11 +876,7 @@ fn uneven_sampling_is_fitted_in_actual_time() {
 #[test]
 fn estimate_refuses_a_spec_that_differs_from_the_compiled_one() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(spec_path())
-        .unwrap()
-        .replacen("bore = 0.160", "bore = 0.180", 1);
-    let spec = dir.path().join("reverse_six_bar.toml");
-    std::fs::write(&spec, text).unwrap();
+    let spec = edited_spec_copy(dir.path(), "bore = 0.160", "bore = 0.180");
     let input = dir.path().join("log.csv");
     std::fs::write(&input, "t,s_v,l_lift,l_tilt,f_lift,f_tilt\n0,0,1.3,2.0,1e5,1e4\n").unwrap();
     let out = dir.path().join("loads.csv");
@@ -954,19 +904,10 @@ fn streaming_auto_matches_offline_and_does_not_allocate() {
     let (truth, _) = streaming_log();
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("s.csv");
-    let mut s = String::from("t,s_v,l_lift,l_tilt,f_lift,f_tilt\n");
-    for x in &truth {
-        writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            x.t, x.d.q[0], x.d.q[1], x.d.q[2], x.f_cyl[0], x.f_cyl[1]
-        )
-        .unwrap();
-    }
-    std::fs::write(&input, s).unwrap();
+    write_positions_log(&input, &truth);
     let output = dir.path().join("o.csv");
     run_estimate(&est_args(&input, &output, &["--phi-r", "4pi/3"])).unwrap();
-    let (_, rows) = read_output(&output);
+    let (_, rows) = read_csv_cells(&output);
     let strokes = Strokes::from_spec(&spec()).unwrap();
     let mut est = StreamingEstimator::<51>::new_auto(
         model_f(),
@@ -978,13 +919,7 @@ fn streaming_auto_matches_offline_and_does_not_allocate() {
         },
     )
     .unwrap();
-    let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
-    let mut outs = Vec::with_capacity(samples.len());
-    let before = ALLOCS.with(|c| c.get());
-    for s in &samples {
-        outs.push(est.push(s));
-    }
-    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    let outs = push_all(&mut est, &truth);
     assert!(outs[..50].iter().all(|o| o.is_none()), "warmup");
     let mut worst: f64 = 0.0;
     for (k, o) in outs.iter().enumerate().skip(50) {

@@ -16,6 +16,7 @@ use nalgebra::{Vector2, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
 
+use linkgen::estimate::input::DERIVATIVES;
 use linkgen::estimate::{
     eval, run_estimate, EstimateArgs, EstimateError, InputCovariance, NoiseSd, Sample, StreamingConfig,
     StreamingEstimator, Strokes,
@@ -58,6 +59,23 @@ where
 
 // ------------------------------------------------------------------ CSV reader
 
+/// A fuzz target's two tests: the normal run ([`cases`]) and the ignored
+/// 100 000-case run, on the same strategy and body.
+macro_rules! fuzz_target {
+    ($normal:ident, $long:ident, $name:literal, $strategy:ident, $body:ident) => {
+        #[test]
+        fn $normal() {
+            fuzz($name, cases(), $strategy(), $body);
+        }
+
+        #[test]
+        #[ignore = "100 000 cases: run with --release -- --ignored"]
+        fn $long() {
+            fuzz($name, LONG_RUN, $strategy(), $body);
+        }
+    };
+}
+
 #[derive(Parser)]
 struct EstCli {
     #[command(flatten)]
@@ -76,17 +94,18 @@ const COLUMN_SETS: [&[&str]; 4] = [
         "p_tilt_head",
         "p_tilt_rod",
     ],
+    // Every channel's logged derivatives, by the reader's own names.
     &[
         "t",
         "s_v",
         "l_lift",
         "l_tilt",
-        "s_v_dot",
-        "s_v_ddot",
-        "l_lift_dot",
-        "l_lift_ddot",
-        "l_tilt_dot",
-        "l_tilt_ddot",
+        DERIVATIVES[0][0],
+        DERIVATIVES[0][1],
+        DERIVATIVES[1][0],
+        DERIVATIVES[1][1],
+        DERIVATIVES[2][0],
+        DERIVATIVES[2][1],
         "f_lift",
         "f_tilt",
         "phi0",
@@ -137,6 +156,79 @@ struct CsvCase {
     flags: Vec<&'static str>,
 }
 
+/// The header of column set `set` after the shape edits that touch it: rotated
+/// (by the seed), a column duplicated (edit 0) or dropped (1), an empty name (2).
+fn edited_header(set: usize, r: u64, shape_edits: &[u8]) -> Vec<String> {
+    let mut cols: Vec<String> = COLUMN_SETS[set].iter().map(|s| s.to_string()).collect();
+    if r % 3 == 0 {
+        let k = (r as usize / 3) % cols.len();
+        cols.rotate_left(k);
+    }
+    for e in shape_edits {
+        match e {
+            0 => {
+                let dup = cols[(r as usize) % cols.len()].clone();
+                cols.push(dup);
+            }
+            1 if cols.len() > 1 => {
+                let k = (r as usize / 7) % cols.len();
+                cols.remove(k);
+            }
+            2 => cols.push(String::new()),
+            _ => {}
+        }
+    }
+    cols
+}
+
+/// Row `i` of `n_rows` after the shape edits that touch rows: an extra field (edit 3),
+/// a blank line (4), the last line cut short (5), a repeated time (6).
+fn shaped_row(mut line: String, i: usize, n_rows: usize, shape_edits: &[u8]) -> String {
+    for e in shape_edits {
+        match e {
+            3 if i == n_rows / 2 => line.push_str(",9"),
+            4 if i == n_rows / 3 => line.clear(), // a blank line
+            5 if i + 1 == n_rows => {
+                let cut = line.len() / 2;
+                line.truncate(floor_boundary(&line, cut));
+            }
+            6 if i == 1 => line = line.replace(&plausible("t", 1, 0.0), "0"), // time repeats
+            _ => {}
+        }
+    }
+    line
+}
+
+/// A log of plausible rows with the header edits, glitched cells (row, column, text),
+/// the row edits, CRLF line ends (edit 7) and an optional final newline.
+fn structured_log(
+    set: usize,
+    r: u64,
+    n_rows: usize,
+    glitches: &[(usize, usize, String)],
+    shape_edits: &[u8],
+    trailing_nl: bool,
+) -> Vec<u8> {
+    let cols = edited_header(set, r, shape_edits);
+    let mut lines: Vec<String> = vec![cols.join(",")];
+    for i in 0..n_rows {
+        let x = ((i as f64) * 0.37 + (r % 100) as f64).sin();
+        let mut cells: Vec<String> = cols.iter().map(|c| plausible(c, i, x)).collect();
+        for (row, c, g) in glitches {
+            if *row == i && !cells.is_empty() {
+                let k = c % cells.len();
+                cells[k] = g.clone();
+            }
+        }
+        lines.push(shaped_row(cells.join(","), i, n_rows, shape_edits));
+    }
+    let mut text = lines.join(if shape_edits.contains(&7) { "\r\n" } else { "\n" });
+    if trailing_nl {
+        text.push('\n');
+    }
+    text.into_bytes()
+}
+
 fn csv_case() -> impl Strategy<Value = CsvCase> {
     let structured = (
         0..COLUMN_SETS.len(),
@@ -147,57 +239,7 @@ fn csv_case() -> impl Strategy<Value = CsvCase> {
         any::<bool>(),
     )
         .prop_map(|(set, seed, n_rows, glitches, shape_edits, trailing_nl)| {
-            let mut cols: Vec<String> = COLUMN_SETS[set].iter().map(|s| s.to_string()).collect();
-            // Header edits: shuffle, duplicate, drop, empty name.
-            let r = seed;
-            if r % 3 == 0 {
-                let k = (r as usize / 3) % cols.len();
-                cols.rotate_left(k);
-            }
-            for e in &shape_edits {
-                match e {
-                    0 => {
-                        let dup = cols[(r as usize) % cols.len()].clone();
-                        cols.push(dup);
-                    }
-                    1 if cols.len() > 1 => {
-                        let k = (r as usize / 7) % cols.len();
-                        cols.remove(k);
-                    }
-                    2 => cols.push(String::new()),
-                    _ => {}
-                }
-            }
-            let mut lines: Vec<String> = vec![cols.join(",")];
-            for i in 0..n_rows {
-                let x = ((i as f64) * 0.37 + (r % 100) as f64).sin();
-                let mut cells: Vec<String> = cols.iter().map(|c| plausible(c, i, x)).collect();
-                for (row, c, g) in &glitches {
-                    if *row == i && !cells.is_empty() {
-                        let k = c % cells.len();
-                        cells[k] = g.clone();
-                    }
-                }
-                let mut line = cells.join(",");
-                for e in &shape_edits {
-                    match e {
-                        3 if i == n_rows / 2 => line.push_str(",9"),
-                        4 if i == n_rows / 3 => line.clear(), // a blank line
-                        5 if i + 1 == n_rows => {
-                            let cut = line.len() / 2;
-                            line.truncate(floor_boundary(&line, cut));
-                        }
-                        6 if i == 1 => line = line.replace(&plausible("t", 1, 0.0), "0"), // time repeats
-                        _ => {}
-                    }
-                }
-                lines.push(line);
-            }
-            let mut text = lines.join(if shape_edits.contains(&7) { "\r\n" } else { "\n" });
-            if trailing_nl {
-                text.push('\n');
-            }
-            text.into_bytes()
+            structured_log(set, seed, n_rows, &glitches, &shape_edits, trailing_nl)
         });
     let bytes = prop_oneof![
         8 => structured,
@@ -325,16 +367,7 @@ fn csv_body(case: CsvCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_csv_reader() {
-    fuzz("csv reader", cases(), csv_case(), csv_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_csv_reader_long() {
-    fuzz("csv reader", LONG_RUN, csv_case(), csv_body);
-}
+fuzz_target!(fuzz_csv_reader, fuzz_csv_reader_long, "csv reader", csv_case, csv_body);
 
 // ------------------------------------------------------------------ spec reader
 
@@ -440,16 +473,13 @@ fn spec_case() -> impl Strategy<Value = Vec<SpecEdit>> {
     prop::collection::vec(spec_edit(), 1..4)
 }
 
-#[test]
-fn fuzz_spec_reader() {
-    fuzz("spec reader", cases(), spec_case(), spec_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_spec_reader_long() {
-    fuzz("spec reader", LONG_RUN, spec_case(), spec_body);
-}
+fuzz_target!(
+    fuzz_spec_reader,
+    fuzz_spec_reader_long,
+    "spec reader",
+    spec_case,
+    spec_body
+);
 
 // ------------------------------------------------------------------ streaming estimator
 
@@ -575,16 +605,13 @@ fn stream_body(case: StreamCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_streaming_estimator() {
-    fuzz("streaming estimator", cases(), stream_case(), stream_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_streaming_estimator_long() {
-    fuzz("streaming estimator", LONG_RUN, stream_case(), stream_body);
-}
+fuzz_target!(
+    fuzz_streaming_estimator,
+    fuzz_streaming_estimator_long,
+    "streaming estimator",
+    stream_case,
+    stream_body
+);
 
 // ------------------------------------------------------------------ generated functions
 
@@ -701,13 +728,10 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-#[test]
-fn fuzz_generated_functions() {
-    fuzz("generated functions", cases(), gen_case(), gen_body);
-}
-
-#[test]
-#[ignore = "100 000 cases: run with --release -- --ignored"]
-fn fuzz_generated_functions_long() {
-    fuzz("generated functions", LONG_RUN, gen_case(), gen_body);
-}
+fuzz_target!(
+    fuzz_generated_functions,
+    fuzz_generated_functions_long,
+    "generated functions",
+    gen_case,
+    gen_body
+);
