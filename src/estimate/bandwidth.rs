@@ -16,9 +16,13 @@
 //!   |ŷ^(d) − y^(d)| ≤ max|y^(p+1)| Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!. The derivative
 //!   y^(p+1) is estimated from two rungs of the same order at the same row: to leading
 //!   order ŷ''_m − y'' = β_m y^(p+1) with β_m = Σ_j c_2,m[j] τ_j^(p+1) / (p+1)!, so
-//!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). Only its part above one σ of its own noise
-//!   counts ("significant"); the largest of the estimates at the window's centre and
-//!   ends, times a safety factor, bounds the maximum over the window. An order-5 fit
+//!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). That difference is a linear filter of the
+//!   samples, so its noise 1σ is known exactly, σ ‖c_2,a − c_2,b‖ (the two windows
+//!   share samples); it counts only past a 3σ significance test, with the noise's
+//!   variance taken out in quadrature. Without that, on a noisy log the estimate sits
+//!   at its noise floor, and a sum of bias bounds over the rows of a lift (`weigh`)
+//!   treats that floor as systematic. The largest of the estimates at the window's
+//!   centre and ends, times a safety factor, bounds the maximum over the window. An order-5 fit
 //!   also reproduces cubics, so the order-3 remainder bounds it too; the larger of the
 //!   two is kept, since a motion that is only C3 (y'''' jumps) has no y⁽⁶⁾ bound.
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
@@ -49,6 +53,10 @@ const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 const PILOT_EXTRA: [(usize, usize); 0] = [];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
+/// Significance threshold of a pilot estimate of y^(p+1), in its own noise σ: pure
+/// noise passes it at one point in 370, so on a noisy log the bias bound is the
+/// signal's, not the noise floor's.
+pub const PILOT_GAMMA: f64 = 3.0;
 /// Factor on the estimated |y^(p+1)| for its maximum over the window.
 pub const BIAS_SAFETY: f64 = 1.5;
 
@@ -200,12 +208,15 @@ pub struct Differentiator {
     scratch: Vec<f64>,
 }
 
-/// Results per candidate: acceleration estimate, its noise σ, and β.
+/// Results per candidate: acceleration estimate, its noise σ, β, and where its
+/// coefficients lie (first sample of the window, evaluation position).
 #[derive(Clone, Copy)]
 struct Cand {
     a: f64,
     s: f64,
     beta: f64,
+    start: usize,
+    pos: usize,
 }
 
 impl Differentiator {
@@ -461,7 +472,12 @@ impl Differentiator {
     }
 
     /// The derivative y^(p+1)'s significant part at row `j` from rungs `a` and `b` (of
-    /// one order p): |ŷ''_a − ŷ''_b| / |β_a − β_b| less one σ of that estimate (not below 0).
+    /// one order p). D = ŷ''_a − ŷ''_b is a linear filter of the samples, so its noise
+    /// 1σ is exactly s_D = σ ‖c_2,a − c_2,b‖ ([`Self::difference_gain`]); its signal
+    /// part is (β_a − β_b) y^(p+1). D counts only when it passes a [`PILOT_GAMMA`]σ
+    /// significance test, and then with the noise's own variance taken out in
+    /// quadrature, √(D² − s_D²) / |β_a − β_b| (E D² = signal² + s_D²). Otherwise it
+    /// is 0: what is left undetected is a bias within the noise of the rungs.
     #[allow(clippy::too_many_arguments)]
     fn pilot(
         &mut self,
@@ -480,9 +496,49 @@ impl Differentiator {
         if !(db > 0.0) {
             return Some(0.0);
         }
-        let m4 = (ca.a - cb.a).abs() / db;
-        let sd = ca.s.hypot(cb.s) / db;
-        Some((m4 - sd).max(0.0))
+        let d = ca.a - cb.a;
+        let sd = if sigma > 0.0 {
+            sigma * self.difference_gain(a, &ca, b, &cb, dt)
+        } else {
+            0.0
+        };
+        if !(d.abs() > PILOT_GAMMA * sd) {
+            return Some(0.0);
+        }
+        Some((d * d - sd * sd).sqrt() / db)
+    }
+
+    /// The acceleration coefficients of rung `m` as [`Self::candidate`] evaluated them
+    /// for `c`, and the factor to actual spacing: the table's row and 1/dt², or the
+    /// uneven fit left in the scratch and 1.
+    fn c2_of(&self, m: usize, c: &Cand, dt: Option<f64>) -> (&[f64], f64) {
+        let r = &self.rungs[m];
+        let n = r.len();
+        match dt {
+            Some(dt) => (r.table.rows(c.pos).2, 1.0 / (dt * dt)),
+            None => {
+                let base = 3 * self.tau.len() * m;
+                (&self.scratch[base + 2 * n..base + 3 * n], 1.0)
+            }
+        }
+    }
+
+    /// ‖c_2,a − c_2,b‖ with both rows aligned by sample: the noise gain of
+    /// ŷ''_a − ŷ''_b. The two windows share samples, so their noise is correlated
+    /// (for nested windows of one order var(ŷ''_a − ŷ''_b) = var ŷ''_a − var ŷ''_b,
+    /// the wider fit being the best linear unbiased one), not √(s_a² + s_b²).
+    fn difference_gain(&self, a: usize, ca: &Cand, b: usize, cb: &Cand, dt: Option<f64>) -> f64 {
+        let (xa, sa) = self.c2_of(a, ca, dt);
+        let (xb, sb) = self.c2_of(b, cb, dt);
+        let coef = |x: &[f64], s: f64, start: usize, j: usize| {
+            j.checked_sub(start).and_then(|i| x.get(i)).map_or(0.0, |c| c * s)
+        };
+        let lo = ca.start.min(cb.start);
+        let hi = (ca.start + xa.len()).max(cb.start + xb.len());
+        (lo..hi)
+            .map(|j| (coef(xa, sa, ca.start, j) - coef(xb, sb, cb.start, j)).powi(2))
+            .sum::<f64>()
+            .sqrt()
     }
 
     /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
@@ -511,6 +567,8 @@ impl Differentiator {
                     a,
                     s: sigma * r.norm2[i] * s2,
                     beta: r.beta[i] * dt.powi(order as i32 - 1),
+                    start,
+                    pos: i,
                 })
             }
             None => {
@@ -535,6 +593,8 @@ impl Differentiator {
                     a,
                     s: sigma * norm,
                     beta,
+                    start,
+                    pos: i,
                 })
             }
         }
@@ -661,6 +721,73 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma`.
+    fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| sigma * (-2.0 * u().ln()).sqrt() * (std::f64::consts::TAU * u()).cos())
+            .collect()
+    }
+
+    /// The pilot difference's noise gain against the spread of D = ŷ''_a − ŷ''_b over
+    /// many noise realisations, at an interior row and at a segment's end (where the
+    /// two windows are shifted inward differently), uniform and uneven times.
+    #[test]
+    fn pilot_difference_gain_matches_monte_carlo() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let (a, b) = (1usize, 2usize);
+        for (k, uneven) in [(60usize, false), (1, false), (60, true)] {
+            let t = |j: usize| j as f64 * dt + if uneven { 0.003 * (j as f64 * 1.7).sin() } else { 0.0 };
+            let step = (!uneven).then_some(dt);
+            let (mut s1, mut s2) = (0.0, 0.0);
+            let runs = 4000;
+            let mut gain = 0.0;
+            for r in 0..runs {
+                let y = white(120, 1.0, 17 + r as u64);
+                let ca = d.candidate(&t, &|j| y[j], k, 120, step, a, 1.0).unwrap();
+                let cb = d.candidate(&t, &|j| y[j], k, 120, step, b, 1.0).unwrap();
+                gain = d.difference_gain(a, &ca, b, &cb, step);
+                let x = ca.a - cb.a;
+                s1 += x;
+                s2 += x * x;
+            }
+            let sd = (s2 / runs as f64 - (s1 / runs as f64).powi(2)).sqrt();
+            // 4000 runs: the sample sd is within about 1.1 % (1σ) of the truth.
+            assert!(
+                (sd / gain - 1.0).abs() < 0.05,
+                "k {k}, uneven {uneven}: sd {sd} vs gain {gain}"
+            );
+        }
+    }
+
+    /// Noise alone (a straight line, so y'''' = 0): the 3σ test leaves almost every
+    /// row without a bias bound (the former 1σ test, with the two rungs' noise taken
+    /// as independent, left most rows at the noise floor).
+    #[test]
+    fn noise_alone_gives_no_bias_bound() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let sigma = 1e-4;
+        let n = 3000;
+        let noise = white(n, sigma, 99);
+        let y = |j: usize| 1.6 + 0.05 * j as f64 * dt + noise[j];
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        let biased = (0..n)
+            .filter(|&k| {
+                let f = d
+                    .fit(|j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
+                    .unwrap();
+                f.bias[2] > 0.0
+            })
+            .count();
+        assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a bias bound");
     }
 
     #[test]

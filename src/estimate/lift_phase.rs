@@ -11,7 +11,8 @@
 use std::collections::VecDeque;
 
 use super::eval::Status;
-use super::pipeline::{Evaluated, Item, Sink};
+use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
+use super::weigh::Cycle;
 use super::EstimateError;
 
 /// What a row means for the lift phase.
@@ -37,9 +38,12 @@ pub(crate) fn classify(e: &Evaluated<'_>, min_rate: f64) -> RowClass {
     }
 }
 
-/// A record that knows its row's time.
+/// A record that knows its row's time, and gives back its buffer when it is done
+/// (the buffers are pooled, so a row allocates nothing once the pool is warm).
 pub(crate) trait Timed {
+    type Buf;
     fn t(&self) -> f64;
+    fn into_buf(self) -> Self::Buf;
 }
 
 /// One lift phase in progress: its time span, the rows waiting out the end trim,
@@ -83,45 +87,92 @@ impl<P: Timed, A: Default> Phase<P, A> {
     }
 }
 
+/// The part of the lift-phase rule both methods keep alike: the thresholds, the
+/// open phase, the noise model the rows carry, and the rows left out.
+pub(crate) struct RuleState<P: Timed, A> {
+    /// The least lift rate (m/s) and the trim at each end of a phase (s).
+    pub min_rate: f64,
+    pub trim: f64,
+    pub phase: Option<Phase<P, A>>,
+    /// The rows' noise model (None: no σ); every good row brings it.
+    pub noise: Option<NoiseSd>,
+    /// Lifting rows left out of the fit as `ill_conditioned`.
+    pub ill_conditioned_skipped: u64,
+    /// Buffers of records that are done, for the next rows.
+    pub pool: Vec<P::Buf>,
+    /// What the method found: the weighed cycles, the empty lifts (below
+    /// `--min-payload`), and the lift runs shorter than `--min-duration`.
+    pub cycles: Vec<Cycle>,
+    pub empty_lifts: u64,
+    pub short_runs: u64,
+}
+
+impl<P: Timed, A: Default> RuleState<P, A> {
+    pub fn new(min_rate: f64, trim: f64) -> Self {
+        RuleState {
+            min_rate,
+            trim,
+            phase: None,
+            noise: None,
+            ill_conditioned_skipped: 0,
+            pool: Vec::new(),
+            cycles: Vec::new(),
+            empty_lifts: 0,
+            short_runs: 0,
+        }
+    }
+
+    /// Closes the open phase: the records still waiting (in its end trim) give
+    /// their buffers back, and the phase is returned for its fit.
+    pub fn close(&mut self) -> Option<Phase<P, A>> {
+        let mut ph = self.phase.take()?;
+        for q in ph.drain() {
+            self.pool.push(q.into_buf());
+        }
+        Some(ph)
+    }
+}
+
 /// A weighing method's side of the lift-phase rule: how it turns a row into a
 /// record, what it does with a counted one, and how it closes a phase.
 pub(crate) trait Method {
     type Pending: Timed;
     type Accum: Default;
-    /// The least lift rate (m/s) and the trim at each end of a phase (s).
-    fn rule(&self) -> (f64, f64);
-    fn phase(&mut self) -> &mut Option<Phase<Self::Pending, Self::Accum>>;
-    /// Sees every good row first (the noise model travels with the rows).
-    fn see(&mut self, e: &Evaluated<'_>);
-    /// A lifting row left out as `ill_conditioned`.
-    fn skipped(&mut self);
+    fn state(&mut self) -> &mut RuleState<Self::Pending, Self::Accum>;
     /// The row's record; None ends the phase (its model could not be evaluated).
     fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Self::Pending>;
     /// A record past the start trim: it joins the phase's fit.
     fn commit(&mut self, p: Self::Pending);
-    /// A record inside a trim: its buffers go back to the pool.
-    fn discard(&mut self, p: Self::Pending);
     fn end_phase(&mut self);
+    /// End of input: the open phase ends.
+    fn finish(&mut self) {
+        self.end_phase();
+    }
 }
 
 /// One good row through the lift-phase rule into `m`.
 pub(crate) fn feed<M: Method>(m: &mut M, e: &Evaluated<'_>) {
-    m.see(e);
-    let (min_rate, trim) = m.rule();
+    let st = m.state();
+    st.noise = e.config.noise;
+    let (min_rate, trim) = (st.min_rate, st.trim);
     match classify(e, min_rate) {
         RowClass::Ends => return m.end_phase(),
-        RowClass::Skipped => return m.skipped(),
+        RowClass::Skipped => {
+            m.state().ill_conditioned_skipped += 1;
+            return;
+        }
         RowClass::Joins => {}
     }
     let Some(p) = m.pending_of(e) else {
         return m.end_phase();
     };
-    Phase::push(m.phase(), p);
-    while let Some((q, counts)) = m.phase().as_mut().and_then(|ph| ph.due(trim)) {
+    Phase::push(&mut m.state().phase, p);
+    while let Some((q, counts)) = m.state().phase.as_mut().and_then(|ph| ph.due(trim)) {
         if counts {
             m.commit(q);
         } else {
-            m.discard(q);
+            // Inside a trim: only its buffer is kept, for the pool.
+            m.state().pool.push(q.into_buf());
         }
     }
 }

@@ -33,7 +33,7 @@ use nalgebra::Vector2;
 use super::lift_phase;
 use super::outcome::{FailureTally, Shortfall, TallySink};
 use super::output::{rejects_path, with_outputs};
-use super::pipeline::{Evaluated, NoiseSd};
+use super::pipeline::Evaluated;
 use super::{process, EstimateError, LogArgs, Purpose, ReadStats, Session};
 use crate::runtime::Variant;
 
@@ -253,29 +253,22 @@ pub(crate) struct Accum {
     g_phi0_sum: f64,
 }
 
-type Phase = lift_phase::Phase<Pending, Accum>;
-
 impl lift_phase::Timed for Pending {
+    type Buf = Vec<f64>;
     fn t(&self) -> f64 {
         self.t
+    }
+    fn into_buf(self) -> Vec<f64> {
+        self.e
     }
 }
 
 pub(crate) struct WeighSink<'a> {
     variant: &'a dyn Variant,
     g: f64,
-    noise: Option<NoiseSd>,
-    min_rate: f64,
+    rule: lift_phase::RuleState<Pending, Accum>,
     min_duration: f64,
-    trim: f64,
     min_payload: f64,
-    phase: Option<Phase>,
-    pub cycles: Vec<Cycle>,
-    pub empty_lifts: u64,
-    pub short_runs: u64,
-    /// Lift-phase rows left out of the averages as `ill_conditioned`.
-    pub ill_conditioned_skipped: u64,
-    pool: Vec<Vec<f64>>,
 }
 
 impl<'a> WeighSink<'a> {
@@ -283,17 +276,9 @@ impl<'a> WeighSink<'a> {
         WeighSink {
             variant,
             g,
-            noise: None,
-            min_rate: args.min_rate,
+            rule: lift_phase::RuleState::new(args.min_rate, args.trim),
             min_duration: args.min_duration,
-            trim: args.trim,
             min_payload: args.min_payload,
-            phase: None,
-            cycles: Vec::new(),
-            empty_lifts: 0,
-            short_runs: 0,
-            ill_conditioned_skipped: 0,
-            pool: Vec::new(),
         }
     }
 
@@ -306,7 +291,14 @@ impl<'a> WeighSink<'a> {
         let v = est.f_buck_x0 * phi_r.cos() + est.f_buck_y0 * phi_r.sin();
         v.is_finite().then_some(v)
     }
+}
 
+impl lift_phase::Method for WeighSink<'_> {
+    type Pending = Pending;
+    type Accum = Accum;
+    fn state(&mut self) -> &mut lift_phase::RuleState<Pending, Accum> {
+        &mut self.rule
+    }
     fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
         let est = e.eval.estimate?;
         let phi_r = e.row.phi_r;
@@ -349,7 +341,7 @@ impl<'a> WeighSink<'a> {
         p.start = lo;
         let len = (hi - lo) as usize;
         let i = (e.index - lo) as usize;
-        let mut ev = self.pool.pop().unwrap_or_default();
+        let mut ev = self.rule.pool.pop().unwrap_or_default();
         ev.clear();
         ev.resize(3 * len, 0.0);
         for c in 0..3 {
@@ -377,8 +369,8 @@ impl<'a> WeighSink<'a> {
     }
 
     fn commit(&mut self, p: Pending) {
-        let noise = self.noise.unwrap_or_default();
-        let Some(ph) = self.phase.as_mut() else { return };
+        let noise = self.rule.noise.unwrap_or_default();
+        let Some(ph) = self.rule.phase.as_mut() else { return };
         let acc = &mut ph.acc;
         if acc.k == 0 {
             acc.t_lo = p.t;
@@ -417,21 +409,18 @@ impl<'a> WeighSink<'a> {
                 acc.var += (p.g_phi0 * noise.phi0).powi(2);
             }
         }
-        self.pool.push(p.e);
+        self.rule.pool.push(p.e);
     }
 
     fn end_phase(&mut self) {
-        let Some(mut ph) = self.phase.take() else { return };
-        for q in ph.drain() {
-            self.pool.push(q.e);
-        }
+        let Some(mut ph) = self.rule.close() else { return };
         let duration = ph.t_last - ph.t_first;
         let acc = &mut ph.acc;
         if duration < self.min_duration || acc.k == 0 {
-            self.short_runs += 1;
+            self.rule.short_runs += 1;
             return;
         }
-        let noise = self.noise.unwrap_or_default();
+        let noise = self.rule.noise.unwrap_or_default();
         for a in acc.a.drain(..) {
             acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
         }
@@ -441,54 +430,21 @@ impl<'a> WeighSink<'a> {
         let k = acc.k as f64;
         let payload = acc.sum_m / k;
         if payload < self.min_payload {
-            self.empty_lifts += 1;
+            self.rule.empty_lifts += 1;
             return;
         }
-        self.cycles.push(Cycle {
-            index: self.cycles.len() + 1,
+        self.rule.cycles.push(Cycle {
+            index: self.rule.cycles.len() + 1,
             t_start: ph.t_first,
             t_end: ph.t_last,
             t_avg_start: acc.t_lo,
             t_avg_end: acc.t_hi,
             samples: acc.k,
             payload_kg: payload,
-            sd_kg: self.noise.map(|_| acc.var.max(0.0).sqrt() / k),
+            sd_kg: self.rule.noise.map(|_| acc.var.max(0.0).sqrt() / k),
             mean_lift_rate: acc.sum_rate / k,
             fit: None,
         });
-    }
-
-    pub fn finish(&mut self) {
-        self.end_phase();
-    }
-}
-
-impl lift_phase::Method for WeighSink<'_> {
-    type Pending = Pending;
-    type Accum = Accum;
-    fn rule(&self) -> (f64, f64) {
-        (self.min_rate, self.trim)
-    }
-    fn phase(&mut self) -> &mut Option<Phase> {
-        &mut self.phase
-    }
-    fn see(&mut self, e: &Evaluated<'_>) {
-        self.noise = e.config.noise;
-    }
-    fn skipped(&mut self) {
-        self.ill_conditioned_skipped += 1;
-    }
-    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
-        WeighSink::pending_of(self, e)
-    }
-    fn commit(&mut self, p: Pending) {
-        WeighSink::commit(self, p)
-    }
-    fn discard(&mut self, p: Pending) {
-        self.pool.push(p.e);
-    }
-    fn end_phase(&mut self) {
-        WeighSink::end_phase(self)
     }
 }
 
@@ -520,74 +476,90 @@ pub fn run_weigh(args: &WeighArgs) -> Result<WeighSummary, EstimateError> {
         return super::weigh_body::run_weigh_body(args);
     }
     let s = Session::new(&args.log)?;
+    let sink = WeighSink::new(s.variant, s.gravity, args);
+    let write = |w: &mut dyn Write, c: &[Cycle]| write_cycle_table(w, c, ["variant"], |_| [s.variant.name().into()]);
+    let (summary, _) = weigh_log(args, &s, Purpose::Weight, s.variant.name().into(), sink, write)?;
+    Ok(summary)
+}
+
+/// Both methods' run: the log through `sink` (with the failure tally), its cycles
+/// written by `write` to the output through a temporary file, and the summary
+/// (`variant` names the model). Returns the sink too, for what only it knows.
+pub(crate) fn weigh_log<M: lift_phase::Method>(
+    args: &WeighArgs,
+    s: &Session,
+    purpose: Purpose,
+    variant: String,
+    mut sink: M,
+    write: impl FnOnce(&mut dyn Write, &[Cycle]) -> std::io::Result<()>,
+) -> Result<(WeighSummary, M), EstimateError> {
     let log = &args.log;
     let inputs = [log.input.as_path(), s.spec_path.as_path()];
-    let ((mut read, sink_out), stale) = with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
-        let mut sink = WeighSink::new(s.variant, s.gravity, args);
+    let ((mut read, failures), stale) = with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
         let mut tally = TallySink {
             inner: &mut sink,
             tally: FailureTally::default(),
         };
-        let read = process(&s, log, Purpose::Weight, &mut tally, rejects)?;
+        let read = process(s, log, purpose, &mut tally, rejects)?;
         let failures = std::mem::take(&mut tally.tally);
         sink.finish();
-        let tmp = dest.label();
-        write_cycles(BufWriter::new(dest.open()?), &sink.cycles, s.variant.name()).map_err(|source| {
-            EstimateError::Io {
+        let mut w = BufWriter::new(dest.open()?);
+        write(&mut w, &sink.state().cycles)
+            .and_then(|_| w.flush())
+            .map_err(|source| EstimateError::Io {
                 action: "writing",
-                path: tmp.into(),
+                path: dest.label().into(),
                 source,
-            }
-        })?;
-        Ok((
-            read,
-            (
-                sink.cycles,
-                sink.empty_lifts,
-                sink.short_runs,
-                sink.ill_conditioned_skipped,
-                failures,
-            ),
-        ))
+            })?;
+        Ok((read, failures))
     })?;
     read.notes.extend(stale);
-    let (cycles, empty_lifts, short_runs, ill_conditioned_skipped, failures) = sink_out;
-    Ok(WeighSummary {
+    let st = sink.state();
+    let summary = WeighSummary {
         input: log.input.clone(),
         output: args.output.clone(),
         rejects: log.keep_going.then(|| rejects_path(&args.output)),
         linkage: s.linkage.name().into(),
-        variant: s.variant.name().into(),
-        cycles,
-        empty_lifts,
-        short_runs,
-        ill_conditioned_skipped,
+        variant,
+        cycles: std::mem::take(&mut st.cycles),
+        empty_lifts: st.empty_lifts,
+        short_runs: st.short_runs,
+        ill_conditioned_skipped: st.ill_conditioned_skipped,
         read,
         failures,
         max_failed_share: log.max_failed_share,
-    })
+    };
+    Ok((summary, sink))
 }
 
-fn write_cycles(w: impl Write, cycles: &[Cycle], variant: &str) -> std::io::Result<()> {
+/// The columns both methods write first, one row per cycle.
+const CYCLE_COLUMNS: [&str; 10] = [
+    "cycle",
+    "t_start",
+    "t_end",
+    "duration",
+    "t_avg_start",
+    "t_avg_end",
+    "samples",
+    "payload_kg",
+    "sd_payload_kg",
+    "mean_lift_rate",
+];
+
+/// Writes one CSV row per cycle: [`CYCLE_COLUMNS`], then the method's own columns
+/// (`extra_header`, and `extra` of each cycle).
+pub(crate) fn write_cycle_table<const N: usize>(
+    w: &mut dyn Write,
+    cycles: &[Cycle],
+    extra_header: [&str; N],
+    extra: impl Fn(&Cycle) -> [String; N],
+) -> std::io::Result<()> {
     let mut wtr = csv::Writer::from_writer(w);
     let io = |e: csv::Error| std::io::Error::other(e.to_string());
-    wtr.write_record([
-        "cycle",
-        "t_start",
-        "t_end",
-        "duration",
-        "t_avg_start",
-        "t_avg_end",
-        "samples",
-        "payload_kg",
-        "sd_payload_kg",
-        "mean_lift_rate",
-        "variant",
-    ])
-    .map_err(io)?;
+    wtr.write_record(CYCLE_COLUMNS.iter().chain(&extra_header))
+        .map_err(io)?;
     for c in cycles {
-        let sd = c.sd_kg.map_or(String::new(), |s| s.to_string());
-        wtr.write_record([
+        let common = [
             c.index.to_string(),
             c.t_start.to_string(),
             c.t_end.to_string(),
@@ -596,12 +568,11 @@ fn write_cycles(w: impl Write, cycles: &[Cycle], variant: &str) -> std::io::Resu
             c.t_avg_end.to_string(),
             c.samples.to_string(),
             c.payload_kg.to_string(),
-            sd,
+            c.sd_kg.map_or(String::new(), |s| s.to_string()),
             c.mean_lift_rate.to_string(),
-            variant.to_string(),
-        ])
-        .map_err(io)?;
+        ];
+        wtr.write_record(common.iter().chain(&extra(c))).map_err(io)?;
     }
-    let mut w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
+    let w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
     w.flush()
 }

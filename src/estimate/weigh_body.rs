@@ -42,16 +42,14 @@
 //! bucket's angular acceleration) and δc beyond first order.
 
 use std::collections::VecDeque;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 
 use nalgebra::{Matrix3, Vector3};
 
 use super::lift_phase;
-use super::outcome::{FailureTally, TallySink};
-use super::output::{rejects_path, with_outputs};
 use super::pipeline::{Evaluated, NoiseSd};
-use super::weigh::{Cycle, WeighArgs, WeighSummary};
-use super::{process, EstimateError, Purpose, Session};
+use super::weigh::{weigh_log, write_cycle_table, Cycle, WeighArgs, WeighSummary};
+use super::{EstimateError, Purpose, Session};
 use crate::runtime::{DriveMotion, Linkage};
 
 /// How `weigh` models the payload.
@@ -411,11 +409,13 @@ impl Accum {
     }
 }
 
-type Phase = lift_phase::Phase<Pending, Accum>;
-
 impl lift_phase::Timed for Pending {
+    type Buf = Vec<[f64; 18]>;
     fn t(&self) -> f64 {
         self.t
+    }
+    fn into_buf(self) -> Vec<[f64; 18]> {
+        self.e
     }
 }
 
@@ -423,21 +423,12 @@ impl lift_phase::Timed for Pending {
 pub(crate) struct BodySink<'a> {
     linkage: &'a dyn Linkage,
     model: PayloadModel,
-    noise: Option<NoiseSd>,
-    min_rate: f64,
+    rule: lift_phase::RuleState<Pending, Accum>,
     min_duration: f64,
-    trim: f64,
     min_payload: f64,
     max_residual: f64,
-    phase: Option<Phase>,
-    pub cycles: Vec<Cycle>,
-    pub empty_lifts: u64,
-    pub short_runs: u64,
     /// Phases whose fit had no solution (singular normal equations).
     pub unfitted: u64,
-    /// Lift-phase rows left out of the fits because they are `ill_conditioned`.
-    pub ill_conditioned_skipped: u64,
-    pool: Vec<Vec<[f64; 18]>>,
     scratch: Scratch,
     /// The committed rows' bias shares of the open phase (capacity kept between phases).
     bias_rows: Vec<BiasRow>,
@@ -449,19 +440,11 @@ impl<'a> BodySink<'a> {
         BodySink {
             linkage,
             model,
-            noise: None,
-            min_rate: args.min_rate,
+            rule: lift_phase::RuleState::new(args.min_rate, args.trim),
             min_duration: args.min_duration,
-            trim: args.trim,
             min_payload: args.min_payload,
             max_residual: args.max_residual,
-            phase: None,
-            cycles: Vec::new(),
-            empty_lifts: 0,
-            short_runs: 0,
             unfitted: 0,
-            ill_conditioned_skipped: 0,
-            pool: Vec::new(),
             scratch: Scratch {
                 y: vec![0.0; n],
                 yp: vec![0.0; n],
@@ -469,7 +452,14 @@ impl<'a> BodySink<'a> {
             bias_rows: Vec::new(),
         }
     }
+}
 
+impl lift_phase::Method for BodySink<'_> {
+    type Pending = Pending;
+    type Accum = Accum;
+    fn state(&mut self) -> &mut lift_phase::RuleState<Pending, Accum> {
+        &mut self.rule
+    }
     fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
         let noise = e.config.noise;
         let with_phi0 = noise.is_some_and(|n| n.phi0 > 0.0);
@@ -484,7 +474,7 @@ impl<'a> BodySink<'a> {
         let r = [e.row.f[0] - rm.f0[0], e.row.f[1] - rm.f0[1]];
         let win = UnionWindow::of(e);
         let w = noise.map_or([1.0; 2], |nz| weights(&rm, r, &win, e, &nz));
-        let mut ev = self.pool.pop().unwrap_or_default();
+        let mut ev = self.rule.pool.pop().unwrap_or_default();
         ev.clear();
         let mut g_phi0 = [[0.0; 3]; 2];
         let mut bias = BiasRow::default();
@@ -532,8 +522,8 @@ impl<'a> BodySink<'a> {
     }
 
     fn commit(&mut self, p: Pending) {
-        let noise = self.noise.unwrap_or_default();
-        let Some(ph) = self.phase.as_mut() else { return };
+        let noise = self.rule.noise.unwrap_or_default();
+        let Some(ph) = self.rule.phase.as_mut() else { return };
         let acc = &mut ph.acc;
         if acc.k == 0 {
             self.bias_rows.clear();
@@ -591,36 +581,33 @@ impl<'a> BodySink<'a> {
         if !p.e.is_empty() {
             self.bias_rows.push(p.bias);
         }
-        self.pool.push(p.e);
+        self.rule.pool.push(p.e);
     }
 
     fn end_phase(&mut self) {
-        let Some(mut ph) = self.phase.take() else { return };
-        for q in ph.drain() {
-            self.pool.push(q.e);
-        }
+        let Some(mut ph) = self.rule.close() else { return };
         let duration = ph.t_last - ph.t_first;
         if duration < self.min_duration || ph.acc.k == 0 {
-            self.short_runs += 1;
+            self.rule.short_runs += 1;
             return;
         }
-        let noise = self.noise.unwrap_or_default();
+        let noise = self.rule.noise.unwrap_or_default();
         let acc = &mut ph.acc;
         while let Some(a) = acc.a.pop_front() {
             acc.flush(&a, &noise);
         }
-        let Some(fit) = solve(acc, &self.model, self.noise.map(|_| noise), &self.bias_rows) else {
+        let Some(fit) = solve(acc, &self.model, self.rule.noise.map(|_| noise), &self.bias_rows) else {
             self.unfitted += 1;
             return;
         };
         if fit.m < self.min_payload {
-            self.empty_lifts += 1;
+            self.rule.empty_lifts += 1;
             return;
         }
         let k = acc.k as f64;
         let residual = fit.chi2_dof.map(f64::sqrt);
-        self.cycles.push(Cycle {
-            index: self.cycles.len() + 1,
+        self.rule.cycles.push(Cycle {
+            index: self.rule.cycles.len() + 1,
             t_start: ph.t_first,
             t_end: ph.t_last,
             t_avg_start: acc.t_lo,
@@ -639,39 +626,6 @@ impl<'a> BodySink<'a> {
                 bias_bound_kg: fit.sd.map(|s| s[3]),
             }),
         });
-    }
-
-    pub fn finish(&mut self) {
-        self.end_phase();
-    }
-}
-
-impl lift_phase::Method for BodySink<'_> {
-    type Pending = Pending;
-    type Accum = Accum;
-    fn rule(&self) -> (f64, f64) {
-        (self.min_rate, self.trim)
-    }
-    fn phase(&mut self) -> &mut Option<Phase> {
-        &mut self.phase
-    }
-    fn see(&mut self, e: &Evaluated<'_>) {
-        self.noise = e.config.noise;
-    }
-    fn skipped(&mut self) {
-        self.ill_conditioned_skipped += 1;
-    }
-    fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Pending> {
-        BodySink::pending_of(self, e)
-    }
-    fn commit(&mut self, p: Pending) {
-        BodySink::commit(self, p)
-    }
-    fn discard(&mut self, p: Pending) {
-        self.pool.push(p.e);
-    }
-    fn end_phase(&mut self) {
-        BodySink::end_phase(self)
     }
 }
 
@@ -723,13 +677,12 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &
         }
         let prior = Sym3::from_diagonal(&Vector3::new(0.0, p, p));
         let part = |x: &Sym3| (h_inv * x * h_inv)[(0, 0)].max(0.0).sqrt();
-        // The bias bound is a worst case over the rows and inputs, not a variance:
-        // it is reported beside the σ (joined in quadrature it would swamp it, see
-        // the module doc).
+        // The bias bound is a worst case over the rows and inputs, joined to the
+        // random parts in quadrature (as for `estimate`'s σ).
         let h0 = Vector3::new(h_inv[(0, 0)], h_inv[(0, 1)], h_inv[(0, 2)]);
         let bias: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
         let random = part(&(s + prior));
-        [random, part(&s), part(&prior), bias]
+        [random.hypot(bias), part(&s), part(&prior), bias]
     });
     let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
     Some(Fit {
@@ -764,79 +717,37 @@ pub(crate) fn run_weigh_body(args: &WeighArgs) -> Result<WeighSummary, EstimateE
     };
     let model = PayloadModel::new(s.linkage, body, payload)
         .map_err(|e| EstimateError::Args(format!("`{}`: {e}", s.spec_path.display())))?;
-    let inputs = [log.input.as_path(), s.spec_path.as_path()];
-    let ((mut read, sink_out), stale) = with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
-        let mut sink = BodySink::new(s.linkage, model, args);
-        let mut tally = TallySink {
-            inner: &mut sink,
-            tally: FailureTally::default(),
-        };
-        let read = process(&s, log, Purpose::Body, &mut tally, rejects)?;
-        let failures = std::mem::take(&mut tally.tally);
-        sink.finish();
-        let tmp = dest.label();
-        write_body_cycles(BufWriter::new(dest.open()?), &sink.cycles).map_err(|source| EstimateError::Io {
-            action: "writing",
-            path: tmp.into(),
-            source,
-        })?;
-        Ok((
-            read,
-            (
-                sink.cycles,
-                sink.empty_lifts,
-                sink.short_runs,
-                sink.unfitted,
-                sink.ill_conditioned_skipped,
-                failures,
-            ),
-        ))
-    })?;
-    read.notes.extend(stale);
-    let (cycles, empty_lifts, short_runs, unfitted, ill_conditioned_skipped, failures) = sink_out;
-    read.notes.retain(|n| !n.starts_with("phi_r ignored"));
-    read.notes.push(format!(
+    let sink = BodySink::new(s.linkage, model, args);
+    let (mut summary, sink) = weigh_log(
+        args,
+        &s,
+        Purpose::Body,
+        "model_f (body)".into(),
+        sink,
+        write_body_cycles,
+    )?;
+    let notes = &mut summary.read.notes;
+    notes.retain(|n| !n.starts_with("phi_r ignored"));
+    notes.push(format!(
         "method body: the payload is a rigid body in `{body}` (Model F's regressor); flagged cycles have a fit \
          residual above {}",
         args.max_residual
     ));
     if let Some(v) = &log.variant {
-        read.notes.push(format!("--variant {v} ignored by --method body"));
+        notes.push(format!("--variant {v} ignored by --method body"));
     }
-    if unfitted > 0 {
-        read.notes
-            .push(format!("{unfitted} lift phases had no fit (singular normal equations)"));
+    if sink.unfitted > 0 {
+        notes.push(format!(
+            "{} lift phases had no fit (singular normal equations)",
+            sink.unfitted
+        ));
     }
-    Ok(WeighSummary {
-        input: log.input.clone(),
-        output: args.output.clone(),
-        rejects: log.keep_going.then(|| rejects_path(&args.output)),
-        linkage: s.linkage.name().into(),
-        variant: "model_f (body)".into(),
-        cycles,
-        empty_lifts,
-        short_runs,
-        ill_conditioned_skipped,
-        read,
-        failures,
-        max_failed_share: log.max_failed_share,
-    })
+    Ok(summary)
 }
 
-fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
-    let mut wtr = csv::Writer::from_writer(w);
-    let io = |e: csv::Error| std::io::Error::other(e.to_string());
-    wtr.write_record([
-        "cycle",
-        "t_start",
-        "t_end",
-        "duration",
-        "t_avg_start",
-        "t_avg_end",
-        "samples",
-        "payload_kg",
-        "sd_payload_kg",
-        "mean_lift_rate",
+/// The cycles' CSV: the common columns, then the fit's.
+fn write_body_cycles(w: &mut dyn Write, cycles: &[Cycle]) -> std::io::Result<()> {
+    let header = [
         "method",
         "residual",
         "flag",
@@ -847,10 +758,9 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
         "sd_noise_kg",
         "sd_com_kg",
         "bias_bound_kg",
-    ])
-    .map_err(io)?;
+    ];
     let opt = |v: Option<f64>| v.map_or(String::new(), |s| s.to_string());
-    for c in cycles {
+    write_cycle_table(w, cycles, header, |c| {
         let f = c.fit.unwrap_or(BodyFit {
             residual: None,
             rms_n: [f64::NAN; 2],
@@ -860,17 +770,7 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             sd_com_kg: None,
             bias_bound_kg: None,
         });
-        wtr.write_record([
-            c.index.to_string(),
-            c.t_start.to_string(),
-            c.t_end.to_string(),
-            (c.t_end - c.t_start).to_string(),
-            c.t_avg_start.to_string(),
-            c.t_avg_end.to_string(),
-            c.samples.to_string(),
-            c.payload_kg.to_string(),
-            opt(c.sd_kg),
-            c.mean_lift_rate.to_string(),
+        [
             "body".to_string(),
             opt(f.residual),
             if f.flagged { "residual" } else { "ok" }.to_string(),
@@ -881,11 +781,8 @@ fn write_body_cycles(w: impl Write, cycles: &[Cycle]) -> std::io::Result<()> {
             opt(f.sd_noise_kg),
             opt(f.sd_com_kg),
             opt(f.bias_bound_kg),
-        ])
-        .map_err(io)?;
-    }
-    let mut w = wtr.into_inner().map_err(|e| std::io::Error::other(e.to_string()))?;
-    w.flush()
+        ]
+    })
 }
 
 #[cfg(test)]
