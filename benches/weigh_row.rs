@@ -18,12 +18,7 @@ use nalgebra::{Vector2, Vector3};
 
 fn bench(c: &mut Criterion) {
     let l = linkgen::generated::linkage("reverse_six_bar").expect("the default loader is compiled");
-    let v = l
-        .variants()
-        .iter()
-        .copied()
-        .find(|v| v.name() == "model_f")
-        .expect("model_f");
+    let v = l.variants().iter().copied().find(|v| v.name() == "model_f").expect("model_f");
     let m = DriveMotion {
         q: Vector3::new(0.3, 1.6, 2.0),
         qd: Vector3::new(0.4, 0.05, -0.03),

@@ -15,7 +15,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use linkgen::paper::{self, PRINTED_PHI_R};
 use linkgen::report::table1_text;
 use linkgen::trajectory::LoadProfile;
-use linkgen::validation::{self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig};
+use linkgen::validation::{
+    self, default_spec_path, OutputOptions, Progress, Setup, Validation, ValidationConfig,
+};
 
 #[derive(Debug, Parser)]
 #[command(

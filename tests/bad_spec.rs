@@ -114,12 +114,9 @@ fn expect_error_in(text: &str, file_name: &str, entries: &[&str], reasons: &[&st
 
 /// The message after `FILE: ` or `FILE:LINE:COL: `.
 fn after_file<'m>(msg: &'m str, path: &Path) -> &'m str {
-    let rest = msg.strip_prefix(&path.display().to_string()).unwrap_or_else(|| {
-        panic!(
-            "the message does not start with the spec file {}:\n{msg}",
-            path.display()
-        )
-    });
+    let rest = msg
+        .strip_prefix(&path.display().to_string())
+        .unwrap_or_else(|| panic!("the message does not start with the spec file {}:\n{msg}", path.display()));
     if let Some(r) = rest.strip_prefix(": ") {
         return r;
     }
@@ -568,13 +565,7 @@ struct Malformed {
     line_of: &'static str,
 }
 
-const fn bad(
-    from: &'static str,
-    to: &'static str,
-    entry: &'static str,
-    reason: &'static str,
-    line_of: &'static str,
-) -> Malformed {
+const fn bad(from: &'static str, to: &'static str, entry: &'static str, reason: &'static str, line_of: &'static str) -> Malformed {
     Malformed {
         from,
         to,
@@ -586,266 +577,51 @@ const fn bad(
 
 /// Names, numbers, references and units: everything linkgen-spec checks.
 const MALFORMED: &[Malformed] = &[
-    bad(
-        "schema = 1",
-        "schema = 2",
-        "schema",
-        "unsupported schema 2 (expected 1)",
-        "schema = 2",
-    ),
-    bad(
-        "title = \"Reverse",
-        "titel = \"Reverse",
-        "file",
-        "unknown key titel",
-        "titel =",
-    ),
-    bad(
-        "mass = 2100.0",
-        "mass = 2100.0.0",
-        "file",
-        "invalid TOML",
-        "mass = 2100.0.0",
-    ),
-    bad(
-        "mass = 2100.0",
-        "mass = -2100.0",
-        "body.boom",
-        "mass must be > 0 (got -2100.0)",
-        "-2100.0",
-    ),
-    bad(
-        "mass = 2100.0",
-        "mass = \"heavy\"",
-        "body.boom",
-        "mass must be a number (got \"heavy\")",
-        "\"heavy\"",
-    ),
-    bad(
-        "mass = 2100.0",
-        "mass = nan",
-        "body.boom",
-        "mass must be finite (got nan)",
-        "mass = nan",
-    ),
-    bad(
-        "mass = 2100.0\n",
-        "",
-        "body.boom",
-        "missing 'mass'",
-        "[[body]]\nname = \"boom\"",
-    ),
-    bad(
-        "izz = 1900.0",
-        "izz = -1.0",
-        "body.boom",
-        "izz must be >= 0",
-        "izz = -1.0",
-    ),
-    bad(
-        "com = [1.345, 1.537]",
-        "com = [1.345]",
-        "body.boom",
-        "com must be [x, y]",
-        "com = [1.345]",
-    ),
-    bad(
-        "paper_body = 2",
-        "paper_body = \"two\"",
-        "body.boom",
-        "paper_body must be a non-negative integer",
-        "\"two\"",
-    ),
-    bad(
-        "izz = 1900.0",
-        "izz = 1900.0\ninertia = [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1900.0]]",
-        "body.boom",
-        "inertia tensor must be symmetric",
-        "inertia =",
-    ),
-    bad(
-        "name = \"boom\"",
-        "name = \"my-boom\"",
-        "body[1]",
-        "name 'my-boom' is not a valid identifier",
-        "\"my-boom\"",
-    ),
-    bad(
-        "name = \"link\"",
-        "name = \"Boom\"",
-        "body.Boom",
-        "duplicate body name (clashes with 'boom'",
-        "name = \"Boom\"",
-    ),
-    bad(
-        "on = \"rocker\"",
-        "on = \"rockr\"",
-        "point.B1",
-        "unknown body 'rockr'",
-        "on = \"rockr\"",
-    ),
-    bad(
-        "bodies = [\"boom\", \"bucket\"]",
-        "bodies = [\"boom\", \"boom\"]",
-        "joint.O3",
-        "joint references itself",
-        "bodies = [\"boom\", \"boom\"]",
-    ),
-    bad(
-        "at = \"O3\"",
-        "at = \"O33\"",
-        "joint.O3",
-        "unknown point 'O33'",
-        "at = \"O33\"",
-    ),
-    bad(
-        "kind = \"prismatic\"",
-        "kind = \"slider\"",
-        "joint.travel",
-        "unknown joint kind \"slider\"",
-        "\"slider\"",
-    ),
-    bad(
-        "to = \"B1\"",
-        "to = \"B9\"",
-        "cylinder.tilt",
-        "unknown point 'B9'",
-        "to = \"B9\"",
-    ),
-    bad(
-        "rod = 0.100",
-        "rod = 0.300",
-        "cylinder.tilt",
-        "rod (0.3) must be thinner than bore (0.2)",
-        "rod = 0.300",
-    ),
-    bad(
-        "count = 1",
-        "count = 1.5",
-        "cylinder.tilt",
-        "count must be a positive integer (got 1.5)",
-        "count = 1.5",
-    ),
-    bad(
-        "stroke = [1.80, 2.25]",
-        "stroke = [2.25, 1.80]",
-        "cylinder.tilt",
-        "0 < min < max",
-        "stroke = [2.25",
-    ),
-    bad(
-        "stroke = [1.80, 2.25]",
-        "stroke = [2.30, 2.60]",
-        "cylinder.tilt",
-        "cannot assemble at the reference configuration: pin-to-pin length there is 1.99104 m",
-        "stroke = [2.30",
-    ),
-    bad(
-        "tip = \"tip\"",
-        "tip = \"tipp\"",
-        "markers.tip",
-        "unknown point 'tipp'",
-        "tip = \"tipp\"",
-    ),
-    bad(
-        "drive = [\"travel\", \"lift\", \"tilt\"]",
-        "drive = [\"travel\", \"lift\", \"tlit\"]",
-        "coordinates.drive",
-        "unknown cylinder 'tlit'",
-        "drive =",
-    ),
-    bad(
-        "relative_to = \"theta2\"",
-        "relativ_to = \"theta2\"",
-        "coordinates.joint.theta3",
-        "unknown key relativ_to (allowed:",
-        "relativ_to",
-    ),
-    bad(
-        "to = \"tip\"\nrelative_to",
-        "to = \"B1\"\nrelative_to",
-        "coordinates.joint.theta3",
-        "point 'B1' is not on body 'bucket'",
-        "to = \"B1\"\nrelative_to",
-    ),
-    bad(
-        "xi = 50000.0",
-        "xi = 50000.0\nphi = 1.0",
-        "load",
-        "unknown key phi",
-        "phi = 1.0",
-    ),
-    bad(
-        "profile = \"sin_pi_t\"",
-        "profile = \"sine\"",
-        "load",
-        "profile must be one of sin_pi_t, sin_pi_t_over_tmax, constant",
-        "\"sine\"",
-    ),
-    bad(
-        "t_max = 10.0",
-        "t_max = 0.0",
-        "trajectory",
-        "t_max must be > 0",
-        "t_max = 0.0",
-    ),
-    bad(
-        "com_sd = 0.03",
-        "com_sd = -0.03",
-        "payload",
-        "com_sd must be >= 0",
-        "com_sd = -0.03",
-    ),
-    bad(
-        "inertia_coordinates = [\"theta2\", \"theta3\"]",
-        "inertia_coordinates = [\"theta2\", \"theta4\"]",
-        "variant.model_1.inertia_coordinates",
-        "unknown joint coordinate 'theta4'",
-        "\"theta4\"",
-    ),
-    bad(
-        "cylinders = [\"lift\"]",
-        "cylinders = [\"lift\", \"bucket\"]",
-        "variant.model_1.cylinders",
-        "'bucket' is not a drive cylinder",
-        "cylinders = [\"lift\", \"bucket\"]",
-    ),
-    bad(
-        "kinetic = { boom = \"full\", bucket = \"full\" }",
-        "kinetic = { boom = \"fullx\", bucket = \"full\" }",
-        "variant.model_1.kinetic.boom",
-        "expected \"full\" or { point_mass = \"P\" }, got \"fullx\"",
-        "\"fullx\"",
-    ),
-    bad(
-        "cylinders = [\"lift\"]\n",
-        "cylinders = [\"lift\"]\npotential = [\"boom\", \"bukket\"]\n",
-        "variant.model_1.potential",
-        "unknown body 'bukket'",
-        "\"bukket\"",
-    ),
-    bad(
-        "axis = [1.0, 0.0]",
-        "axis = [0.0, 1.0]",
-        "joint.travel",
-        "axis must be [1, 0]",
-        "axis = [0.0",
-    ),
+    bad("schema = 1", "schema = 2", "schema", "unsupported schema 2 (expected 1)", "schema = 2"),
+    bad("title = \"Reverse", "titel = \"Reverse", "file", "unknown key titel", "titel ="),
+    bad("mass = 2100.0", "mass = 2100.0.0", "file", "invalid TOML", "mass = 2100.0.0"),
+    bad("mass = 2100.0", "mass = -2100.0", "body.boom", "mass must be > 0 (got -2100.0)", "-2100.0"),
+    bad("mass = 2100.0", "mass = \"heavy\"", "body.boom", "mass must be a number (got \"heavy\")", "\"heavy\""),
+    bad("mass = 2100.0", "mass = nan", "body.boom", "mass must be finite (got nan)", "mass = nan"),
+    bad("mass = 2100.0\n", "", "body.boom", "missing 'mass'", "[[body]]\nname = \"boom\""),
+    bad("izz = 1900.0", "izz = -1.0", "body.boom", "izz must be >= 0", "izz = -1.0"),
+    bad("com = [1.345, 1.537]", "com = [1.345]", "body.boom", "com must be [x, y]", "com = [1.345]"),
+    bad("paper_body = 2", "paper_body = \"two\"", "body.boom", "paper_body must be a non-negative integer", "\"two\""),
+    bad("izz = 1900.0", "izz = 1900.0\ninertia = [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1900.0]]", "body.boom", "inertia tensor must be symmetric", "inertia ="),
+    bad("name = \"boom\"", "name = \"my-boom\"", "body[1]", "name 'my-boom' is not a valid identifier", "\"my-boom\""),
+    bad("name = \"link\"", "name = \"Boom\"", "body.Boom", "duplicate body name (clashes with 'boom'", "name = \"Boom\""),
+    bad("on = \"rocker\"", "on = \"rockr\"", "point.B1", "unknown body 'rockr'", "on = \"rockr\""),
+    bad("bodies = [\"boom\", \"bucket\"]", "bodies = [\"boom\", \"boom\"]", "joint.O3", "joint references itself", "bodies = [\"boom\", \"boom\"]"),
+    bad("at = \"O3\"", "at = \"O33\"", "joint.O3", "unknown point 'O33'", "at = \"O33\""),
+    bad("kind = \"prismatic\"", "kind = \"slider\"", "joint.travel", "unknown joint kind \"slider\"", "\"slider\""),
+    bad("to = \"B1\"", "to = \"B9\"", "cylinder.tilt", "unknown point 'B9'", "to = \"B9\""),
+    bad("rod = 0.100", "rod = 0.300", "cylinder.tilt", "rod (0.3) must be thinner than bore (0.2)", "rod = 0.300"),
+    bad("count = 1", "count = 1.5", "cylinder.tilt", "count must be a positive integer (got 1.5)", "count = 1.5"),
+    bad("stroke = [1.80, 2.25]", "stroke = [2.25, 1.80]", "cylinder.tilt", "0 < min < max", "stroke = [2.25"),
+    bad("stroke = [1.80, 2.25]", "stroke = [2.30, 2.60]", "cylinder.tilt", "cannot assemble at the reference configuration: pin-to-pin length there is 1.99104 m", "stroke = [2.30"),
+    bad("tip = \"tip\"", "tip = \"tipp\"", "markers.tip", "unknown point 'tipp'", "tip = \"tipp\""),
+    bad("drive = [\"travel\", \"lift\", \"tilt\"]", "drive = [\"travel\", \"lift\", \"tlit\"]", "coordinates.drive", "unknown cylinder 'tlit'", "drive ="),
+    bad("relative_to = \"theta2\"", "relativ_to = \"theta2\"", "coordinates.joint.theta3", "unknown key relativ_to (allowed:", "relativ_to"),
+    bad("to = \"tip\"\nrelative_to", "to = \"B1\"\nrelative_to", "coordinates.joint.theta3", "point 'B1' is not on body 'bucket'", "to = \"B1\"\nrelative_to"),
+    bad("xi = 50000.0", "xi = 50000.0\nphi = 1.0", "load", "unknown key phi", "phi = 1.0"),
+    bad("profile = \"sin_pi_t\"", "profile = \"sine\"", "load", "profile must be one of sin_pi_t, sin_pi_t_over_tmax, constant", "\"sine\""),
+    bad("t_max = 10.0", "t_max = 0.0", "trajectory", "t_max must be > 0", "t_max = 0.0"),
+    bad("com_sd = 0.03", "com_sd = -0.03", "payload", "com_sd must be >= 0", "com_sd = -0.03"),
+    bad("inertia_coordinates = [\"theta2\", \"theta3\"]", "inertia_coordinates = [\"theta2\", \"theta4\"]", "variant.model_1.inertia_coordinates", "unknown joint coordinate 'theta4'", "\"theta4\""),
+    bad("cylinders = [\"lift\"]", "cylinders = [\"lift\", \"bucket\"]", "variant.model_1.cylinders", "'bucket' is not a drive cylinder", "cylinders = [\"lift\", \"bucket\"]"),
+    bad("kinetic = { boom = \"full\", bucket = \"full\" }", "kinetic = { boom = \"fullx\", bucket = \"full\" }", "variant.model_1.kinetic.boom", "expected \"full\" or { point_mass = \"P\" }, got \"fullx\"", "\"fullx\""),
+    bad("cylinders = [\"lift\"]\n", "cylinders = [\"lift\"]\npotential = [\"boom\", \"bukket\"]\n", "variant.model_1.potential", "unknown body 'bukket'", "\"bukket\""),
+    bad("axis = [1.0, 0.0]", "axis = [0.0, 1.0]", "joint.travel", "axis must be [1, 0]", "axis = [0.0"),
 ];
 
 fn linkgen_bin(args: &[&std::ffi::OsStr]) -> (Option<i32>, String) {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_linkgen"))
-        .args(args)
-        .output()
-        .unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_linkgen")).args(args).output().unwrap();
     (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
 /// 1-based line of the first occurrence of `needle` in `text`.
 fn line_of(text: &str, needle: &str) -> usize {
-    let at = text
-        .find(needle)
-        .unwrap_or_else(|| panic!("{needle:?} is not in the edited spec"));
+    let at = text.find(needle).unwrap_or_else(|| panic!("{needle:?} is not in the edited spec"));
     text[..at].matches('\n').count() + 1 + needle.chars().take_while(|&c| c == '\n').count()
 }
 
@@ -863,16 +639,9 @@ fn malformed_specs_get_the_same_located_error_from_the_build_and_every_command()
             other => panic!("{:?} -> {:?}: expected a spec error, got {other:?}", case.from, case.to),
         };
         let located = format!("{}:{}:", path.display(), line_of(&text, case.line_of));
-        assert!(
-            msg.starts_with(&located),
-            "expected the error at {located}, got:\n{msg}"
-        );
+        assert!(msg.starts_with(&located), "expected the error at {located}, got:\n{msg}");
         let rest = after_file(&msg, &path);
-        assert!(
-            rest.starts_with(&format!("{}: ", case.entry)),
-            "expected entry {}:\n{msg}",
-            case.entry
-        );
+        assert!(rest.starts_with(&format!("{}: ", case.entry)), "expected entry {}:\n{msg}", case.entry);
         assert!(rest.contains(case.reason), "expected {:?} in:\n{msg}", case.reason);
         assert!(!msg.contains('\n'), "{msg}");
         // The runtime's: the same first line from every command that reads a spec.
@@ -880,42 +649,13 @@ fn malformed_specs_get_the_same_located_error_from_the_build_and_every_command()
         let os = std::ffi::OsStr::new;
         let (log, out) = (dir.path().join("log.csv"), dir.path().join("out"));
         for (cmd, args) in [
-            (
-                "validate",
-                vec![os("validate"), os("--spec"), p, os("--out"), out.as_os_str()],
-            ),
-            (
-                "estimate",
-                vec![
-                    os("estimate"),
-                    os("--spec"),
-                    p,
-                    os("--input"),
-                    log.as_os_str(),
-                    os("--output"),
-                    out.as_os_str(),
-                ],
-            ),
-            (
-                "weigh",
-                vec![
-                    os("weigh"),
-                    os("--spec"),
-                    p,
-                    os("--input"),
-                    log.as_os_str(),
-                    os("--output"),
-                    out.as_os_str(),
-                ],
-            ),
+            ("validate", vec![os("validate"), os("--spec"), p, os("--out"), out.as_os_str()]),
+            ("estimate", vec![os("estimate"), os("--spec"), p, os("--input"), log.as_os_str(), os("--output"), out.as_os_str()]),
+            ("weigh", vec![os("weigh"), os("--spec"), p, os("--input"), log.as_os_str(), os("--output"), out.as_os_str()]),
         ] {
             let (code, err) = linkgen_bin(&args);
             assert_eq!(code, Some(1), "{cmd}: {err}");
-            assert_eq!(
-                err.lines().next(),
-                Some(format!("error: {msg}").as_str()),
-                "{cmd} differs from the build"
-            );
+            assert_eq!(err.lines().next(), Some(format!("error: {msg}").as_str()), "{cmd} differs from the build");
         }
     }
 }
@@ -933,10 +673,7 @@ fn a_variant_potential_key_is_accepted_by_build_and_runtime() {
     let (_dir, path, r) = generate(&t, "reverse_six_bar.toml");
     r.unwrap_or_else(|e| panic!("the build must accept `potential`: {e}"));
     let s = linkgen_spec::Spec::from_path(&path).unwrap();
-    assert_eq!(
-        s.variants[0].potential.as_deref(),
-        Some(&["boom".to_string(), "bucket".to_string()][..])
-    );
+    assert_eq!(s.variants[0].potential.as_deref(), Some(&["boom".to_string(), "bucket".to_string()][..]));
     // Absent, it is every body, in spec order.
     let all: Vec<String> = s.bodies.iter().map(|b| b.name.clone()).collect();
     assert_eq!(s.variants[1].potential.as_ref(), Some(&all));
@@ -964,11 +701,7 @@ fn kinetic_fullx_is_rejected_by_both_readers() {
         "kinetic = { boom = \"full\", bucket = \"full\" }",
         "kinetic = { boom = \"fullx\", bucket = \"full\" }",
     );
-    expect_error(
-        &t,
-        "variant.model_1.kinetic.boom",
-        &["expected \"full\" or { point_mass = \"P\" }", "fullx"],
-    );
+    expect_error(&t, "variant.model_1.kinetic.boom", &["expected \"full\" or { point_mass = \"P\" }", "fullx"]);
     let e = linkgen_spec::Spec::parse(&t, Path::new("x.toml")).unwrap_err();
     assert_eq!(e.entry(), "variant.model_1.kinetic.boom");
     // Even serde alone (no checks) cannot represent it any more.
@@ -1051,14 +784,9 @@ fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
         assert!(used.contains(&k), "model/tp_linkage.toml does not use the key {k}");
         // A key in a table's field column, or a table as a section (`[[point]]`).
         let key = k.rsplit('.').next().unwrap();
-        let documented = [
-            format!("`{key}`"),
-            format!("`{k}`"),
-            format!("`[{key}]`"),
-            format!("`[[{key}]]`"),
-        ]
-        .iter()
-        .any(|d| schema_doc.contains(d.as_str()));
+        let documented = [format!("`{key}`"), format!("`{k}`"), format!("`[{key}]`"), format!("`[[{key}]]`")]
+            .iter()
+            .any(|d| schema_doc.contains(d.as_str()));
         assert!(documented, "docs/spec-schema.md does not document {k}");
     }
     // The build's checks (the committed module is what generated.rs keeps fresh).
@@ -1070,28 +798,12 @@ fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
     let dir = tempfile::tempdir().unwrap();
     let os = std::ffi::OsStr::new;
     let out = dir.path().join("validate");
-    let (code, err) = linkgen_bin(&[
-        os("validate"),
-        os("--samples"),
-        os("201"),
-        os("--spec"),
-        spec.as_os_str(),
-        os("--out"),
-        out.as_os_str(),
-    ]);
+    let (code, err) = linkgen_bin(&[os("validate"), os("--samples"), os("201"), os("--spec"), spec.as_os_str(), os("--out"), out.as_os_str()]);
     assert_eq!(code, Some(0), "validate: {err}");
     // validate's motion log (positions, rates, cylinder forces) is an estimate input.
     let log = out.join("motion.csv");
     let loads = dir.path().join("loads.csv");
-    let (code, err) = linkgen_bin(&[
-        os("estimate"),
-        os("--spec"),
-        spec.as_os_str(),
-        os("--input"),
-        log.as_os_str(),
-        os("--output"),
-        loads.as_os_str(),
-    ]);
+    let (code, err) = linkgen_bin(&[os("estimate"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), loads.as_os_str()]);
     assert_eq!(code, Some(0), "estimate: {err}");
     assert!(std::fs::read_to_string(&loads).unwrap().lines().count() > 100);
     // weigh reads the spec's [payload] too. It weighs the lift phase it finds in
@@ -1099,15 +811,7 @@ fn a_spec_with_every_documented_key_builds_and_every_command_accepts_it() {
     // acceptance of the spec and a complete output are checked here, the
     // weighing itself is tests/weigh_body.rs's.
     let cycles = dir.path().join("cycles.csv");
-    let (code, err) = linkgen_bin(&[
-        os("weigh"),
-        os("--spec"),
-        spec.as_os_str(),
-        os("--input"),
-        log.as_os_str(),
-        os("--output"),
-        cycles.as_os_str(),
-    ]);
+    let (code, err) = linkgen_bin(&[os("weigh"), os("--spec"), spec.as_os_str(), os("--input"), log.as_os_str(), os("--output"), cycles.as_os_str()]);
     assert_eq!(code, Some(0), "weigh: {err}");
     let rows = std::fs::read_to_string(&cycles).unwrap();
     assert!(rows.lines().count() >= 2, "weigh wrote no cycle:\n{rows}");

@@ -357,16 +357,10 @@ fn claims_and_the_exact_variant_come_from_the_spec() {
     let cc = run.claim_check().unwrap();
     assert_eq!(cc.rows.len(), 2);
     assert_eq!(cc.verdicts.len(), 1);
-    assert_eq!(
-        cc.verdicts[0].statement,
-        "Model 2 ≤ 50 % of Model 1 in F_buck,y0 and F_vehicle"
-    );
+    assert_eq!(cc.verdicts[0].statement, "Model 2 ≤ 50 % of Model 1 in F_buck,y0 and F_vehicle");
     let (m1, m2) = (run.variant("model_1").unwrap(), run.variant("model_2").unwrap());
     let y0 = &cc.rows[0];
-    assert_eq!(
-        (y0.force, y0.variant.as_str(), y0.against.as_str()),
-        ("F_buck,y0", "Model 2", "Model 1")
-    );
+    assert_eq!((y0.force, y0.variant.as_str(), y0.against.as_str()), ("F_buck,y0", "Model 2", "Model 1"));
     assert_eq!(y0.ratio_avg, m2.stats[2].avg / m1.stats[2].avg);
     assert_eq!(cc.rows[1].ratio_max, m2.stats[0].max / m1.stats[0].max);
     // The verdict is the rows' (Model 2's vehicle error is Model 1's size: not met).

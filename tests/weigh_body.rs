@@ -359,9 +359,37 @@ fn print_table(label: &str, rows: &[(f64, f64, f64, bool, f64)]) {
     );
 }
 
+/// Both methods on the log of `cycles` (noise seed `seed`): each one's summary and
+/// matched cycles, printed as tables.
+fn weigh_both(cycles: &[LoadingCycle], seed: u64) -> [(WeighSummary, Matched); 2] {
+    let dir = tempfile::tempdir().unwrap();
+    let (log, windows) = write_log(dir.path(), cycles, seed);
+    [("body", &[][..]), ("weight", &["--method", "weight"][..])].map(|(name, flags)| {
+        let sum = weigh(&log, &dir.path().join(format!("{name}.csv")), flags);
+        let m = matched(&sum, cycles, &windows);
+        print_table(name, &m.rows);
+        (sum, m)
+    })
+}
+
+/// The σ's parts add up: sd² = sd_noise² + sd_com² + bias² per cycle.
+fn check_sigma_parts(sum: &WeighSummary) {
+    for c in &sum.cycles {
+        let f = c.fit.unwrap();
+        let (sd, n, com, b) = (c.sd_kg.unwrap(), f.sd_noise_kg.unwrap(), f.sd_com_kg.unwrap(), f.bias_kg.unwrap());
+        let bound = f.bias_bound_kg.unwrap();
+        eprintln!("cycle {}: 1σ {sd:.2} kg (noise {n:.2}, com {com:.2}, bias {b:.2}); bias bound {bound:.1} kg", c.index);
+        assert!(b.is_finite() && b >= 0.0 && bound.is_finite() && bound >= 0.0);
+        // The parts of the random term are not orthogonal (the prior and the noise
+        // share H⁻¹), so only the bias is checked to join in quadrature: sd ≥ bias and
+        // sd² − bias² is the random part, which is at least the noise part.
+        assert!(sd >= b && sd * sd - b * b >= n * n * (1.0 - 1e-9), "{sd} {n} {b}");
+    }
+}
+
 /// A few realistic cycles and an empty lift: the body method finds each loaded
 /// lift once, skips the empty one, weighs within 2 % with a truthful σ and
-/// flags nothing; the weight method on the same log is shown for comparison.
+/// flags nothing.
 #[test]
 fn body_method_weighs_accelerating_cycles() {
     let mut cycles = random_cycles(4, 15);
@@ -375,11 +403,8 @@ fn body_method_weighs_accelerating_cycles() {
     let dir = tempfile::tempdir().unwrap();
     let (log, windows) = write_log(dir.path(), &cycles, 7);
     let body = weigh(&log, &dir.path().join("body.csv"), &[]);
-    let weight = weigh(&log, &dir.path().join("weight.csv"), &["--method", "weight"]);
     let mb = matched(&body, &cycles, &windows);
-    let mw = matched(&weight, &cycles, &windows);
     print_table("body", &mb.rows);
-    print_table("weight", &mw.rows);
     eprintln!("{body}");
     assert_eq!((mb.found, mb.phantom), (4, 0), "cycles found, phantom:\n{body}");
     assert_eq!(body.empty_lifts, 1, "{body}");
@@ -392,14 +417,9 @@ fn body_method_weighs_accelerating_cycles() {
     let text = std::fs::read_to_string(dir.path().join("body.csv")).unwrap();
     let header = text.lines().next().unwrap();
     assert!(header.contains("residual") && header.contains("flag") && header.contains("sd_com_kg"));
-    // The differentiator's bias bound is reported beside the σ, per cycle.
-    for c in &body.cycles {
-        let f = c.fit.unwrap();
-        let b = f.bias_bound_kg.unwrap();
-        eprintln!("cycle {}: 1σ {:.1} kg, bias bound {b:.1} kg", c.index, c.sd_kg.unwrap());
-        assert!(b.is_finite() && b > 0.0, "bias bound {b}");
-    }
-    assert!(header.contains("bias_bound_kg"));
+    // The differentiator's bias is in the σ; its worst-case bound is written beside it.
+    check_sigma_parts(&body);
+    assert!(header.contains("bias_kg") && header.contains("bias_bound_kg"));
 }
 
 /// Nothing accelerates (no travel, a slow lift with long ramps, level ground):
@@ -419,14 +439,7 @@ fn weight_only_case_both_methods_agree() {
             slide: None,
         })
         .collect();
-    let dir = tempfile::tempdir().unwrap();
-    let (log, windows) = write_log(dir.path(), &cycles, 8);
-    let body = weigh(&log, &dir.path().join("body.csv"), &[]);
-    let weight = weigh(&log, &dir.path().join("weight.csv"), &["--method", "weight"]);
-    let mb = matched(&body, &cycles, &windows);
-    let mw = matched(&weight, &cycles, &windows);
-    print_table("body", &mb.rows);
-    print_table("weight", &mw.rows);
+    let [(_, mb), (_, mw)] = weigh_both(&cycles, 8);
     assert_eq!((mb.found, mb.phantom, mw.found, mw.phantom), (2, 0, 2, 0));
     for (b, w) in mb.rows.iter().zip(&mw.rows) {
         let m = b.0;
@@ -475,14 +488,7 @@ fn full_table_26_lifts() {
             ..cycles[1].clone()
         },
     );
-    let dir = tempfile::tempdir().unwrap();
-    let (log, windows) = write_log(dir.path(), &cycles, 2024);
-    let body = weigh(&log, &dir.path().join("body.csv"), &[]);
-    let weight = weigh(&log, &dir.path().join("weight.csv"), &["--method", "weight"]);
-    let mb = matched(&body, &cycles, &windows);
-    let mw = matched(&weight, &cycles, &windows);
-    print_table("body", &mb.rows);
-    print_table("weight", &mw.rows);
+    let [(body, mb), (weight, mw)] = weigh_both(&cycles, 2024);
     eprintln!(
         "body: found {}/24, phantom {}, empty {}",
         mb.found, mb.phantom, body.empty_lifts
@@ -491,23 +497,34 @@ fn full_table_26_lifts() {
         "weight: found {}/24, phantom {}, empty {}",
         mw.found, mw.phantom, weight.empty_lifts
     );
-    let bounds: Vec<f64> = body
-        .cycles
-        .iter()
-        .filter_map(|c| c.fit.and_then(|f| f.bias_bound_kg))
-        .collect();
-    let covered = mb
+    check_sigma_parts(&body);
+    let part = |f: &dyn Fn(&linkgen::estimate::BodyFit) -> Option<f64>| -> Vec<f64> {
+        body.cycles.iter().filter_map(|c| c.fit.as_ref().and_then(f)).collect()
+    };
+    let range = |v: &[f64]| {
+        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().cloned().fold(0.0, f64::max);
+        format!("{lo:.1}–{hi:.1} kg")
+    };
+    let mut sds: Vec<f64> = mb.rows.iter().map(|r| r.2).collect();
+    sds.sort_by(f64::total_cmp);
+    let z: Vec<f64> = mb.rows.iter().map(|(m, est, sd, ..)| (est - m) / sd).collect();
+    let z_mean = z.iter().sum::<f64>() / z.len() as f64;
+    let z_sd = (z.iter().map(|x| (x - z_mean).powi(2)).sum::<f64>() / z.len() as f64).sqrt();
+    let covered_by_bound = mb
         .rows
         .iter()
-        .zip(body.cycles.iter())
-        .filter(|((m, est, sd, ..), c)| {
-            (est - m).abs() <= 2.0 * sd + c.fit.and_then(|f| f.bias_bound_kg).unwrap_or(0.0)
-        })
+        .zip(&part(&|f| f.bias_bound_kg))
+        .filter(|((m, est, sd, ..), b)| (est - m).abs() <= 2.0 * sd + *b)
         .count();
     eprintln!(
-        "body: bias bound {:.1}–{:.1} kg; within 2σ + bound: {covered}/{}",
-        bounds.iter().cloned().fold(f64::INFINITY, f64::min),
-        bounds.iter().cloned().fold(0.0, f64::max),
+        "body: 1σ {} (median {:.1} kg), bias in σ {}, noise part {}; z mean {z_mean:+.2}, sd {z_sd:.2}; \
+         worst-case bias bound {}; within 2σ + bound: {covered_by_bound}/{}",
+        range(&sds),
+        sds[sds.len() / 2],
+        range(&part(&|f| f.bias_kg)),
+        range(&part(&|f| f.sd_noise_kg)),
+        range(&part(&|f| f.bias_bound_kg)),
         mb.rows.len()
     );
     let s = stats(&mb.rows);

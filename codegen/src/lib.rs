@@ -129,12 +129,8 @@ const INSTALL: &str = "install Python 3.11+ and SymPy: `pip install -r codegen/r
 /// `FILE[:LINE:COL]: ENTRY: REASON` as [`EmitError::Spec`].
 pub fn canonical_spec(spec: &Path) -> Result<String, EmitError> {
     let s = linkgen_spec::Spec::from_module_path(spec).map_err(|e| EmitError::Spec(e.to_string()))?;
-    s.canonical_json().map_err(|e| {
-        EmitError::Spec(format!(
-            "{}: file: cannot write the canonical JSON: {e}",
-            spec.display()
-        ))
-    })
+    s.canonical_json()
+        .map_err(|e| EmitError::Spec(format!("{}: file: cannot write the canonical JSON: {e}", spec.display())))
 }
 
 /// Runs `derive.py` with the interpreter `python` on the canonical JSON at
@@ -160,14 +156,7 @@ pub fn run_derive(
 /// derivation's tens of seconds, for tests of bad specs.
 pub fn check(root: &Path, spec: &Path) -> Result<Vec<String>, EmitError> {
     let json = canonical_spec(spec)?;
-    derive_py(
-        &python(),
-        root,
-        spec,
-        std::ffi::OsStr::new("-"),
-        Some(&json),
-        &[std::ffi::OsStr::new("--check")],
-    )
+    derive_py(&python(), root, spec, std::ffi::OsStr::new("-"), Some(&json), &[std::ffi::OsStr::new("--check")])
 }
 
 /// Runs `derive.py CANONICAL --source SPEC ARGS…` (`stdin` fed to it when

@@ -77,11 +77,7 @@ mod tests {
         for p in all {
             let spec = Spec::from_path(&p).unwrap();
             let json = spec.canonical_json().unwrap();
-            assert!(
-                json.starts_with("{\n  \"canonical_version\": 1,\n  \"schema\": 1,\n"),
-                "{}",
-                p.display()
-            );
+            assert!(json.starts_with("{\n  \"canonical_version\": 1,\n  \"schema\": 1,\n"), "{}", p.display());
             let back = Spec::from_canonical_json(&json).unwrap();
             assert_eq!(back.canonical_json().unwrap(), json, "{}", p.display());
             // Numbers are the parsed f64s, bit for bit.
@@ -106,12 +102,7 @@ mod tests {
         let v: serde_json::Value = serde_json::from_str(&spec.canonical_json().unwrap()).unwrap();
         assert_eq!(v["gravity"], 9.81);
         assert_eq!(v["markers"]["load"], v["markers"]["tip"]);
-        let travel = v["joint"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|j| j["kind"] == "prismatic")
-            .unwrap();
+        let travel = v["joint"].as_array().unwrap().iter().find(|j| j["kind"] == "prismatic").unwrap();
         assert_eq!(travel["axis"], serde_json::json!([1.0, 0.0]));
         let bodies: Vec<&serde_json::Value> = v["body"].as_array().unwrap().iter().map(|b| &b["name"]).collect();
         for var in v["variant"].as_array().unwrap() {

@@ -24,68 +24,38 @@ pub const KEYS: &[(&str, &[&str])] = &[
     (
         "top",
         &[
-            "schema",
-            "name",
-            "title",
-            "gravity",
-            "body",
-            "point",
-            "joint",
-            "cylinder",
-            "markers",
-            "coordinates",
-            "trajectory",
-            "load",
-            "payload",
-            "variant",
-            "comparison",
+            "schema", "name", "title", "gravity", "body", "point", "joint", "cylinder", "markers", "coordinates",
+            "trajectory", "load", "payload", "variant", "comparison",
         ],
     ),
     ("body", &["name", "paper_body", "mass", "com", "izz", "inertia", "note"]),
     ("point", &["name", "at", "on", "note"]),
     ("joint", &["name", "kind", "at", "bodies", "body", "axis", "note"]),
-    (
-        "cylinder",
-        &["name", "from", "to", "stroke", "bore", "rod", "count", "note"],
-    ),
+    ("cylinder", &["name", "from", "to", "stroke", "bore", "rod", "count", "note"]),
     ("markers", &["tip", "bottom", "load"]),
     ("coordinates", &["drive", "joint"]),
-    (
-        "coordinates.joint",
-        &["name", "joint", "body", "from", "to", "relative_to"],
-    ),
+    ("coordinates.joint", &["name", "joint", "body", "from", "to", "relative_to"]),
     ("trajectory", &["zeta", "t_max", "attitude_peak"]),
     ("load", &["xi", "profile", "phi_r", "note"]),
     ("payload", &["com", "com_sd", "gyration", "note"]),
-    (
-        "variant",
-        &[
-            "name",
-            "title",
-            "kinetic",
-            "potential",
-            "inertia_coordinates",
-            "cylinders",
-        ],
-    ),
+    ("variant", &["name", "title", "kinetic", "potential", "inertia_coordinates", "cylinders"]),
     ("comparison", &["exact", "claim"]),
     ("comparison.claim", &["variant", "against", "forces", "limit", "note"]),
 ];
 
 /// Names the generated functions use for their own arguments and inputs: a
 /// joint coordinate may not take them (it becomes an input of the same name).
-pub const RESERVED: &[&str] = &[
-    "motion", "joint", "params", "forces", "q_joint", "drive_q", "phi0", "phi_r", "g",
-];
+pub const RESERVED: &[&str] = &["motion", "joint", "params", "forces", "q_joint", "drive_q", "phi0", "phi_r", "g"];
 
 /// The load profiles of `[load].profile` (Section 5.2).
 const PROFILES: &[&str] = &["sin_pi_t", "sin_pi_t_over_tmax", "constant"];
 
 const RUST_KEYWORDS: &[&str] = &[
     "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for", "if", "impl", "in",
-    "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct", "super",
-    "trait", "true", "type", "unsafe", "use", "where", "while", "async", "await", "dyn", "abstract", "become", "box",
-    "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen", "union",
+    "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct",
+    "super", "trait", "true", "type", "unsafe", "use", "where", "while", "async", "await", "dyn", "abstract",
+    "become", "box", "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
+    "gen", "union",
 ];
 
 /// The first problem found: where, which entry, why.
@@ -204,8 +174,7 @@ impl Defaults {
         raw.entry("title").or_insert_with(|| text(&self.title));
         raw.entry("gravity").or_insert(Value::Float(DEFAULT_GRAVITY));
         if let Some(Value::Table(j)) = raw.get_mut("joint").and_then(|v| v.get_mut(self.travel_index)) {
-            j.entry("axis")
-                .or_insert_with(|| Value::Array(vec![Value::Float(1.0), Value::Float(0.0)]));
+            j.entry("axis").or_insert_with(|| Value::Array(vec![Value::Float(1.0), Value::Float(0.0)]));
         }
         if let Some(Value::Table(m)) = raw.get_mut("markers") {
             m.entry("load").or_insert_with(|| text(&self.tip));
@@ -298,14 +267,13 @@ impl Ck<'_> {
     fn ident(&self, v: &Value, path: &P, entry: &str, what: &str) -> R<String> {
         let name = match v {
             Value::String(s) => s.as_str(),
-            other => return self.fail(
-                path,
-                entry,
-                format!(
-                    "{what} {} is not a valid identifier (a string of letters, digits and '_', starting with a letter)",
-                    shown(other)
-                ),
-            ),
+            other => {
+                return self.fail(
+                    path,
+                    entry,
+                    format!("{what} {} is not a valid identifier (a string of letters, digits and '_', starting with a letter)", shown(other)),
+                )
+            }
         };
         let mut chars = name.chars();
         let ok = chars.next().is_some_and(|c| c.is_ascii_alphabetic())
@@ -373,11 +341,7 @@ impl Ck<'_> {
         match t.get(key) {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s.clone())),
-            Some(other) => self.fail(
-                &path.k(key),
-                entry,
-                format!("{key} must be a string (got {})", shown(other)),
-            ),
+            Some(other) => self.fail(&path.k(key), entry, format!("{key} must be a string (got {})", shown(other))),
         }
     }
 
@@ -397,11 +361,7 @@ impl Ck<'_> {
                 .enumerate()
                 .map(|(i, x)| self.reference(x, &path.i(i), entry, what).map(|n| (n, path.i(i))))
                 .collect(),
-            other => self.fail(
-                path,
-                entry,
-                format!("{what} must be a list of names (got {})", shown(other)),
-            ),
+            other => self.fail(path, entry, format!("{what} must be a list of names (got {})", shown(other))),
         }
     }
 
@@ -428,11 +388,7 @@ impl Ck<'_> {
             Some(Value::Integer(1)) => {}
             other => {
                 let got = other.map_or("none".to_string(), shown);
-                return self.fail(
-                    &top("schema"),
-                    "schema",
-                    format!("unsupported schema {got} (expected 1)"),
-                );
+                return self.fail(&top("schema"), "schema", format!("unsupported schema {got} (expected 1)"));
             }
         }
         for key in ["trajectory", "load", "payload", "markers", "coordinates", "comparison"] {
@@ -453,9 +409,7 @@ impl Ck<'_> {
         }
         self.run_tables(raw)?;
         let name = self.name_of(raw, &P::default(), "name")?;
-        let title = self
-            .text(raw, &P::default(), "title", "title")?
-            .unwrap_or_else(|| name.clone());
+        let title = self.text(raw, &P::default(), "title", "title")?.unwrap_or_else(|| name.clone());
         if let Some(g) = raw.get("gravity") {
             self.number(g, &top("gravity"), "gravity", "gravity", Sign::Positive)?;
         }
@@ -500,11 +454,7 @@ impl Ck<'_> {
                 return self.fail(
                     &p.k("profile"),
                     "load",
-                    format!(
-                        "profile must be one of {} (got {})",
-                        PROFILES.join(", "),
-                        shown(profile)
-                    ),
+                    format!("profile must be one of {} (got {})", PROFILES.join(", "), shown(profile)),
                 );
             }
             self.number_at(l, &p, "load", "phi_r", Sign::Any)?;
@@ -579,11 +529,7 @@ impl Ck<'_> {
         if bodies.iter().any(|b| b == name) {
             Ok(())
         } else {
-            self.fail(
-                path,
-                entry,
-                format!("unknown body '{name}' (bodies: {})", bodies.join(", ")),
-            )
+            self.fail(path, entry, format!("unknown body '{name}' (bodies: {})", bodies.join(", ")))
         }
     }
 
@@ -717,10 +663,7 @@ impl Ck<'_> {
                     return self.fail(
                         &p.k("on"),
                         &format!("point.{name}"),
-                        format!(
-                            "'on = {b}' but the revolute at it joins {} and {}",
-                            r.bodies[0], r.bodies[1]
-                        ),
+                        format!("'on = {b}' but the revolute at it joins {} and {}", r.bodies[0], r.bodies[1]),
                     );
                 }
             }
@@ -757,20 +700,12 @@ impl Ck<'_> {
             let pin = |key: &str| -> R<[f64; 2]> {
                 let n = self.reference(self.require(c, &p, &entry, key)?, &p.k(key), &entry, key)?;
                 self.known_point(points, &n, &p.k(key), &entry)?;
-                Ok(points
-                    .iter()
-                    .find(|(x, ..)| *x == n)
-                    .map(|(_, at, ..)| *at)
-                    .unwrap_or_default())
+                Ok(points.iter().find(|(x, ..)| *x == n).map(|(_, at, ..)| *at).unwrap_or_default())
             };
             let base = pin("from")?;
             let end = pin("to")?;
             if c.get("from") == c.get("to") {
-                return self.fail(
-                    &p.k("to"),
-                    &entry,
-                    "cylinder references itself: from and to are the same point",
-                );
+                return self.fail(&p.k("to"), &entry, "cylinder references itself: from and to are the same point");
             }
             let stroke = self.vec2_at(c, &p, &entry, "stroke")?;
             if !(0.0 < stroke[0] && stroke[0] < stroke[1]) {
@@ -851,18 +786,9 @@ impl Ck<'_> {
         let c = self.table(v, &top("coordinates"), "coordinates")?;
         let p = top("coordinates").k("drive");
         let entry = "coordinates.drive";
-        let drive = self.names(
-            self.require(c, &top("coordinates"), "coordinates", "drive")?,
-            &p,
-            entry,
-            "drive",
-        )?;
+        let drive = self.names(self.require(c, &top("coordinates"), "coordinates", "drive")?, &p, entry, "drive")?;
         if drive.len() != 3 {
-            return self.fail(
-                &p,
-                entry,
-                "drive space must list 3 entries: the prismatic joint and two cylinders",
-            );
+            return self.fail(&p, entry, "drive space must list 3 entries: the prismatic joint and two cylinders");
         }
         if drive[0].0 != travel {
             return self.fail(
@@ -1000,12 +926,7 @@ impl Ck<'_> {
                 match how {
                     Value::String(s) if s == "full" => {}
                     Value::Table(t) if t.len() == 1 && t.contains_key("point_mass") => {
-                        let pm = self.reference(
-                            &t["point_mass"],
-                            &kp.k("point_mass"),
-                            &format!("{entry}.kinetic.{b}"),
-                            "point_mass",
-                        )?;
+                        let pm = self.reference(&t["point_mass"], &kp.k("point_mass"), &format!("{entry}.kinetic.{b}"), "point_mass")?;
                         self.known_point(points, &pm, &kp.k("point_mass"), &format!("{entry}.kinetic.{b}"))?;
                     }
                     _ => return bad(),
@@ -1021,22 +942,14 @@ impl Ck<'_> {
             let ic = self.require(v, &p, &entry, "inertia_coordinates")?;
             for (c, cp) in self.names(ic, &p.k("inertia_coordinates"), &e, "inertia_coordinates")? {
                 if !coords.contains(&c) {
-                    return self.fail(
-                        &cp,
-                        &e,
-                        format!("unknown joint coordinate '{c}' (have {})", coords.join(", ")),
-                    );
+                    return self.fail(&cp, &e, format!("unknown joint coordinate '{c}' (have {})", coords.join(", ")));
                 }
             }
             let e = format!("{entry}.cylinders");
             let cyl = self.require(v, &p, &entry, "cylinders")?;
             for (c, cp) in self.names(cyl, &p.k("cylinders"), &e, "cylinders")? {
                 if !drive[1..].contains(&c) {
-                    return self.fail(
-                        &cp,
-                        &e,
-                        format!("'{c}' is not a drive cylinder ({})", drive[1..].join(", ")),
-                    );
+                    return self.fail(&cp, &e, format!("'{c}' is not a drive cylinder ({})", drive[1..].join(", ")));
                 }
             }
             names.push((name, p.k("name")));

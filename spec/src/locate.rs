@@ -129,14 +129,8 @@ mod tests {
         let key = |k: &str| Seg::Key(k.into());
         assert_eq!(at(&[key("schema")]), Some((1, 10)));
         assert_eq!(at(&[key("body"), Seg::Index(1), key("mass")]), Some((7, 8)));
-        assert_eq!(
-            at(&[key("body"), Seg::Index(1), Seg::KeyName("mass".into())]),
-            Some((7, 1))
-        );
-        assert_eq!(
-            at(&[key("body"), Seg::Index(1), key("k"), key("x"), Seg::Index(1)]),
-            Some((8, 15))
-        );
+        assert_eq!(at(&[key("body"), Seg::Index(1), Seg::KeyName("mass".into())]), Some((7, 1)));
+        assert_eq!(at(&[key("body"), Seg::Index(1), key("k"), key("x"), Seg::Index(1)]), Some((8, 15)));
         // A missing key: the nearest ancestor (the table's header).
         assert_eq!(at(&[key("body"), Seg::Index(1), key("izz")]).map(|p| p.0), Some(5));
     }

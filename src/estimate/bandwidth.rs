@@ -69,6 +69,9 @@ pub struct Rung {
     norm2: Vec<f64>,
     /// Per position: β = Σ_j c_2[j] τ_j^(p+1) / (p+1)! (signed leading bias of the acceleration).
     beta: Vec<f64>,
+    /// Per position and derivative d: Σ_j c_d[j] τ_j^(p+1) / (p+1)!, the signed leading
+    /// bias of derivative d per unit y^(p+1).
+    lead: Vec<[f64; 3]>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!.
     bound: Vec<[f64; 3]>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|⁴ / 4! (the order-3 remainder,
@@ -85,6 +88,7 @@ impl Rung {
         let k = order as i32 + 1;
         let fact: f64 = (1..=k).map(f64::from).product();
         let (mut norm2, mut beta, mut bound, mut bound4) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut lead = Vec::new();
         for i in 0..n {
             let (c0, c1, c2) = table.rows(i);
             let tau = |j: usize| j as f64 - i as f64;
@@ -92,6 +96,8 @@ impl Rung {
             beta.push((0..n).map(|j| c2[j] * tau(j).powi(k)).sum::<f64>() / fact);
             let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
             bound.push([b(c0), b(c1), b(c2)]);
+            let l = |c: &[f64]| (0..n).map(|j| c[j] * tau(j).powi(k)).sum::<f64>() / fact;
+            lead.push([l(c0), l(c1), l(c2)]);
             let b4 = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(4)).sum::<f64>() / 24.0;
             bound4.push([b4(c0), b4(c1), b4(c2)]);
         }
@@ -100,6 +106,7 @@ impl Rung {
             table,
             norm2,
             beta,
+            lead,
             bound,
             bound4,
         })
@@ -191,6 +198,11 @@ pub struct ChannelFit {
     pub rung: Option<usize>,
     /// Bias bound of (ŷ, ŷ', ŷ'').
     pub bias: [f64; 3],
+    /// Leading-order estimate of the signed bias of (ŷ, ŷ', ŷ''): β_d · y^(p+1), with
+    /// β_d = Σ_j c_d[j] τ_j^(p+1) / (p+1)! and y^(p+1) the pilot's signed significant
+    /// estimate at the row (0 where it is not significant). Not a bound: the bias
+    /// itself, to leading order, so that a sum over rows keeps its signs.
+    pub lead: [f64; 3],
     /// Whether the fit was solved in the actual (uneven) times.
     pub uneven: bool,
 }
@@ -299,6 +311,7 @@ impl Differentiator {
                 len: n,
                 rung: Some(m),
                 bias: [0.0; 3],
+                lead: [0.0; 3],
                 uneven: false,
             },
             [v, d1, d2],
@@ -384,7 +397,7 @@ impl Differentiator {
         let (start, i) = place(k, n, seg);
         let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
         let (c1, c2) = rest.split_at_mut(nmax);
-        let (bound, bound4, uneven) = match (dt, rung) {
+        let (bound, bound4, lead, uneven) = match (dt, rung) {
             (Some(dt), Some(r)) => {
                 let (u0, u1, u2) = r.table.rows(i);
                 let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
@@ -396,9 +409,11 @@ impl Differentiator {
                 let b = r.bound[i];
                 let p1 = (order + 1) as i32;
                 let b4 = r.bound4[i];
+                let l = r.lead[i];
                 (
                     [b[0] * dt.powi(p1), b[1] * dt.powi(p1 - 1), b[2] * dt.powi(p1 - 2)],
                     [b4[0] * dt.powi(4), b4[1] * dt.powi(3), b4[2] * dt.powi(2)],
+                    [l[0] * dt.powi(p1), l[1] * dt.powi(p1 - 1), l[2] * dt.powi(p1 - 2)],
                     false,
                 )
             }
@@ -413,14 +428,19 @@ impl Differentiator {
                 let tau = &self.tau[..n];
                 let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
                 let b4 = |c: &[f64]| super::savgol::error_bound_factor(tau, c, 3);
+                let k1 = order as i32 + 1;
+                let fact: f64 = (1..=k1).map(f64::from).product();
+                let l = |c: &[f64]| tau.iter().zip(c).map(|(t, c)| c * t.powi(k1)).sum::<f64>() / fact;
                 (
                     [b(&c0[..n]), b(&c1[..n]), b(&c2[..n])],
                     [b4(&c0[..n]), b4(&c1[..n]), b4(&c2[..n])],
+                    [l(&c0[..n]), l(&c1[..n]), l(&c2[..n])],
                     true,
                 )
             }
         };
         let mut bias = [0.0; 3];
+        let mut lead_bias = [0.0; 3];
         if want_bias {
             // Pilot pair: the chosen rung and another of its order, over the segment;
             // for a fixed order-3 window the two widest order-3 pilot rungs inside it,
@@ -440,10 +460,16 @@ impl Differentiator {
                 // The largest estimate over the window's extent (y^(p+1) may jump inside it).
                 let h = n / 2;
                 let mut m = 0.0f64;
+                let mut at_row = 0.0;
                 for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                    m = m.max(self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?);
+                    let p = self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?;
+                    if j == at {
+                        at_row = p;
+                    }
+                    m = m.max(p.abs());
                 }
                 bias = bound.map(|f| f * BIAS_SAFETY * m);
+                lead_bias = lead.map(|f| f * at_row);
                 if order > 3 {
                     // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
                     // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
@@ -453,7 +479,7 @@ impl Differentiator {
                     if self.rungs[b3].len() <= len {
                         let mut m4 = 0.0f64;
                         for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?);
+                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?.abs());
                         }
                         for d in 0..3 {
                             bias[d] = bias[d].max(bound4[d] * BIAS_SAFETY * m4);
@@ -467,6 +493,7 @@ impl Differentiator {
             len: n,
             rung: if fixed_n.is_none() { chosen } else { None },
             bias,
+            lead: lead_bias,
             uneven,
         })
     }
@@ -477,7 +504,8 @@ impl Differentiator {
     /// part is (β_a − β_b) y^(p+1). D counts only when it passes a [`PILOT_GAMMA`]σ
     /// significance test, and then with the noise's own variance taken out in
     /// quadrature, √(D² − s_D²) / |β_a − β_b| (E D² = signal² + s_D²). Otherwise it
-    /// is 0: what is left undetected is a bias within the noise of the rungs.
+    /// is 0: what is left undetected is a bias within the noise of the rungs. Signed:
+    /// D / (β_a − β_b) estimates y^(p+1) itself.
     #[allow(clippy::too_many_arguments)]
     fn pilot(
         &mut self,
@@ -505,7 +533,8 @@ impl Differentiator {
         if !(d.abs() > PILOT_GAMMA * sd) {
             return Some(0.0);
         }
-        Some((d * d - sd * sd).sqrt() / db)
+        let sign = d.signum() * (ca.beta - cb.beta).signum();
+        Some(sign * (d * d - sd * sd).sqrt() / db)
     }
 
     /// The acceleration coefficients of rung `m` as [`Self::candidate`] evaluated them

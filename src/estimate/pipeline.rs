@@ -86,6 +86,9 @@ pub struct Evaluated<'a> {
     pub eval: Evaluation,
     /// Per channel (s_v, l_lift, l_tilt): the differentiator's bias bound on (q, q̇, q̈).
     pub bias: [[f64; 3]; 3],
+    /// Per channel: the differentiator's signed leading-order bias estimate on (q, q̇, q̈)
+    /// ([`ChannelFit::lead`]; 0 for a logged channel).
+    pub lead: [[f64; 3]; 3],
     /// Per channel: first good-row index of its fit window and its length (0: no fit).
     pub windows: [(u64, usize); 3],
     /// Per channel: coefficient rows c_0, c_1, c_2 at the actual spacing (`windows[c].1`
@@ -365,6 +368,7 @@ impl<'v> Engine<'v> {
         let mut fit_ok = true;
         let mut motion = DriveMotion::default();
         let mut cov = InputCovariance::default();
+        let mut lead = [[0.0; 3]; 3];
         for c in 0..3 {
             let var = sigma[c] * sigma[c];
             if cfg.given[c] {
@@ -423,6 +427,7 @@ impl<'v> Engine<'v> {
                     }
                 }
                 cov.bias[0] = [0.0, fit.bias[0], fit.bias[1]];
+                lead[0] = [0.0, fit.lead[0], fit.lead[1]];
             } else {
                 motion.q[c] = dot(c0);
                 motion.qd[c] = dot(c1);
@@ -433,6 +438,7 @@ impl<'v> Engine<'v> {
                     }
                 }
                 cov.bias[c] = fit.bias;
+                lead[c] = fit.lead;
             }
         }
         if fits.iter().any(|f| f.uneven) {
@@ -474,6 +480,7 @@ impl<'v> Engine<'v> {
             motion,
             eval,
             bias: cov.bias,
+            lead,
             windows,
             coeffs,
             config: &self.cfg,

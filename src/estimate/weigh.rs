@@ -189,7 +189,7 @@ impl fmt::Display for WeighSummary {
                 sd_total.map_or(String::new(), |s| format!(
                     " ± {s:.1} kg (1σ, sensor noise{}; cycles independent)",
                     if self.cycles.iter().any(|c| c.fit.is_some()) {
-                        " and payload position"
+                        ", payload position and the filter's bias"
                     } else {
                         ""
                     }

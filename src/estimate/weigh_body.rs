@@ -25,20 +25,24 @@
 //! with respect to the motion, needed for δr, comes from one more evaluation of Y
 //! per input ([`row_model`]: exact in q̈ and φ0, one-sided in q and q̇).
 //!
-//! Bias bound. The filter bounds each row's derivative bias, |δx| ≤ β (per channel
-//! and order, from an estimate of max|q⁽⁴⁾|). Its worst case on m̂ adds up through
-//! |·| over inputs and rows: Σ_rows Σ_x |h₀ · Σ_i w_i A_i ∂r_i/∂x| β_x, h₀ the first
-//! row of H⁻¹. It is reported beside the σ (`bias_bound_kg`), not inside it: on
-//! noisy logs the filter's max|q⁽⁴⁾| is at its noise floor, which a sum over rows
-//! treats as systematic, so the bound is 8–15× the noise σ while the errors are
-//! within the σ (docs/estimate.md has the figures).
+//! Bias. Per row the filter gives, per channel and derivative order, a worst-case
+//! bound |δx| ≤ β_x (from an estimate of max|q⁽⁴⁾|) and a signed leading-order
+//! estimate δx ≈ λ_x (β_d q⁽⁴⁾ at the row, 0 where q⁽⁴⁾ is not significant; see
+//! bandwidth.rs). Through the fit, a row's input bias moves m̂ by
+//! h₀ · Σ_i w_i A_i ∂r_i/∂x δx, h₀ the first row of H⁻¹. The signed sum of
+//! λ over rows and inputs, times the bound's safety factor, is the bias in the
+//! σ (`bias_kg`, joined in quadrature): a ramp's q⁽⁴⁾ changes sign within the
+//! ramp, and its effects cancel in the fit as they do in this sum. The sum of
+//! |·| of β over rows and inputs is the worst case over every sign pattern
+//! (`bias_bound_kg`, beside the σ): on the loading cycles it is 6–12× the noise σ
+//! while the errors stay within the noise (docs/estimate.md has the figures).
 //!
 //! Residual. χ²/dof of the weighted fit, ≈ 1 when only sensor noise is left; a
 //! cycle above `--max-residual` is flagged: the payload moved, the machine hit a
 //! bump, or the bucket dug while lifting.
 //!
-//! Not in σ: the differentiator's bias (bounded apart, above), a sensor's
-//! calibration bias, the radius of gyration's error (second order through the
+//! Not in σ: the differentiator's bias beyond leading order (its worst case is
+//! `bias_bound_kg`), a sensor's calibration bias, the radius of gyration's error (second order through the
 //! bucket's angular acceleration) and δc beyond first order.
 
 use std::collections::VecDeque;
@@ -47,6 +51,7 @@ use std::io::Write;
 use nalgebra::{Matrix3, Vector3};
 
 use super::lift_phase;
+use super::bandwidth::BIAS_SAFETY;
 use super::pipeline::{Evaluated, NoiseSd};
 use super::weigh::{weigh_log, write_cycle_table, Cycle, WeighArgs, WeighSummary};
 use super::{EstimateError, Purpose, Session};
@@ -77,9 +82,12 @@ pub struct BodyFit {
     /// The parts of the 1σ: sensor noise, and the centre of mass's uncertainty, kg.
     pub sd_noise_kg: Option<f64>,
     pub sd_com_kg: Option<f64>,
-    /// Worst-case bound of the differentiator's bias on the payload, kg (not part of
-    /// the 1σ: a bound, not a spread).
+    /// Worst-case bound of the differentiator's bias on the payload, kg (|·| over
+    /// rows and inputs; not part of the 1σ).
     pub bias_bound_kg: Option<f64>,
+    /// The differentiator's leading-order bias on the payload (signed over the rows,
+    /// its magnitude times the bound's safety factor), kg: part of the 1σ.
+    pub bias_kg: Option<f64>,
 }
 
 /// The payload model of one compiled linkage: the spec's standard parameters,
@@ -263,19 +271,36 @@ struct BiasRow {
     wa: [[f64; 3]; 2],
     /// [F0 or A_m][equation][x], x = 3 d + c.
     gb: [[[f64; 9]; 2]; 2],
+    /// The same gradients times each input's signed leading-order bias estimate.
+    gl: [[[f64; 9]; 2]; 2],
 }
 
 impl BiasRow {
     /// The worst case of this row's bias on m̂ = h0 · θ̂ numerator: the bound adds up
     /// through |·| over the inputs (as for Phi_d2's σ).
     fn bound(&self, h0: &Vector3<f64>, m: f64) -> f64 {
+        self.share(h0, m, &self.gb, true)
+    }
+
+    /// This row's signed leading-order bias on m̂ (the same sum without |·|): rows
+    /// add up with their signs, so a bias that changes sign over a lift (a ramp's
+    /// y'''' does) cancels as it does in the fit.
+    fn lead(&self, h0: &Vector3<f64>, m: f64) -> f64 {
+        self.share(h0, m, &self.gl, false)
+    }
+
+    /// Σ_x h0 · Σ_i w_i A_i (g_F0 + m g_Am)[i][x], each input's term through |·| when
+    /// `worst`.
+    fn share(&self, h0: &Vector3<f64>, m: f64, g: &[[[f64; 9]; 2]; 2], worst: bool) -> f64 {
         let s = [0, 1].map(|i| h0.dot(&Vector3::from(self.wa[i])));
         (0..9)
             .map(|x| {
-                (0..2)
-                    .map(|i| s[i] * (self.gb[0][i][x] + m * self.gb[1][i][x]))
-                    .sum::<f64>()
-                    .abs()
+                let v: f64 = (0..2).map(|i| s[i] * (g[0][i][x] + m * g[1][i][x])).sum();
+                if worst {
+                    v.abs()
+                } else {
+                    v
+                }
             })
             .sum()
     }
@@ -495,13 +520,15 @@ impl lift_phase::Method for BodySink<'_> {
                 }
                 for x in 0..9 {
                     // A logged derivative has no filter, so no filter bias.
-                    let b = if e.config.given[x % 3] {
-                        0.0
+                    let (b, l) = if e.config.given[x % 3] {
+                        (0.0, 0.0)
                     } else {
-                        e.bias[x % 3][x / 3]
+                        (e.bias[x % 3][x / 3], e.lead[x % 3][x / 3])
                     };
                     bias.gb[0][i][x] = rm.g0[i][x] * b;
                     bias.gb[1][i][x] = rm.gm[i][x] * b;
+                    bias.gl[0][i][x] = rm.g0[i][x] * l;
+                    bias.gl[1][i][x] = rm.gm[i][x] * l;
                 }
             }
         }
@@ -624,6 +651,7 @@ impl lift_phase::Method for BodySink<'_> {
                 sd_noise_kg: fit.sd.map(|s| s[1]),
                 sd_com_kg: fit.sd.map(|s| s[2]),
                 bias_bound_kg: fit.sd.map(|s| s[3]),
+                bias_kg: fit.sd.map(|s| s[4]),
             }),
         });
     }
@@ -632,8 +660,9 @@ impl lift_phase::Method for BodySink<'_> {
 struct Fit {
     m: f64,
     com_shift: [f64; 2],
-    /// The 1σ of m_p and its noise and centre-of-mass parts; the filter's bias bound.
-    sd: Option<[f64; 4]>,
+    /// The 1σ of m_p; its noise and centre-of-mass parts; the filter's worst-case
+    /// bias bound; the filter's leading-order bias (the part of the σ).
+    sd: Option<[f64; 5]>,
     chi2_dof: Option<f64>,
     rms_n: [f64; 2],
 }
@@ -677,12 +706,13 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &
         }
         let prior = Sym3::from_diagonal(&Vector3::new(0.0, p, p));
         let part = |x: &Sym3| (h_inv * x * h_inv)[(0, 0)].max(0.0).sqrt();
-        // The bias bound is a worst case over the rows and inputs, joined to the
-        // random parts in quadrature (as for `estimate`'s σ).
+        // The worst-case bound adds |·| over rows and inputs; the leading-order bias
+        // keeps the signs (with the bound's safety factor) and joins the σ.
         let h0 = Vector3::new(h_inv[(0, 0)], h_inv[(0, 1)], h_inv[(0, 2)]);
-        let bias: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
+        let bound: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
+        let lead = BIAS_SAFETY * bias_rows.iter().map(|b| b.lead(&h0, m)).sum::<f64>().abs();
         let random = part(&(s + prior));
-        [random.hypot(bias), part(&s), part(&prior), bias]
+        [random.hypot(lead), part(&s), part(&prior), bound, lead]
     });
     let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
     Some(Fit {
@@ -757,6 +787,7 @@ fn write_body_cycles(w: &mut dyn Write, cycles: &[Cycle]) -> std::io::Result<()>
         "com_shift_y",
         "sd_noise_kg",
         "sd_com_kg",
+        "bias_kg",
         "bias_bound_kg",
     ];
     let opt = |v: Option<f64>| v.map_or(String::new(), |s| s.to_string());
@@ -769,6 +800,7 @@ fn write_body_cycles(w: &mut dyn Write, cycles: &[Cycle]) -> std::io::Result<()>
             sd_noise_kg: None,
             sd_com_kg: None,
             bias_bound_kg: None,
+            bias_kg: None,
         });
         [
             "body".to_string(),
@@ -780,6 +812,7 @@ fn write_body_cycles(w: &mut dyn Write, cycles: &[Cycle]) -> std::io::Result<()>
             f.com_shift[1].to_string(),
             opt(f.sd_noise_kg),
             opt(f.sd_com_kg),
+            opt(f.bias_kg),
             opt(f.bias_bound_kg),
         ]
     })

@@ -18,7 +18,9 @@ use thiserror::Error;
 pub use csv_out::{read_csv, write_csv};
 pub use markdown::MarkdownDoc;
 pub use plot::{line_plot, line_plot_with, multi_panel_plot, xy_plot, Panel, PlotOptions, Series};
-pub use table::{error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats, TABLE1_FORCES};
+pub use table::{
+    error_stats, markdown_table, table1_markdown, table1_text, text_table, ErrorStats, TABLE1_FORCES,
+};
 
 /// Errors from writing report files.
 #[derive(Debug, Error)]
