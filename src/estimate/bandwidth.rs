@@ -16,9 +16,13 @@
 //!   |ŷ^(d) − y^(d)| ≤ max|y^(p+1)| Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!. The derivative
 //!   y^(p+1) is estimated from two rungs of the same order at the same row: to leading
 //!   order ŷ''_m − y'' = β_m y^(p+1) with β_m = Σ_j c_2,m[j] τ_j^(p+1) / (p+1)!, so
-//!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). Only its part above one σ of its own noise
-//!   counts ("significant"); the largest of the estimates at the window's centre and
-//!   ends, times a safety factor, bounds the maximum over the window. An order-5 fit
+//!   y^(p+1) ≈ (ŷ''_a − ŷ''_b)/(β_a − β_b). That difference is a linear filter of the
+//!   samples, so its noise 1σ is known exactly, σ ‖c_2,a − c_2,b‖ (the two windows
+//!   share samples); it counts only past a 3σ significance test, with the noise's
+//!   variance taken out in quadrature. Without that, on a noisy log the estimate sits
+//!   at its noise floor, and a sum of bias bounds over the rows of a lift (`weigh`)
+//!   treats that floor as systematic. The largest of the estimates at the window's
+//!   centre and ends, times a safety factor, bounds the maximum over the window. An order-5 fit
 //!   also reproduces cubics, so the order-3 remainder bounds it too; the larger of the
 //!   two is kept, since a motion that is only C3 (y'''' jumps) has no y⁽⁶⁾ bound.
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
@@ -49,6 +53,10 @@ const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 const PILOT_EXTRA: [(usize, usize); 0] = [];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
+/// Significance threshold of a pilot estimate of y^(p+1), in its own noise σ: pure
+/// noise passes it at one point in 370, so on a noisy log the bias bound is the
+/// signal's, not the noise floor's.
+pub const PILOT_GAMMA: f64 = 3.0;
 /// Factor on the estimated |y^(p+1)| for its maximum over the window.
 pub const BIAS_SAFETY: f64 = 1.5;
 
@@ -61,6 +69,9 @@ pub struct Rung {
     norm2: Vec<f64>,
     /// Per position: β = Σ_j c_2[j] τ_j^(p+1) / (p+1)! (signed leading bias of the acceleration).
     beta: Vec<f64>,
+    /// Per position and derivative d: Σ_j c_d[j] τ_j^(p+1) / (p+1)!, the signed leading
+    /// bias of derivative d per unit y^(p+1).
+    lead: Vec<[f64; 3]>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!.
     bound: Vec<[f64; 3]>,
     /// Per position and derivative d: Σ_j |c_d[j]| |τ_j|⁴ / 4! (the order-3 remainder,
@@ -77,6 +88,7 @@ impl Rung {
         let k = order as i32 + 1;
         let fact: f64 = (1..=k).map(f64::from).product();
         let (mut norm2, mut beta, mut bound, mut bound4) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut lead = Vec::new();
         for i in 0..n {
             let (c0, c1, c2) = table.rows(i);
             let tau = |j: usize| j as f64 - i as f64;
@@ -84,6 +96,8 @@ impl Rung {
             beta.push((0..n).map(|j| c2[j] * tau(j).powi(k)).sum::<f64>() / fact);
             let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
             bound.push([b(c0), b(c1), b(c2)]);
+            let l = |c: &[f64]| (0..n).map(|j| c[j] * tau(j).powi(k)).sum::<f64>() / fact;
+            lead.push([l(c0), l(c1), l(c2)]);
             let b4 = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(4)).sum::<f64>() / 24.0;
             bound4.push([b4(c0), b4(c1), b4(c2)]);
         }
@@ -92,6 +106,7 @@ impl Rung {
             table,
             norm2,
             beta,
+            lead,
             bound,
             bound4,
         })
@@ -183,6 +198,11 @@ pub struct ChannelFit {
     pub rung: Option<usize>,
     /// Bias bound of (ŷ, ŷ', ŷ'').
     pub bias: [f64; 3],
+    /// Leading-order estimate of the signed bias of (ŷ, ŷ', ŷ''): β_d · y^(p+1), with
+    /// β_d = Σ_j c_d[j] τ_j^(p+1) / (p+1)! and y^(p+1) the pilot's signed significant
+    /// estimate at the row (0 where it is not significant). Not a bound: the bias
+    /// itself, to leading order, so that a sum over rows keeps its signs.
+    pub lead: [f64; 3],
     /// Whether the fit was solved in the actual (uneven) times.
     pub uneven: bool,
 }
@@ -200,12 +220,15 @@ pub struct Differentiator {
     scratch: Vec<f64>,
 }
 
-/// Results per candidate: acceleration estimate, its noise σ, and β.
+/// Results per candidate: acceleration estimate, its noise σ, β, and where its
+/// coefficients lie (first sample of the window, evaluation position).
 #[derive(Clone, Copy)]
 struct Cand {
     a: f64,
     s: f64,
     beta: f64,
+    start: usize,
+    pos: usize,
 }
 
 impl Differentiator {
@@ -288,6 +311,7 @@ impl Differentiator {
                 len: n,
                 rung: Some(m),
                 bias: [0.0; 3],
+                lead: [0.0; 3],
                 uneven: false,
             },
             [v, d1, d2],
@@ -373,7 +397,7 @@ impl Differentiator {
         let (start, i) = place(k, n, seg);
         let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
         let (c1, c2) = rest.split_at_mut(nmax);
-        let (bound, bound4, uneven) = match (dt, rung) {
+        let (bound, bound4, lead, uneven) = match (dt, rung) {
             (Some(dt), Some(r)) => {
                 let (u0, u1, u2) = r.table.rows(i);
                 let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
@@ -385,9 +409,11 @@ impl Differentiator {
                 let b = r.bound[i];
                 let p1 = (order + 1) as i32;
                 let b4 = r.bound4[i];
+                let l = r.lead[i];
                 (
                     [b[0] * dt.powi(p1), b[1] * dt.powi(p1 - 1), b[2] * dt.powi(p1 - 2)],
                     [b4[0] * dt.powi(4), b4[1] * dt.powi(3), b4[2] * dt.powi(2)],
+                    [l[0] * dt.powi(p1), l[1] * dt.powi(p1 - 1), l[2] * dt.powi(p1 - 2)],
                     false,
                 )
             }
@@ -402,14 +428,19 @@ impl Differentiator {
                 let tau = &self.tau[..n];
                 let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
                 let b4 = |c: &[f64]| super::savgol::error_bound_factor(tau, c, 3);
+                let k1 = order as i32 + 1;
+                let fact: f64 = (1..=k1).map(f64::from).product();
+                let l = |c: &[f64]| tau.iter().zip(c).map(|(t, c)| c * t.powi(k1)).sum::<f64>() / fact;
                 (
                     [b(&c0[..n]), b(&c1[..n]), b(&c2[..n])],
                     [b4(&c0[..n]), b4(&c1[..n]), b4(&c2[..n])],
+                    [l(&c0[..n]), l(&c1[..n]), l(&c2[..n])],
                     true,
                 )
             }
         };
         let mut bias = [0.0; 3];
+        let mut lead_bias = [0.0; 3];
         if want_bias {
             // Pilot pair: the chosen rung and another of its order, over the segment;
             // for a fixed order-3 window the two widest order-3 pilot rungs inside it,
@@ -429,10 +460,16 @@ impl Differentiator {
                 // The largest estimate over the window's extent (y^(p+1) may jump inside it).
                 let h = n / 2;
                 let mut m = 0.0f64;
+                let mut at_row = 0.0;
                 for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                    m = m.max(self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?);
+                    let p = self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?;
+                    if j == at {
+                        at_row = p;
+                    }
+                    m = m.max(p.abs());
                 }
                 bias = bound.map(|f| f * BIAS_SAFETY * m);
+                lead_bias = lead.map(|f| f * at_row);
                 if order > 3 {
                     // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
                     // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
@@ -442,7 +479,7 @@ impl Differentiator {
                     if self.rungs[b3].len() <= len {
                         let mut m4 = 0.0f64;
                         for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?);
+                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?.abs());
                         }
                         for d in 0..3 {
                             bias[d] = bias[d].max(bound4[d] * BIAS_SAFETY * m4);
@@ -456,12 +493,19 @@ impl Differentiator {
             len: n,
             rung: if fixed_n.is_none() { chosen } else { None },
             bias,
+            lead: lead_bias,
             uneven,
         })
     }
 
     /// The derivative y^(p+1)'s significant part at row `j` from rungs `a` and `b` (of
-    /// one order p): |ŷ''_a − ŷ''_b| / |β_a − β_b| less one σ of that estimate (not below 0).
+    /// one order p). D = ŷ''_a − ŷ''_b is a linear filter of the samples, so its noise
+    /// 1σ is exactly s_D = σ ‖c_2,a − c_2,b‖ ([`Self::difference_gain`]); its signal
+    /// part is (β_a − β_b) y^(p+1). D counts only when it passes a [`PILOT_GAMMA`]σ
+    /// significance test, and then with the noise's own variance taken out in
+    /// quadrature, √(D² − s_D²) / |β_a − β_b| (E D² = signal² + s_D²). Otherwise it
+    /// is 0: what is left undetected is a bias within the noise of the rungs. Signed:
+    /// D / (β_a − β_b) estimates y^(p+1) itself.
     #[allow(clippy::too_many_arguments)]
     fn pilot(
         &mut self,
@@ -480,9 +524,50 @@ impl Differentiator {
         if !(db > 0.0) {
             return Some(0.0);
         }
-        let m4 = (ca.a - cb.a).abs() / db;
-        let sd = ca.s.hypot(cb.s) / db;
-        Some((m4 - sd).max(0.0))
+        let d = ca.a - cb.a;
+        let sd = if sigma > 0.0 {
+            sigma * self.difference_gain(a, &ca, b, &cb, dt)
+        } else {
+            0.0
+        };
+        if !(d.abs() > PILOT_GAMMA * sd) {
+            return Some(0.0);
+        }
+        let sign = d.signum() * (ca.beta - cb.beta).signum();
+        Some(sign * (d * d - sd * sd).sqrt() / db)
+    }
+
+    /// The acceleration coefficients of rung `m` as [`Self::candidate`] evaluated them
+    /// for `c`, and the factor to actual spacing: the table's row and 1/dt², or the
+    /// uneven fit left in the scratch and 1.
+    fn c2_of(&self, m: usize, c: &Cand, dt: Option<f64>) -> (&[f64], f64) {
+        let r = &self.rungs[m];
+        let n = r.len();
+        match dt {
+            Some(dt) => (r.table.rows(c.pos).2, 1.0 / (dt * dt)),
+            None => {
+                let base = 3 * self.tau.len() * m;
+                (&self.scratch[base + 2 * n..base + 3 * n], 1.0)
+            }
+        }
+    }
+
+    /// ‖c_2,a − c_2,b‖ with both rows aligned by sample: the noise gain of
+    /// ŷ''_a − ŷ''_b. The two windows share samples, so their noise is correlated
+    /// (for nested windows of one order var(ŷ''_a − ŷ''_b) = var ŷ''_a − var ŷ''_b,
+    /// the wider fit being the best linear unbiased one), not √(s_a² + s_b²).
+    fn difference_gain(&self, a: usize, ca: &Cand, b: usize, cb: &Cand, dt: Option<f64>) -> f64 {
+        let (xa, sa) = self.c2_of(a, ca, dt);
+        let (xb, sb) = self.c2_of(b, cb, dt);
+        let coef = |x: &[f64], s: f64, start: usize, j: usize| {
+            j.checked_sub(start).and_then(|i| x.get(i)).map_or(0.0, |c| c * s)
+        };
+        let lo = ca.start.min(cb.start);
+        let hi = (ca.start + xa.len()).max(cb.start + xb.len());
+        (lo..hi)
+            .map(|j| (coef(xa, sa, ca.start, j) - coef(xb, sb, cb.start, j)).powi(2))
+            .sum::<f64>()
+            .sqrt()
     }
 
     /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
@@ -511,6 +596,8 @@ impl Differentiator {
                     a,
                     s: sigma * r.norm2[i] * s2,
                     beta: r.beta[i] * dt.powi(order as i32 - 1),
+                    start,
+                    pos: i,
                 })
             }
             None => {
@@ -535,6 +622,8 @@ impl Differentiator {
                     a,
                     s: sigma * norm,
                     beta,
+                    start,
+                    pos: i,
                 })
             }
         }
@@ -661,6 +750,73 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma`.
+    fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| sigma * (-2.0 * u().ln()).sqrt() * (std::f64::consts::TAU * u()).cos())
+            .collect()
+    }
+
+    /// The pilot difference's noise gain against the spread of D = ŷ''_a − ŷ''_b over
+    /// many noise realisations, at an interior row and at a segment's end (where the
+    /// two windows are shifted inward differently), uniform and uneven times.
+    #[test]
+    fn pilot_difference_gain_matches_monte_carlo() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let (a, b) = (1usize, 2usize);
+        for (k, uneven) in [(60usize, false), (1, false), (60, true)] {
+            let t = |j: usize| j as f64 * dt + if uneven { 0.003 * (j as f64 * 1.7).sin() } else { 0.0 };
+            let step = (!uneven).then_some(dt);
+            let (mut s1, mut s2) = (0.0, 0.0);
+            let runs = 4000;
+            let mut gain = 0.0;
+            for r in 0..runs {
+                let y = white(120, 1.0, 17 + r as u64);
+                let ca = d.candidate(&t, &|j| y[j], k, 120, step, a, 1.0).unwrap();
+                let cb = d.candidate(&t, &|j| y[j], k, 120, step, b, 1.0).unwrap();
+                gain = d.difference_gain(a, &ca, b, &cb, step);
+                let x = ca.a - cb.a;
+                s1 += x;
+                s2 += x * x;
+            }
+            let sd = (s2 / runs as f64 - (s1 / runs as f64).powi(2)).sqrt();
+            // 4000 runs: the sample sd is within about 1.1 % (1σ) of the truth.
+            assert!(
+                (sd / gain - 1.0).abs() < 0.05,
+                "k {k}, uneven {uneven}: sd {sd} vs gain {gain}"
+            );
+        }
+    }
+
+    /// Noise alone (a straight line, so y'''' = 0): the 3σ test leaves almost every
+    /// row without a bias bound (the former 1σ test, with the two rungs' noise taken
+    /// as independent, left most rows at the noise floor).
+    #[test]
+    fn noise_alone_gives_no_bias_bound() {
+        let mut d = Differentiator::new(None).unwrap();
+        let dt = 0.01;
+        let sigma = 1e-4;
+        let n = 3000;
+        let noise = white(n, sigma, 99);
+        let y = |j: usize| 1.6 + 0.05 * j as f64 * dt + noise[j];
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        let biased = (0..n)
+            .filter(|&k| {
+                let f = d
+                    .fit(|j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
+                    .unwrap();
+                f.bias[2] > 0.0
+            })
+            .count();
+        assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a bias bound");
     }
 
     #[test]
