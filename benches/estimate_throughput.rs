@@ -2,8 +2,11 @@
 //! the CSV reader alone (parse every field) and reader + writer without the
 //! estimate, to show where the time goes.
 //!
+//! The same log as Parquet (`model_f/parquet`, `model_f/parquet_in_out`) gives
+//! the reader's cost per format.
+//!
 //! Run with `cargo bench --bench estimate_throughput`. The log is written once
-//! into a temporary folder in the setup (about 80 MB).
+//! into a temporary folder in the setup (about 80 MB as CSV).
 
 use std::f64::consts::PI;
 use std::io::{BufWriter, Write};
@@ -54,6 +57,34 @@ fn write_log(path: &Path, derivatives: bool) {
     w.flush().unwrap();
 }
 
+/// The CSV log as Parquet: every column a REQUIRED DOUBLE, row groups of 128k rows.
+fn csv_to_parquet(csv_path: &Path, out: &Path) {
+    use parquet::data_type::DoubleType;
+    let mut r = csv::Reader::from_path(csv_path).unwrap();
+    let names: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for rec in r.records() {
+        for (c, x) in cols.iter_mut().zip(rec.unwrap().iter()) {
+            c.push(x.parse().unwrap());
+        }
+    }
+    let fields: String = names.iter().map(|n| format!("REQUIRED DOUBLE {n};")).collect();
+    let schema = std::sync::Arc::new(parquet::schema::parser::parse_message_type(&format!("message log {{ {fields} }}")).unwrap());
+    let f = std::fs::File::create(out).unwrap();
+    let mut w = parquet::file::writer::SerializedFileWriter::new(f, schema, Default::default()).unwrap();
+    for start in (0..ROWS).step_by(1 << 17) {
+        let end = (start + (1 << 17)).min(ROWS);
+        let mut g = w.next_row_group().unwrap();
+        for c in &cols {
+            let mut cw = g.next_column().unwrap().unwrap();
+            cw.typed::<DoubleType>().write_batch(&c[start..end], None, None).unwrap();
+            cw.close().unwrap();
+        }
+        g.close().unwrap();
+    }
+    w.close().unwrap();
+}
+
 fn args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
     let spec = format!("{}/model/reverse_six_bar.toml", env!("CARGO_MANIFEST_DIR"));
     let mut v: Vec<String> = vec![
@@ -87,6 +118,9 @@ fn bench(c: &mut Criterion) {
     write_log(&plain, false);
     write_log(&with_d, true);
     let out = dir.path().join("loads.csv");
+    let plain_pq: PathBuf = dir.path().join("log.parquet");
+    csv_to_parquet(&plain, &plain_pq);
+    let out_pq = dir.path().join("loads.parquet");
 
     let mut g = c.benchmark_group("estimate_1M_rows");
     g.sample_size(10);
@@ -99,6 +133,15 @@ fn bench(c: &mut Criterion) {
     // The default: windows chosen per channel and row, the conditioning figure per row.
     g.bench_function("model_f/auto", |b| {
         let a = args(&plain, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    // The same log and the same pipeline, read from Parquet (CSV out), and Parquet both ways.
+    g.bench_function("model_f/parquet", |b| {
+        let a = args(&plain_pq, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    g.bench_function("model_f/parquet_in_out", |b| {
+        let a = args(&plain_pq, &out_pq, &[]);
         b.iter(|| run_estimate(&a).unwrap())
     });
     g.bench_function("model_f/auto/with_sigma", |b| {

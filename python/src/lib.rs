@@ -269,11 +269,80 @@ impl Variant {
     }
 }
 
+include!(concat!(env!("OUT_DIR"), "/specs.rs"));
+
+/// The spec to run: a linkage compiled in (its embedded spec, named like
+/// `model/<name>.toml`), or else a spec file path, read as the CLI reads it.
+fn spec_of(name: Option<&str>) -> Result<Option<(linkgen_spec::Spec, std::path::PathBuf)>, String> {
+    let name = name.unwrap_or(linkgen::generated::DEFAULT_LINKAGE);
+    match SPECS.iter().find(|(n, _)| *n == name) {
+        Some((n, text)) => {
+            let path = std::path::PathBuf::from(format!("model/{n}.toml"));
+            linkgen_spec::Spec::parse(text, &path).map(|s| Some((s, path))).map_err(|e| e.to_string())
+        }
+        None => Ok(None),
+    }
+}
+
+/// `linkgen estimate` on columns (the CLI's reader checks, filter, conditioning,
+/// σ and statuses): `names[i]` is a float64 array `arrays[i]`, or a column of a
+/// type named by `kinds[i]` that is not numeric (an error only if it is used).
+/// `flags` are the CLI's flags as words; `label` names the table in messages.
+/// Returns the CLI's output columns (NaN where its CSV cell is empty) and the
+/// status codes and names.
+#[pyfunction]
+#[pyo3(signature = (names, arrays, kinds, spec, flags, label))]
+fn estimate<'py>(
+    py: Python<'py>,
+    names: Vec<String>,
+    arrays: Vec<Option<PyReadonlyArray1<'py, f64>>>,
+    kinds: Vec<String>,
+    spec: Option<String>,
+    flags: Vec<String>,
+    label: String,
+) -> PyResult<Bound<'py, PyDict>> {
+    use linkgen::estimate::columns::{MemColumn, MemTable};
+    let args = linkgen::estimate::EstimateArgs::from_flags(&label, &flags).map_err(PyValueError::new_err)?;
+    let mut log = args.log;
+    log.phi_r = args.phi_r;
+    let parsed = spec_of(spec.as_deref()).map_err(PyValueError::new_err)?;
+    if parsed.is_none() {
+        log.spec = spec.map(std::path::PathBuf::from);
+    }
+    if names.len() != arrays.len() || names.len() != kinds.len() {
+        return Err(PyValueError::new_err("names, arrays and kinds must have the same length"));
+    }
+    let mut cols = Vec::with_capacity(names.len());
+    for ((name, a), kind) in names.iter().zip(&arrays).zip(&kinds) {
+        let c = match a {
+            Some(a) => MemColumn::Values(a.as_slice().map_err(|_| {
+                PyValueError::new_err(format!("column `{name}`: the array is not contiguous"))
+            })?),
+            None => MemColumn::NotNumeric(kind.as_str()),
+        };
+        cols.push((name.clone(), c));
+    }
+    let (out, _read) = py
+        .detach(|| {
+            let mut table = MemTable::new(&label, cols)?;
+            linkgen::estimate::estimate_table(&log, &mut table, parsed.as_ref().map(|(s, p)| (s, p.as_path())))
+        })
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    for (name, v) in out.columns {
+        d.set_item(name, PyArray1::from_vec(py, v))?;
+    }
+    d.set_item("status_code", PyArray1::from_vec(py, out.status_code))?;
+    d.set_item("status_names", out.status_names)?;
+    Ok(d)
+}
+
 /// The extension module `linkgen._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linkages, m)?)?;
     m.add_function(wrap_pyfunction!(default_linkage, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_class::<Linkage>()?;
     m.add_class::<Variant>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -28,6 +28,24 @@ fn parse_sd_share(s: &str) -> Result<f64, String> {
     outcome::parse_share(s)
 }
 
+/// How a log is stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Csv,
+    Parquet,
+}
+
+impl LogFormat {
+    /// `--format`, else by extension: `.parquet` or `.pq` is Parquet, anything else
+    /// (and stdin) CSV.
+    pub fn of(path: &std::path::Path, flag: Option<LogFormat>) -> LogFormat {
+        flag.unwrap_or_else(|| match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("parquet") || e.eq_ignore_ascii_case("pq") => LogFormat::Parquet,
+            _ => LogFormat::Csv,
+        })
+    }
+}
+
 /// The log-reading flags shared by `estimate` and `weigh`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct LogArgs {
@@ -41,9 +59,14 @@ pub struct LogArgs {
     #[arg(long, value_name = "NAME", long_help = variant_help())]
     pub variant: Option<String>,
 
-    /// The sensor log (CSV with a header; columns in docs/estimate.md); `-` reads stdin.
+    /// The sensor log (CSV with a header, or Parquet; columns in docs/estimate.md); `-`
+    /// reads CSV from stdin.
     #[arg(long, value_name = "LOG.csv")]
     pub input: PathBuf,
+
+    /// The log's format. Default: Parquet for a `.parquet` or `.pq` file, else CSV.
+    #[arg(long, value_name = "FORMAT", value_enum)]
+    pub format: Option<LogFormat>,
 
     /// Pressure columns (and --sigma-pressure) are in bar instead of Pa.
     #[arg(long)]
@@ -160,8 +183,9 @@ pub struct EstimateArgs {
     #[command(flatten)]
     pub log: LogArgs,
 
-    /// Output CSV: t, f_vehicle, f_buck_x0, f_buck_y0, m_buck3, status [, sd_*]; `-`
-    /// streams it to stdout (the summary then goes to stderr).
+    /// Output CSV, or Parquet when it ends in `.parquet`: t, f_vehicle, f_buck_x0,
+    /// f_buck_y0, m_buck3, status [, sd_*], cond; `-` streams CSV to stdout (the
+    /// summary then goes to stderr).
     #[arg(long, value_name = "LOADS.csv")]
     pub output: PathBuf,
 
@@ -169,4 +193,29 @@ pub struct EstimateArgs {
     /// Default: the spec's [load].phi_r.
     #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
     pub phi_r: Option<f64>,
+}
+
+/// `linkgen estimate`'s flags as the command line gives them.
+#[derive(Debug, clap::Parser)]
+#[command(name = "estimate", no_binary_name = true, disable_help_flag = true)]
+struct EstimateFlags {
+    #[command(flatten)]
+    args: EstimateArgs,
+}
+
+impl EstimateArgs {
+    /// The flags from command-line words (e.g. `["--sigma-length", "1e-4"]`),
+    /// checked by the CLI's own parsers, so another front end (Python) takes the
+    /// same values and gives the same messages. `--input` names the log in
+    /// messages; `--output` is `-`, unused.
+    pub fn from_flags(input: &str, words: &[String]) -> Result<EstimateArgs, String> {
+        let mut argv: Vec<String> = vec!["--input".into(), input.into(), "--output".into(), "-".into()];
+        argv.extend(words.iter().cloned());
+        <EstimateFlags as clap::Parser>::try_parse_from(argv)
+            .map(|f| f.args)
+            .map_err(|e| {
+                let text = e.render().to_string();
+                text.lines().next().unwrap_or("").trim_start_matches("error: ").to_string()
+            })
+    }
 }

@@ -1,6 +1,6 @@
 //! The input log's columns (see docs/estimate.md) and the parsing of one row.
 
-use csv::{ByteRecord, StringRecord};
+use csv::ByteRecord;
 
 pub const T: &str = "t";
 pub const S_V: &str = "s_v";
@@ -25,8 +25,8 @@ const PRESSURES: [[&str; 2]; 2] = [[P_LIFT_HEAD, P_LIFT_ROD], [P_TILT_HEAD, P_TI
 
 /// The first non-empty header name that appears twice: (name, first and second
 /// 1-based column numbers). An ambiguous column is refused, not guessed.
-pub fn duplicate_column(h: &StringRecord) -> Option<(String, usize, usize)> {
-    let names: Vec<&str> = h.iter().map(str::trim).collect();
+pub fn duplicate_column<S: AsRef<str>>(h: &[S]) -> Option<(String, usize, usize)> {
+    let names: Vec<&str> = h.iter().map(|n| n.as_ref().trim()).collect();
     names.iter().enumerate().skip(1).find_map(|(j, n)| {
         let i = names[..j].iter().position(|m| m == n)?;
         (!n.is_empty()).then(|| (n.to_string(), i + 1, j + 1))
@@ -75,90 +75,99 @@ pub struct LayoutError {
     pub detail: Option<String>,
 }
 
+/// What a header scan found missing, and its notes.
+#[derive(Default)]
+struct Found {
+    missing: Vec<String>,
+    notes: Vec<String>,
+    detail: Option<String>,
+}
+
+impl Found {
+    fn lacks(&mut self, name: &str) -> Option<usize> {
+        self.missing.push(name.into());
+        None
+    }
+}
+
+/// `s_v`, else `v_vehicle`.
+fn travel(find: &impl Fn(&str) -> Option<usize>, f: &mut Found) -> Option<Travel> {
+    match (find(S_V), find(V_VEHICLE)) {
+        (Some(i), v) => {
+            if v.is_some() {
+                f.notes.push(format!("`{V_VEHICLE}` ignored: `{S_V}` is logged"));
+            }
+            Some(Travel::Position(i))
+        }
+        (None, Some(i)) => Some(Travel::Velocity(i)),
+        (None, None) => f.lacks(&format!("{S_V} (or {V_VEHICLE})")).map(Travel::Position),
+    }
+}
+
+/// `f_lift` and `f_tilt`, else the four pressures; a partial set names what it lacks.
+fn forces(find: &impl Fn(&str) -> Option<usize>, f: &mut Found) -> Option<Forces> {
+    let fl = [find(F_LIFT), find(F_TILT)];
+    let pr: Vec<Option<usize>> = PRESSURES.iter().flatten().map(|n| find(n)).collect();
+    let have_p = pr.iter().any(|p| p.is_some());
+    if let [Some(a), Some(b)] = fl {
+        if have_p {
+            f.notes.push("pressure columns ignored: `f_lift`, `f_tilt` are logged".into());
+        }
+        return Some(Forces::Direct([a, b]));
+    }
+    if let [Some(a), Some(b), Some(c), Some(d)] = pr[..] {
+        if fl.iter().any(|x| x.is_some()) {
+            f.notes.push("a lone force column ignored: using the pressure columns".into());
+        }
+        return Some(Forces::Pressures([[a, b], [c, d]]));
+    }
+    if have_p {
+        for (n, _) in PRESSURES.iter().flatten().zip(&pr).filter(|(_, p)| p.is_none()) {
+            f.lacks(n);
+        }
+    } else {
+        let four = PRESSURES.iter().flatten().copied().collect::<Vec<_>>().join(", ");
+        for (n, _) in [F_LIFT, F_TILT].iter().zip(fl).filter(|(_, x)| x.is_none()) {
+            f.lacks(&format!("{n} (or the four pressures {four})"));
+        }
+    }
+    None
+}
+
+/// The derivative column pairs that are logged (a lone one of a pair is missing its mate).
+fn given(find: &impl Fn(&str) -> Option<usize>, travel: Option<Travel>, f: &mut Found) -> [Option<[usize; 2]>; 3] {
+    let mut given = [None; 3];
+    for (c, [d1, d2]) in DERIVATIVES.iter().enumerate() {
+        match (find(d1), find(d2)) {
+            (Some(_), Some(_)) if c == 0 && matches!(travel, Some(Travel::Velocity(_))) => {
+                f.notes.push(format!("`{d1}`, `{d2}` ignored: the travel is `{V_VEHICLE}`"));
+            }
+            (Some(a), Some(b)) => given[c] = Some([a, b]),
+            (None, None) => {}
+            (a, _) => {
+                let (has, lacks) = if a.is_some() { (d1, d2) } else { (d2, d1) };
+                f.lacks(lacks);
+                f.detail = Some(format!(
+                    "derivative columns come in pairs: `{has}` is present, so `{lacks}` is needed (or drop both to estimate them)"
+                ));
+            }
+        }
+    }
+    given
+}
+
 impl Layout {
-    pub fn from_headers(h: &StringRecord) -> Result<Layout, LayoutError> {
-        let headers: Vec<String> = h.iter().map(|s| s.trim().to_string()).collect();
+    /// The layout of a header (CSV) or of a table's column names (Parquet, Python).
+    pub fn from_headers<S: AsRef<str>>(h: &[S]) -> Result<Layout, LayoutError> {
+        let headers: Vec<String> = h.iter().map(|s| s.as_ref().trim().to_string()).collect();
         let find = |name: &str| headers.iter().position(|x| x == name);
-        let mut missing: Vec<String> = Vec::new();
-        let mut notes = Vec::new();
-        let mut detail = None;
-        let t = find(T);
-        if t.is_none() {
-            missing.push(T.into());
-        }
-        let travel = match (find(S_V), find(V_VEHICLE)) {
-            (Some(i), v) => {
-                if v.is_some() {
-                    notes.push(format!("`{V_VEHICLE}` ignored: `{S_V}` is logged"));
-                }
-                Some(Travel::Position(i))
-            }
-            (None, Some(i)) => Some(Travel::Velocity(i)),
-            (None, None) => {
-                missing.push(format!("{S_V} (or {V_VEHICLE})"));
-                None
-            }
-        };
-        let mut lengths = [0; 2];
-        for (k, name) in [L_LIFT, L_TILT].into_iter().enumerate() {
-            match find(name) {
-                Some(i) => lengths[k] = i,
-                None => missing.push(name.into()),
-            }
-        }
-        let fl = [find(F_LIFT), find(F_TILT)];
-        let pr: Vec<Option<usize>> = PRESSURES.iter().flatten().map(|n| find(n)).collect();
-        let forces = if let [Some(a), Some(b)] = fl {
-            if pr.iter().any(|p| p.is_some()) {
-                notes.push("pressure columns ignored: `f_lift`, `f_tilt` are logged".into());
-            }
-            Some(Forces::Direct([a, b]))
-        } else if pr.iter().all(|p| p.is_some()) {
-            if fl.iter().any(|f| f.is_some()) {
-                notes.push("a lone force column ignored: using the pressure columns".into());
-            }
-            let p: Vec<usize> = pr.iter().map(|p| p.unwrap_or(0)).collect();
-            Some(Forces::Pressures([[p[0], p[1]], [p[2], p[3]]]))
-        } else {
-            let have_p = pr.iter().any(|p| p.is_some());
-            if have_p {
-                for (n, p) in PRESSURES.iter().flatten().zip(&pr) {
-                    if p.is_none() {
-                        missing.push((*n).into());
-                    }
-                }
-            } else {
-                for (n, f) in [F_LIFT, F_TILT].iter().zip(fl) {
-                    if f.is_none() {
-                        missing.push(format!(
-                            "{n} (or the four pressures {})",
-                            PRESSURES.iter().flatten().copied().collect::<Vec<_>>().join(", ")
-                        ));
-                    }
-                }
-            }
-            None
-        };
-        let mut given = [None; 3];
-        for (c, [d1, d2]) in DERIVATIVES.iter().enumerate() {
-            match (find(d1), find(d2)) {
-                (Some(a), Some(b)) => {
-                    if c == 0 && matches!(travel, Some(Travel::Velocity(_))) {
-                        notes.push(format!("`{d1}`, `{d2}` ignored: the travel is `{V_VEHICLE}`"));
-                    } else {
-                        given[c] = Some([a, b]);
-                    }
-                }
-                (None, None) => {}
-                (a, _) => {
-                    let (has, lacks) = if a.is_some() { (d1, d2) } else { (d2, d1) };
-                    missing.push((*lacks).into());
-                    detail = Some(format!(
-                        "derivative columns come in pairs: `{has}` is present, so `{lacks}` is needed (or drop both to estimate them)"
-                    ));
-                }
-            }
-        }
+        let mut found = Found::default();
+        let t = find(T).or_else(|| found.lacks(T));
+        let travel = travel(&find, &mut found);
+        let lengths = [L_LIFT, L_TILT].map(|name| find(name).or_else(|| found.lacks(name)).unwrap_or(0));
+        let forces = forces(&find, &mut found);
+        let given = given(&find, travel, &mut found);
+        let Found { missing, notes, detail } = found;
         if !missing.is_empty() {
             return Err(LayoutError {
                 missing,
@@ -177,6 +186,23 @@ impl Layout {
             headers,
             notes,
         })
+    }
+
+    /// The column indices the rows are read from (a columnar source decodes only these).
+    pub fn used_columns(&self) -> Vec<usize> {
+        let mut u = vec![self.t, self.lengths[0], self.lengths[1]];
+        u.push(match self.travel {
+            Travel::Position(i) | Travel::Velocity(i) => i,
+        });
+        match self.forces {
+            Forces::Direct(f) => u.extend(f),
+            Forces::Pressures(p) => u.extend(p.into_iter().flatten()),
+        }
+        u.extend(self.given.iter().flatten().flatten());
+        u.extend(self.phi0.iter().chain(self.phi_r.iter()));
+        u.sort_unstable();
+        u.dedup();
+        u
     }
 
     /// Whether any drive channel's derivatives must be estimated.
@@ -261,12 +287,46 @@ fn column_name(layout: &Layout, idx: usize) -> &'static str {
     ALL.iter().copied().find(|n| *n == h).unwrap_or("?")
 }
 
-#[inline]
-fn cell(rec: &ByteRecord, idx: usize) -> Option<f64> {
-    let b = rec.get(idx)?;
-    let s = std::str::from_utf8(b).ok()?.trim();
-    let v: f64 = s.parse().ok()?;
-    v.is_finite().then_some(v)
+/// How a position in a log is named in messages: CSV lines count the header
+/// as line 1; a table (Parquet, Python columns) counts its rows from 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Locus {
+    Line,
+    Row,
+}
+
+impl std::fmt::Display for Locus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Locus::Line => "line",
+            Locus::Row => "row",
+        })
+    }
+}
+
+/// One row of a log, whatever its source: a CSV record, or a row of named
+/// columns (Parquet, Python). The checks and the parsing only see this.
+pub trait Cells {
+    /// The cell's finite number, if it holds one.
+    fn number(&self, idx: usize) -> Option<f64>;
+    /// The cell as written (for messages): its text, `NaN`, `inf` or `null`.
+    fn text(&self, idx: usize) -> String;
+}
+
+impl Cells for ByteRecord {
+    #[inline]
+    fn number(&self, idx: usize) -> Option<f64> {
+        let b = self.get(idx)?;
+        let s = std::str::from_utf8(b).ok()?.trim();
+        let v: f64 = s.parse().ok()?;
+        v.is_finite().then_some(v)
+    }
+
+    fn text(&self, idx: usize) -> String {
+        self.get(idx)
+            .map(|b| String::from_utf8_lossy(b).into_owned())
+            .unwrap_or_default()
+    }
 }
 
 /// Defaults for the optional columns.
@@ -280,31 +340,27 @@ pub struct RowDefaults {
 
 impl Layout {
     /// The time cell alone (so a row with another bad cell keeps its time).
-    pub fn time(&self, rec: &ByteRecord) -> Result<f64, CellError> {
-        cell(rec, self.t).ok_or_else(|| self.cell_error(rec, self.t))
+    pub fn time(&self, rec: &impl Cells) -> Result<f64, CellError> {
+        rec.number(self.t).ok_or_else(|| self.cell_error(rec, self.t))
     }
 
-    fn cell_error(&self, rec: &ByteRecord, idx: usize) -> CellError {
-        let value = rec
-            .get(idx)
-            .map(|b| String::from_utf8_lossy(b).into_owned())
-            .unwrap_or_default();
+    fn cell_error(&self, rec: &impl Cells, idx: usize) -> CellError {
         CellError {
             column: column_name(self, idx),
-            value,
+            value: rec.text(idx),
         }
     }
 
     /// Every other cell of the row (`s` is left 0: the travel integral is the filter's).
     pub fn values(
         &self,
-        rec: &ByteRecord,
+        rec: &impl Cells,
         t: f64,
         line: u64,
         areas: &Areas,
         d: &RowDefaults,
     ) -> Result<Row, CellError> {
-        let get = |idx: usize| cell(rec, idx).ok_or_else(|| self.cell_error(rec, idx));
+        let get = |idx: usize| rec.number(idx).ok_or_else(|| self.cell_error(rec, idx));
         let mut r = Row {
             line,
             t,

@@ -12,7 +12,9 @@
 //! - [`StreamingEstimator`]: one sample at a time, causal, allocation-free per sample.
 //! - [`savgol`]: the filter coefficients and their noise covariance.
 //! - `args`, `session`, `reader`, `writer`, `summary`, `run`: the `estimate`
-//!   command's flags, resolved setup, log reader, CSV writer, printed summary and driver.
+//!   command's flags, resolved setup, log reader, output writer, printed summary and driver.
+//! - [`columns`], `parquet_log`, `parquet_out`: logs stored by columns (Parquet files,
+//!   Python arrays) and Parquet outputs; [`estimate_table`] runs `estimate` on a [`columns::Table`].
 //! - [`bandwidth`]: the window chosen per channel and row from the data, its bias bound, the noise estimate.
 
 // Numeric kernels index several arrays by one loop variable, and `!(x > y)`
@@ -25,11 +27,14 @@
 
 mod args;
 pub mod bandwidth;
+pub mod columns;
 pub mod eval;
 pub mod input;
 pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;
+mod parquet_log;
+mod parquet_out;
 pub mod pipeline;
 mod reader;
 mod run;
@@ -44,7 +49,7 @@ mod writer;
 
 use std::path::PathBuf;
 
-pub use args::{parse_angle, EstimateArgs, LogArgs};
+pub use args::{parse_angle, EstimateArgs, LogArgs, LogFormat};
 pub use eval::{Conditioning, InputCovariance, Status, Strokes};
 pub use input::Areas;
 pub use outcome::{FailureTally, Shortfall};
@@ -52,7 +57,7 @@ pub use output::rejects_path;
 pub use pipeline::{Bandwidth, NoiseSd};
 pub use reader::ReadStats;
 pub(crate) use reader::{process, Purpose};
-pub use run::run_estimate;
+pub use run::{estimate_table, run_estimate, EstimateColumns};
 pub(crate) use session::{default_spec_path, Session};
 pub use streaming::{Output, Sample, StreamingConfig, StreamingEstimator};
 pub use summary::{Spans, StatusCounts, Summary};
@@ -105,16 +110,19 @@ pub enum EstimateError {
         present: Vec<String>,
         detail: Option<String>,
     },
-    #[error("`{}` line {line}, column `{column}`: `{value}` is not a finite number", path.display())]
+    #[error("`{}` {at} {line}, column `{column}`: `{value}` is not a finite number", path.display())]
     BadCell {
         path: PathBuf,
+        /// `line` of a CSV file (the header is line 1), `row` of a table (from 1).
+        at: input::Locus,
         line: u64,
         column: String,
         value: String,
     },
-    #[error("`{}` line {line}: time goes backwards or repeats: t = {t} after t = {prev_t} on line {prev_line}", path.display())]
+    #[error("`{}` {at} {line}: time goes backwards or repeats: t = {t} after t = {prev_t} on {at} {prev_line}", path.display())]
     TimeBackwards {
         path: PathBuf,
+        at: input::Locus,
         line: u64,
         t: f64,
         prev_t: f64,
@@ -143,6 +151,14 @@ pub enum EstimateError {
     },
     #[error("`{}`: {hint}", path.display())]
     Units { path: PathBuf, hint: String },
+    #[error("`{}`: column `{column}` holds {found}, not numbers (float or integer)", path.display())]
+    ColumnType {
+        path: PathBuf,
+        column: String,
+        found: String,
+    },
+    #[error("`{}`: Parquet: {reason}", path.display())]
+    Parquet { path: PathBuf, reason: String },
     #[error(transparent)]
     Output(#[from] crate::safe_output::OutputError),
 }

@@ -25,21 +25,48 @@ impl Dest {
         }
     }
 
-    /// A writer on the destination; a file is synced by the commit, not here.
+    /// Whether the output is Parquet: a file whose name ends in `.parquet`.
+    pub fn is_parquet(&self) -> bool {
+        match self {
+            Dest::Stdout => false,
+            Dest::File(p) => p
+                .target()
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("parquet")),
+        }
+    }
+
+    /// A writer on the destination for a CSV table; for a Parquet output, each
+    /// flush turns all of that CSV into the Parquet file. A file is synced by the
+    /// commit, not here.
     pub fn open(&self) -> Result<Box<dyn Write + Send>, EstimateError> {
         match self {
-            Dest::Stdout => Ok(Box::new(std::io::stdout())),
-            Dest::File(p) => std::fs::OpenOptions::new()
-                .write(true)
-                .truncate(true)
-                .open(p.path())
-                .map(|f| Box::new(f) as Box<dyn Write + Send>)
-                .map_err(|source| EstimateError::Io {
-                    action: "opening",
-                    path: p.path().into(),
-                    source,
-                }),
+            Dest::File(p) if self.is_parquet() => Ok(Box::new(super::parquet_out::CsvAsParquet::new(
+                self.open_file(p)?,
+            ))),
+            _ => self.open_raw(),
         }
+    }
+
+    /// A writer on the destination's bytes, whatever its format.
+    pub fn open_raw(&self) -> Result<Box<dyn Write + Send>, EstimateError> {
+        match self {
+            Dest::Stdout => Ok(Box::new(std::io::stdout())),
+            Dest::File(p) => Ok(Box::new(self.open_file(p)?)),
+        }
+    }
+
+    fn open_file(&self, p: &PendingFile) -> Result<File, EstimateError> {
+        std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .truncate(true)
+            .open(p.path())
+            .map_err(|source| EstimateError::Io {
+                action: "opening",
+                path: p.path().into(),
+                source,
+            })
     }
 }
 

@@ -10,11 +10,13 @@ use csv::ByteRecord;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::eval::{self, Status};
-use super::input::{self, Areas, CellError, Layout, RowDefaults, Travel};
+use super::columns::Table;
+use super::input::{self, Areas, CellError, Cells, Layout, Locus, RowDefaults, Travel};
+use super::parquet_log::ParquetTable;
 use super::output::Rejects;
 use super::pipeline::{Engine, FilterConfig, FilterStats, NoiseSd, Sink};
 use super::sanity::{Evidence, Limits};
-use super::{weigh, EstimateError, LogArgs, Session};
+use super::{weigh, EstimateError, LogArgs, LogFormat, Session};
 
 /// What reading a log found.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -45,7 +47,8 @@ pub(crate) enum Purpose {
     Body,
 }
 
-/// Reads a log row by row into `sink`. The one reader for every command.
+/// Reads a log row by row into `sink`. The one reader for every command: a
+/// CSV file or stdin, or a Parquet file ([`LogFormat::of`]).
 pub(crate) fn process(
     s: &Session,
     args: &LogArgs,
@@ -54,7 +57,16 @@ pub(crate) fn process(
     rejects: Option<&mut Rejects>,
 ) -> Result<ReadStats, EstimateError> {
     let path = &args.input;
-    let weigh_mode = purpose != Purpose::Loads;
+    if LogFormat::of(path, args.format) == LogFormat::Parquet {
+        if crate::safe_output::is_stdio(path) {
+            return Err(EstimateError::Args(
+                "a Parquet log cannot be read from stdin (its schema is at its end): give the file".into(),
+            ));
+        }
+        let mut table = ParquetTable::open(path)?;
+        let size = std::fs::metadata(path).map(|m| m.len()).ok();
+        return process_table(s, args, &mut table, size, purpose, sink, rejects);
+    }
     let (source, size) = open_log(path)?;
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -62,13 +74,64 @@ pub(crate) fn process(
         .buffer_capacity(1 << 16)
         .from_reader(Tail::new(BufReader::with_capacity(1 << 16, source)));
     let layout = read_layout(&mut rdr, path)?;
+    let pb = progress_bar(size);
+    let stats = process_rows(s, args, &layout, Locus::Line, purpose, sink, rejects, |ctx, tx| {
+        read_lines(&mut rdr, ctx, pb.as_ref(), tx)
+    });
+    if let Some(pb) = pb {
+        pb.finish_and_clear();
+    }
+    Ok(ReadStats {
+        bytes: size.unwrap_or(0),
+        ..stats?
+    })
+}
+
+/// [`process`] on a log stored by columns (a Parquet file, or columns from Python);
+/// `bytes` is its size for the summary, if it is a file.
+pub(crate) fn process_table(
+    s: &Session,
+    args: &LogArgs,
+    table: &mut dyn Table,
+    bytes: Option<u64>,
+    purpose: Purpose,
+    sink: &mut dyn Sink,
+    rejects: Option<&mut Rejects>,
+) -> Result<ReadStats, EstimateError> {
+    let layout = check_layout(table.names(), &args.input)?;
+    table.select(&layout.used_columns())?;
+    let stats = process_rows(s, args, &layout, Locus::Row, purpose, sink, rejects, |ctx, tx| {
+        read_table(table, ctx, tx)
+    })?;
+    Ok(ReadStats {
+        bytes: bytes.unwrap_or(0),
+        ..stats
+    })
+}
+
+/// The source-independent part of a read: the flags against the layout, the
+/// filter's set-up, the stream of checked rows from `read` (run on a reader
+/// thread) through the engine, and the log-wide unit check.
+#[allow(clippy::too_many_arguments)]
+fn process_rows(
+    s: &Session,
+    args: &LogArgs,
+    layout: &Layout,
+    locus: Locus,
+    purpose: Purpose,
+    sink: &mut dyn Sink,
+    rejects: Option<&mut Rejects>,
+    read: impl FnOnce(&ReadCtx<'_>, &Batches) -> (u64, Evidence) + Send,
+) -> Result<ReadStats, EstimateError> {
+    let path = &args.input;
+    let weigh_mode = purpose != Purpose::Loads;
     let mut notes = layout.notes.clone();
     let pressures = matches!(layout.forces, input::Forces::Pressures(_));
     check_noise_flags(args, pressures)?;
     let pressure_scale = if args.bar { 1e5 } else { 1.0 };
     let defaults = RowDefaults {
         phi0: args.phi0.unwrap_or(0.0),
-        phi_r: default_phi_r(s, args, &layout, weigh_mode, &mut notes)?,
+        phi_r: default_phi_r(s, args, layout, weigh_mode, &mut notes)?,
         pressure_scale,
     };
     if layout.phi0.is_some() && args.phi0.is_some() {
@@ -76,7 +139,7 @@ pub(crate) fn process(
     }
     let cfg = FilterConfig {
         load_sd: purpose != Purpose::Body,
-        ..filter_config(s, args, &layout, pressure_scale, weigh_mode)
+        ..filter_config(s, args, layout, pressure_scale, weigh_mode)
     };
     let filtered: Vec<&'static str> = ["s_v", "l_lift", "l_tilt"]
         .iter()
@@ -86,20 +149,17 @@ pub(crate) fn process(
         .collect();
     let mut engine = Engine::new(s.variant, s.strokes.clone(), cfg)?;
     let limits = Limits::new(&s.areas, &s.strokes, args.max_pressure, pressure_scale);
-    let pb = progress_bar(size);
     let ctx = ReadCtx {
         path,
-        layout: &layout,
+        locus,
+        layout,
         areas: &s.areas,
         defaults,
         keep_going: rejects.is_some(),
         weigh_mode,
         limits: &limits,
     };
-    let (lines, evidence, rejected) = stream(&mut rdr, &ctx, pb.as_ref(), &mut engine, sink, rejects)?;
-    if let Some(pb) = pb {
-        pb.finish_and_clear();
-    }
+    let (lines, evidence, rejected) = stream(&ctx, read, &mut engine, sink, rejects)?;
     engine.finish(sink)?;
     if lines == 0 {
         return Err(EstimateError::NoRows { path: path.clone() });
@@ -117,7 +177,7 @@ pub(crate) fn process(
         filter: engine.stats.clone(),
         filtered,
         notes,
-        bytes: size.unwrap_or(0),
+        bytes: 0,
     })
 }
 
@@ -138,19 +198,23 @@ fn open_log(path: &Path) -> Result<(Box<dyn Read + Send>, Option<u64>), Estimate
     Ok((Box::new(file), Some(size)))
 }
 
-/// The header's column layout: not empty, no duplicated name, every needed column.
+/// The CSV header's column layout.
 fn read_layout<R: Read>(rdr: &mut csv::Reader<R>, path: &Path) -> Result<Layout, EstimateError> {
-    let headers = rdr
-        .headers()
-        .map_err(|source| EstimateError::Csv {
-            path: path.into(),
-            source,
-        })?
-        .clone();
-    if headers.iter().all(|h| h.trim().is_empty()) {
+    let headers = rdr.headers().map_err(|source| EstimateError::Csv {
+        path: path.into(),
+        source,
+    })?;
+    let names: Vec<&str> = headers.iter().collect();
+    check_layout(&names, path)
+}
+
+/// The column layout of a header or a table: not empty, no duplicated name,
+/// every needed column.
+fn check_layout<S: AsRef<str>>(names: &[S], path: &Path) -> Result<Layout, EstimateError> {
+    if names.iter().all(|h| h.as_ref().trim().is_empty()) {
         return Err(EstimateError::Empty { path: path.into() });
     }
-    if let Some((column, first, second)) = input::duplicate_column(&headers) {
+    if let Some((column, first, second)) = input::duplicate_column(names) {
         return Err(EstimateError::DuplicateColumn {
             path: path.into(),
             column,
@@ -158,7 +222,7 @@ fn read_layout<R: Read>(rdr: &mut csv::Reader<R>, path: &Path) -> Result<Layout,
             second,
         });
     }
-    Layout::from_headers(&headers).map_err(|e| EstimateError::MissingColumns {
+    Layout::from_headers(names).map_err(|e| EstimateError::MissingColumns {
         path: path.into(),
         missing: e.missing,
         present: e.present,
@@ -281,20 +345,22 @@ fn progress_bar(size: Option<u64>) -> Option<ProgressBar> {
     Some(pb)
 }
 
-/// The reader thread parses and checks lines into batches; this thread runs
-/// the filter, Phi_d2 and the sink. Memory: a few batches in flight. Returns
-/// the lines read, the unit evidence and the lines rejected.
-fn stream<R: Read + Send>(
-    rdr: &mut csv::Reader<Tail<R>>,
+/// The channel from the reader thread: batches of checked rows, or the error that stopped it.
+type Batches = std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>;
+
+/// The reader thread (`read`) parses and checks rows into batches; this thread
+/// runs the filter, Phi_d2 and the sink. Memory: a few batches in flight.
+/// Returns the rows read, the unit evidence and the rows rejected.
+fn stream(
     ctx: &ReadCtx<'_>,
-    pb: Option<&ProgressBar>,
+    read: impl FnOnce(&ReadCtx<'_>, &Batches) -> (u64, Evidence) + Send,
     engine: &mut Engine,
     sink: &mut dyn Sink,
     mut rejects: Option<&mut Rejects>,
 ) -> Result<(u64, Evidence, u64), EstimateError> {
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
     let (lines, evidence) = std::thread::scope(|scope| -> Result<(u64, Evidence), EstimateError> {
-        let reader = scope.spawn(move || read_lines(rdr, ctx, pb, &tx));
+        let reader = scope.spawn(move || read(ctx, &tx));
         let consumed = (|| -> Result<(), EstimateError> {
             for batch in rx.iter() {
                 for p in batch? {
@@ -397,6 +463,7 @@ enum Parsed {
 
 struct ReadCtx<'a> {
     path: &'a Path,
+    locus: Locus,
     layout: &'a Layout,
     areas: &'a Areas,
     defaults: RowDefaults,
@@ -484,6 +551,35 @@ fn read_lines<R: std::io::Read>(
     (st.lines, st.evidence)
 }
 
+/// Reads every row of a table, checks numbers and time order, and sends a batch
+/// per batch of the table. Returns what [`read_lines`] does.
+fn read_table(table: &mut dyn Table, c: &ReadCtx<'_>, tx: &Batches) -> (u64, Evidence) {
+    let mut st = LineState::default();
+    let fail = |e: EstimateError| {
+        let _ = tx.send(Err(e));
+        (0, Evidence::default())
+    };
+    loop {
+        let batch = match table.next_batch() {
+            Ok(Some(b)) => b,
+            Ok(None) => break,
+            Err(e) => return fail(e),
+        };
+        let mut out = Vec::with_capacity(batch.len);
+        for i in 0..batch.len {
+            st.lines += 1;
+            match check_row(&batch.row(i), st.lines, c, &mut st) {
+                Ok(p) => out.push(p),
+                Err(e) => return fail(e),
+            }
+        }
+        if tx.send(Ok(out)).is_err() {
+            break; // the consumer stopped
+        }
+    }
+    (st.lines, st.evidence)
+}
+
 /// A short last record without a newline after it: a file cut short.
 fn truncated<R: std::io::Read>(
     rdr: &csv::Reader<Tail<R>>,
@@ -537,6 +633,12 @@ fn check_record<R: std::io::Read>(
             expected: n_fields,
         });
     }
+    check_row(rec, line, c, st)
+}
+
+/// One row checked, from any source: its time and time order, its values.
+/// An error stops the read (it only comes without --keep-going).
+fn check_row(rec: &impl Cells, line: u64, c: &ReadCtx<'_>, st: &mut LineState) -> Result<Parsed, EstimateError> {
     let t = match c.layout.time(rec) {
         Ok(t) => t,
         Err(e) if c.keep_going => {
@@ -545,7 +647,7 @@ fn check_record<R: std::io::Read>(
                 reason: format!("column `t`: `{}` is not a finite number", e.value),
             })
         }
-        Err(e) => return Err(bad_cell(c.path, line, &e)),
+        Err(e) => return Err(bad_cell(c, line, &e)),
     };
     if let Some((prev_t, prev_line)) = st.last_t.filter(|(prev_t, _)| !(t > *prev_t)) {
         if c.keep_going {
@@ -556,6 +658,7 @@ fn check_record<R: std::io::Read>(
         }
         return Err(EstimateError::TimeBackwards {
             path: c.path.into(),
+            at: c.locus,
             line,
             t,
             prev_t,
@@ -568,7 +671,7 @@ fn check_record<R: std::io::Read>(
 
 /// A record with a good time: its values, and their plausibility limits.
 fn checked_values(
-    rec: &ByteRecord,
+    rec: &impl Cells,
     t: f64,
     line: u64,
     c: &ReadCtx<'_>,
@@ -595,13 +698,14 @@ fn checked_values(
             column: e.column,
             value: e.value,
         }),
-        Err(e) => Err(bad_cell(c.path, line, &e)),
+        Err(e) => Err(bad_cell(c, line, &e)),
     }
 }
 
-fn bad_cell(path: &Path, line: u64, e: &CellError) -> EstimateError {
+fn bad_cell(c: &ReadCtx<'_>, line: u64, e: &CellError) -> EstimateError {
     EstimateError::BadCell {
-        path: path.into(),
+        path: c.path.into(),
+        at: c.locus,
         line,
         column: e.column.to_string(),
         value: e.value.clone(),

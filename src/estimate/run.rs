@@ -1,13 +1,16 @@
 //! [`run_estimate`]: `linkgen estimate` end to end, three threads (reading and
-//! parsing, filter and Phi_d2, formatting and writing).
+//! parsing, filter and Phi_d2, formatting and writing); [`estimate_table`]:
+//! the same on columns in memory, into columns.
 
 use std::time::Instant;
 
 use super::outcome::{self, FailureTally};
 use super::output::{rejects_path, with_outputs};
-use super::reader::{process, wants_sd, Purpose, BATCH};
-use super::writer::{write_output, ChannelSink, OutRec};
-use super::{EstimateArgs, EstimateError, Session, Summary};
+use super::columns::Table;
+use super::reader::{process, process_table, wants_sd, Purpose, ReadStats, BATCH};
+pub use super::writer::EstimateColumns;
+use super::writer::{open_writer, write_output, ChannelSink, ColumnRows, OutRec, RowWriter};
+use super::{EstimateArgs, EstimateError, LogArgs, Session, Summary};
 
 /// `linkgen estimate`: reads `--input` row by row, writes `--output` (via a
 /// temporary file renamed on success), and with `--keep-going` the rejects file.
@@ -22,32 +25,9 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     let inputs = [log.input.as_path(), s.spec_path.as_path()];
     let ((mut read, rows, status, failures, spans), stale) =
         with_outputs(&args.output, &inputs, log.keep_going, |dest, rejects| {
-            let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
-            std::thread::scope(|scope| {
-                let writer = scope.spawn(move || write_output(dest, with_sd, rx));
-                let mut sink = ChannelSink {
-                    batch: Vec::with_capacity(BATCH),
-                    tx,
-                };
-                let mut tally = outcome::TallySink {
-                    inner: &mut sink,
-                    tally: FailureTally::default(),
-                };
-                let read = process(&s, log, Purpose::Loads, &mut tally, rejects).and_then(|r| {
-                    let failures = std::mem::take(&mut tally.tally);
-                    sink.send()?;
-                    Ok((r, failures))
-                });
-                drop(sink);
-                let written = writer
-                    .join()
-                    .map_err(|_| EstimateError::Args("the writer thread panicked".into()))?;
-                match (read, written) {
-                    (_, Err(e)) => Err(e),
-                    (Err(e), _) => Err(e),
-                    (Ok((read, failures)), Ok((rows, counts, spans))) => Ok((read, rows, counts, failures, spans)),
-                }
-            })
+            let out = open_writer(dest, with_sd)?;
+            let (read, rows, counts, failures, spans) = estimate_into(out, |sink| process(&s, log, Purpose::Loads, sink, rejects))?;
+            Ok((read, rows, counts, failures, spans))
         })?;
     read.notes.extend(stale);
     Ok(Summary {
@@ -66,4 +46,67 @@ pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
         failures,
         max_failed_share: log.max_failed_share,
     })
+}
+
+/// What [`estimate_into`] returns: the read, rows written, statuses, failures, spans.
+type Written = (ReadStats, u64, super::StatusCounts, FailureTally, super::Spans);
+
+/// Runs `read` (the reader and the engine, on this thread) into `out` on a
+/// writer thread.
+fn estimate_into(
+    out: Box<dyn RowWriter>,
+    read: impl FnOnce(&mut dyn super::pipeline::Sink) -> Result<ReadStats, EstimateError>,
+) -> Result<Written, EstimateError> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<OutRec>>(4);
+    std::thread::scope(|scope| {
+        let writer = scope.spawn(move || write_output(out, rx));
+        let mut sink = ChannelSink {
+            batch: Vec::with_capacity(BATCH),
+            tx,
+        };
+        let mut tally = outcome::TallySink {
+            inner: &mut sink,
+            tally: FailureTally::default(),
+        };
+        let read = read(&mut tally).and_then(|r| {
+            let failures = std::mem::take(&mut tally.tally);
+            sink.send()?;
+            Ok((r, failures))
+        });
+        drop(sink);
+        let written = writer
+            .join()
+            .map_err(|_| EstimateError::Args("the writer thread panicked".into()))?;
+        match (read, written) {
+            (_, Err(e)) => Err(e),
+            (Err(e), _) => Err(e),
+            (Ok((read, failures)), Ok((rows, counts, spans))) => Ok((read, rows, counts, failures, spans)),
+        }
+    })
+}
+
+/// `estimate` on a table (the Python binding's columns): the CLI's reader
+/// checks, filter, conditioning, σ and statuses, into columns. `log.input`
+/// names the table in messages; `spec` is the parsed spec and its path when it
+/// does not come from `log.spec`. With `log.keep_going` unset, as there is no
+/// rejects file, a bad cell is an error.
+pub fn estimate_table(
+    log: &LogArgs,
+    table: &mut dyn Table,
+    spec: Option<(&linkgen_spec::Spec, &std::path::Path)>,
+) -> Result<(EstimateColumns, ReadStats), EstimateError> {
+    if log.keep_going {
+        return Err(EstimateError::Args("keep_going needs a rejects file: use the CLI".into()));
+    }
+    let s = match spec {
+        Some((spec, path)) => Session::from_spec(log, spec, path.into())?,
+        None => Session::new(log)?,
+    };
+    let out = std::sync::Arc::new(std::sync::Mutex::new(EstimateColumns::default()));
+    let rows = ColumnRows::new(wants_sd(log), out.clone());
+    let (read, ..) = estimate_into(Box::new(rows), |sink| {
+        process_table(&s, log, table, None, Purpose::Loads, sink, None)
+    })?;
+    let columns = std::mem::take(&mut *out.lock().map_err(|_| EstimateError::Args("the output was poisoned".into()))?);
+    Ok((columns, read))
 }

@@ -16,10 +16,8 @@
 //! - both cylinders' forces below what 1 bar on the head side gives: kN read as N;
 //! - most rows out of stroke but inside it once divided by 1000 or 100: mm or cm.
 
-use csv::ByteRecord;
-
 use super::eval::Strokes;
-use super::input::{Areas, Forces, Layout, Row, P_LIFT_HEAD, P_LIFT_ROD, P_TILT_HEAD, P_TILT_ROD};
+use super::input::{Areas, Cells, Forces, Layout, Row, P_LIFT_HEAD, P_LIFT_ROD, P_TILT_HEAD, P_TILT_ROD};
 
 /// 1 bar, Pa.
 pub const BAR: f64 = 1e5;
@@ -50,10 +48,6 @@ pub struct Limits {
     pressure_scale: f64,
 }
 
-fn cell(rec: &ByteRecord, idx: usize) -> Option<f64> {
-    std::str::from_utf8(rec.get(idx)?).ok()?.trim().parse().ok()
-}
-
 impl Limits {
     /// `max_pressure_bar`: the plausible pressure limit; `pressure_scale`: Pa per logged unit.
     pub fn new(areas: &Areas, strokes: &Strokes, max_pressure_bar: f64, pressure_scale: f64) -> Self {
@@ -74,14 +68,14 @@ impl Limits {
     }
 
     /// The first value of `row` beyond its limit; feeds `ev` with the row's magnitudes.
-    pub fn check(&self, layout: &Layout, rec: &ByteRecord, row: &Row, ev: &mut Evidence) -> Option<OutOfRange> {
+    pub fn check(&self, layout: &Layout, rec: &impl Cells, row: &Row, ev: &mut Evidence) -> Option<OutOfRange> {
         let mut first = None;
         match layout.forces {
             Forces::Pressures(p) => {
                 let mut any_high = false;
                 for (k, pair) in p.iter().enumerate() {
                     for (j, &idx) in pair.iter().enumerate() {
-                        let v = cell(rec, idx).unwrap_or(0.0) * self.pressure_scale;
+                        let v = rec.number(idx).unwrap_or(0.0) * self.pressure_scale;
                         ev.max_pressure = ev.max_pressure.max(v.abs());
                         any_high |= v > self.p_max;
                         if first.is_none() && !(MIN_PRESSURE..=self.p_max).contains(&v) {

@@ -37,7 +37,13 @@ impl Session {
     pub fn new(args: &LogArgs) -> Result<Self, EstimateError> {
         let spec_path = args.spec.clone().unwrap_or_else(default_spec_path);
         let spec = linkgen_spec::Spec::from_path(&spec_path)?;
-        let linkage = compiled_linkage(&spec, &spec_path)?;
+        Session::from_spec(args, &spec, spec_path)
+    }
+
+    /// The session of an already parsed spec (`spec_path` names it and its
+    /// compiled linkage, by its stem).
+    pub fn from_spec(args: &LogArgs, spec: &linkgen_spec::Spec, spec_path: PathBuf) -> Result<Self, EstimateError> {
+        let linkage = compiled_linkage(spec, &spec_path)?;
         let wanted = match (&args.variant, spec.exact_variant()) {
             (Some(v), _) => v.clone(),
             (None, Some(exact)) => exact.to_string(),
@@ -50,8 +56,8 @@ impl Session {
                 spec_path.display()
             ))
         };
-        let strokes = Strokes::from_spec(&spec).ok_or_else(bad_spec)?;
-        let areas = Areas::from_spec(&spec).ok_or_else(bad_spec)?;
+        let strokes = Strokes::from_spec(spec).ok_or_else(bad_spec)?;
+        let areas = Areas::from_spec(spec).ok_or_else(bad_spec)?;
         Ok(Session {
             variant,
             linkage,

@@ -2,6 +2,7 @@
 //! which formats each as CSV (shortest round-trip decimals) and flushes it.
 
 use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 
 use csv::ByteRecord;
 
@@ -12,92 +13,112 @@ use super::reader::BATCH;
 use super::summary::{Spans, StatusCounts};
 use super::EstimateError;
 
+/// The output's column names: the four loads, `status`, the 1σ columns when
+/// asked, and κ.
+pub(crate) fn column_names(with_sd: bool) -> Vec<&'static str> {
+    let mut h = vec!["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"];
+    if with_sd {
+        h.extend(["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
+    }
+    h.push("cond");
+    h
+}
+
+/// Where the writer thread puts the rows: CSV, Parquet, or columns in memory.
+pub(crate) trait RowWriter: Send {
+    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError>;
+    /// Flushes everything (a file is synced by the commit, not here).
+    fn finish(self: Box<Self>) -> Result<(), EstimateError>;
+}
+
 /// Shortest round-trip decimal of a finite f64.
 fn push_f64(rec: &mut ByteRecord, buf: &mut ryu::Buffer, x: f64) {
     rec.push_field(buf.format_finite(x).as_bytes());
 }
 
-/// The `estimate` sink: one CSV row per input row.
-struct CsvSink<W: Write> {
+/// The CSV output: one record per row; an empty cell where there is no value.
+struct CsvRows<W: Write> {
     wtr: csv::Writer<W>,
+    path: PathBuf,
     rec: ByteRecord,
     buf: ryu::Buffer,
     with_sd: bool,
-    counts: StatusCounts,
-    spans: Spans,
-    rows: u64,
     status_buf: String,
 }
 
-impl<W: Write> CsvSink<W> {
-    fn new(w: W, with_sd: bool) -> Result<Self, csv::Error> {
+impl<W: Write + Send> CsvRows<W> {
+    fn new(w: W, with_sd: bool, path: &Path) -> Result<Self, EstimateError> {
         let mut wtr = csv::WriterBuilder::new().buffer_capacity(1 << 16).from_writer(w);
-        let mut h = vec!["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status"];
-        if with_sd {
-            h.extend(["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]);
-        }
-        h.push("cond");
-        wtr.write_record(&h)?;
-        Ok(CsvSink {
+        wtr.write_record(column_names(with_sd)).map_err(|source| EstimateError::Csv {
+            path: path.into(),
+            source,
+        })?;
+        Ok(CsvRows {
             wtr,
+            path: path.into(),
             rec: ByteRecord::new(),
             buf: ryu::Buffer::new(),
             with_sd,
-            counts: StatusCounts::default(),
-            spans: Spans::default(),
-            rows: 0,
             status_buf: String::new(),
         })
     }
+}
 
-    fn write(
-        &mut self,
-        t: f64,
-        status: &Status,
-        est: Option<[f64; 4]>,
-        sd: Option<[f64; 4]>,
-        cond: f64,
-    ) -> Result<(), csv::Error> {
+impl<W: Write + Send> RowWriter for CsvRows<W> {
+    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
         use std::fmt::Write as _;
         self.rec.clear();
-        push_f64(&mut self.rec, &mut self.buf, t);
-        match est {
+        push_f64(&mut self.rec, &mut self.buf, r.t);
+        match r.est {
             Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
             None => (0..4).for_each(|_| self.rec.push_field(b"")),
         }
-        if status.is_ok() {
+        if r.status.is_ok() {
             self.rec.push_field(b"ok");
         } else {
             self.status_buf.clear();
-            let _ = write!(self.status_buf, "{status}");
+            let _ = write!(self.status_buf, "{}", r.status);
             self.rec.push_field(self.status_buf.as_bytes());
         }
         if self.with_sd {
-            match sd {
+            match r.sd {
                 Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
                 None => (0..4).for_each(|_| self.rec.push_field(b"")),
             }
         }
-        if cond.is_finite() {
-            push_f64(&mut self.rec, &mut self.buf, cond);
+        if r.cond.is_finite() {
+            push_f64(&mut self.rec, &mut self.buf, r.cond);
         } else {
-            self.rec.push_field(if cond.is_nan() { b"" } else { b"inf" });
+            self.rec.push_field(if r.cond.is_nan() { b"" } else { b"inf" });
         }
-        self.counts.add(status);
-        self.spans.add(t, *status == Status::IllConditioned);
-        self.rows += 1;
-        self.wtr.write_byte_record(&self.rec)
+        self.wtr.write_byte_record(&self.rec).map_err(|source| EstimateError::Csv {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), EstimateError> {
+        let path = self.path;
+        let w = self.wtr.into_inner().map_err(|e| EstimateError::Io {
+            action: "writing",
+            path: path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        drop(w);
+        Ok(())
     }
 }
 
 /// One output row, handed to the writer thread.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct OutRec {
-    t: f64,
-    status: Status,
-    est: Option<[f64; 4]>,
-    sd: Option<[f64; 4]>,
-    cond: f64,
+    pub t: f64,
+    pub status: Status,
+    /// f_vehicle, f_buck_x0, f_buck_y0, m_buck3, if the row has an estimate.
+    pub est: Option<[f64; 4]>,
+    pub sd: Option<[f64; 4]>,
+    /// κ: NaN for a row without an evaluation, inf on the singular direction.
+    pub cond: f64,
 }
 
 /// The engine's sink for `estimate`: batches rows for the writer thread.
@@ -145,41 +166,107 @@ impl Sink for ChannelSink {
     }
 }
 
-/// The writer thread: formats and writes every row, then flushes and syncs.
+/// The file writer for `dest`: Parquet for a `.parquet` output, else CSV.
+pub(crate) fn open_writer(dest: &Dest, with_sd: bool) -> Result<Box<dyn RowWriter>, EstimateError> {
+    let path = dest.label();
+    let f = dest.open_raw()?;
+    if dest.is_parquet() {
+        return Ok(Box::new(super::parquet_out::ParquetRows::new(f, with_sd, path)?));
+    }
+    Ok(Box::new(CsvRows::new(BufWriter::with_capacity(1 << 16, f), with_sd, path)?))
+}
+
+/// The writer thread: writes every row (counting statuses and ill-conditioned
+/// spans), then flushes.
 pub(crate) fn write_output(
-    dest: &Dest,
-    with_sd: bool,
+    mut out: Box<dyn RowWriter>,
     rx: std::sync::mpsc::Receiver<Vec<OutRec>>,
 ) -> Result<(u64, StatusCounts, Spans), EstimateError> {
-    let tmp = dest.label();
-    let f = dest.open()?;
-    let csv_err = |source| EstimateError::Csv {
-        path: tmp.into(),
-        source,
-    };
-    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 16, f), with_sd).map_err(csv_err)?;
+    let mut counts = StatusCounts::default();
+    let mut spans = Spans::default();
+    let mut rows = 0;
     for batch in rx {
         for r in batch {
-            sink.write(r.t, &r.status, r.est, r.sd, r.cond).map_err(csv_err)?;
+            counts.add(&r.status);
+            spans.add(r.t, r.status == Status::IllConditioned);
+            rows += 1;
+            out.write(&r)?;
         }
     }
-    let CsvSink {
-        wtr,
-        rows,
-        counts,
-        spans,
-        ..
-    } = sink;
-    let w = wtr.into_inner().map_err(|e| EstimateError::Io {
-        action: "writing",
-        path: tmp.into(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
-    // The commit syncs a file before its rename.
-    w.into_inner().map_err(|e| EstimateError::Io {
-        action: "writing",
-        path: tmp.into(),
-        source: e.into_error(),
-    })?;
+    out.finish()?;
     Ok((rows, counts, spans))
+}
+
+/// `estimate`'s output as columns in memory (the Python binding's result): the
+/// CSV's columns, NaN where the CSV has an empty cell, and the status as codes
+/// into `status_names` (`ok` is 0).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EstimateColumns {
+    /// (name, values) in the CSV's order, without `status`.
+    pub columns: Vec<(&'static str, Vec<f64>)>,
+    pub status_code: Vec<u32>,
+    pub status_names: Vec<String>,
+}
+
+/// Collects the rows into [`EstimateColumns`].
+pub(crate) struct ColumnRows {
+    pub(crate) out: std::sync::Arc<std::sync::Mutex<EstimateColumns>>,
+    cols: Vec<Vec<f64>>,
+    codes: Vec<u32>,
+    statuses: Vec<(Status, u32)>,
+    names: Vec<String>,
+    with_sd: bool,
+}
+
+impl ColumnRows {
+    pub(crate) fn new(with_sd: bool, out: std::sync::Arc<std::sync::Mutex<EstimateColumns>>) -> Self {
+        let n = column_names(with_sd).len() - 1;
+        ColumnRows {
+            out,
+            cols: vec![Vec::new(); n],
+            codes: Vec::new(),
+            statuses: vec![(Status::Ok, 0)],
+            names: vec!["ok".into()],
+            with_sd,
+        }
+    }
+}
+
+impl RowWriter for ColumnRows {
+    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
+        let nan4 = [f64::NAN; 4];
+        let mut k = 0;
+        let mut push = |x: f64| {
+            self.cols[k].push(x);
+            k += 1;
+        };
+        push(r.t);
+        r.est.unwrap_or(nan4).into_iter().for_each(&mut push);
+        if self.with_sd {
+            r.sd.unwrap_or(nan4).into_iter().for_each(&mut push);
+        }
+        push(r.cond);
+        let code = match self.statuses.iter().find(|(s, _)| *s == r.status) {
+            Some((_, c)) => *c,
+            None => {
+                let c = self.names.len() as u32;
+                self.names.push(r.status.to_string());
+                self.statuses.push((r.status, c));
+                c
+            }
+        };
+        self.codes.push(code);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), EstimateError> {
+        let names: Vec<&'static str> = column_names(self.with_sd).into_iter().filter(|n| *n != "status").collect();
+        let mut out = self.out.lock().map_err(|_| EstimateError::Args("the output was poisoned".into()))?;
+        *out = EstimateColumns {
+            columns: names.into_iter().zip(self.cols).collect(),
+            status_code: self.codes,
+            status_names: self.names,
+        };
+        Ok(())
+    }
 }

@@ -40,6 +40,10 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "LOG.csv", num_args = 1.., required = true)]
     pub input: Vec<PathBuf>,
 
+    /// The logs' format. Default: Parquet for a `.parquet` or `.pq` file, else CSV.
+    #[arg(long, value_name = "FORMAT", value_enum)]
+    pub format: Option<crate::estimate::LogFormat>,
+
     /// The params file to write (TOML; apply it with `--params`).
     #[arg(long, value_name = "PARAMS.toml")]
     pub output: PathBuf,
@@ -200,6 +204,7 @@ fn log_args(args: &IdentifyArgs, input: &std::path::Path, variant: Option<&str>)
         spec: args.spec.clone(),
         variant: variant.map(str::to_string),
         input: input.to_path_buf(),
+        format: args.format,
         bar: args.bar,
         phi0: args.phi0,
         phi_r: None,

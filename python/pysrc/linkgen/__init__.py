@@ -13,6 +13,10 @@ with a ``status`` column: ``ok``, or the CLI's reason (``no_assembly:P-J-K``,
     >>> import linkgen
     >>> lk = linkgen.Linkage("reverse_six_bar")
     >>> out = lk.variant("model_f").phi_d2(s_v=..., l_lift=..., ...)
+
+``estimate(frame, ...)`` runs the CLI's whole ``estimate`` on a log given as
+columns: the data-chosen Savitzky-Golay filter, the conditioning, the 1 sigma
+and the statuses, with the CLI's output columns.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["Linkage", "Variant", "linkages", "default_linkage", "MOTION", "__version__"]
+__all__ = ["Linkage", "Variant", "estimate", "linkages", "default_linkage", "MOTION", "__version__"]
 __version__ = _core.__version__
 
 #: The drive-space motion columns, as in the CLI's logs (docs/estimate.md).
@@ -130,3 +134,76 @@ class Linkage:
         if unknown:
             raise ValueError(f"unknown argument(s): {', '.join(unknown)}; the motion columns are {', '.join(MOTION)}")
         return _with_status(self._core.phi_k2(_columns(MOTION, motion)))
+
+
+def _table(data):
+    """(names, float64 arrays or None, type names) of a frame or a dict of columns."""
+    if hasattr(data, "columns"):
+        names = list(data.columns)
+    elif hasattr(data, "keys"):
+        names = list(data.keys())
+    else:
+        raise ValueError(f"expected a DataFrame or a dict of columns, got {type(data).__name__}")
+    arrays, kinds = [], []
+    for name in names:
+        if not isinstance(name, str):
+            raise ValueError(f"column names must be strings, got {name!r}")
+        a = np.asarray(data[name])
+        if a.ndim != 1:
+            raise ValueError(f"column `{name}`: expected a 1-D column, got shape {a.shape}")
+        if a.dtype.kind in "fiu":
+            arrays.append(np.ascontiguousarray(a, dtype=np.float64))
+            kinds.append("")
+        else:
+            arrays.append(None)
+            kinds.append(f"dtype {a.dtype}")
+    return names, arrays, kinds
+
+
+def _flag_words(flags: dict) -> list[str]:
+    """The CLI's flags as words: ``sigma_length=1e-4`` is ``--sigma-length 1e-4``.
+
+    A float is written with ``repr`` (shortest round trip), so the CLI's parser
+    reads back the same double; ``True`` is a switch, ``None`` and ``False`` omit it.
+    """
+    words = []
+    for key, value in flags.items():
+        if value is None or value is False:
+            continue
+        words.append("--" + key.replace("_", "-"))
+        if value is not True:
+            words.append(repr(float(value)) if isinstance(value, (float, np.floating)) else str(value))
+    return words
+
+
+def estimate(data, *, spec: str | None = None, label: str = "columns", **flags) -> dict:
+    """The CLI's ``linkgen estimate`` on a log given as columns.
+
+    ``data`` is a pandas or polars DataFrame or a dict of 1-D arrays with the
+    CLI's log columns (``t``, ``s_v`` or ``v_vehicle``, ``l_lift``, ``l_tilt``,
+    ``f_lift``/``f_tilt`` or the four pressures, optional ``phi0``, ``phi_r`` and
+    derivative columns; extra columns are ignored). ``spec`` is a linkage
+    compiled into the package (default: the CLI's default) or a spec file.
+    Every other keyword is a CLI flag with ``_`` for ``-``: ``variant``,
+    ``sigma_length``, ``sigma_pressure``, ``sigma_force``, ``sigma_sv``,
+    ``sigma_phi0``, ``sd``, ``bar``, ``phi0``, ``phi_r`` (a number, or a string
+    such as ``"4pi/3"``), ``window``, ``order``, ``max_cond``, ``max_sd_buck``,
+    ``max_sd_share``, ``max_pressure``, ``params``.
+
+    Returns a dict of numpy columns named as the CLI's output: ``t``,
+    ``f_vehicle``, ``f_buck_x0``, ``f_buck_y0``, ``m_buck3``, ``status``
+    (strings), the ``sd_*`` columns when a 1 sigma is asked for, and ``cond``.
+    A value is NaN exactly where the CLI's CSV cell is empty. Bad input raises
+    ``ValueError`` with the CLI's message (rows count from 1; ``label`` stands
+    for the file name). The GIL is released while it runs.
+    """
+    names, arrays, kinds = _table(data)
+    d = _core.estimate(names, arrays, kinds, spec, _flag_words(flags), label)
+    codes = d.pop("status_code")
+    status = np.asarray(d.pop("status_names"))[codes]
+    out = {}
+    for name, values in d.items():
+        out[name] = values
+        if name == "m_buck3":
+            out["status"] = status
+    return out
