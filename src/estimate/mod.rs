@@ -33,7 +33,9 @@ pub mod input;
 pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;
+#[cfg(feature = "parquet")]
 mod parquet_log;
+#[cfg(feature = "parquet")]
 mod parquet_out;
 pub mod pipeline;
 mod reader;

@@ -41,9 +41,12 @@ impl Dest {
     /// commit, not here.
     pub fn open(&self) -> Result<Box<dyn Write + Send>, EstimateError> {
         match self {
+            #[cfg(feature = "parquet")]
             Dest::File(p) if self.is_parquet() => Ok(Box::new(super::parquet_out::CsvAsParquet::new(
                 self.open_file(p)?,
             ))),
+            #[cfg(not(feature = "parquet"))]
+            Dest::File(_) if self.is_parquet() => Err(super::writer::no_parquet_output()),
             _ => self.open_raw(),
         }
     }

@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use super::eval::{self, Status};
 use super::columns::Table;
 use super::input::{self, Areas, CellError, Cells, Layout, Locus, RowDefaults, Travel};
+#[cfg(feature = "parquet")]
 use super::parquet_log::ParquetTable;
 use super::output::Rejects;
 use super::pipeline::{Engine, FilterConfig, FilterStats, NoiseSd, Sink};
@@ -63,9 +64,16 @@ pub(crate) fn process(
                 "a Parquet log cannot be read from stdin (its schema is at its end): give the file".into(),
             ));
         }
-        let mut table = ParquetTable::open(path)?;
-        let size = std::fs::metadata(path).map(|m| m.len()).ok();
-        return process_table(s, args, &mut table, size, purpose, sink, rejects);
+        #[cfg(feature = "parquet")]
+        {
+            let mut table = ParquetTable::open(path)?;
+            let size = std::fs::metadata(path).map(|m| m.len()).ok();
+            return process_table(s, args, &mut table, size, purpose, sink, rejects);
+        }
+        #[cfg(not(feature = "parquet"))]
+        return Err(EstimateError::Args(
+            "this build of linkgen reads no Parquet (built without the `parquet` feature)".into(),
+        ));
     }
     let (source, size) = open_log(path)?;
     let mut rdr = csv::ReaderBuilder::new()

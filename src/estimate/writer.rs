@@ -171,9 +171,18 @@ pub(crate) fn open_writer(dest: &Dest, with_sd: bool) -> Result<Box<dyn RowWrite
     let path = dest.label();
     let f = dest.open_raw()?;
     if dest.is_parquet() {
+        #[cfg(feature = "parquet")]
         return Ok(Box::new(super::parquet_out::ParquetRows::new(f, with_sd, path)?));
+        #[cfg(not(feature = "parquet"))]
+        return Err(no_parquet_output());
     }
     Ok(Box::new(CsvRows::new(BufWriter::with_capacity(1 << 16, f), with_sd, path)?))
+}
+
+/// The error for a `.parquet` output in a build without Parquet.
+#[cfg(not(feature = "parquet"))]
+pub(crate) fn no_parquet_output() -> EstimateError {
+    EstimateError::Args("this build of linkgen writes no Parquet (built without the `parquet` feature)".into())
 }
 
 /// The writer thread: writes every row (counting statuses and ill-conditioned
