@@ -54,6 +54,10 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "KG", num_args = 1.., allow_negative_numbers = true)]
     pub payload_mass: Vec<f64>,
 
+    /// The logs' format. Default: Parquet for a `.parquet` or `.pq` file, else CSV.
+    #[arg(long, value_name = "FORMAT", value_enum)]
+    pub format: Option<crate::estimate::LogFormat>,
+
     /// The params file to write (TOML; apply it with `--params`).
     #[arg(long, value_name = "PARAMS.toml")]
     pub output: PathBuf,

@@ -28,6 +28,7 @@ pub fn log_args(args: &IdentifyArgs, input: &Path, variant: Option<&str>) -> Log
         spec: args.spec.clone(),
         variant: variant.map(str::to_string),
         input: input.to_path_buf(),
+        format: args.format,
         bar: args.bar,
         phi0: args.phi0,
         phi_r: None,
