@@ -31,8 +31,9 @@ def estimate_partition(frame: pd.DataFrame, flags: dict) -> pd.DataFrame:
     if len(frame) == 0:
         return empty_result(flags)
     out = pd.DataFrame(linkgen.estimate(frame, **flags))
-    if "machine" in frame.columns:
-        out.insert(0, "machine", frame["machine"].to_numpy())
+    out["status"] = out["status"].astype("string")
+    machine = frame["machine"] if "machine" in frame.columns else pd.Series([""] * len(frame))
+    out.insert(0, "machine", machine.astype("string").to_numpy())
     return out
 
 
@@ -42,8 +43,8 @@ def empty_result(flags: dict) -> pd.DataFrame:
     if any(k.startswith("sigma_") for k in flags) or flags.get("sd"):
         names += ["sd_f_vehicle", "sd_f_buck_x0", "sd_f_buck_y0", "sd_m_buck3"]
     names.append("cond")
-    frame = pd.DataFrame({n: pd.Series(dtype=object if n == "status" else np.float64) for n in names})
-    frame.insert(0, "machine", pd.Series(dtype=object))
+    frame = pd.DataFrame({n: pd.Series(dtype="string" if n == "status" else np.float64) for n in names})
+    frame.insert(0, "machine", pd.Series(dtype="string"))
     return frame
 
 
@@ -76,8 +77,15 @@ def run(logs: pathlib.Path, out: pathlib.Path, flags: dict, workers: int = 1, th
     from dask.distributed import Client, LocalCluster
 
     # processes=False: the workers are threads of this process (the estimate
-    # releases the GIL), which fits a small machine and starts fast.
-    with LocalCluster(n_workers=workers, threads_per_worker=threads, processes=False, dashboard_address=None) as cluster:
+    # releases the GIL), which fits a small machine and starts fast; the comms are
+    # in-process, and no dashboard is started.
+    with LocalCluster(
+        n_workers=workers,
+        threads_per_worker=threads,
+        processes=False,
+        dashboard_address=None,
+        worker_dashboard_address=None,
+    ) as cluster:
         with Client(cluster):
             frame = dd.read_parquet(str(logs), split_row_groups=False)
             loads = frame.map_partitions(estimate_partition, flags, meta=empty_result(flags))

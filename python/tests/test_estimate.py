@@ -102,7 +102,7 @@ def test_estimate_takes_a_pandas_frame_and_keyword_values(tmp_path):
     write_csv(path, cols)
     r = cli("estimate", "--input", str(path), "--output", str(tmp_path / "out.csv"), "--sigma-length", "0.0001")
     assert r.returncode == 0, r.stderr
-    frame = pd.read_csv(path, float_precision="round_trip")
+    frame = pd.DataFrame({k: [float(x) for x in v] for k, v in read_csv_floats(path).items()})
     frame["note"] = "an extra text column is ignored"
     out = linkgen.estimate(frame, sigma_length=1e-4)
     assert_same_as_cli(out, read_csv_floats(tmp_path / "out.csv"))
