@@ -1,13 +1,5 @@
-//! The generated linkages: one module per spec in `model/`, compiled from OUT_DIR.
-//!
-//! The code comes from `build.rs` (committed copies in `generated/`); it is
-//! never edited by hand. [`LINKAGES`] lists them for iteration.
+//! The generated linkages (one module per spec in `model/`, [`LINKAGES`],
+//! [`linkage`], [`DEFAULT_LINKAGE`]): linkgen-core's, re-exported so that
+//! `linkgen::generated::…` paths stay as they were.
 
-include!(concat!(env!("OUT_DIR"), "/linkages.rs"));
-
-/// The linkage generated from `model/<name>.toml`.
-pub fn linkage(name: &str) -> Option<&'static dyn crate::runtime::Linkage> {
-    LINKAGES.iter().copied().find(|l| l.name() == name)
-}
-
-include!(concat!(env!("OUT_DIR"), "/default_linkage.rs"));
+pub use linkgen_core::generated::*;

@@ -4,7 +4,9 @@
 //! generated kinematics and estimators ([`generated`], through the traits of
 //! [`runtime`]), the independent reference simulator ([`reference`]), the
 //! paper's validation run ([`trajectory`], [`validation`]) and its [`report`].
+//! The generated code and its types live in the no_std crate [`linkgen_core`].
 
+pub use linkgen_core;
 pub use linkgen_spec as spec;
 
 pub mod estimate;

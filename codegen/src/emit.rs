@@ -480,6 +480,41 @@ pub fn module(
     spec_hash: &str,
     warnings: &[String],
 ) -> Result<Emitted, EmitError> {
+    check_versions(ir, spec_hash)?;
+    let mut all_ops = Vec::new();
+    let mut fns = TokenStream::new();
+    for f in &ir.functions {
+        let (t, o) = function(f)?;
+        fns.extend(t);
+        all_ops.push((f.name.as_str().to_string(), o));
+    }
+    let variant_mods = variant_modules(ir, &mut all_ops)?;
+    let prelude = prelude(ir, input_hash, spec_hash);
+    let p = params(ir)?;
+    let s = structs(ir)?;
+    let (inr, inertial_header) = inertial(ir)?;
+    let registry = linkage_impl(ir)?;
+    let tokens = quote! {
+        #prelude
+        #p
+        #inr
+        #s
+        #fns
+        #variant_mods
+        #registry
+    };
+    let file: syn::File =
+        syn::parse2(tokens).map_err(|e| EmitError::Ir(format!("emitted tokens do not parse: {e}")))?;
+    let body = prettyplease::unparse(&file);
+    let header = header(ir, spec_rel, input_hash, warnings, &inertial_header, &all_ops);
+    Ok(Emitted {
+        code: format!("{header}\n{body}"),
+        ops: all_ops,
+    })
+}
+
+/// The spec hash's form and the IR version this emitter reads.
+fn check_versions(ir: &Ir, spec_hash: &str) -> Result<(), EmitError> {
     if !(spec_hash.len() == 64 && spec_hash.chars().all(|c| c.is_ascii_hexdigit())) {
         return Err(EmitError::Ir(format!("bad spec hash '{spec_hash}'")));
     }
@@ -489,21 +524,60 @@ pub fn module(
             ir.ir_version
         )));
     }
-    let mut all_ops = Vec::new();
-    let mut fns = TokenStream::new();
-    for f in &ir.functions {
-        let (t, o) = function(f)?;
-        fns.extend(t);
-        all_ops.push((f.name.as_str().to_string(), o));
+    Ok(())
+}
+
+/// Every triangle a `NoAssembly` error of this module can name, in order of
+/// first appearance: a stable index for callers that carry a code, not a string
+/// (the C interface).
+fn triangles(ir: &Ir) -> Vec<&str> {
+    let all = ir.functions.iter().chain(ir.variants.iter().flat_map(|v| &v.functions));
+    let mut out: Vec<&str> = Vec::new();
+    for f in all {
+        for s in &f.body {
+            if let Stmt::Check(c) = s {
+                if c.kind == CheckKind::Triangle && !out.contains(&c.label.as_str()) {
+                    out.push(&c.label);
+                }
+            }
+        }
     }
-    let linkage_methods = trait_methods(&ir.functions, Trait::Linkage)?;
+    out
+}
+
+/// The module's imports and identity: names, hashes, body and point lists.
+fn prelude(ir: &Ir, input_hash: &str, spec_hash: &str) -> TokenStream {
     let nb = Literal::usize_unsuffixed(ir.bodies.len());
     let np = Literal::usize_unsuffixed(ir.points.len());
-    let bodies = &ir.bodies;
-    let points = &ir.points;
-    let linkage = ir.linkage.as_str();
+    let (bodies, points, linkage) = (&ir.bodies, &ir.points, ir.linkage.as_str());
+    let tri = triangles(ir);
+    let nt = Literal::usize_unsuffixed(tri.len());
+    quote! {
+        use crate::runtime::{BodyState, DriveMotion, Energy, Estimate, EstimateJacobian, EvalError, JointMotion, Linkage, PointState, Pose, TipState, Variant};
+        // Without std, f64 has no sqrt/trig methods: this trait supplies them (libm).
+        use crate::math::Real;
+        use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
+
+        /// The linkage's name in its spec.
+        pub const LINKAGE: &str = #linkage;
+        /// The input hash this module was generated from (spec and generator).
+        pub const INPUT_HASH: &str = #input_hash;
+        /// The hash of the spec file alone (`linkgen_spec::spec_hash`).
+        pub const SPEC_HASH: &str = #spec_hash;
+        /// Body names, in spec order (the columns of 4D).
+        pub const BODY_NAMES: [&str; #nb] = [#(#bodies),*];
+        /// Point names, in spec order.
+        pub const POINT_NAMES: [&str; #np] = [#(#points),*];
+        /// Every triangle an [`EvalError::NoAssembly`] of this module names (P-J-K).
+        pub const TRIANGLES: [&str; #nt] = [#(#tri),*];
+        /// 1D, 2D, 3D and 4D of Eq. 28 for this linkage's body count.
+        pub type DMatrices = crate::runtime::DMatrices<#nb>;
+    }
+}
+
+/// One submodule per variant: its functions, its `Model` and the `Variant` impl.
+fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<TokenStream, EmitError> {
     let mut variant_mods = TokenStream::new();
-    let mut statics = Vec::new();
     for v in &ir.variants {
         let m = v.name.ident();
         let mut vf = TokenStream::new();
@@ -534,41 +608,29 @@ pub fn module(
                 }
             }
         });
-        statics.push(quote!(&#m::MODEL));
     }
-    let nv = Literal::usize_unsuffixed(statics.len());
-    let mut with_params = Vec::new();
-    for v in &ir.variants {
-        let (m, vname) = (v.name.ident(), v.name.as_str());
-        with_params.push(quote!(#vname => Some(Box::new(#m::Model { params }))));
-    }
-    let tokens = quote! {
-        use crate::runtime::{BodyState, DriveMotion, Energy, Estimate, EstimateJacobian, EvalError, JointMotion, Linkage, PointState, Pose, TipState, Variant};
-        use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
+    Ok(variant_mods)
+}
 
-        /// The linkage's name in its spec.
-        pub const LINKAGE: &str = #linkage;
-        /// The input hash this module was generated from (spec and generator).
-        pub const INPUT_HASH: &str = #input_hash;
-        /// The hash of the spec file alone (`linkgen_spec::spec_hash`).
-        pub const SPEC_HASH: &str = #spec_hash;
-        /// Body names, in spec order (the columns of 4D).
-        pub const BODY_NAMES: [&str; #nb] = [#(#bodies),*];
-        /// Point names, in spec order.
-        pub const POINT_NAMES: [&str; #np] = [#(#points),*];
-        /// 1D, 2D, 3D and 4D of Eq. 28 for this linkage's body count.
-        pub type DMatrices = crate::runtime::DMatrices<#nb>;
-    };
-    let p = params(ir)?;
-    let s = structs(ir)?;
-    let (inr, inertial_header) = inertial(ir)?;
-    let tokens = quote! {
-        #tokens
-        #p
-        #inr
-        #s
-        #fns
-        #variant_mods
+/// `VARIANTS`, the `Kinematic` linkage and its `Linkage` impl. The two methods
+/// that return owned values (a `Vec`, a `Box`) exist only with the including
+/// crate's `std` feature, so the module also compiles without an allocator.
+fn linkage_impl(ir: &Ir) -> Result<TokenStream, EmitError> {
+    let linkage_methods = trait_methods(&ir.functions, Trait::Linkage)?;
+    let statics: Vec<TokenStream> = ir
+        .variants
+        .iter()
+        .map(|v| {
+            let m = v.name.ident();
+            quote!(&#m::MODEL)
+        })
+        .collect();
+    let nv = Literal::usize_unsuffixed(statics.len());
+    let with_params = ir.variants.iter().map(|v| {
+        let (m, vname) = (v.name.ident(), v.name.as_str());
+        quote!(#vname => Some(std::boxed::Box::new(#m::Model { params })))
+    });
+    Ok(quote! {
         /// Every variant of this linkage, in spec order.
         pub static VARIANTS: [&dyn Variant; #nv] = [#(#statics),*];
         /// This linkage's shared kinematics; implements [`Linkage`].
@@ -581,11 +643,14 @@ pub fn module(
             fn spec_hash(&self) -> &'static str { SPEC_HASH }
             fn body_names(&self) -> &'static [&'static str] { &BODY_NAMES }
             fn point_names(&self) -> &'static [&'static str] { &POINT_NAMES }
+            fn triangles(&self) -> &'static [&'static str] { &TRIANGLES }
             fn variants(&self) -> &'static [&'static dyn Variant] { &VARIANTS }
             #(#linkage_methods)*
             fn param_names(&self) -> &'static [&'static str] { &Params::NAMES }
-            fn default_param_values(&self) -> Vec<f64> { Params::DEFAULT.values().to_vec() }
-            fn variant_with_params(&self, variant: &str, values: &[f64]) -> Option<Box<dyn Variant>> {
+            #[cfg(feature = "std")]
+            fn default_param_values(&self) -> std::vec::Vec<f64> { Params::DEFAULT.values().to_vec() }
+            #[cfg(feature = "std")]
+            fn variant_with_params(&self, variant: &str, values: &[f64]) -> Option<std::boxed::Box<dyn Variant>> {
                 let params = Params::from_values(values)?;
                 match variant { #(#with_params,)* _ => None }
             }
@@ -594,10 +659,19 @@ pub fn module(
             fn base_map(&self) -> &'static [f64] { &BASE_MAP }
             fn unidentifiable(&self) -> &'static [&'static str] { &UNIDENTIFIABLE }
         }
-    };
-    let file: syn::File =
-        syn::parse2(tokens).map_err(|e| EmitError::Ir(format!("emitted tokens do not parse: {e}")))?;
-    let body = prettyplease::unparse(&file);
+    })
+}
+
+/// The header: generator version, input hash, IR version, the derivation's
+/// warnings, the base parameters and every function's operation counts.
+fn header(
+    ir: &Ir,
+    spec_rel: &str,
+    input_hash: &str,
+    warnings: &[String],
+    inertial_header: &[String],
+    all_ops: &[(String, OpCounts)],
+) -> String {
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by linkgen-codegen {} from {spec_rel}. Do not edit by hand.\n",
@@ -613,12 +687,12 @@ pub fn module(
     for w in warnings {
         header.push_str(&format!("{WARNING_PREFIX}{}\n", w.replace('\n', " ")));
     }
-    for line in &inertial_header {
+    for line in inertial_header {
         header.push_str(line);
         header.push('\n');
     }
     header.push_str("// Operation counts per function: add mul div sqrt trig inverse-trig (total)\n");
-    for (n, o) in &all_ops {
+    for (n, o) in all_ops {
         header.push_str(&format!(
             "//   {n:<28} {:>5} {:>5} {:>4} {:>3} {:>3} {:>3} ({})\n",
             o.add,
@@ -630,10 +704,7 @@ pub fn module(
             o.total()
         ));
     }
-    Ok(Emitted {
-        code: format!("{header}\n{body}"),
-        ops: all_ops,
-    })
+    header
 }
 
 /// The registry of a spec folder's linkages (`OUT_DIR/linkages.rs`): one module

@@ -4,7 +4,7 @@
 //! For every committed IR: every catalogue function is emitted, every trait
 //! method a catalogue entry names is implemented by a call of its function,
 //! and the emitted `impl Linkage` / `impl Variant` hold exactly the methods
-//! that `src/runtime.rs` declares (read with syn, not listed here).
+//! that `core/src/runtime.rs` declares (read with syn, not listed here).
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -32,9 +32,9 @@ fn committed_irs() -> Vec<PathBuf> {
     v
 }
 
-/// The method names of trait `name` in src/runtime.rs.
+/// The method names of trait `name` in core/src/runtime.rs.
 fn trait_methods(name: &str) -> BTreeSet<String> {
-    let text = std::fs::read_to_string(root().join("src/runtime.rs")).unwrap();
+    let text = std::fs::read_to_string(root().join("core/src/runtime.rs")).unwrap();
     let file = syn::parse_file(&text).unwrap();
     for item in file.items {
         if let syn::Item::Trait(t) = item {
@@ -50,7 +50,7 @@ fn trait_methods(name: &str) -> BTreeSet<String> {
             }
         }
     }
-    panic!("src/runtime.rs has no trait {name}");
+    panic!("core/src/runtime.rs has no trait {name}");
 }
 
 fn emit(ir: &Ir) -> syn::File {
@@ -93,7 +93,7 @@ fn check_scope(what: &str, items: &[syn::Item], functions: &[ir::Function], owne
     let emitted = impl_methods(items, &trait_name);
     let names: BTreeSet<String> = emitted.iter().map(|(n, _)| n.clone()).collect();
     assert_eq!(emitted.len(), names.len(), "{what}: a method is implemented twice");
-    assert_eq!(&names, methods, "{what}: impl {trait_name} differs from src/runtime.rs");
+    assert_eq!(&names, methods, "{what}: impl {trait_name} differs from core/src/runtime.rs");
     let fns = fn_names(items);
     for f in functions {
         assert!(

@@ -1,4 +1,4 @@
-//! Build script: every linkage spec in `model/` to Rust in OUT_DIR.
+//! Build script of linkgen-core: every linkage spec in `model/` to Rust in OUT_DIR.
 //!
 //! A committed `generated/<name>.rs` whose header hash matches the spec and the
 //! generator is reused and no Python runs; otherwise the derivation runs
@@ -9,7 +9,8 @@
 use std::path::PathBuf;
 
 fn main() {
-    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let here = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let root = here.parent().expect("core/ lives in the workspace").to_path_buf();
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let names = match linkgen_codegen::build::bring_all(&root, &root.join("model"), &root.join("generated"), &out) {
         Ok(n) => n,

@@ -1,0 +1,462 @@
+//! linkgen-capi: the C ABI of linkgen (header `include/linkgen.h`, made by cbindgen).
+//!
+//! Owns the boundary: integer status codes (the CLI's statuses, with a detail
+//! code that names the triangle, cylinder or bad input), null-pointer checks,
+//! and no panic crossing into C (every entry point runs under `catch_unwind`).
+//! Linkages and variants are chosen by id (from their spec names), so every
+//! generated linkage and variant is reachable and nothing here names one.
+//!
+//! - [`linkgen_phi_k2`] and [`linkgen_phi_d2`] call the generated functions of
+//!   `linkgen-core` (no allocation, no std needed by them).
+//! - The streaming estimator ([`linkgen_streaming_push`]) is std-based: its
+//!   handle is allocated once by [`linkgen_streaming_new`] and freed by
+//!   [`linkgen_streaming_free`]; a push allocates nothing.
+
+use std::ffi::{c_char, CStr};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use linkgen::estimate::{Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
+use linkgen_core::generated::LINKAGES;
+use linkgen_core::runtime::{DriveMotion, EvalError, Linkage, Variant};
+use nalgebra::{Vector2, Vector3};
+
+include!(concat!(env!("OUT_DIR"), "/strokes.rs"));
+
+/// The evaluation succeeded.
+pub const LINKGEN_OK: i32 = 0;
+/// Values written, but the sample is past the conditioning threshold (streaming only).
+pub const LINKGEN_ILL_CONDITIONED: i32 = 1;
+/// A cylinder length outside its stroke; detail: the drive cylinder, 1 or 2 (streaming only).
+pub const LINKGEN_OUT_OF_STROKE: i32 = 2;
+/// The linkage cannot assemble; detail: the triangle, 1-based in the linkage's triangle list.
+pub const LINKGEN_NO_ASSEMBLY: i32 = 3;
+/// The estimate is singular here.
+pub const LINKGEN_SINGULAR: i32 = 4;
+/// An input is unusable; detail: one of `LINKGEN_BAD_INPUT_*`.
+pub const LINKGEN_BAD_INPUT: i32 = 5;
+/// The streaming estimator's window is not full yet: no output.
+pub const LINKGEN_WARMUP: i32 = 6;
+/// A required pointer argument is NULL.
+pub const LINKGEN_NULL_POINTER: i32 = -1;
+/// No linkage or variant with that name or id.
+pub const LINKGEN_UNKNOWN: i32 = -2;
+/// An argument is out of its range (e.g. a delay not below the window).
+pub const LINKGEN_INVALID_ARGUMENT: i32 = -3;
+/// An internal error was caught before it could cross into C (a bug: please report).
+pub const LINKGEN_INTERNAL: i32 = -4;
+
+/// Bad-input detail: a value is NaN or infinite.
+pub const LINKGEN_BAD_INPUT_NON_FINITE: u32 = 1;
+/// Bad-input detail: the sample's time is not after the previous one.
+pub const LINKGEN_BAD_INPUT_T: u32 = 2;
+/// Bad-input detail: no polynomial fit is possible on the window's times.
+pub const LINKGEN_BAD_INPUT_TOO_FEW_ROWS: u32 = 3;
+
+/// The CLI's names of the bad-input details, in code order (code = index + 1).
+const BAD_INPUTS: [&str; 3] = ["non_finite", "t", "too_few_rows"];
+
+/// The streaming estimator's ring: the widest data-chosen window (51 samples).
+pub const LINKGEN_STREAMING_WINDOW: u32 = 51;
+const WINDOW: usize = LINKGEN_STREAMING_WINDOW as usize;
+
+/// Drive-space motion (Eq. 1): q = (s_v, l_lift, l_tilt) in m, with rates and accelerations.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkgenDriveMotion {
+    pub q: [f64; 3],
+    pub qd: [f64; 3],
+    pub qdd: [f64; 3],
+}
+
+/// Joint-space motion: q = (s_v, theta2, theta3) in m and rad, with rates and accelerations.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkgenJointMotion {
+    pub q: [f64; 3],
+    pub qd: [f64; 3],
+    pub qdd: [f64; 3],
+}
+
+/// Phi_d2 (Eq. 42): vehicle driving force, bucket force in O0 (N), bucket moment about O3 (N m).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkgenEstimate {
+    pub f_vehicle: f64,
+    pub f_buck_x0: f64,
+    pub f_buck_y0: f64,
+    pub m_buck3: f64,
+}
+
+/// One sensor sample, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder forces (N,
+/// positive extends), pitch phi0 and load direction phi_r (rad).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkgenSample {
+    pub t: f64,
+    pub s_v: f64,
+    pub l_lift: f64,
+    pub l_tilt: f64,
+    pub f_lift: f64,
+    pub f_tilt: f64,
+    pub phi0: f64,
+    pub phi_r: f64,
+}
+
+/// One output of the streaming estimator, for the sample `delay` steps back.
+/// `estimate` and `cond` hold values only when `has_estimate` is 1 (else zeros,
+/// never NaN); `sd` only when `has_sd` is 1.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkgenOutput {
+    pub t: f64,
+    pub has_estimate: i32,
+    pub estimate: LinkgenEstimate,
+    pub cond: f64,
+    pub has_sd: i32,
+    pub sd: [f64; 4],
+    /// The filtered drive motion the loads come from.
+    pub motion: LinkgenDriveMotion,
+}
+
+/// A streaming estimator of one variant (opaque; see [`linkgen_streaming_new`]).
+pub struct LinkgenStreaming {
+    linkage: &'static dyn Linkage,
+    estimator: StreamingEstimator<'static, WINDOW>,
+}
+
+/// Runs `f`, turning a panic into [`LINKGEN_INTERNAL`]: no unwind crosses into C.
+fn guarded(f: impl FnOnce() -> i32) -> i32 {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or(LINKGEN_INTERNAL)
+}
+
+fn linkage_of(id: u32) -> Option<&'static dyn Linkage> {
+    LINKAGES.get(id as usize).copied()
+}
+
+/// A variant id is `linkage id * 256 + variant index`.
+fn variant_of(id: u32) -> Option<(&'static dyn Linkage, &'static dyn Variant)> {
+    let l = linkage_of(id >> 8)?;
+    Some((l, *l.variants().get((id & 0xff) as usize)?))
+}
+
+fn index_code(list: &[&str], name: &str) -> u32 {
+    list.iter().position(|n| *n == name).map_or(0, |i| i as u32 + 1)
+}
+
+/// The status code and detail of an evaluation error of `linkage`.
+fn eval_status(linkage: &dyn Linkage, e: &EvalError) -> (i32, u32) {
+    match e {
+        EvalError::NoAssembly { triangle } => (LINKGEN_NO_ASSEMBLY, index_code(linkage.triangles(), triangle)),
+        EvalError::Singular { .. } => (LINKGEN_SINGULAR, 0),
+        // As the CLI: a non-finite input is `bad_input:non_finite`.
+        EvalError::NonFinite { .. } => (LINKGEN_BAD_INPUT, LINKGEN_BAD_INPUT_NON_FINITE),
+    }
+}
+
+/// The status code and detail of a streaming status.
+fn stream_status(strokes: &[&str; 2], linkage: &dyn Linkage, s: &Status) -> (i32, u32) {
+    match s {
+        Status::Ok => (LINKGEN_OK, 0),
+        Status::IllConditioned => (LINKGEN_ILL_CONDITIONED, 0),
+        Status::OutOfStroke(c) => (LINKGEN_OUT_OF_STROKE, index_code(strokes, c)),
+        Status::NoAssembly(t) => (LINKGEN_NO_ASSEMBLY, index_code(linkage.triangles(), t)),
+        Status::Singular => (LINKGEN_SINGULAR, 0),
+        Status::BadInput(w) => (LINKGEN_BAD_INPUT, index_code(&BAD_INPUTS, w)),
+    }
+}
+
+fn set_detail(detail: *mut u32, d: u32) {
+    if !detail.is_null() {
+        // SAFETY: the caller passes NULL or a valid, writable uint32_t.
+        unsafe { *detail = d };
+    }
+}
+
+fn drive(m: &LinkgenDriveMotion) -> DriveMotion {
+    DriveMotion {
+        q: Vector3::from(m.q),
+        qd: Vector3::from(m.qd),
+        qdd: Vector3::from(m.qdd),
+    }
+}
+
+fn c_name<'a>(p: *const c_char) -> Option<&'a str> {
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: the caller passes a NUL-terminated string.
+    unsafe { CStr::from_ptr(p) }.to_str().ok()
+}
+
+/// The id of the linkage generated from `model/<linkage>.toml`, into `*id`.
+///
+/// # Safety
+/// `linkage` is NULL or a NUL-terminated string; `id` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_linkage_id(linkage: *const c_char, id: *mut u32) -> i32 {
+    guarded(|| {
+        if id.is_null() {
+            return LINKGEN_NULL_POINTER;
+        }
+        let Some(name) = c_name(linkage) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        match LINKAGES.iter().position(|l| l.name() == name) {
+            Some(i) => {
+                *id = i as u32;
+                LINKGEN_OK
+            }
+            None => LINKGEN_UNKNOWN,
+        }
+    })
+}
+
+/// The id of variant `variant` (its spec name, e.g. "model_f") of linkage `linkage`, into `*id`.
+///
+/// # Safety
+/// `variant` is NULL or a NUL-terminated string; `id` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_variant_id(linkage: u32, variant: *const c_char, id: *mut u32) -> i32 {
+    guarded(|| {
+        if id.is_null() {
+            return LINKGEN_NULL_POINTER;
+        }
+        let Some(name) = c_name(variant) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        let Some(l) = linkage_of(linkage) else {
+            return LINKGEN_UNKNOWN;
+        };
+        match l.variants().iter().position(|v| v.name() == name) {
+            Some(i) if i < 256 => {
+                *id = (linkage << 8) | i as u32;
+                LINKGEN_OK
+            }
+            _ => LINKGEN_UNKNOWN,
+        }
+    })
+}
+
+/// Phi_k2 (Eq. 14): the joint motion of linkage `linkage` from the drive motion.
+/// On an error, `*out` is untouched and `*detail` (if not NULL) names the cause.
+///
+/// # Safety
+/// `motion` and `out` are NULL or valid; `detail` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_phi_k2(
+    linkage: u32,
+    motion: *const LinkgenDriveMotion,
+    out: *mut LinkgenJointMotion,
+    detail: *mut u32,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        let Some(l) = linkage_of(linkage) else {
+            return LINKGEN_UNKNOWN;
+        };
+        match l.phi_k2(&drive(m)) {
+            Ok(j) => {
+                *out = LinkgenJointMotion {
+                    q: j.q.into(),
+                    qd: j.qd.into(),
+                    qdd: j.qdd.into(),
+                };
+                LINKGEN_OK
+            }
+            Err(e) => {
+                let (s, d) = eval_status(l, &e);
+                set_detail(detail, d);
+                s
+            }
+        }
+    })
+}
+
+/// Phi_d2 (Eq. 42) of variant `variant`: the loads from the drive motion, the
+/// cylinder forces (N, positive extends), the load direction phi_r and the pitch
+/// phi0 (rad). On an error, `*out` is untouched and `*detail` names the cause.
+///
+/// # Safety
+/// `motion` and `out` are NULL or valid; `detail` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_phi_d2(
+    variant: u32,
+    motion: *const LinkgenDriveMotion,
+    f_lift: f64,
+    f_tilt: f64,
+    phi_r: f64,
+    phi0: f64,
+    out: *mut LinkgenEstimate,
+    detail: *mut u32,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        let Some((l, v)) = variant_of(variant) else {
+            return LINKGEN_UNKNOWN;
+        };
+        match v.phi_d2(&drive(m), &Vector2::new(f_lift, f_tilt), phi_r, phi0) {
+            Ok(e) => {
+                *out = LinkgenEstimate {
+                    f_vehicle: e.f_vehicle,
+                    f_buck_x0: e.f_buck_x0,
+                    f_buck_y0: e.f_buck_y0,
+                    m_buck3: e.m_buck3,
+                };
+                LINKGEN_OK
+            }
+            Err(e) => {
+                let (s, d) = eval_status(l, &e);
+                set_detail(detail, d);
+                s
+            }
+        }
+    })
+}
+
+/// A streaming estimator of variant `variant` (the data-chosen window of at most
+/// [`LINKGEN_STREAMING_WINDOW`] samples, running noise estimate, no σ), whose
+/// outputs refer to the sample `delay` steps back (0..LINKGEN_STREAMING_WINDOW;
+/// 25 is the offline command's central fit). The one allocation of its life
+/// happens here. NULL for an unknown variant, a linkage without two drive
+/// cylinders, or a delay out of range. Free it with [`linkgen_streaming_free`].
+#[no_mangle]
+pub extern "C" fn linkgen_streaming_new(variant: u32, delay: u32) -> *mut LinkgenStreaming {
+    catch_unwind(|| {
+        let (l, v) = variant_of(variant)?;
+        let (_, names, range) = STROKES.iter().find(|(n, ..)| *n == l.name())?;
+        let strokes = Strokes {
+            names: *names,
+            range: *range,
+        };
+        let cfg = StreamingConfig {
+            order: 3,
+            delay: delay as usize,
+            noise: None,
+        };
+        let estimator = StreamingEstimator::new_auto(v, strokes, cfg).ok()?;
+        Some(Box::into_raw(Box::new(LinkgenStreaming { linkage: l, estimator })))
+    })
+    .ok()
+    .flatten()
+    .unwrap_or(std::ptr::null_mut())
+}
+
+/// Takes one sample. Returns [`LINKGEN_WARMUP`] until the window is full (then
+/// `*out` is untouched), else the output's status, with `*out` filled and
+/// `*detail` naming the cause of a failure. Allocates nothing.
+///
+/// # Safety
+/// `handle` is NULL or from [`linkgen_streaming_new`] and not freed; `sample`
+/// and `out` are NULL or valid; `detail` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_streaming_push(
+    handle: *mut LinkgenStreaming,
+    sample: *const LinkgenSample,
+    out: *mut LinkgenOutput,
+    detail: *mut u32,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(h), Some(s), Some(out)) = (handle.as_mut(), sample.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        let s = Sample {
+            t: s.t,
+            s_v: s.s_v,
+            l_lift: s.l_lift,
+            l_tilt: s.l_tilt,
+            f_lift: s.f_lift,
+            f_tilt: s.f_tilt,
+            phi0: s.phi0,
+            phi_r: s.phi_r,
+        };
+        let Some(o) = h.estimator.push(&s) else {
+            return LINKGEN_WARMUP;
+        };
+        let names = STROKES
+            .iter()
+            .find(|(n, ..)| *n == h.linkage.name())
+            .map_or(["", ""], |(_, names, _)| *names);
+        let (status, d) = stream_status(&names, h.linkage, &o.status);
+        set_detail(detail, d);
+        let e = o.estimate;
+        *out = LinkgenOutput {
+            t: o.t,
+            has_estimate: e.is_some() as i32,
+            estimate: e.map_or(LinkgenEstimate::default(), |e| LinkgenEstimate {
+                f_vehicle: e.f_vehicle,
+                f_buck_x0: e.f_buck_x0,
+                f_buck_y0: e.f_buck_y0,
+                m_buck3: e.m_buck3,
+            }),
+            cond: if e.is_some() && o.cond.is_finite() { o.cond } else { 0.0 },
+            has_sd: o.sd.is_some() as i32,
+            sd: o.sd.unwrap_or([0.0; 4]),
+            motion: LinkgenDriveMotion {
+                q: o.motion.q.into(),
+                qd: o.motion.qd.into(),
+                qdd: o.motion.qdd.into(),
+            },
+        };
+        status
+    })
+}
+
+/// Frees a streaming estimator; NULL is ignored.
+///
+/// # Safety
+/// `handle` is NULL or from [`linkgen_streaming_new`], freed at most once.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_streaming_free(handle: *mut LinkgenStreaming) {
+    if !handle.is_null() {
+        // Dropping frees only plain data: nothing in it can panic.
+        drop(Box::from_raw(handle));
+    }
+}
+
+/// The CLI's status string of a status and detail of linkage `linkage`
+/// (`ok`, `no_assembly:O4-O5-O6`, `out_of_stroke:lift`, `bad_input:t`, …),
+/// written NUL-terminated into `buf` (at most `cap` bytes, cut short if needed).
+/// Returns the string's full length without the NUL, as snprintf does; 0 for an
+/// unknown status, linkage or detail.
+///
+/// # Safety
+/// `buf` is NULL (with any `cap`: nothing is written) or holds `cap` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn linkgen_status_text(linkage: u32, status: i32, detail: u32, buf: *mut c_char, cap: usize) -> usize {
+    catch_unwind(|| {
+        let text = status_text(linkage, status, detail)?;
+        if !buf.is_null() && cap > 0 {
+            let n = text.len().min(cap - 1);
+            std::ptr::copy_nonoverlapping(text.as_ptr(), buf.cast::<u8>(), n);
+            *buf.add(n) = 0;
+        }
+        Some(text.len())
+    })
+    .ok()
+    .flatten()
+    .unwrap_or(0)
+}
+
+fn status_text(linkage: u32, status: i32, detail: u32) -> Option<String> {
+    let l = linkage_of(linkage)?;
+    let pick = |list: &[&str]| list.get((detail as usize).checked_sub(1)?).map(|s| s.to_string());
+    Some(match status {
+        LINKGEN_OK => "ok".into(),
+        LINKGEN_ILL_CONDITIONED => "ill_conditioned".into(),
+        LINKGEN_SINGULAR => "singular".into(),
+        LINKGEN_NO_ASSEMBLY => format!("no_assembly:{}", pick(l.triangles())?),
+        LINKGEN_BAD_INPUT => format!("bad_input:{}", pick(&BAD_INPUTS)?),
+        LINKGEN_OUT_OF_STROKE => {
+            let (_, names, _) = STROKES.iter().find(|(n, ..)| *n == l.name())?;
+            format!("out_of_stroke:{}", pick(names)?)
+        }
+        _ => return None,
+    })
+}
