@@ -36,9 +36,10 @@ static int read_motion(LinkgenDriveMotion *m) {
 
 static void null_checks(void) {
     uint32_t lk = 0, var = 0, detail = 7;
-    LinkgenDriveMotion m = {{0}};
+    LinkgenDriveMotion m;
     LinkgenEstimate e;
     LinkgenJointMotion j;
+    memset(&m, 0, sizeof m);
     printf("N %d", (int)linkgen_linkage_id(NULL, &lk));
     printf(" %d", (int)linkgen_linkage_id("no_such_linkage", &lk));
     printf(" %d", (int)linkgen_phi_d2(0, NULL, 0, 0, 0, 0, &e, &detail));
@@ -59,7 +60,8 @@ int main(void) {
         uint32_t lk = 0, var = 0, detail = 0;
         if (strcmp(cmd, "K") == 0) {
             LinkgenDriveMotion m;
-            LinkgenJointMotion j = {{0}};
+            LinkgenJointMotion j;
+            memset(&j, 0, sizeof j);
             if (scanf("%63s", linkage) != 1 || !read_motion(&m) || !ids(linkage, NULL, &lk, NULL)) return 2;
             int32_t s = linkgen_phi_k2(lk, &m, &j, &detail);
             print_status('K', lk, s, detail);
@@ -69,7 +71,8 @@ int main(void) {
             printf("\n");
         } else if (strcmp(cmd, "D") == 0) {
             LinkgenDriveMotion m;
-            LinkgenEstimate e = {0};
+            LinkgenEstimate e;
+            memset(&e, 0, sizeof e);
             double f_lift, f_tilt, phi_r, phi0;
             if (scanf("%63s %63s", linkage, variant) != 2 || !read_motion(&m)) return 2;
             if (scanf("%lf %lf %lf %lf", &f_lift, &f_tilt, &phi_r, &phi0) != 4) return 2;
