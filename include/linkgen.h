@@ -54,19 +54,18 @@
 // A streaming estimator of one variant (opaque; see [`linkgen_streaming_new`]).
 typedef struct LinkgenStreaming LinkgenStreaming;
 
-// Drive-space motion (Eq. 1): q = (s_v, l_lift, l_tilt) in m, with rates and accelerations.
+// A motion with rates and accelerations: q, q̇, q̈ (three coordinates each).
 typedef struct {
   double q[3];
   double qd[3];
   double qdd[3];
-} LinkgenDriveMotion;
+} LinkgenMotion;
+
+// Drive-space motion (Eq. 1): q = (s_v, l_lift, l_tilt) in m, with rates and accelerations.
+typedef LinkgenMotion LinkgenDriveMotion;
 
 // Joint-space motion: q = (s_v, theta2, theta3) in m and rad, with rates and accelerations.
-typedef struct {
-  double q[3];
-  double qd[3];
-  double qdd[3];
-} LinkgenJointMotion;
+typedef LinkgenMotion LinkgenJointMotion;
 
 // Phi_d2 (Eq. 42): vehicle driving force, bucket force in O0 (N), bucket moment about O3 (N m).
 typedef struct {

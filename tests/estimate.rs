@@ -22,6 +22,7 @@ use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::{EstCli, WeighCli};
 use common::loading::CycleShape;
 use common::{edited_spec_copy, io_argv, read_csv_cells, spec_path};
 
@@ -50,18 +51,6 @@ fn spec() -> linkgen::spec::Spec {
 fn model_f() -> &'static dyn Variant {
     let l = linkgen::generated::linkage("reverse_six_bar").unwrap();
     l.variants().iter().copied().find(|v| v.name() == "model_f").unwrap()
-}
-
-#[derive(Parser)]
-struct EstCli {
-    #[command(flatten)]
-    a: EstimateArgs,
-}
-
-#[derive(Parser)]
-struct WeighCli {
-    #[command(flatten)]
-    a: WeighArgs,
 }
 
 fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {

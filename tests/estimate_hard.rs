@@ -13,20 +13,15 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use clap::Parser;
-use linkgen::estimate::{run_estimate, Areas, EstimateArgs, Summary};
+use linkgen::estimate::{run_estimate, Areas, Summary};
 use linkgen::reference::{DriveSample, ReferenceModel};
 use linkgen::runtime::DriveMotion;
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::EstCli;
 use common::model_spec_path as spec_path;
-
-#[derive(Parser)]
-struct EstCli {
-    #[command(flatten)]
-    a: EstimateArgs,
-}
 
 /// The hard motions, each 6 s long.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -18,12 +18,13 @@ use proptest::test_runner::{Config, TestCaseError, TestRunner};
 
 use linkgen::estimate::input::DERIVATIVES;
 use linkgen::estimate::{
-    eval, run_estimate, EstimateArgs, EstimateError, InputCovariance, NoiseSd, Sample, StreamingConfig,
+    eval, run_estimate, EstimateError, InputCovariance, NoiseSd, Sample, StreamingConfig,
     StreamingEstimator, Strokes,
 };
 use linkgen::runtime::DriveMotion;
 
 mod common;
+use common::EstCli;
 use common::{io_argv, spec_path};
 
 const LONG_RUN: u32 = 100_000;
@@ -74,12 +75,6 @@ macro_rules! fuzz_target {
             fuzz($name, LONG_RUN, $strategy(), $body);
         }
     };
-}
-
-#[derive(Parser)]
-struct EstCli {
-    #[command(flatten)]
-    a: EstimateArgs,
 }
 
 const COLUMN_SETS: [&[&str]; 4] = [

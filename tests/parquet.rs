@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use clap::Parser;
-use linkgen::estimate::{run_estimate, run_weigh, EstimateArgs, EstimateError, WeighArgs};
+use linkgen::estimate::{run_estimate, run_weigh, EstimateArgs, EstimateError};
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, FloatType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::file::writer::SerializedFileWriter;
@@ -18,25 +18,8 @@ use parquet::record::Field;
 use parquet::schema::parser::parse_message_type;
 
 mod common;
+use common::{EstCli, WeighCli, IdCli};
 use common::io_argv;
-
-#[derive(Parser)]
-struct EstCli {
-    #[command(flatten)]
-    a: EstimateArgs,
-}
-
-#[derive(Parser)]
-struct WeighCli {
-    #[command(flatten)]
-    a: WeighArgs,
-}
-
-#[derive(Parser)]
-struct IdCli {
-    #[command(flatten)]
-    a: linkgen::identify::IdentifyArgs,
-}
 
 fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
     EstCli::parse_from(io_argv("x", input, output, extra)).a

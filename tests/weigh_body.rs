@@ -16,23 +16,18 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Parser;
-use linkgen::estimate::{run_weigh, WeighArgs, WeighSummary};
+use linkgen::estimate::{run_weigh, WeighSummary};
 use linkgen::reference::{DriveSample, ReferenceModel};
 use linkgen::spec::Spec;
 use rand::{Rng, SeedableRng};
 
 mod common;
+use common::WeighCli;
 use common::loading::{smooth_move, with_payload};
 use common::{io_argv, spec_path};
 
 fn spec() -> Spec {
     Spec::from_path(&spec_path()).unwrap()
-}
-
-#[derive(Parser)]
-struct WeighCli {
-    #[command(flatten)]
-    a: WeighArgs,
 }
 
 const NOISE: [&str; 7] = [

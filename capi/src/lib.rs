@@ -59,23 +59,20 @@ const BAD_INPUTS: [&str; 3] = ["non_finite", "t", "too_few_rows"];
 pub const LINKGEN_STREAMING_WINDOW: u32 = 51;
 const WINDOW: usize = LINKGEN_STREAMING_WINDOW as usize;
 
-/// Drive-space motion (Eq. 1): q = (s_v, l_lift, l_tilt) in m, with rates and accelerations.
+/// A motion with rates and accelerations: q, q̇, q̈ (three coordinates each).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default)]
-pub struct LinkgenDriveMotion {
+pub struct LinkgenMotion {
     pub q: [f64; 3],
     pub qd: [f64; 3],
     pub qdd: [f64; 3],
 }
 
+/// Drive-space motion (Eq. 1): q = (s_v, l_lift, l_tilt) in m, with rates and accelerations.
+pub type LinkgenDriveMotion = LinkgenMotion;
+
 /// Joint-space motion: q = (s_v, theta2, theta3) in m and rad, with rates and accelerations.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LinkgenJointMotion {
-    pub q: [f64; 3],
-    pub qd: [f64; 3],
-    pub qdd: [f64; 3],
-}
+pub type LinkgenJointMotion = LinkgenMotion;
 
 /// Phi_d2 (Eq. 42): vehicle driving force, bucket force in O0 (N), bucket moment about O3 (N m).
 #[repr(C)]

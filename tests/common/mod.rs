@@ -75,3 +75,24 @@ pub fn read_csv_cells(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
         .collect();
     (h, rows)
 }
+
+/// `estimate`'s command line, parsed by the CLI's own clap definition.
+#[derive(clap::Parser)]
+pub struct EstCli {
+    #[command(flatten)]
+    pub a: linkgen::estimate::EstimateArgs,
+}
+
+/// `weigh`'s command line, parsed by the CLI's own clap definition.
+#[derive(clap::Parser)]
+pub struct WeighCli {
+    #[command(flatten)]
+    pub a: linkgen::estimate::WeighArgs,
+}
+
+/// `identify`'s command line, parsed by the CLI's own clap definition.
+#[derive(clap::Parser)]
+pub struct IdCli {
+    #[command(flatten)]
+    pub a: linkgen::identify::IdentifyArgs,
+}
