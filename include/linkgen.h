@@ -75,8 +75,9 @@ typedef struct {
   double m_buck3;
 } LinkgenEstimate;
 
-// One sensor sample, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder forces (N,
-// positive extends), pitch phi0 and load direction phi_r (rad).
+// One sample of the sensors, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder
+// forces (N, positive extends; see [`super::Areas::force`] for pressures), φ0 and
+// φ_R (rad). `repr(C)`: the C ABI passes it as it is (`LinkgenSample`).
 typedef struct {
   double t;
   double s_v;
@@ -182,6 +183,272 @@ size_t linkgen_status_text(uint32_t linkage,
                            uint32_t detail,
                            char *buf,
                            size_t cap);
+
+// Phi_k2 (Eq. 14) of `reverse_six_bar`: [`linkgen_phi_k2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_k2`].
+int32_t linkgen_reverse_six_bar_phi_k2(const LinkgenDriveMotion *motion,
+                                       LinkgenJointMotion *out,
+                                       uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_1` of `reverse_six_bar`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_reverse_six_bar_model_1_phi_d2(const LinkgenDriveMotion *motion,
+                                               double f_lift,
+                                               double f_tilt,
+                                               double phi_r,
+                                               double phi0,
+                                               LinkgenEstimate *out,
+                                               uint32_t *detail);
+
+// A streaming estimator of variant `model_1` of `reverse_six_bar`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_reverse_six_bar_model_1_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_reverse_six_bar_model_1_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_reverse_six_bar_model_1_streaming_push(LinkgenStreaming *handle,
+                                                       const LinkgenSample *sample,
+                                                       LinkgenOutput *out,
+                                                       uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_2` of `reverse_six_bar`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_reverse_six_bar_model_2_phi_d2(const LinkgenDriveMotion *motion,
+                                               double f_lift,
+                                               double f_tilt,
+                                               double phi_r,
+                                               double phi0,
+                                               LinkgenEstimate *out,
+                                               uint32_t *detail);
+
+// A streaming estimator of variant `model_2` of `reverse_six_bar`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_reverse_six_bar_model_2_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_reverse_six_bar_model_2_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_reverse_six_bar_model_2_streaming_push(LinkgenStreaming *handle,
+                                                       const LinkgenSample *sample,
+                                                       LinkgenOutput *out,
+                                                       uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_3` of `reverse_six_bar`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_reverse_six_bar_model_3_phi_d2(const LinkgenDriveMotion *motion,
+                                               double f_lift,
+                                               double f_tilt,
+                                               double phi_r,
+                                               double phi0,
+                                               LinkgenEstimate *out,
+                                               uint32_t *detail);
+
+// A streaming estimator of variant `model_3` of `reverse_six_bar`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_reverse_six_bar_model_3_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_reverse_six_bar_model_3_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_reverse_six_bar_model_3_streaming_push(LinkgenStreaming *handle,
+                                                       const LinkgenSample *sample,
+                                                       LinkgenOutput *out,
+                                                       uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_n` of `reverse_six_bar`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_reverse_six_bar_model_n_phi_d2(const LinkgenDriveMotion *motion,
+                                               double f_lift,
+                                               double f_tilt,
+                                               double phi_r,
+                                               double phi0,
+                                               LinkgenEstimate *out,
+                                               uint32_t *detail);
+
+// A streaming estimator of variant `model_n` of `reverse_six_bar`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_reverse_six_bar_model_n_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_reverse_six_bar_model_n_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_reverse_six_bar_model_n_streaming_push(LinkgenStreaming *handle,
+                                                       const LinkgenSample *sample,
+                                                       LinkgenOutput *out,
+                                                       uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_f` of `reverse_six_bar`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_reverse_six_bar_model_f_phi_d2(const LinkgenDriveMotion *motion,
+                                               double f_lift,
+                                               double f_tilt,
+                                               double phi_r,
+                                               double phi0,
+                                               LinkgenEstimate *out,
+                                               uint32_t *detail);
+
+// A streaming estimator of variant `model_f` of `reverse_six_bar`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_reverse_six_bar_model_f_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_reverse_six_bar_model_f_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_reverse_six_bar_model_f_streaming_push(LinkgenStreaming *handle,
+                                                       const LinkgenSample *sample,
+                                                       LinkgenOutput *out,
+                                                       uint32_t *detail);
+
+// Phi_k2 (Eq. 14) of `tp_linkage`: [`linkgen_phi_k2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_k2`].
+int32_t linkgen_tp_linkage_phi_k2(const LinkgenDriveMotion *motion,
+                                  LinkgenJointMotion *out,
+                                  uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_1` of `tp_linkage`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_tp_linkage_model_1_phi_d2(const LinkgenDriveMotion *motion,
+                                          double f_lift,
+                                          double f_tilt,
+                                          double phi_r,
+                                          double phi0,
+                                          LinkgenEstimate *out,
+                                          uint32_t *detail);
+
+// A streaming estimator of variant `model_1` of `tp_linkage`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_tp_linkage_model_1_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_tp_linkage_model_1_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_tp_linkage_model_1_streaming_push(LinkgenStreaming *handle,
+                                                  const LinkgenSample *sample,
+                                                  LinkgenOutput *out,
+                                                  uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_2` of `tp_linkage`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_tp_linkage_model_2_phi_d2(const LinkgenDriveMotion *motion,
+                                          double f_lift,
+                                          double f_tilt,
+                                          double phi_r,
+                                          double phi0,
+                                          LinkgenEstimate *out,
+                                          uint32_t *detail);
+
+// A streaming estimator of variant `model_2` of `tp_linkage`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_tp_linkage_model_2_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_tp_linkage_model_2_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_tp_linkage_model_2_streaming_push(LinkgenStreaming *handle,
+                                                  const LinkgenSample *sample,
+                                                  LinkgenOutput *out,
+                                                  uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_3` of `tp_linkage`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_tp_linkage_model_3_phi_d2(const LinkgenDriveMotion *motion,
+                                          double f_lift,
+                                          double f_tilt,
+                                          double phi_r,
+                                          double phi0,
+                                          LinkgenEstimate *out,
+                                          uint32_t *detail);
+
+// A streaming estimator of variant `model_3` of `tp_linkage`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_tp_linkage_model_3_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_tp_linkage_model_3_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_tp_linkage_model_3_streaming_push(LinkgenStreaming *handle,
+                                                  const LinkgenSample *sample,
+                                                  LinkgenOutput *out,
+                                                  uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_n` of `tp_linkage`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_tp_linkage_model_n_phi_d2(const LinkgenDriveMotion *motion,
+                                          double f_lift,
+                                          double f_tilt,
+                                          double phi_r,
+                                          double phi0,
+                                          LinkgenEstimate *out,
+                                          uint32_t *detail);
+
+// A streaming estimator of variant `model_n` of `tp_linkage`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_tp_linkage_model_n_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_tp_linkage_model_n_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_tp_linkage_model_n_streaming_push(LinkgenStreaming *handle,
+                                                  const LinkgenSample *sample,
+                                                  LinkgenOutput *out,
+                                                  uint32_t *detail);
+
+// Phi_d2 (Eq. 42) of variant `model_f` of `tp_linkage`: [`linkgen_phi_d2`] without the id.
+//
+// # Safety
+// As [`linkgen_phi_d2`].
+int32_t linkgen_tp_linkage_model_f_phi_d2(const LinkgenDriveMotion *motion,
+                                          double f_lift,
+                                          double f_tilt,
+                                          double phi_r,
+                                          double phi0,
+                                          LinkgenEstimate *out,
+                                          uint32_t *detail);
+
+// A streaming estimator of variant `model_f` of `tp_linkage`: [`linkgen_streaming_new`] without the id.
+LinkgenStreaming *linkgen_tp_linkage_model_f_streaming_new(uint32_t delay);
+
+// [`linkgen_streaming_push`] for a handle of `linkgen_tp_linkage_model_f_streaming_new`;
+// a handle of another variant is [`LINKGEN_INVALID_ARGUMENT`].
+//
+// # Safety
+// As [`linkgen_streaming_push`].
+int32_t linkgen_tp_linkage_model_f_streaming_push(LinkgenStreaming *handle,
+                                                  const LinkgenSample *sample,
+                                                  LinkgenOutput *out,
+                                                  uint32_t *detail);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -3,11 +3,17 @@
 //! Owns the boundary: integer status codes (the CLI's statuses, with a detail
 //! code that names the triangle, cylinder or bad input), null-pointer checks,
 //! and no panic crossing into C (every entry point runs under `catch_unwind`).
-//! Linkages and variants are chosen by id (from their spec names), so every
-//! generated linkage and variant is reachable and nothing here names one.
+//! Two ways to reach a linkage and variant, with the same bodies behind them:
+//! - by id (from their spec names, [`linkgen_linkage_id`], [`linkgen_variant_id`]):
+//!   [`linkgen_phi_k2`], [`linkgen_phi_d2`], [`linkgen_streaming_new`];
+//! - by symbol, one per linkage and variant (`linkgen_reverse_six_bar_phi_k2`,
+//!   `linkgen_reverse_six_bar_model_f_phi_d2`, `…_model_f_streaming_new`,
+//!   `…_model_f_streaming_push`), written by `build.rs` from the specs in `model/`
+//!   into OUT_DIR and bound to the generated items by name, so a linkage or
+//!   variant missing from the registry fails to compile. Nothing here names one.
 //!
-//! - [`linkgen_phi_k2`] and [`linkgen_phi_d2`] call the generated functions of
-//!   `linkgen-core` (no allocation, no std needed by them).
+//! - phi_k2 and phi_d2 call the generated functions of `linkgen-core` (no
+//!   allocation, no std needed by them).
 //! - The streaming estimator ([`linkgen_streaming_push`]) is std-based: its
 //!   handle is allocated once by [`linkgen_streaming_new`] and freed by
 //!   [`linkgen_streaming_free`]; a push allocates nothing.
@@ -17,10 +23,11 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use linkgen::estimate::{Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
 use linkgen_core::generated::LINKAGES;
-use linkgen_core::runtime::{DriveMotion, EvalError, Linkage, Variant};
+use linkgen_core::runtime::{DriveMotion, Estimate, EvalError, JointMotion, Linkage, Variant};
 use nalgebra::{Vector2, Vector3};
 
 include!(concat!(env!("OUT_DIR"), "/strokes.rs"));
+include!(concat!(env!("OUT_DIR"), "/per_linkage.rs"));
 
 /// The evaluation succeeded.
 pub const LINKGEN_OK: i32 = 0;
@@ -84,21 +91,6 @@ pub struct LinkgenEstimate {
     pub m_buck3: f64,
 }
 
-/// One sensor sample, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder forces (N,
-/// positive extends), pitch phi0 and load direction phi_r (rad).
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LinkgenSample {
-    pub t: f64,
-    pub s_v: f64,
-    pub l_lift: f64,
-    pub l_tilt: f64,
-    pub f_lift: f64,
-    pub f_tilt: f64,
-    pub phi0: f64,
-    pub phi_r: f64,
-}
-
 /// One output of the streaming estimator, for the sample `delay` steps back.
 /// `estimate` and `cond` hold values only when `has_estimate` is 1 (else zeros,
 /// never NaN); `sd` only when `has_sd` is 1.
@@ -118,6 +110,7 @@ pub struct LinkgenOutput {
 /// A streaming estimator of one variant (opaque; see [`linkgen_streaming_new`]).
 pub struct LinkgenStreaming {
     linkage: &'static dyn Linkage,
+    variant: &'static dyn Variant,
     estimator: StreamingEstimator<'static, WINDOW>,
 }
 
@@ -246,30 +239,10 @@ pub unsafe extern "C" fn linkgen_phi_k2(
     out: *mut LinkgenJointMotion,
     detail: *mut u32,
 ) -> i32 {
-    guarded(|| {
-        set_detail(detail, 0);
-        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
-            return LINKGEN_NULL_POINTER;
-        };
-        let Some(l) = linkage_of(linkage) else {
-            return LINKGEN_UNKNOWN;
-        };
-        match l.phi_k2(&drive(m)) {
-            Ok(j) => {
-                *out = LinkgenJointMotion {
-                    q: j.q.into(),
-                    qd: j.qd.into(),
-                    qdd: j.qdd.into(),
-                };
-                LINKGEN_OK
-            }
-            Err(e) => {
-                let (s, d) = eval_status(l, &e);
-                set_detail(detail, d);
-                s
-            }
-        }
-    })
+    match linkage_of(linkage) {
+        Some(l) => phi_k2_of(l, motion, out, detail),
+        None => unknown(detail),
+    }
 }
 
 /// Phi_d2 (Eq. 42) of variant `variant`: the loads from the drive motion, the
@@ -289,31 +262,10 @@ pub unsafe extern "C" fn linkgen_phi_d2(
     out: *mut LinkgenEstimate,
     detail: *mut u32,
 ) -> i32 {
-    guarded(|| {
-        set_detail(detail, 0);
-        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
-            return LINKGEN_NULL_POINTER;
-        };
-        let Some((l, v)) = variant_of(variant) else {
-            return LINKGEN_UNKNOWN;
-        };
-        match v.phi_d2(&drive(m), &Vector2::new(f_lift, f_tilt), phi_r, phi0) {
-            Ok(e) => {
-                *out = LinkgenEstimate {
-                    f_vehicle: e.f_vehicle,
-                    f_buck_x0: e.f_buck_x0,
-                    f_buck_y0: e.f_buck_y0,
-                    m_buck3: e.m_buck3,
-                };
-                LINKGEN_OK
-            }
-            Err(e) => {
-                let (s, d) = eval_status(l, &e);
-                set_detail(detail, d);
-                s
-            }
-        }
-    })
+    match variant_of(variant) {
+        Some((l, v)) => phi_d2_of(l, v, motion, [f_lift, f_tilt, phi_r, phi0], out, detail),
+        None => unknown(detail),
+    }
 }
 
 /// A streaming estimator of variant `variant` (the data-chosen window of at most
@@ -324,24 +276,10 @@ pub unsafe extern "C" fn linkgen_phi_d2(
 /// cylinders, or a delay out of range. Free it with [`linkgen_streaming_free`].
 #[no_mangle]
 pub extern "C" fn linkgen_streaming_new(variant: u32, delay: u32) -> *mut LinkgenStreaming {
-    catch_unwind(|| {
-        let (l, v) = variant_of(variant)?;
-        let (_, names, range) = STROKES.iter().find(|(n, ..)| *n == l.name())?;
-        let strokes = Strokes {
-            names: *names,
-            range: *range,
-        };
-        let cfg = StreamingConfig {
-            order: 3,
-            delay: delay as usize,
-            noise: None,
-        };
-        let estimator = StreamingEstimator::new_auto(v, strokes, cfg).ok()?;
-        Some(Box::into_raw(Box::new(LinkgenStreaming { linkage: l, estimator })))
-    })
-    .ok()
-    .flatten()
-    .unwrap_or(std::ptr::null_mut())
+    match variant_of(variant) {
+        Some((l, v)) => streaming_new_of(l, v, delay),
+        None => std::ptr::null_mut(),
+    }
 }
 
 /// Takes one sample. Returns [`LINKGEN_WARMUP`] until the window is full (then
@@ -354,7 +292,145 @@ pub extern "C" fn linkgen_streaming_new(variant: u32, delay: u32) -> *mut Linkge
 #[no_mangle]
 pub unsafe extern "C" fn linkgen_streaming_push(
     handle: *mut LinkgenStreaming,
-    sample: *const LinkgenSample,
+    sample: *const Sample,
+    out: *mut LinkgenOutput,
+    detail: *mut u32,
+) -> i32 {
+    streaming_push_of(None, handle, sample, out, detail)
+}
+
+/// [`LINKGEN_UNKNOWN`], with the detail reset.
+fn unknown(detail: *mut u32) -> i32 {
+    set_detail(detail, 0);
+    LINKGEN_UNKNOWN
+}
+
+/// Writes `r`'s value into `*out` ([`LINKGEN_OK`]), or returns the status of its
+/// error with the detail (then `*out` is untouched).
+fn finish<T, O>(linkage: &dyn Linkage, r: Result<T, EvalError>, out: &mut O, detail: *mut u32) -> i32
+where
+    O: From<T>,
+{
+    match r {
+        Ok(v) => {
+            *out = O::from(v);
+            LINKGEN_OK
+        }
+        Err(e) => {
+            let (s, d) = eval_status(linkage, &e);
+            set_detail(detail, d);
+            s
+        }
+    }
+}
+
+impl From<JointMotion> for LinkgenMotion {
+    fn from(j: JointMotion) -> Self {
+        LinkgenMotion {
+            q: j.q.into(),
+            qd: j.qd.into(),
+            qdd: j.qdd.into(),
+        }
+    }
+}
+
+impl From<DriveMotion> for LinkgenMotion {
+    fn from(m: DriveMotion) -> Self {
+        LinkgenMotion {
+            q: m.q.into(),
+            qd: m.qd.into(),
+            qdd: m.qdd.into(),
+        }
+    }
+}
+
+impl From<Estimate> for LinkgenEstimate {
+    fn from(e: Estimate) -> Self {
+        LinkgenEstimate {
+            f_vehicle: e.f_vehicle,
+            f_buck_x0: e.f_buck_x0,
+            f_buck_y0: e.f_buck_y0,
+            m_buck3: e.m_buck3,
+        }
+    }
+}
+
+/// The body of every phi_k2 entry point (by id and per linkage).
+///
+/// # Safety
+/// As [`linkgen_phi_k2`].
+unsafe fn phi_k2_of(
+    l: &dyn Linkage,
+    motion: *const LinkgenDriveMotion,
+    out: *mut LinkgenJointMotion,
+    detail: *mut u32,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        finish(l, l.phi_k2(&drive(m)), out, detail)
+    })
+}
+
+/// The body of every phi_d2 entry point; `x` is (f_lift, f_tilt, phi_r, phi0).
+///
+/// # Safety
+/// As [`linkgen_phi_d2`].
+unsafe fn phi_d2_of(
+    l: &dyn Linkage,
+    v: &dyn Variant,
+    motion: *const LinkgenDriveMotion,
+    x: [f64; 4],
+    out: *mut LinkgenEstimate,
+    detail: *mut u32,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        finish(l, v.phi_d2(&drive(m), &Vector2::new(x[0], x[1]), x[2], x[3]), out, detail)
+    })
+}
+
+/// The body of every streaming constructor: NULL without two drive cylinders or
+/// for a delay out of range.
+fn streaming_new_of(l: &'static dyn Linkage, v: &'static dyn Variant, delay: u32) -> *mut LinkgenStreaming {
+    catch_unwind(AssertUnwindSafe(|| {
+        let (_, names, range) = STROKES.iter().find(|(n, ..)| *n == l.name())?;
+        let strokes = Strokes {
+            names: *names,
+            range: *range,
+        };
+        let cfg = StreamingConfig {
+            order: 3,
+            delay: delay as usize,
+            noise: None,
+        };
+        let estimator = StreamingEstimator::new_auto(v, strokes, cfg).ok()?;
+        Some(Box::into_raw(Box::new(LinkgenStreaming {
+            linkage: l,
+            variant: v,
+            estimator,
+        })))
+    }))
+    .ok()
+    .flatten()
+    .unwrap_or(std::ptr::null_mut())
+}
+
+/// The body of every streaming push. `only`: the (linkage, variant) names a
+/// per-variant push accepts; a handle of another variant is
+/// [`LINKGEN_INVALID_ARGUMENT`].
+///
+/// # Safety
+/// As [`linkgen_streaming_push`].
+unsafe fn streaming_push_of(
+    only: Option<(&str, &str)>,
+    handle: *mut LinkgenStreaming,
+    sample: *const Sample,
     out: *mut LinkgenOutput,
     detail: *mut u32,
 ) -> i32 {
@@ -363,17 +439,10 @@ pub unsafe extern "C" fn linkgen_streaming_push(
         let (Some(h), Some(s), Some(out)) = (handle.as_mut(), sample.as_ref(), out.as_mut()) else {
             return LINKGEN_NULL_POINTER;
         };
-        let s = Sample {
-            t: s.t,
-            s_v: s.s_v,
-            l_lift: s.l_lift,
-            l_tilt: s.l_tilt,
-            f_lift: s.f_lift,
-            f_tilt: s.f_tilt,
-            phi0: s.phi0,
-            phi_r: s.phi_r,
-        };
-        let Some(o) = h.estimator.push(&s) else {
+        if only.is_some_and(|w| w != (h.linkage.name(), h.variant.name())) {
+            return LINKGEN_INVALID_ARGUMENT;
+        }
+        let Some(o) = h.estimator.push(s) else {
             return LINKGEN_WARMUP;
         };
         let names = STROKES
@@ -386,20 +455,11 @@ pub unsafe extern "C" fn linkgen_streaming_push(
         *out = LinkgenOutput {
             t: o.t,
             has_estimate: e.is_some() as i32,
-            estimate: e.map_or(LinkgenEstimate::default(), |e| LinkgenEstimate {
-                f_vehicle: e.f_vehicle,
-                f_buck_x0: e.f_buck_x0,
-                f_buck_y0: e.f_buck_y0,
-                m_buck3: e.m_buck3,
-            }),
+            estimate: e.map_or(LinkgenEstimate::default(), LinkgenEstimate::from),
             cond: if e.is_some() && o.cond.is_finite() { o.cond } else { 0.0 },
             has_sd: o.sd.is_some() as i32,
             sd: o.sd.unwrap_or([0.0; 4]),
-            motion: LinkgenDriveMotion {
-                q: o.motion.q.into(),
-                qd: o.motion.qd.into(),
-                qdd: o.motion.qdd.into(),
-            },
+            motion: LinkgenDriveMotion::from(o.motion),
         };
         status
     })

@@ -245,5 +245,74 @@ fn null_pointers_and_unknown_ids_are_statuses_not_crashes() {
     // linkage_id(NULL), unknown name, phi_d2 without motion, without out, unknown
     // variant id, phi_k2 without motion, push on NULL; two NULL handles (unknown
     // variant, delay = window); the detail of a NULL-motion phi_d2 is reset to 0.
-    assert_eq!(got, vec![format!("N {n} {u} {n} {n} {u} {n} {n} 1 1 0")]);
+    // Last: a Model 1 handle given to Model F's push is refused; its own push takes it.
+    let (i, w) = (capi::LINKGEN_INVALID_ARGUMENT, capi::LINKGEN_WARMUP);
+    assert_eq!(got, vec![format!("N {n} {u} {n} {n} {u} {n} {n} 1 1 0 {i} {w}")]);
+}
+
+/// The id-based commands of `input` for reverse_six_bar's Model F, rewritten to
+/// the per-linkage symbols (K → k, D → d, S → s, P → p).
+fn per_linkage_input(input: &str) -> String {
+    input
+        .lines()
+        .filter_map(|l| {
+            let rest = |p: &str| l.strip_prefix(p).map(str::to_string);
+            rest("K reverse_six_bar ")
+                .map(|r| format!("k {r}"))
+                .or_else(|| rest("D reverse_six_bar model_f ").map(|r| format!("d {r}")))
+                .or_else(|| rest("S reverse_six_bar model_f ").map(|r| format!("s {r}")))
+                .or_else(|| rest("P ").map(|r| format!("p {r}")))
+        })
+        .map(|l| l + "\n")
+        .collect()
+}
+
+#[test]
+fn the_per_linkage_symbols_equal_the_id_entry_points() {
+    let name = "reverse_six_bar";
+    let l = linkage(name);
+    let f = l.variants().iter().find(|v| v.name() == "model_f").unwrap();
+    let (forces, phi_r, phi0) = (Vector2::new(2.1e5, -4.0e4), 4.2, 0.05);
+    let mut by_id = String::new();
+    for m in states(name) {
+        by_id += &format!("K {name} {}\n", motion_args(&m));
+        by_id += &format!(
+            "D {name} model_f {} {:e} {:e} {phi_r} {phi0}\n",
+            motion_args(&m),
+            forces.x,
+            forces.y
+        );
+    }
+    let s = strokes(name);
+    let mid = |i: usize| 0.5 * (s.range[i][0] + s.range[i][1]);
+    by_id += &format!("S {name} model_f 25\n");
+    for k in 0..80 {
+        let t = 0.01 * k as f64;
+        let (a, b) = (mid(0) + 0.05 * (3.0 * t).sin(), mid(1) + 0.03 * (2.0 * t).cos());
+        by_id += &format!("P {t:e} {:e} {a:e} {b:e} 2e5 -3e4 0 4\n", 0.4 * t);
+    }
+    let per = per_linkage_input(&by_id);
+    assert_eq!(per.lines().count(), by_id.lines().count());
+    let (got_id, got_per) = (run_c(&by_id), run_c(&per));
+    assert_eq!(got_id.len(), got_per.len());
+    let mut compared = 0;
+    for (a, b) in got_id.iter().zip(&got_per) {
+        // Same status, text and values, bit for bit: one body serves both.
+        assert_eq!(a[1..], b[1..], "{a} vs {b}");
+        compared += a.starts_with('D') as usize;
+    }
+    // And the values are Rust's.
+    let d: Vec<&String> = got_per.iter().filter(|l| l.starts_with('d')).collect();
+    for (line, m) in d.iter().zip(states(name)) {
+        let (c, _, v) = parse(line);
+        if let Ok(e) = f.phi_d2(&m, &forces, phi_r, phi0) {
+            assert_eq!(c, 0, "{line}");
+            let r = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+            assert!(v.iter().zip(&r).all(|(a, b)| close(*a, *b)), "{line} vs {r:?}");
+        } else {
+            assert_ne!(c, 0, "{line}");
+        }
+    }
+    assert_eq!(compared, states(name).len());
+    assert!(got_per.iter().any(|l| l.starts_with("p 0 ")), "the per-variant stream gives ok rows");
 }

@@ -1,4 +1,6 @@
-//! `include/linkgen.h` must be what cbindgen makes of `capi/src/lib.rs` now.
+//! `include/linkgen.h` must be what cbindgen makes of `capi/src/lib.rs`, the
+//! per-linkage entry points that `capi/build.rs` writes from `model/`, and the
+//! streaming estimator's `Sample` (`src/estimate/streaming.rs`, `LinkgenSample` in C) now.
 //!
 //! Like the freshness test of `generated/`: a stale header is rewritten (never
 //! on CI) and the test fails, so the change shows as a diff to commit.
@@ -13,6 +15,8 @@ fn the_committed_header_is_what_cbindgen_generates() {
     cbindgen::Builder::new()
         .with_config(config)
         .with_src(capi.join("src/lib.rs"))
+        .with_src(PathBuf::from(env!("OUT_DIR")).join("per_linkage.rs"))
+        .with_src(capi.join("../src/estimate/streaming.rs"))
         .generate()
         .expect("cbindgen reads capi/src/lib.rs")
         .write(&mut fresh);

@@ -31,7 +31,8 @@ use super::EstimateError;
 
 /// One sample of the sensors, SI units: t (s), s_v, l_lift, l_tilt (m), cylinder
 /// forces (N, positive extends; see [`super::Areas::force`] for pressures), φ0 and
-/// φ_R (rad).
+/// φ_R (rad). `repr(C)`: the C ABI passes it as it is (`LinkgenSample`).
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     pub t: f64,
@@ -192,24 +193,14 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         }
     }
 
-    /// Takes one sample; returns the loads `delay` samples back once the window is full.
-    pub fn push(&mut self, s: &Sample) -> Option<Output> {
+    /// Checks `s` and puts it into the ring (the oldest sample drops out once full).
+    fn take(&mut self, s: &Sample) -> Result<(), Status> {
         let vals = [s.t, s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt, s.phi0, s.phi_r];
-        let bad = |status| {
-            Some(Output {
-                t: s.t,
-                status,
-                estimate: None,
-                sd: None,
-                motion: DriveMotion::default(),
-                cond: f64::NAN,
-            })
-        };
         if !vals.iter().all(|x| x.is_finite()) {
-            return bad(Status::BadInput("non_finite"));
+            return Err(Status::BadInput("non_finite"));
         }
         if !(s.t > self.last_t) {
-            return bad(Status::BadInput("t"));
+            return Err(Status::BadInput("t"));
         }
         self.last_t = s.t;
         if self.count == N {
@@ -222,11 +213,12 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         if self.auto && self.cfg.noise.is_none() {
             self.track_noise();
         }
-        if self.count < N {
-            return None;
-        }
-        let i = N - 1 - self.cfg.delay;
-        let row = *self.at(i);
+        Ok(())
+    }
+
+    /// The drive motion at ring position `i` from each channel's fit over the full
+    /// ring, and (with noise configured) the channels' covariance and bias bounds.
+    fn filtered_motion(&mut self, i: usize) -> Result<(DriveMotion, InputCovariance), Status> {
         let dt = uniform_step((0..N).map(|j| self.at(j).t), UNIFORM_TOL);
         let noise = self.cfg.noise;
         // Mean |x| of white noise is σ √(2/π); Δ⁶ has variance 924 σ².
@@ -247,7 +239,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             };
             let t = |j: usize| ring[(head + j) % N].t;
             let Some(fit) = self.diff.fit(t, y, i, N, dt, sigma, noise.is_some(), &mut self.c) else {
-                return bad(Status::BadInput("too_few_rows"));
+                return Err(Status::BadInput("too_few_rows"));
             };
             let (c0, rest) = self.c.split_at(width);
             let (c1, c2) = rest.split_at(width);
@@ -269,6 +261,24 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
                 cov.bias[c] = fit.bias;
             }
         }
+        Ok((m, cov))
+    }
+
+    /// Takes one sample; returns the loads `delay` samples back once the window is full.
+    pub fn push(&mut self, s: &Sample) -> Option<Output> {
+        if let Err(status) = self.take(s) {
+            return Some(bad_output(s.t, status));
+        }
+        if self.count < N {
+            return None;
+        }
+        let i = N - 1 - self.cfg.delay;
+        let row = *self.at(i);
+        let (m, mut cov) = match self.filtered_motion(i) {
+            Ok(x) => x,
+            Err(status) => return Some(bad_output(s.t, status)),
+        };
+        let noise = self.cfg.noise;
         let cov = noise.map(|n| {
             cov.force = [n.force[0] * n.force[0], n.force[1] * n.force[1]];
             cov.phi0 = n.phi0 * n.phi0;
@@ -296,5 +306,17 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             motion: m,
             cond: e.cond,
         })
+    }
+}
+
+/// The output for a sample that gave no loads (`status` says why).
+fn bad_output(t: f64, status: Status) -> Output {
+    Output {
+        t,
+        status,
+        estimate: None,
+        sd: None,
+        motion: DriveMotion::default(),
+        cond: f64::NAN,
     }
 }
