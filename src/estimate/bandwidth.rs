@@ -211,8 +211,9 @@ pub struct ChannelFit {
 #[derive(Debug, Clone)]
 pub struct Differentiator {
     /// The ladder's rungs ([`LADDER`]), the order-3 pilot rungs ([`PILOT_WINDOWS`]),
-    /// then the pilot-only rungs ([`PILOT_EXTRA`]).
-    rungs: Vec<Rung>,
+    /// then the pilot-only rungs ([`PILOT_EXTRA`]). The same for every
+    /// differentiator, so built once per process ([`ladder_rungs`]).
+    rungs: &'static [Rung],
     /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
     fixed: Option<Rung>,
     tau: Vec<f64>,
@@ -231,16 +232,28 @@ struct Cand {
     pos: usize,
 }
 
+/// The ladder's rungs, the pilot rungs and the pilot-only rungs, built on first
+/// use: they depend on no input, and building their tables is most of a short
+/// run's time (in a debug build, about 0.1 s per differentiator).
+fn ladder_rungs() -> Option<&'static [Rung]> {
+    static RUNGS: std::sync::OnceLock<Option<Vec<Rung>>> = std::sync::OnceLock::new();
+    RUNGS
+        .get_or_init(|| {
+            LADDER
+                .iter()
+                .copied()
+                .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
+                .chain(PILOT_EXTRA.iter().copied())
+                .map(|(n, p)| Rung::new(n, p))
+                .collect()
+        })
+        .as_deref()
+}
+
 impl Differentiator {
     /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
     pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
-        let rungs = LADDER
-            .iter()
-            .copied()
-            .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
-            .chain(PILOT_EXTRA.iter().copied())
-            .map(|(n, p)| Rung::new(n, p))
-            .collect::<Option<Vec<_>>>()?;
+        let rungs = ladder_rungs()?;
         let fixed = match fixed {
             Some((n, p)) => Some(Rung::new(n, p)?),
             None => None,
