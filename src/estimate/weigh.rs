@@ -187,7 +187,11 @@ impl fmt::Display for WeighSummary {
                 self.cycles.len(),
                 total,
                 sd_total.map_or(String::new(), |s| format!(
-                    " ± {s:.1} kg (1σ, sensor noise{}; cycles independent)",
+                    // Quadrature is right for the sensor noise (other samples per
+                    // cycle), not for what every cycle shares: the error of one
+                    // constant φ0 and a sensor's bias add up linearly.
+                    " ± {s:.1} kg (1σ, sensor noise{}; cycles added in quadrature, so an error they share, \
+                     such as a constant φ0, is understated)",
                     if self.cycles.iter().any(|c| c.fit.is_some()) {
                         ", payload position and the filter's bias"
                     } else {
