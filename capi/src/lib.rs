@@ -355,7 +355,28 @@ impl From<Estimate> for LinkgenEstimate {
     }
 }
 
-/// The body of every phi_k2 entry point (by id and per linkage).
+/// The body of every phi_k2 and phi_d2 entry point: NULL checks, then `eval` of
+/// the drive motion into `*out`, under [`guarded`].
+///
+/// # Safety
+/// `motion` and `out` are NULL or valid; `detail` is NULL or writable.
+unsafe fn evaluate_into<T, O: From<T>>(
+    l: &dyn Linkage,
+    motion: *const LinkgenDriveMotion,
+    out: *mut O,
+    detail: *mut u32,
+    eval: impl FnOnce(&DriveMotion) -> Result<T, EvalError>,
+) -> i32 {
+    guarded(|| {
+        set_detail(detail, 0);
+        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
+            return LINKGEN_NULL_POINTER;
+        };
+        finish(l, eval(&drive(m)), out, detail)
+    })
+}
+
+/// Phi_k2 of `l` (every phi_k2 entry point).
 ///
 /// # Safety
 /// As [`linkgen_phi_k2`].
@@ -365,16 +386,11 @@ unsafe fn phi_k2_of(
     out: *mut LinkgenJointMotion,
     detail: *mut u32,
 ) -> i32 {
-    guarded(|| {
-        set_detail(detail, 0);
-        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
-            return LINKGEN_NULL_POINTER;
-        };
-        finish(l, l.phi_k2(&drive(m)), out, detail)
-    })
+    evaluate_into(l, motion, out, detail, |m| l.phi_k2(m))
 }
 
-/// The body of every phi_d2 entry point; `x` is (f_lift, f_tilt, phi_r, phi0).
+/// Phi_d2 of variant `v` of `l` (every phi_d2 entry point); `x` is (f_lift,
+/// f_tilt, phi_r, phi0).
 ///
 /// # Safety
 /// As [`linkgen_phi_d2`].
@@ -386,13 +402,7 @@ unsafe fn phi_d2_of(
     out: *mut LinkgenEstimate,
     detail: *mut u32,
 ) -> i32 {
-    guarded(|| {
-        set_detail(detail, 0);
-        let (Some(m), Some(out)) = (motion.as_ref(), out.as_mut()) else {
-            return LINKGEN_NULL_POINTER;
-        };
-        finish(l, v.phi_d2(&drive(m), &Vector2::new(x[0], x[1]), x[2], x[3]), out, detail)
-    })
+    evaluate_into(l, motion, out, detail, |m| v.phi_d2(m, &Vector2::new(x[0], x[1]), x[2], x[3]))
 }
 
 /// The body of every streaming constructor: NULL without two drive cylinders or
