@@ -220,6 +220,33 @@ pub struct Differentiator {
     scratch: Vec<f64>,
 }
 
+/// One pilot estimate of y^(p+1) at a row ([`Differentiator::pilot`]).
+#[derive(Clone, Copy, Default)]
+struct Pilot {
+    /// Signed, past the significance test (0 below it), noise taken out in quadrature.
+    significant: f64,
+    /// |D| / |β_a − β_b| with no test and the noise left in: its square estimates
+    /// y^(p+1)² plus the pilot's own noise variance (E D² = signal² + s_D²).
+    raw: f64,
+}
+
+/// Where a fit's window lies: first sample, evaluation position, length and order.
+struct Placed {
+    start: usize,
+    i: usize,
+    n: usize,
+    order: usize,
+}
+
+/// A window's bias factors per derivative d (actual spacing): the bound
+/// Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!, its order-3 form, and the signed leading factor.
+struct Factors {
+    bound: [f64; 3],
+    bound4: [f64; 3],
+    lead: [f64; 3],
+    uneven: bool,
+}
+
 /// Results per candidate: acceleration estimate, its noise σ, β, and where its
 /// coefficients lie (first sample of the window, evaluation position).
 #[derive(Clone, Copy)]
@@ -362,30 +389,17 @@ impl Differentiator {
         want_bias: bool,
         out: &mut [f64],
     ) -> Option<ChannelFit> {
-        let nmax = self.max_window();
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
-        let mut chosen: Option<usize> = None;
-        if fixed_n.is_none() {
-            let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-            for (m, &(n, _)) in LADDER.iter().enumerate() {
-                if n > seg {
-                    continue;
-                }
-                let c = self.candidate(&t, &y, k, seg, dt, m, sigma)?;
-                lo = lo.max(c.a - ICI_GAMMA * c.s);
-                hi = hi.min(c.a + ICI_GAMMA * c.s);
-                if lo > hi {
-                    break;
-                }
-                chosen = Some(m);
-            }
-        }
+        let chosen = match fixed_n {
+            None => self.choose(&t, &y, k, seg, dt, sigma)?,
+            Some(_) => None,
+        };
         // The window used.
-        let (n, rung): (usize, Option<&Rung>) = match (fixed_n, chosen) {
-            (Some(n), _) => (n.min(seg), self.fixed.as_ref().filter(|_| n <= seg)),
-            (None, Some(m)) => (LADDER[m].0, Some(&self.rungs[m])),
+        let n = match (fixed_n, chosen) {
+            (Some(n), _) => n.min(seg),
+            (None, Some(m)) => LADDER[m].0,
             // A segment shorter than every rung: fit all of it.
-            (None, None) => (seg, None),
+            (None, None) => seg,
         };
         let order = match (fixed_n, chosen) {
             (None, Some(m)) => LADDER[m].1,
@@ -395,107 +409,195 @@ impl Differentiator {
             return None;
         }
         let (start, i) = place(k, n, seg);
-        let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
-        let (c1, c2) = rest.split_at_mut(nmax);
-        let (bound, bound4, lead, uneven) = match (dt, rung) {
-            (Some(dt), Some(r)) => {
-                let (u0, u1, u2) = r.table.rows(i);
-                let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
-                c0[..n].copy_from_slice(u0);
-                for j in 0..n {
-                    c1[j] = u1[j] * s1;
-                    c2[j] = u2[j] * s2;
-                }
-                let b = r.bound[i];
-                let p1 = (order + 1) as i32;
-                let b4 = r.bound4[i];
-                let l = r.lead[i];
-                (
-                    [b[0] * dt.powi(p1), b[1] * dt.powi(p1 - 1), b[2] * dt.powi(p1 - 2)],
-                    [b4[0] * dt.powi(4), b4[1] * dt.powi(3), b4[2] * dt.powi(2)],
-                    [l[0] * dt.powi(p1), l[1] * dt.powi(p1 - 1), l[2] * dt.powi(p1 - 2)],
-                    false,
-                )
-            }
-            _ => {
-                let t0 = t(start + i);
-                for j in 0..n {
-                    self.tau[j] = t(start + j) - t0;
-                }
-                if !fit_coefficients(&self.tau[..n], order, &mut c0[..n], &mut c1[..n], &mut c2[..n]) {
-                    return None;
-                }
-                let tau = &self.tau[..n];
-                let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
-                let b4 = |c: &[f64]| super::savgol::error_bound_factor(tau, c, 3);
-                let k1 = order as i32 + 1;
-                let fact: f64 = (1..=k1).map(f64::from).product();
-                let l = |c: &[f64]| tau.iter().zip(c).map(|(t, c)| c * t.powi(k1)).sum::<f64>() / fact;
-                (
-                    [b(&c0[..n]), b(&c1[..n]), b(&c2[..n])],
-                    [b4(&c0[..n]), b4(&c1[..n]), b4(&c2[..n])],
-                    [l(&c0[..n]), l(&c1[..n]), l(&c2[..n])],
-                    true,
-                )
-            }
+        let factors = self.coefficients(&t, chosen, n, order, start, i, dt, out)?;
+        let (bias, lead) = if want_bias {
+            let win = Placed { start, i, n, order };
+            self.bias_of(&t, &y, k, seg, dt, sigma, chosen, &win, &factors)?
+        } else {
+            ([0.0; 3], [0.0; 3])
         };
-        let mut bias = [0.0; 3];
-        let mut lead_bias = [0.0; 3];
-        if want_bias {
-            // Pilot pair: the chosen rung and another of its order, over the segment;
-            // for a fixed order-3 window the two widest order-3 pilot rungs inside it,
-            // over the window alone (so the real-time estimator, which holds only the
-            // window, gets the same numbers).
-            let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
-            let pair = match (fixed_n, chosen) {
-                (Some(_), _) if order == 3 => {
-                    let fits = PILOT_WINDOWS.iter().take_while(|&&w| w <= n).count();
-                    (fits >= 2).then(|| (pilots[fits - 1], pilots[fits - 2], start, n, i))
-                }
-                (None, Some(m)) => self.partner(m, seg).map(|b| (m, b, 0, seg, k)),
-                _ => None,
-            };
-            if let Some((a, b, base, len, at)) = pair {
-                let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
-                // The largest estimate over the window's extent (y^(p+1) may jump inside it).
-                let h = n / 2;
-                let mut m = 0.0f64;
-                let mut at_row = 0.0;
-                for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                    let p = self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?;
-                    if j == at {
-                        at_row = p;
-                    }
-                    m = m.max(p.abs());
-                }
-                bias = bound.map(|f| f * BIAS_SAFETY * m);
-                lead_bias = lead.map(|f| f * at_row);
-                if order > 3 {
-                    // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
-                    // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
-                    // too, and the larger of the two bounds is kept.
-                    // The two narrowest order-3 pilot rungs (5/3 and 7/3).
-                    let (a3, b3) = (LADDER.len(), LADDER.len() + 1);
-                    if self.rungs[b3].len() <= len {
-                        let mut m4 = 0.0f64;
-                        for j in [at.saturating_sub(h), at, (at + h).min(len - 1)] {
-                            m4 = m4.max(self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?.abs());
-                        }
-                        for d in 0..3 {
-                            bias[d] = bias[d].max(bound4[d] * BIAS_SAFETY * m4);
-                        }
-                    }
-                }
-            }
-        }
         Some(ChannelFit {
             start,
             len: n,
             rung: if fixed_n.is_none() { chosen } else { None },
             bias,
-            lead: lead_bias,
-            uneven,
+            lead,
+            uneven: factors.uneven,
         })
+    }
+
+    /// The ICI rule over the ladder at row `k`: the last rung whose confidence
+    /// intervals, with every narrower rung's, still share a point. Some(None) when no
+    /// rung fits in the segment; None when a candidate cannot be fitted.
+    fn choose(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+    ) -> Option<Option<usize>> {
+        let mut chosen = None;
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for (m, &(n, _)) in LADDER.iter().enumerate() {
+            if n > seg {
+                continue;
+            }
+            let c = self.candidate(t, y, k, seg, dt, m, sigma)?;
+            lo = lo.max(c.a - ICI_GAMMA * c.s);
+            hi = hi.min(c.a + ICI_GAMMA * c.s);
+            if lo > hi {
+                break;
+            }
+            chosen = Some(m);
+        }
+        Some(chosen)
+    }
+
+    /// Writes the fit's coefficients c_0, c_1, c_2 at actual spacing into `out` and
+    /// returns the bias factors of the window (from the rung's table when uniform,
+    /// else fitted in the actual times).
+    #[allow(clippy::too_many_arguments)]
+    fn coefficients(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        chosen: Option<usize>,
+        n: usize,
+        order: usize,
+        start: usize,
+        i: usize,
+        dt: Option<f64>,
+        out: &mut [f64],
+    ) -> Option<Factors> {
+        let nmax = self.max_window();
+        let rung: Option<&Rung> = match (&self.fixed, chosen) {
+            (Some(r), _) => Some(r).filter(|r| r.len() == n),
+            (None, Some(m)) => Some(&self.rungs[m]),
+            (None, None) => None,
+        };
+        let (c0, rest) = out[..3 * nmax].split_at_mut(nmax);
+        let (c1, c2) = rest.split_at_mut(nmax);
+        if let (Some(dt), Some(r)) = (dt, rung) {
+            let (u0, u1, u2) = r.table.rows(i);
+            let (s1, s2) = (1.0 / dt, 1.0 / (dt * dt));
+            c0[..n].copy_from_slice(u0);
+            for j in 0..n {
+                c1[j] = u1[j] * s1;
+                c2[j] = u2[j] * s2;
+            }
+            let p1 = (order + 1) as i32;
+            let scale = |x: [f64; 3], p: i32| [x[0] * dt.powi(p), x[1] * dt.powi(p - 1), x[2] * dt.powi(p - 2)];
+            return Some(Factors {
+                bound: scale(r.bound[i], p1),
+                bound4: scale(r.bound4[i], 4),
+                lead: scale(r.lead[i], p1),
+                uneven: false,
+            });
+        }
+        let t0 = t(start + i);
+        for j in 0..n {
+            self.tau[j] = t(start + j) - t0;
+        }
+        if !fit_coefficients(&self.tau[..n], order, &mut c0[..n], &mut c1[..n], &mut c2[..n]) {
+            return None;
+        }
+        let tau = &self.tau[..n];
+        let b = |c: &[f64]| super::savgol::error_bound_factor(tau, c, order);
+        let b4 = |c: &[f64]| super::savgol::error_bound_factor(tau, c, 3);
+        let k1 = order as i32 + 1;
+        let fact: f64 = (1..=k1).map(f64::from).product();
+        let l = |c: &[f64]| tau.iter().zip(c).map(|(t, c)| c * t.powi(k1)).sum::<f64>() / fact;
+        let (c0, c1, c2) = (&c0[..n], &c1[..n], &c2[..n]);
+        Some(Factors {
+            bound: [b(c0), b(c1), b(c2)],
+            bound4: [b4(c0), b4(c1), b4(c2)],
+            lead: [l(c0), l(c1), l(c2)],
+            uneven: true,
+        })
+    }
+
+    /// The bias bound and the signed leading-order bias of (ŷ, ŷ', ŷ'') of the window
+    /// `win` at row `k`, from the pilot's y^(p+1) ([`Self::pilot`]). Pilot pair: the
+    /// chosen rung and another of its order, over the segment; for a fixed order-3
+    /// window the two widest order-3 pilot rungs inside it, over the window alone (so
+    /// the real-time estimator, which holds only the window, gets the same numbers).
+    /// The bound of a data-chosen rung takes the pilot's untested value ([`Pilot::raw`]):
+    /// the ICI rule accepted the rung because its bias hid within the noise of the
+    /// narrower rungs, and the pilot has no more power than that rule, so the bias it
+    /// leaves undetected is as large as its own noise, not zero (with the significant
+    /// estimate alone, the widest rung at 200 Hz, where the ladder never stops, covered
+    /// 28 % of a noisy 1 Hz ripple's accelerations at 2σ; with this bound, 99.5 %). A
+    /// fixed window, which no test chose, keeps the significant estimate, so that its
+    /// σ stays the noise where the bias is negligible.
+    #[allow(clippy::too_many_arguments)]
+    fn bias_of(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+        chosen: Option<usize>,
+        win: &Placed,
+        f: &Factors,
+    ) -> Option<([f64; 3], [f64; 3])> {
+        let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
+        let (n, order) = (win.n, win.order);
+        let pair = match (self.fixed.is_some(), chosen) {
+            (true, _) if order == 3 => {
+                let fits = PILOT_WINDOWS.iter().take_while(|&&w| w <= n).count();
+                (fits >= 2).then(|| (pilots[fits - 1], pilots[fits - 2], win.start, n, win.i))
+            }
+            (false, Some(m)) => self.partner(m, seg).map(|b| (m, b, 0, seg, k)),
+            _ => None,
+        };
+        let Some((a, b, base, len, at)) = pair else {
+            return Some(([0.0; 3], [0.0; 3]));
+        };
+        let raw = chosen.is_some();
+        let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
+        // The largest estimate over the window's extent (y^(p+1) may jump inside it).
+        // The untested value is taken where the pilot's windows are centred (nearest
+        // to the window's ends and row): a one-sided pilot's noise, left in, would be
+        // tens of times the row's own.
+        let h = n / 2;
+        let hp = self.rungs[a].len().max(self.rungs[b].len()) / 2;
+        let centred = |j: usize| if raw && len > 2 * hp { j.clamp(hp, len - 1 - hp) } else { j };
+        let ends = [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred);
+        let (mut m, mut at_row) = (0.0f64, None);
+        for j in ends {
+            let p = self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?;
+            if j == at {
+                at_row = Some(p.significant);
+            }
+            m = m.max(if raw { p.raw } else { p.significant.abs() });
+        }
+        let at_row = match at_row {
+            Some(x) => x,
+            None => self.pilot(&ts, &ys, at, len, dt, sigma, a, b)?.significant,
+        };
+        let mut bias = f.bound.map(|x| x * BIAS_SAFETY * m);
+        let lead = f.lead.map(|x| x * at_row);
+        if order > 3 {
+            // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
+            // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
+            // too, and the larger of the two bounds is kept.
+            // The two narrowest order-3 pilot rungs (5/3 and 7/3).
+            let (a3, b3) = (LADDER.len(), LADDER.len() + 1);
+            if self.rungs[b3].len() <= len {
+                let mut m4 = 0.0f64;
+                for j in ends {
+                    let p = self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?;
+                    m4 = m4.max(if raw { p.raw } else { p.significant.abs() });
+                }
+                for d in 0..3 {
+                    bias[d] = bias[d].max(f.bound4[d] * BIAS_SAFETY * m4);
+                }
+            }
+        }
+        Some((bias, lead))
     }
 
     /// The derivative y^(p+1)'s significant part at row `j` from rungs `a` and `b` (of
@@ -504,8 +606,9 @@ impl Differentiator {
     /// part is (β_a − β_b) y^(p+1). D counts only when it passes a [`PILOT_GAMMA`]σ
     /// significance test, and then with the noise's own variance taken out in
     /// quadrature, √(D² − s_D²) / |β_a − β_b| (E D² = signal² + s_D²). Otherwise it
-    /// is 0: what is left undetected is a bias within the noise of the rungs. Signed:
-    /// D / (β_a − β_b) estimates y^(p+1) itself.
+    /// is 0 (signed: D / (β_a − β_b) estimates y^(p+1) itself). What the test leaves
+    /// undetected is a y^(p+1) within the pilot's own noise, so |D| / |β_a − β_b|,
+    /// untested and with the noise left in, is returned beside it for a bound.
     #[allow(clippy::too_many_arguments)]
     fn pilot(
         &mut self,
@@ -517,12 +620,12 @@ impl Differentiator {
         sigma: f64,
         a: usize,
         b: usize,
-    ) -> Option<f64> {
+    ) -> Option<Pilot> {
         let ca = self.candidate(t, y, j, seg, dt, a, sigma)?;
         let cb = self.candidate(t, y, j, seg, dt, b, sigma)?;
         let db = (ca.beta - cb.beta).abs();
         if !(db > 0.0) {
-            return Some(0.0);
+            return Some(Pilot::default());
         }
         let d = ca.a - cb.a;
         let sd = if sigma > 0.0 {
@@ -530,11 +633,18 @@ impl Differentiator {
         } else {
             0.0
         };
+        let raw = d.abs() / db;
         if !(d.abs() > PILOT_GAMMA * sd) {
-            return Some(0.0);
+            return Some(Pilot {
+                significant: 0.0,
+                raw,
+            });
         }
         let sign = d.signum() * (ca.beta - cb.beta).signum();
-        Some(sign * (d * d - sd * sd).sqrt() / db)
+        Some(Pilot {
+            significant: sign * (d * d - sd * sd).sqrt() / db,
+            raw,
+        })
     }
 
     /// The acceleration coefficients of rung `m` as [`Self::candidate`] evaluated them
@@ -797,10 +907,14 @@ mod tests {
     }
 
     /// Noise alone (a straight line, so y'''' = 0): the 3σ test leaves almost every
-    /// row without a bias bound (the former 1σ test, with the two rungs' noise taken
-    /// as independent, left most rows at the noise floor).
+    /// row without a signed bias estimate (the former 1σ test, with the two rungs'
+    /// noise taken as independent, left most rows at the noise floor), while the bias
+    /// bound of the data-chosen rung stays at the pilot's noise floor: never 0, and at
+    /// centred rows about ten times the rung's own noise 1σ (the widest rung, whose
+    /// only pilot partner is the noisier 35-sample rung; the one-sided rows at the
+    /// log's ends reach about 110).
     #[test]
-    fn noise_alone_gives_no_bias_bound() {
+    fn noise_alone_gives_no_bias_estimate_and_a_floor_bound() {
         let mut d = Differentiator::new(None).unwrap();
         let dt = 0.01;
         let sigma = 1e-4;
@@ -808,15 +922,24 @@ mod tests {
         let noise = white(n, sigma, 99);
         let y = |j: usize| 1.6 + 0.05 * j as f64 * dt + noise[j];
         let mut out = vec![0.0; 3 * MAX_WINDOW];
-        let biased = (0..n)
-            .filter(|&k| {
-                let f = d
-                    .fit(|j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
-                    .unwrap();
-                f.bias[2] > 0.0
-            })
-            .count();
-        assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a bias bound");
+        let (mut biased, mut lo, mut centred) = (0, f64::INFINITY, Vec::new());
+        for k in 0..n {
+            let f = d
+                .fit(|j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
+                .unwrap();
+            biased += usize::from(f.lead[2] != 0.0);
+            let c2 = &out[2 * MAX_WINDOW..2 * MAX_WINDOW + f.len];
+            let s = sigma * c2.iter().map(|c| c * c).sum::<f64>().sqrt();
+            lo = lo.min(f.bias[2] / s);
+            if (MAX_WINDOW / 2..n - MAX_WINDOW / 2).contains(&k) {
+                centred.push(f.bias[2] / s);
+            }
+        }
+        centred.sort_by(f64::total_cmp);
+        let (med, hi) = (centred[centred.len() / 2], centred[centred.len() - 1]);
+        eprintln!("bias bound / noise 1σ: min {lo:.2}; centred rows: median {med:.2}, max {hi:.2}");
+        assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a signed bias estimate");
+        assert!(lo > 0.0 && med < 15.0 && hi < 40.0, "bias bound / noise 1σ {lo}, {med}, {hi}");
     }
 
     #[test]
