@@ -15,6 +15,7 @@
 //!   command's flags, resolved setup, log reader, output writer, printed summary and driver.
 //! - [`columns`], `parquet_log`, `parquet_out`: logs stored by columns (Parquet files,
 //!   Python arrays) and Parquet outputs; [`estimate_table`] runs `estimate` on a [`columns::Table`].
+//! - [`despike`]: one-sample spikes in the logged channels, marked and left out of the fits.
 //! - [`bandwidth`]: the window chosen per channel and row from the data, its bias bound, the noise estimate.
 
 // Numeric kernels index several arrays by one loop variable, and `!(x > y)`
@@ -28,6 +29,7 @@
 mod args;
 pub mod bandwidth;
 pub mod columns;
+pub mod despike;
 pub mod eval;
 pub mod input;
 pub(crate) mod lift_phase;

@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::eval::{self, Status};
 use super::columns::Table;
+use super::despike::Despiker;
 use super::input::{self, Areas, CellError, Cells, Layout, Locus, RowDefaults, Travel};
 #[cfg(feature = "parquet")]
 use super::parquet_log::ParquetTable;
@@ -167,7 +168,9 @@ fn process_rows(
         weigh_mode,
         limits: &limits,
     };
-    let (lines, evidence, rejected) = stream(&ctx, read, &mut engine, sink, rejects)?;
+    let mut despike = Despiker::default();
+    let (lines, evidence, rejected) = stream(&ctx, read, &mut engine, &mut despike, sink, rejects)?;
+    despike.flush(&mut engine, sink)?;
     engine.finish(sink)?;
     if lines == 0 {
         return Err(EstimateError::NoRows { path: path.clone() });
@@ -359,6 +362,7 @@ fn stream(
     ctx: &ReadCtx<'_>,
     read: impl FnOnce(&ReadCtx<'_>, &Batches) -> (u64, Evidence) + Send,
     engine: &mut Engine,
+    despike: &mut Despiker,
     sink: &mut dyn Sink,
     mut rejects: Option<&mut Rejects>,
 ) -> Result<(u64, Evidence, u64), EstimateError> {
@@ -368,7 +372,7 @@ fn stream(
         let consumed = (|| -> Result<(), EstimateError> {
             for batch in rx.iter() {
                 for p in batch? {
-                    consume(ctx.path, p, engine, sink, rejects.as_deref_mut())?;
+                    consume(ctx.path, p, engine, despike, sink, rejects.as_deref_mut())?;
                 }
             }
             Ok(())
@@ -389,6 +393,7 @@ fn consume(
     path: &Path,
     p: Parsed,
     engine: &mut Engine,
+    despike: &mut Despiker,
     sink: &mut dyn Sink,
     rejects: Option<&mut Rejects>,
 ) -> Result<(), EstimateError> {
@@ -400,11 +405,11 @@ fn consume(
         None => Ok(()),
     };
     match p {
-        Parsed::Good(row) => engine.push_good(row, sink),
+        Parsed::Good(row) => despike.push_good(row, engine, sink),
         Parsed::Reject { line, reason } => reject(line, &reason),
         Parsed::BadCell { line, t, column, value } => {
             reject(line, &format!("column `{column}`: `{value}` is not a finite number"))?;
-            engine.push_bad(line, t, Status::BadInput(column), sink)
+            despike.push_bad(line, t, Status::BadInput(column), engine, sink)
         }
         Parsed::OutOfRange {
             line,
@@ -413,7 +418,7 @@ fn consume(
             reason,
         } => {
             reject(line, &format!("column `{column}`: {reason}"))?;
-            engine.push_bad(line, t, Status::BadInput(column), sink)
+            despike.push_bad(line, t, Status::BadInput(column), engine, sink)
         }
     }
 }

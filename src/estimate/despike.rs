@@ -1,0 +1,284 @@
+//! One-sample spikes (sensor glitches, dropouts to zero) in the logged channels,
+//! caught before the differentiator sees them.
+//!
+//! A single bad sample in a length channel corrupts every fit whose window holds
+//! it, so the neighbouring rows would get absurd accelerations and loads; a bad
+//! force (or pressure) corrupts its own row. The test is the leave-one-out residual
+//! of each sample against the degree-5 polynomial through its six neighbours,
+//! r_k = y_k − P(t_k) = D_k / w_k with D_k = Σ_j w_j y_j the sixth divided difference
+//! of the seven samples around k (w_j = 1/Π_{i≠j}(t_j − t_i)). A smooth motion gives
+//! r_k ≈ y⁽⁶⁾ dt⁶ / 20, white noise a spread of about 1.5σ. A spike of size A at k gives
+//! the residual pattern A·(…, 6, −15, 20, −15, 6, …)/20 (the binomial weights of Δ⁶ with
+//! alternating signs), so a sample is a spike when
+//! - |r_k| exceeds [`SPIKE_GAMMA`] times the channel's mean |r| over the last
+//!   [`SCALE_ROWS`] samples (and a floor of 1e-9 of the samples' magnitude, for logs
+//!   without noise), and
+//! - r_k is a local extreme whose two neighbours have the opposite sign (a C3 motion
+//!   whose y'''' jumps, or a step, gives a two-lobed residual instead).
+//!
+//! A spike's row goes on as `bad_input:spike_<channel>` (no estimate; the summary
+//! counts it), it is left out of every fit, and the test's context takes the
+//! interpolated value so that the next samples are judged on clean neighbours.
+//! The stage delays rows by four samples; it restarts after a gap or an uneven step,
+//! where no spike is looked for.
+
+use std::collections::VecDeque;
+
+use super::eval::Status;
+use super::input::Row;
+use super::pipeline::{Engine, Sink};
+use super::EstimateError;
+
+/// A residual above this many times the channel's recent mean |r| (about 8σ for
+/// white noise, whose mean |r| is 0.8 of its spread) can be a spike.
+pub const SPIKE_GAMMA: f64 = 10.0;
+/// Samples in the running mean of |r|.
+pub const SCALE_ROWS: usize = 64;
+/// Residuals needed in the mean before any sample is tested.
+const MIN_SCALE_ROWS: usize = 16;
+/// A spike's residual is 20/15 of its neighbours'; a step in the signal gives two
+/// equal ones (…, 5, −10, 10, −5, …), which this ratio tells apart.
+const PEAK_RATIO: f64 = 1.15;
+/// Channels tested: s_v (or v_vehicle), l_lift, l_tilt, f_lift, f_tilt.
+const CHANNELS: usize = 5;
+const STATUS: [&str; CHANNELS] = ["spike_s_v", "spike_l_lift", "spike_l_tilt", "spike_f_lift", "spike_f_tilt"];
+/// Context: the candidate and four samples on each side.
+const CTX: usize = 9;
+/// A step more than this factor off the previous one restarts the test.
+const STEP_RATIO: f64 = 2.0;
+
+enum Held {
+    Good(Row),
+    Bad { line: u64, t: f64, status: Status },
+}
+
+/// The spike stage in front of the [`Engine`]; it allocates nothing per row.
+pub struct Despiker {
+    held: VecDeque<Held>,
+    /// Good rows in `held` not yet tested.
+    pending_goods: usize,
+    /// The last `n` good samples (times and channel values), oldest first.
+    t: [f64; CTX],
+    v: [[f64; CHANNELS]; CTX],
+    n: usize,
+    /// Residuals at context positions 3, 4, 5 (valid once `n` reaches 7, 8, 9).
+    r: [[f64; CHANNELS]; 3],
+    last_step: f64,
+    /// Per channel: the ring of recent |r|, its sum, count and next slot.
+    ring: [[f64; SCALE_ROWS]; CHANNELS],
+    sum: [f64; CHANNELS],
+    count: usize,
+    slot: usize,
+    /// Rows marked as spikes.
+    pub spikes: u64,
+}
+
+impl Default for Despiker {
+    fn default() -> Self {
+        Despiker {
+            held: VecDeque::with_capacity(64),
+            pending_goods: 0,
+            t: [0.0; CTX],
+            v: [[0.0; CHANNELS]; CTX],
+            n: 0,
+            r: [[0.0; CHANNELS]; 3],
+            last_step: 0.0,
+            ring: [[0.0; SCALE_ROWS]; CHANNELS],
+            sum: [0.0; CHANNELS],
+            count: 0,
+            slot: 0,
+            spikes: 0,
+        }
+    }
+}
+
+fn channels(row: &Row) -> [f64; CHANNELS] {
+    [row.y[0], row.y[1], row.y[2], row.f[0], row.f[1]]
+}
+
+/// The weights of the leave-one-out residual of sample 3 of `t[0..7]` (module docs):
+/// r = Σ_j q_j y_j with q_j = w_j / w_3, so q_3 = 1 (times scaled by their span, for
+/// conditioning; the ratio does not depend on the scale).
+fn residual_weights(t: &[f64]) -> [f64; 7] {
+    let span = t[6] - t[0];
+    let u = |j: usize| (t[j] - t[3]) / span;
+    let w: [f64; 7] = std::array::from_fn(|j| 1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>());
+    w.map(|x| x / w[3])
+}
+
+/// The leave-one-out residual of sample 3 of `t[0..7]`, `y(j)`.
+#[cfg(test)]
+fn residual(t: &[f64], y: impl Fn(usize) -> f64) -> f64 {
+    let q = residual_weights(t);
+    (0..7).map(|j| q[j] * y(j)).sum()
+}
+
+impl Despiker {
+    pub fn push_good(&mut self, row: Row, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        if self.n > 0 {
+            let step = row.t - self.t[self.n - 1];
+            let uneven = self.last_step > 0.0 && !(step <= STEP_RATIO * self.last_step && step * STEP_RATIO >= self.last_step);
+            if !(step > 0.0) || uneven {
+                self.flush(engine, sink)?;
+            } else {
+                self.last_step = step;
+            }
+        }
+        if self.n == CTX {
+            self.t.copy_within(1.., 0);
+            self.v.copy_within(1.., 0);
+            self.r.copy_within(1.., 0);
+            self.n -= 1;
+        }
+        self.t[self.n] = row.t;
+        self.v[self.n] = channels(&row);
+        self.n += 1;
+        self.held.push_back(Held::Good(row));
+        self.pending_goods += 1;
+        if self.n >= 7 {
+            // The newest residual: context position n − 4.
+            let at = self.n - 7;
+            self.r[self.n - 7] = self.residuals(at);
+        }
+        if self.n == CTX {
+            self.test_candidate();
+            self.release(4, engine, sink)?;
+        }
+        Ok(())
+    }
+
+    pub fn push_bad(
+        &mut self,
+        line: u64,
+        t: f64,
+        status: Status,
+        engine: &mut Engine,
+        sink: &mut dyn Sink,
+    ) -> Result<(), EstimateError> {
+        if self.held.is_empty() {
+            return engine.push_bad(line, t, status, sink);
+        }
+        self.held.push_back(Held::Bad { line, t, status });
+        Ok(())
+    }
+
+    /// Releases every held row untested (end of input, or a restart).
+    pub fn flush(&mut self, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        self.release(0, engine, sink)?;
+        self.n = 0;
+        self.last_step = 0.0;
+        Ok(())
+    }
+
+    /// Residuals of every channel at the sample `at + 3` (context positions at…at+6).
+    fn residuals(&self, at: usize) -> [f64; CHANNELS] {
+        let q = residual_weights(&self.t[at..at + 7]);
+        std::array::from_fn(|c| (0..7).map(|j| q[j] * self.v[at + j][c]).sum())
+    }
+
+    /// Tests context position 4 (the oldest untested good row held); a spike turns
+    /// its held row into a bad one and repairs the context.
+    fn test_candidate(&mut self) {
+        let [r3, r4, r5] = self.r;
+        let ready = self.count >= MIN_SCALE_ROWS;
+        let mut hit: Option<usize> = None;
+        let mut post = r4;
+        for c in 0..CHANNELS {
+            let scale = SPIKE_GAMMA * self.sum[c] / self.count.clamp(1, SCALE_ROWS) as f64;
+            let size = (3..6).map(|j| self.v[j][c].abs()).fold(0.0, f64::max);
+            let floor = 1e-9 * size;
+            let (a, b, x) = (r3[c], r5[c], r4[c]);
+            let spike = ready
+                && x.abs() > scale.max(floor)
+                && a * x < 0.0
+                && b * x < 0.0
+                && x.abs() > PEAK_RATIO * a.abs().max(b.abs());
+            if spike {
+                hit.get_or_insert(c);
+                self.v[4][c] -= x;
+                post[c] = 0.0;
+            }
+        }
+        if let Some(c) = hit {
+            // The newest residual saw the spike: recompute it on the repaired context.
+            self.r[2] = self.residuals(2);
+            self.r[1] = post;
+            self.spikes += 1;
+            // The candidate is the oldest untested good row held.
+            let idx = self.candidate_index();
+            if let Some(h) = self.held.get_mut(idx) {
+                if let Held::Good(row) = h {
+                    let (line, t) = (row.line, row.t);
+                    *h = Held::Bad {
+                        line,
+                        t,
+                        status: Status::BadInput(STATUS[c]),
+                    };
+                }
+            }
+        }
+        for c in 0..CHANNELS {
+            // Winsorised at half the threshold, so that a spike's neighbours, whose
+            // residuals entered before it was found, raise the scale only a little.
+            let mean = self.sum[c] / self.count.clamp(1, SCALE_ROWS) as f64;
+            let cap = if ready { 0.5 * SPIKE_GAMMA * mean } else { f64::INFINITY };
+            let x = post[c].abs().min(cap);
+            if x.is_finite() {
+                self.sum[c] += x - self.ring[c][self.slot];
+                self.ring[c][self.slot] = x;
+            }
+        }
+        self.slot = (self.slot + 1) % SCALE_ROWS;
+        self.count += 1;
+    }
+
+    /// Index in `held` of the candidate: the fifth good row from the end.
+    fn candidate_index(&self) -> usize {
+        let mut goods = 0;
+        for (i, h) in self.held.iter().enumerate().rev() {
+            if matches!(h, Held::Good(_)) {
+                goods += 1;
+                if goods == 5 {
+                    return i;
+                }
+            }
+        }
+        usize::MAX
+    }
+
+    /// Hands on held rows, oldest first, until `keep` good rows (and the bad rows
+    /// between them) are left.
+    fn release(&mut self, keep: usize, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        while self.pending_goods > keep || (keep == 0 && !self.held.is_empty()) {
+            let Some(h) = self.held.pop_front() else { break };
+            match h {
+                Held::Good(row) => {
+                    self.pending_goods -= 1;
+                    engine.push_good(row, sink)?;
+                }
+                Held::Bad { line, t, status } => {
+                    if matches!(status, Status::BadInput(s) if s.starts_with("spike_")) {
+                        self.pending_goods -= 1;
+                    }
+                    engine.push_bad(line, t, status, sink)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn residual_of_a_quintic_is_zero_and_of_a_spike_is_its_size() {
+        let t: Vec<f64> = (0..7).map(|j| 0.01 * j as f64 + 0.002 * (j as f64).sin()).collect();
+        let quintic = |x: f64| 1.0 + x - 3.0 * x.powi(3) + 40.0 * x.powi(5);
+        let r = residual(&t, |j| quintic(t[j]));
+        assert!(r.abs() < 1e-12, "{r}");
+        let r = residual(&t, |j| quintic(t[j]) + if j == 3 { 0.005 } else { 0.0 });
+        assert!((r - 0.005).abs() < 1e-12, "{r}");
+    }
+}

@@ -1,0 +1,220 @@
+//! Sensor glitches in a machine log: one-sample spikes and dropouts (a reading of
+//! zero) in the cylinder lengths and chamber pressures, injected into reference-
+//! simulator logs (src/reference) of a 1 Hz ripple at 100 Hz, with and without
+//! 0.1 mm / 0.5 bar noise, with and without `--sigma-*`. Each glitch's row must say
+//! `bad_input:spike_<channel>`, and no `ok` row may be off by more than 5 % of peak
+//! (without the spike stage, the rows around a length spike were `ok` at −3e7 N).
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use clap::Parser;
+use linkgen::estimate::{run_estimate, Areas};
+use linkgen::reference::{DriveSample, ReferenceModel};
+use nalgebra::Vector2;
+use rand::{Rng, SeedableRng};
+
+mod common;
+use common::model_spec_path as spec_path;
+use common::EstCli;
+
+const RATE: f64 = 100.0;
+const PHI_R: f64 = 4.0 * PI / 3.0;
+
+/// A glitch: row, CSV column (0 t, 1 s_v, 2 l_lift, 3 l_tilt, 4–7 pressures), and the
+/// value written instead (None: a reading of zero).
+struct Glitch {
+    row: usize,
+    column: usize,
+    offset: Option<f64>,
+    status: &'static str,
+}
+
+const GLITCHES: [Glitch; 6] = [
+    Glitch { row: 150, column: 2, offset: Some(5e-3), status: "bad_input:spike_l_lift" },
+    Glitch { row: 260, column: 3, offset: Some(-3e-2), status: "bad_input:spike_l_tilt" },
+    Glitch { row: 420, column: 2, offset: None, status: "bad_input:spike_l_lift" },
+    Glitch { row: 220, column: 4, offset: Some(80.0), status: "bad_input:spike_f_lift" },
+    Glitch { row: 350, column: 6, offset: None, status: "bad_input:spike_f_tilt" },
+    Glitch { row: 500, column: 4, offset: Some(-40.0), status: "bad_input:spike_f_lift" },
+];
+
+struct Truth {
+    t: f64,
+    q: [f64; 3],
+    f_cyl: [f64; 2],
+    loads: [f64; 3],
+}
+
+fn sine(a: f64, w: f64, ph: f64, t: f64) -> [f64; 3] {
+    let (s, c) = (w * t + ph).sin_cos();
+    [a * s, a * w * c, -a * w * w * s]
+}
+
+fn simulate() -> Vec<Truth> {
+    let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
+    let rm = ReferenceModel::new(&spec).unwrap();
+    let st = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
+    let u = Vector2::new(PHI_R.cos(), PHI_R.sin());
+    let mut guess = None;
+    (0..600)
+        .map(|k| {
+            let t = k as f64 / RATE;
+            let chan = |i: usize, w: f64, ph: f64| {
+                let (mid, amp) = (0.5 * (st[i][0] + st[i][1]), 0.25 * (st[i][1] - st[i][0]));
+                let g = sine(amp, w, 0.0, t);
+                let r = sine(0.02, 2.0 * PI, ph, t);
+                [mid + g[0] + r[0], g[1] + r[1], g[2] + r[2]]
+            };
+            let (sv, l, tl) = (sine(0.4, 0.7, 0.0, t), chan(0, 1.1, 0.0), chan(1, 1.7, 1.0));
+            let d = DriveSample {
+                q: [0.3 + sv[0], l[0], tl[0]],
+                qd: [sv[1], l[1], tl[1]],
+                qdd: [sv[2], l[2], tl[2]],
+            };
+            let force = (40e3 + 10e3 * (PI * t).sin()) * u;
+            let s = rm
+                .solve(t, &d, &rm.load_at("R", force).unwrap(), 0.0, guess.as_ref())
+                .unwrap();
+            guess = Some(s.config.clone());
+            Truth {
+                t,
+                q: d.q,
+                f_cyl: s.f_cyl,
+                loads: [s.f_vehicle, force.x, force.y],
+            }
+        })
+        .collect()
+}
+
+fn normal(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
+}
+
+/// Lengths and chamber pressures in bar (8 bar back pressure on the side that does
+/// not push), noise, then the glitches.
+fn write_log(path: &Path, log: &[Truth], areas: &Areas, noisy: bool, glitches: bool) {
+    let (sl, sb) = if noisy { (1e-4, 0.5) } else { (0.0, 0.0) };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
+    for (k, x) in log.iter().enumerate() {
+        let mut cells = vec![x.t, x.q[0], x.q[1] + sl * normal(&mut rng), x.q[2] + sl * normal(&mut rng)];
+        for (c, f) in x.f_cyl.iter().enumerate() {
+            let [a_head, a_rod] = areas.a[c];
+            let back = 8e5;
+            let (p_head, p_rod) = if f + back * a_rod >= back * a_head {
+                ((f + back * a_rod) / a_head, back)
+            } else {
+                (back, (back * a_head - f) / a_rod)
+            };
+            cells.push(p_head / 1e5 + sb * normal(&mut rng));
+            cells.push(p_rod / 1e5 + sb * normal(&mut rng));
+        }
+        for g in GLITCHES.iter().filter(|g| glitches && g.row == k) {
+            cells[g.column] = g.offset.map_or(0.0, |o| cells[g.column] + o);
+        }
+        let line: Vec<String> = cells.iter().map(|x| x.to_string()).collect();
+        writeln!(s, "{}", line.join(",")).unwrap();
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+/// What one run gave, over the rows without a glitch.
+struct Outcome {
+    ok: usize,
+    /// Rows marked as spikes that carry no glitch.
+    extra: usize,
+    /// ok rows off by more than 5 % of peak (F_buck or F_vehicle).
+    over: usize,
+}
+
+/// Runs `estimate` on the log with (`glitches`) or without the glitches and checks
+/// that every glitch row is marked.
+fn check(log: &[Truth], noisy: bool, glitches: bool, flags: &[&str]) -> Outcome {
+    let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (input, output) = (dir.path().join("log.csv"), dir.path().join("loads.csv"));
+    write_log(&input, log, &areas, noisy, glitches);
+    let mut v: Vec<String> = ["x", "--spec"].map(String::from).to_vec();
+    v.push(spec_path("reverse_six_bar").display().to_string());
+    for (a, b) in [("--input", &input), ("--output", &output)] {
+        v.extend([a.to_string(), b.display().to_string()]);
+    }
+    v.extend(["--bar", "--phi-r", "4pi/3"].map(String::from));
+    v.extend(flags.iter().map(|s| s.to_string()));
+    let sum = run_estimate(&EstCli::parse_from(v).a).unwrap();
+    let text = sum.to_string();
+    for g in GLITCHES.iter().filter(|_| glitches) {
+        assert!(text.contains(g.status.trim_start_matches("bad_input:")), "summary: {text}");
+    }
+    let peak_b = log.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let peak_v = log.iter().map(|x| x.loads[0].abs()).fold(0.0, f64::max);
+    let mut r = csv::Reader::from_path(&output).unwrap();
+    let (mut ok, mut extra, mut over) = (0, 0, 0);
+    for (k, (rec, x)) in r.records().zip(log).enumerate() {
+        let rec = rec.unwrap();
+        let status = &rec[5];
+        if let Some(g) = GLITCHES.iter().find(|g| glitches && g.row == k) {
+            assert_eq!(status, g.status, "row {k} (flags {flags:?}, noisy {noisy})");
+            continue;
+        }
+        if status.starts_with("bad_input:spike_") {
+            extra += 1;
+        }
+        if status != "ok" {
+            continue;
+        }
+        ok += 1;
+        let val = |i: usize| rec[i].parse::<f64>().unwrap();
+        let eb = (val(2) - x.loads[1]).hypot(val(3) - x.loads[2]) / peak_b;
+        let ev = (val(1) - x.loads[0]).abs() / peak_v;
+        if eb > 0.05 || ev > 0.05 {
+            over += 1;
+            eprintln!("row {k} is ok with F_buck error {eb:.3e} and F_vehicle error {ev:.3e} of peak");
+        }
+    }
+    eprintln!(
+        "noisy {noisy}, glitches {glitches}, flags {flags:?}: {ok} ok rows, {over} of them > 5 %, {extra} other rows \
+         marked as spikes\n{text}"
+    );
+    Outcome { ok, extra, over }
+}
+
+/// Noise-free, with and without σ, and noisy with the stated σ: every glitch row is
+/// marked, no other row is, and no ok row is off by more than 5 % of peak.
+#[test]
+fn glitches_are_marked_and_no_ok_row_is_off_by_more_than_5_percent() {
+    let log = simulate();
+    let stated = ["--sigma-length", "1e-4", "--sigma-pressure", "0.5"];
+    for (noisy, flags) in [(false, &[][..]), (false, &["--sd"][..]), (true, &stated[..])] {
+        let o = check(&log, noisy, true, flags);
+        assert!(o.extra <= 1, "{} rows without a glitch marked as spikes", o.extra);
+        assert_eq!(o.over, 0, "ok rows off by more than 5 % of peak (noisy {noisy}, flags {flags:?})");
+        if !noisy {
+            // The rows around the glitches keep their estimates.
+            assert!(o.ok >= 590, "only {} of 600 rows ok", o.ok);
+        }
+    }
+}
+
+/// Noisy, with neither `--sigma-*` nor `--sd`: the glitches are marked all the same,
+/// but without σ only κ is checked, so `ok` does not bound the error: 0.5 bar on the
+/// pressures alone puts single rows beyond 5 % of peak, glitches or not (the same
+/// count of such rows with and without them, give or take the rows they replace).
+#[test]
+fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
+    let log = simulate();
+    let with = check(&log, true, true, &[]);
+    let without = check(&log, true, false, &[]);
+    assert!(with.extra <= 1 && without.extra <= 1, "rows without a glitch marked as spikes");
+    assert!(without.over > 0, "the noise alone puts ok rows beyond 5 %");
+    assert!(
+        with.over <= without.over + 1,
+        "glitches add ok rows beyond 5 %: {} vs {}",
+        with.over,
+        without.over
+    );
+}
