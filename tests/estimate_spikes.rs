@@ -40,6 +40,12 @@ const GLITCHES: [Glitch; 6] = [
     Glitch { row: 500, column: 4, offset: Some(-40.0), status: "bad_input:spike_f_lift" },
 ];
 
+/// (length m, pressure bar) noise 1σ, or none.
+type Noise = Option<(f64, f64)>;
+const NOISY: Noise = Some((1e-4, 0.5));
+/// Light pressure noise, so that with the stated σ some rows stay ok.
+const LIGHT: Noise = Some((1e-4, 0.05));
+
 struct Truth {
     t: f64,
     q: [f64; 3],
@@ -95,8 +101,8 @@ fn normal(rng: &mut impl Rng) -> f64 {
 
 /// Lengths and chamber pressures in bar (8 bar back pressure on the side that does
 /// not push), noise, then the glitches.
-fn write_log(path: &Path, log: &[Truth], areas: &Areas, noisy: bool, glitches: bool) {
-    let (sl, sb) = if noisy { (1e-4, 0.5) } else { (0.0, 0.0) };
+fn write_log(path: &Path, log: &[Truth], areas: &Areas, noise: Noise, glitches: bool) {
+    let (sl, sb) = noise.unwrap_or((0.0, 0.0));
     let mut rng = rand::rngs::StdRng::seed_from_u64(7);
     let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
     for (k, x) in log.iter().enumerate() {
@@ -132,12 +138,13 @@ struct Outcome {
 
 /// Runs `estimate` on the log with (`glitches`) or without the glitches and checks
 /// that every glitch row is marked.
-fn check(log: &[Truth], noisy: bool, glitches: bool, flags: &[&str]) -> Outcome {
+fn check(log: &[Truth], noise: Noise, glitches: bool, flags: &[&str]) -> Outcome {
+    let noisy = noise.is_some();
     let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
     let areas = Areas::from_spec(&spec).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let (input, output) = (dir.path().join("log.csv"), dir.path().join("loads.csv"));
-    write_log(&input, log, &areas, noisy, glitches);
+    write_log(&input, log, &areas, noise, glitches);
     let mut v: Vec<String> = ["x", "--spec"].map(String::from).to_vec();
     v.push(spec_path("reverse_six_bar").display().to_string());
     for (a, b) in [("--input", &input), ("--output", &output)] {
@@ -183,19 +190,29 @@ fn check(log: &[Truth], noisy: bool, glitches: bool, flags: &[&str]) -> Outcome 
     Outcome { ok, extra, over }
 }
 
-/// Noise-free, with and without σ, and noisy with the stated σ: every glitch row is
-/// marked, no other row is, and no ok row is off by more than 5 % of peak.
+/// Noise-free, with and without σ, and noisy (0.1 mm with 0.5 bar or 0.05 bar) with
+/// the stated σ: every glitch row is marked, no other row is, and no ok row is off by
+/// more than 5 % of peak.
 #[test]
 fn glitches_are_marked_and_no_ok_row_is_off_by_more_than_5_percent() {
     let log = simulate();
     let stated = ["--sigma-length", "1e-4", "--sigma-pressure", "0.5"];
-    for (noisy, flags) in [(false, &[][..]), (false, &["--sd"][..]), (true, &stated[..])] {
-        let o = check(&log, noisy, true, flags);
+    let light = ["--sigma-length", "1e-4", "--sigma-pressure", "0.05"];
+    for (noise, flags) in [
+        (None, &[][..]),
+        (None, &["--sd"][..]),
+        (NOISY, &stated[..]),
+        (LIGHT, &light[..]),
+    ] {
+        let o = check(&log, noise, true, flags);
         assert!(o.extra <= 1, "{} rows without a glitch marked as spikes", o.extra);
-        assert_eq!(o.over, 0, "ok rows off by more than 5 % of peak (noisy {noisy}, flags {flags:?})");
-        if !noisy {
+        assert_eq!(o.over, 0, "ok rows off by more than 5 % of peak (noise {noise:?}, flags {flags:?})");
+        if noise.is_none() {
             // The rows around the glitches keep their estimates.
             assert!(o.ok >= 590, "only {} of 600 rows ok", o.ok);
+        }
+        if noise == LIGHT {
+            assert!(o.ok > 0, "no ok row to check");
         }
     }
 }
@@ -207,8 +224,8 @@ fn glitches_are_marked_and_no_ok_row_is_off_by_more_than_5_percent() {
 #[test]
 fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
     let log = simulate();
-    let with = check(&log, true, true, &[]);
-    let without = check(&log, true, false, &[]);
+    let with = check(&log, NOISY, true, &[]);
+    let without = check(&log, NOISY, false, &[]);
     assert!(with.extra <= 1 && without.extra <= 1, "rows without a glitch marked as spikes");
     assert!(without.over > 0, "the noise alone puts ok rows beyond 5 %");
     assert!(
