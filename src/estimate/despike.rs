@@ -13,6 +13,9 @@
 //! - |r_k| exceeds [`SPIKE_GAMMA`] times the channel's mean |r| over the last
 //!   [`SCALE_ROWS`] samples (and a floor of 1e-9 of the samples' magnitude, for logs
 //!   without noise), and
+//! - |r_k| exceeds the signal's second differences two samples to either side (a
+//!   kink in a smooth signal's derivatives, e.g. a force whose second derivative
+//!   jumps at a start from rest, leaves a residual below them), and
 //! - r_k is a local extreme whose two neighbours have the opposite sign (a C3 motion
 //!   whose y'''' jumps, or a step, gives a two-lobed residual instead).
 //!
@@ -188,8 +191,12 @@ impl Despiker {
             let size = (3..6).map(|j| self.v[j][c].abs()).fold(0.0, f64::max);
             let floor = 1e-9 * size;
             let (a, b, x) = (r3[c], r5[c], r4[c]);
+            // The signal's own second differences beside the sample (at ±2, which do
+            // not hold it): a kink in a smooth motion's derivatives leaves a residual
+            // below them, a spike one far above.
+            let d2 = |j: usize| (self.v[j - 1][c] - 2.0 * self.v[j][c] + self.v[j + 1][c]).abs();
             let spike = ready
-                && x.abs() > scale.max(floor)
+                && x.abs() > scale.max(floor).max(d2(2)).max(d2(6))
                 && a * x < 0.0
                 && b * x < 0.0
                 && x.abs() > PEAK_RATIO * a.abs().max(b.abs());
