@@ -586,8 +586,12 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
             vf.extend(t);
             all_ops.push((format!("{}::{}", v.name.as_str(), f.name.as_str()), o));
         }
-        let methods = trait_methods(&v.functions, Trait::Variant)
+        let mut methods = trait_methods(&v.functions, Trait::Variant)
             .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
+        let batch = crate::emit_batch::variant_batch(&v.functions)
+            .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
+        vf.extend(batch.items);
+        methods.extend(batch.methods);
         let vname = v.name.as_str();
         // Titles are spec free text: they stay in the spec, not in generated code.
         let doc = format!(" Variant `{vname}` of the spec.");

@@ -8,6 +8,7 @@
 
 pub mod build;
 pub mod emit;
+pub mod emit_batch;
 pub mod expr;
 pub mod ir;
 

@@ -142,6 +142,25 @@ pub trait Variant: Sync {
         phi_r: f64,
         phi0: f64,
     ) -> Result<EstimateJacobian, EvalError>;
+    /// Phi_d2 over a batch in structure-of-arrays form, lane i being the
+    /// scalar call on sample i, bit for bit: the motion, the cylinder forces
+    /// (F_lift, F_tilt), phi_R and phi0 per lane, into `out` (values and a status
+    /// per lane, see [`EstimateBatch`]). Branch-free inside the lane loop (every
+    /// check a per-lane mask), no allocation, runtime CPU dispatch (AVX-512, AVX2
+    /// or baseline; [`batch_isa`]).
+    ///
+    /// # Errors
+    /// [`BatchLenError`] when an input or output slice is not as long as `out.status`.
+    fn phi_d2_batch(
+        &self,
+        kin: &DriveBatch<'_>,
+        forces: [&[f64]; 2],
+        phi_r: &[f64],
+        phi0: &[f64],
+        out: &mut EstimateBatch<'_>,
+    ) -> Result<(), BatchLenError>;
+    /// What each nonzero lane status of [`Variant::phi_d2_batch`] means (status k is entry k − 1).
+    fn phi_d2_batch_errors(&self) -> &'static [EvalError];
     /// The variant's energies (Eqs. 23-24).
     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError>;
     /// 1D of Eq. 28 at joint position q.
@@ -200,4 +219,67 @@ pub trait Linkage: Sync {
     fn regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError>;
     /// The base regressor, row-major 2 x base: (F_lift, F_tilt) = Y_b pi_b.
     fn base_regressor_into(&self, m: &DriveMotion, phi0: f64, out: &mut [f64]) -> Result<(), EvalError>;
+}
+
+/// Drive-space motion of many samples in structure-of-arrays form, for the batch
+/// Phi_d2: lane i of every slice is sample i (the fields of [`DriveMotion`]).
+#[derive(Debug, Clone, Copy)]
+pub struct DriveBatch<'a> {
+    pub q: [&'a [f64]; 3],
+    pub qd: [&'a [f64]; 3],
+    pub qdd: [&'a [f64]; 3],
+}
+
+/// The caller's output buffers of the batch Phi_d2, one lane per sample: the
+/// fields of [`Estimate`] and a status per lane. Status 0 is a value; status k > 0
+/// is the lane's [`EvalError`], entry k − 1 of [`Variant::phi_d2_batch_errors`],
+/// and its values are 0 (never a NaN).
+#[derive(Debug)]
+pub struct EstimateBatch<'a> {
+    pub f_vehicle: &'a mut [f64],
+    pub f_buck_x0: &'a mut [f64],
+    pub f_buck_y0: &'a mut [f64],
+    pub m_buck3: &'a mut [f64],
+    pub status: &'a mut [u32],
+}
+
+impl EstimateBatch<'_> {
+    /// Lane `i` as the scalar path's result (None past the batch's end).
+    pub fn lane(&self, i: usize, errors: &[EvalError]) -> Option<Result<Estimate, EvalError>> {
+        let code = *self.status.get(i)?;
+        if code == 0 {
+            return Some(Ok(Estimate {
+                f_vehicle: self.f_vehicle[i],
+                f_buck_x0: self.f_buck_x0[i],
+                f_buck_y0: self.f_buck_y0[i],
+                m_buck3: self.m_buck3[i],
+            }));
+        }
+        // An unknown code cannot come from generated code; it reads as singular, not as a value.
+        let unknown = EvalError::Singular { condition: "unknown batch status" };
+        Some(Err(errors.get(code as usize - 1).copied().unwrap_or(unknown)))
+    }
+}
+
+/// A batch whose slices are not all as long as its status slice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("batch slice {field} has {found} lanes, the status slice {expected}")]
+pub struct BatchLenError {
+    pub field: &'static str,
+    pub expected: usize,
+    pub found: usize,
+}
+
+/// The instruction set the batch Phi_d2's runtime dispatch picks on this CPU:
+/// `avx512`, `avx2` or `baseline` (the same targets as the generated batch functions).
+pub fn batch_isa() -> &'static str {
+    #[multiversion::multiversion(targets("x86_64+avx512f+avx512dq+avx512vl+avx2+avx+fma", "x86_64+avx2+avx+fma"))]
+    fn isa() -> &'static str {
+        multiversion::target::match_target! {
+            "x86_64+avx512f" => "avx512",
+            "x86_64+avx2" => "avx2",
+            _ => "baseline",
+        }
+    }
+    isa()
 }
