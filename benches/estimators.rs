@@ -6,7 +6,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use linkgen::generated::LINKAGES;
-use linkgen::runtime::DriveMotion;
+use linkgen::runtime::{DriveBatch, DriveMotion, EstimateBatch};
 use nalgebra::{Vector2, Vector3};
 
 /// The drive motion at the dig pose (the spec's reference lengths, inside the
@@ -43,6 +43,33 @@ fn bench(c: &mut Criterion) {
         for v in l.variants() {
             c.bench_function(&format!("{}/{}/phi_d2", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
+            });
+            // The batch path on 4096 copies of the sample: ns per call / 4096 is per sample.
+            let n = 4096;
+            let cols: Vec<Vec<f64>> = [m.q, m.qd, m.qdd]
+                .iter()
+                .flat_map(|x| (0..3).map(move |k| vec![x[k]; n]))
+                .collect();
+            let (f0, f1, pr, p0) = (vec![f.x; n], vec![f.y; n], vec![phi_r; n], vec![0.0; n]);
+            let mut o: Vec<Vec<f64>> = (0..4).map(|_| vec![0.0; n]).collect();
+            let mut st = vec![0u32; n];
+            c.bench_function(&format!("{}/{}/phi_d2_batch_4096", l.name(), v.name()), |b| {
+                b.iter(|| {
+                    let kin = DriveBatch {
+                        q: [&cols[0], &cols[1], &cols[2]],
+                        qd: [&cols[3], &cols[4], &cols[5]],
+                        qdd: [&cols[6], &cols[7], &cols[8]],
+                    };
+                    let [w, x, y, z] = &mut o[..] else { unreachable!() };
+                    let mut out = EstimateBatch {
+                        f_vehicle: w,
+                        f_buck_x0: x,
+                        f_buck_y0: y,
+                        m_buck3: z,
+                        status: &mut st,
+                    };
+                    v.phi_d2_batch(black_box(&kin), [&f0, &f1], &pr, &p0, &mut out)
+                })
             });
             c.bench_function(&format!("{}/{}/phi_d2_jacobian", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2_jacobian(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))

@@ -11,15 +11,17 @@
 //! several times between days. Needs Python with SymPy (a bench dependency
 //! only): `LINKGEN_PYTHON`, else `python3`.
 //!
-//! `cargo bench --bench peers` gives `peers/linkgen_scalar/model_f` and
-//! `peers/sympy_c/model_f` (ns per state, criterion's throughput line), and
-//! `peers/reference/model_f`: the numeric reference simulator on the same states.
+//! `cargo bench --bench peers` gives `peers/linkgen_scalar/model_f`,
+//! `peers/linkgen_batch/model_f` (the structure-of-arrays batch with runtime CPU
+//! dispatch, all states in one call) and `peers/sympy_c/model_f` (ns per state,
+//! criterion's throughput line), and `peers/reference/model_f`: the numeric
+//! reference simulator on the same states.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use linkgen::runtime::{DriveMotion, Linkage, Variant};
+use linkgen::runtime::{batch_isa, DriveBatch, DriveMotion, EstimateBatch, Linkage, Variant};
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 
@@ -62,6 +64,54 @@ impl State {
                 }
             })
             .collect()
+    }
+}
+
+/// The states in structure-of-arrays form, with the batch's output buffers.
+struct Columns {
+    motion: [Vec<f64>; 9],
+    forces: [Vec<f64>; 2],
+    phi_r: Vec<f64>,
+    phi0: Vec<f64>,
+    out: [Vec<f64>; 4],
+    status: Vec<u32>,
+}
+
+impl Columns {
+    fn new(states: &[State]) -> Self {
+        let col = |f: &dyn Fn(&State) -> f64| states.iter().map(f).collect::<Vec<f64>>();
+        Columns {
+            motion: std::array::from_fn(|k| {
+                col(&|s: &State| [&s.motion.q, &s.motion.qd, &s.motion.qdd][k / 3][k % 3])
+            }),
+            forces: std::array::from_fn(|k| col(&|s: &State| s.forces[k])),
+            phi_r: col(&|s: &State| s.phi_r),
+            phi0: col(&|s: &State| s.phi0),
+            out: std::array::from_fn(|_| vec![0.0; states.len()]),
+            status: vec![0; states.len()],
+        }
+    }
+
+    /// One batch call over every state; the sum of F_buck,y0 over the ok lanes.
+    fn run(&mut self, variant: &dyn Variant) -> f64 {
+        let m = &self.motion;
+        let kin = DriveBatch {
+            q: [&m[0], &m[1], &m[2]],
+            qd: [&m[3], &m[4], &m[5]],
+            qdd: [&m[6], &m[7], &m[8]],
+        };
+        let [a, b, c, d] = &mut self.out;
+        let mut out = EstimateBatch {
+            f_vehicle: a,
+            f_buck_x0: b,
+            f_buck_y0: c,
+            m_buck3: d,
+            status: &mut self.status,
+        };
+        variant
+            .phi_d2_batch(&kin, [&self.forces[0], &self.forces[1]], &self.phi_r, &self.phi0, &mut out)
+            .expect("equal lengths");
+        self.out[2].iter().zip(&self.status).filter(|(_, s)| **s == 0).map(|(v, _)| v).sum()
     }
 }
 
@@ -227,6 +277,16 @@ fn bench(c: &mut Criterion) {
         states.len()
     );
     assert!(worst < 1e-9, "linkgen and the SymPy C peer disagree: {worst:e}");
+    let mut cols = Columns::new(&states);
+    cols.run(variant);
+    for (i, s) in states.iter().enumerate() {
+        let e = variant.phi_d2(&s.motion, &s.forces, s.phi_r, s.phi0).expect("valid by construction");
+        let lane = [cols.out[0][i], cols.out[1][i], cols.out[2][i], cols.out[3][i]];
+        assert_eq!(cols.status[i], 0, "the batch rejects a state the scalar path accepts");
+        assert_eq!(lane, [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3], "batch and scalar differ");
+    }
+    let cols = std::cell::RefCell::new(cols);
+    let batch = || cols.borrow_mut().run(black_box(variant));
 
     let ours = || {
         let mut acc = 0.0;
@@ -252,6 +312,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("peers");
     g.throughput(Throughput::Elements(states.len() as u64));
     g.bench_function(format!("linkgen_scalar/{VARIANT}"), |b| b.iter(|| black_box(ours())));
+    g.bench_function(format!("linkgen_batch/{VARIANT}"), |b| b.iter(|| black_box(batch())));
     g.bench_function(format!("sympy_c/{VARIANT}"), |b| b.iter(|| black_box(theirs())));
     // The numeric reference simulator (src/reference/) on the same states, each
     // solved from scratch (no warm start: the states are not a time series),
@@ -291,8 +352,11 @@ fn bench(c: &mut Criterion) {
     g.finish();
 
     // The ratio from interleaved rounds in this same run.
-    let (mut t_ours, mut t_theirs) = (0.0, 0.0);
+    let (mut t_ours, mut t_theirs, mut t_batch) = (0.0, 0.0, 0.0);
     for _ in 0..20 {
+        let t = Instant::now();
+        black_box(batch());
+        t_batch += t.elapsed().as_secs_f64();
         let t = Instant::now();
         black_box(ours());
         t_ours += t.elapsed().as_secs_f64();
@@ -313,6 +377,15 @@ fn bench(c: &mut Criterion) {
         t_theirs / t_ours,
         t_reference * 1e9,
         t_reference * 1e9 / per(t_ours)
+    );
+    eprintln!(
+        "peers batch (same run, dispatch {}): linkgen batch {:.1} ns per state; scalar / batch = {:.2}; \
+         SymPy-C / batch = {:.2}; reference / batch = {:.0}",
+        batch_isa(),
+        per(t_batch),
+        t_ours / t_batch,
+        t_theirs / t_batch,
+        t_reference * 1e9 / per(t_batch)
     );
 }
 

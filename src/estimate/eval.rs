@@ -233,11 +233,11 @@ pub fn conditioning(
     }
 }
 
-fn finite_estimate(e: &Estimate) -> bool {
+pub(super) fn finite_estimate(e: &Estimate) -> bool {
     e.f_vehicle.is_finite() && e.f_buck_x0.is_finite() && e.f_buck_y0.is_finite() && e.m_buck3.is_finite()
 }
 
-fn eval_error(e: EvalError) -> Status {
+pub(super) fn eval_error(e: EvalError) -> Status {
     match e {
         EvalError::NoAssembly { triangle } => Status::NoAssembly(triangle),
         EvalError::Singular { .. } => Status::Singular,
@@ -293,7 +293,7 @@ pub fn propagate(j: &SMatrix<f64, 4, 12>, cov: &InputCovariance) -> [[f64; 4]; 4
 /// `ok`, or `ill_conditioned` for κ above its limit, or a 1σ above the absolute limit on
 /// F_buck or above the share limit of the load scale (which includes this row's own
 /// lower bound).
-fn status_of(k: f64, loads: Option<(&Estimate, &[f64; 4])>, c: &Conditioning) -> Status {
+pub(super) fn status_of(k: f64, loads: Option<(&Estimate, &[f64; 4])>, c: &Conditioning) -> Status {
     let mut past = !(k <= c.max_cond);
     if let Some((e, sd)) = loads {
         let sd_buck = sd[1].hypot(sd[2]);

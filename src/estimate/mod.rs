@@ -30,6 +30,7 @@ pub mod bandwidth;
 pub mod columns;
 pub mod eval;
 pub mod input;
+pub mod lanes;
 pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;

@@ -11,6 +11,7 @@ use crate::runtime::{DriveMotion, Variant};
 use super::bandwidth::{noise_from_residual, place, ChannelFit, Differentiator, LADDER};
 use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, LoadScale, Status, Strokes};
 use super::input::Row;
+use super::lanes::{Instant, Lanes};
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
 
@@ -157,6 +158,8 @@ pub struct Engine<'v> {
     /// The run's load scale for the σ share limit.
     scale: LoadScale,
     pub stats: FilterStats,
+    /// Rows waiting for the batch Phi_d2 (the path without σ).
+    deferred: Deferred,
 }
 
 impl<'v> Engine<'v> {
@@ -171,6 +174,7 @@ impl<'v> Engine<'v> {
         })?;
         let n = if cfg.needs_filter() { diff.max_window() } else { 1 };
         let coeffs = vec![0.0; 9 * diff.max_window()];
+        let deferred = Deferred::new(diff.max_window());
         let sigma = (!cfg.needs_noise_estimate()).then(|| cfg.stated.map(|s| s.unwrap_or(0.0)));
         let mut e = Engine {
             variant,
@@ -194,6 +198,7 @@ impl<'v> Engine<'v> {
                 segments: 1,
                 ..FilterStats::default()
             },
+            deferred,
         };
         if let Some(s) = sigma {
             e.set_sigma(s, [false; 5]);
@@ -289,7 +294,8 @@ impl<'v> Engine<'v> {
 
     /// End of input: the last half-window gets one-sided fits.
     pub fn finish(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        self.drain(true, sink)
+        self.drain(true, sink)?;
+        self.flush(sink)
     }
 
     /// Row k can be evaluated once every window it may use is final: the segment
@@ -303,6 +309,8 @@ impl<'v> Engine<'v> {
         while let Some(front) = self.pending.front() {
             match *front {
                 Pending::Bad { line, t, status } => {
+                    // Rows held back for the batch go first: items stay in input order.
+                    self.flush(sink)?;
                     self.pending.pop_front();
                     sink.item(Item::Bad { line, t, status })?;
                 }
@@ -341,7 +349,8 @@ impl<'v> Engine<'v> {
         }
     }
 
-    fn evaluate(&mut self, k: u64, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+    /// Row k's motion from its fits (coefficients in `self.coeffs`), before Phi_d2.
+    fn prepare(&mut self, k: u64) -> Prepared {
         let cfg = self.cfg;
         let sigma = self.sigma.unwrap_or_default();
         // Rows before `first` are either in an earlier segment or trimmed (no window
@@ -447,45 +456,177 @@ impl<'v> Engine<'v> {
         cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
         let noise = cfg.noise.unwrap_or_default();
         cov.phi0 = noise.phi0 * noise.phi0;
+        let windows: [(u64, usize); 3] =
+            std::array::from_fn(|c| (first + fits[c].start as u64, if fit_ok { fits[c].len } else { 0 }));
+        let lens = std::array::from_fn(|c| if fit_ok && !moments_only[c] { fits[c].len } else { 0 });
+        Prepared {
+            row,
+            index: k,
+            motion,
+            cov,
+            lead,
+            windows,
+            lens,
+            fit_ok,
+        }
+    }
+
+    /// Row k through Phi_d2 and into `sink`: at once with σ (the load scale grows row
+    /// by row), else held back for the next batch of [`DEFER`] rows.
+    fn evaluate(&mut self, k: u64, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        let p = self.prepare(k);
+        let cfg = self.cfg;
+        if !(cfg.noise.is_some() && cfg.load_sd) {
+            self.deferred.push(p, &self.coeffs, self.diff.max_window());
+            if self.deferred.rows.len() == DEFER {
+                self.flush(sink)?;
+            }
+            return Ok(());
+        }
         let conditioning = Conditioning {
             scale: self.scale.peak,
             ..cfg.conditioning
         };
-        let eval = if fit_ok {
+        let eval = if p.fit_ok {
             evaluate(
                 self.variant,
                 &self.strokes,
-                &motion,
-                row.f,
-                row.phi_r,
-                row.phi0,
-                cfg.noise.as_ref().filter(|_| cfg.load_sd).map(|_| &cov),
+                &p.motion,
+                p.row.f,
+                p.row.phi_r,
+                p.row.phi0,
+                Some(&p.cov),
                 &conditioning,
             )
         } else {
             Evaluation::failed(Status::BadInput("too_few_rows"))
         };
         self.scale.update(&eval);
-        let seg_base = first;
-        let coeffs: [[&[f64]; 3]; 3] = std::array::from_fn(|c| {
-            let out = &self.coeffs[3 * nmax * c..][..3 * nmax];
-            let len = if fit_ok && !moments_only[c] { fits[c].len } else { 0 };
-            [&out[..len], &out[nmax..nmax + len], &out[2 * nmax..2 * nmax + len]]
-        });
-        let windows: [(u64, usize); 3] =
-            std::array::from_fn(|c| (seg_base + fits[c].start as u64, if fit_ok { fits[c].len } else { 0 }));
-        let ev = Evaluated {
-            row: &row,
-            index: k,
-            motion,
-            eval,
-            bias: cov.bias,
-            lead,
-            windows,
-            coeffs,
-            config: &self.cfg,
-            max_window: nmax,
-        };
+        let nmax = self.diff.max_window();
+        let ev = evaluated(&p, eval, coeff_views(&self.coeffs, nmax, p.lens), &self.cfg, nmax);
         sink.item(Item::Good(ev))
+    }
+
+    /// The held-back rows through the batch Phi_d2 and into `sink`, in order.
+    fn flush(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        let Engine {
+            deferred: d,
+            scale,
+            cfg,
+            variant,
+            strokes,
+            diff,
+            ..
+        } = self;
+        let n = d.rows.len();
+        if n == 0 {
+            return Ok(());
+        }
+        d.inputs.clear();
+        d.inputs.extend(d.rows.iter().map(|p| Instant {
+            motion: p.motion,
+            f: p.row.f,
+            phi_r: p.row.phi_r,
+            phi0: p.row.phi0,
+        }));
+        d.evals.resize(n, Evaluation::failed(Status::Singular));
+        let conditioning = Conditioning {
+            scale: scale.peak,
+            ..cfg.conditioning
+        };
+        d.lanes.evaluate(*variant, strokes, &conditioning, &d.inputs, &mut d.evals[..n]);
+        let nmax = diff.max_window();
+        for (slot, p) in d.rows.iter().enumerate() {
+            let eval = if p.fit_ok {
+                d.evals[slot]
+            } else {
+                Evaluation::failed(Status::BadInput("too_few_rows"))
+            };
+            scale.update(&eval);
+            let coeffs = coeff_views(&d.coeffs[slot * 9 * nmax..(slot + 1) * 9 * nmax], nmax, p.lens);
+            sink.item(Item::Good(evaluated(p, eval, coeffs, cfg, nmax)))?;
+        }
+        d.rows.clear();
+        Ok(())
+    }
+}
+
+/// Rows held back for one batch of Phi_d2 without σ.
+const DEFER: usize = 128;
+
+/// A row's motion and filters, before Phi_d2.
+struct Prepared {
+    row: Row,
+    index: u64,
+    motion: DriveMotion,
+    cov: InputCovariance,
+    lead: [[f64; 3]; 3],
+    windows: [(u64, usize); 3],
+    /// Per channel: how many coefficients its fit left (0: none, or from moments).
+    lens: [usize; 3],
+    fit_ok: bool,
+}
+
+/// The rows held back, a copy of each one's coefficients (slot s at 9·nmax·s, laid
+/// out like the engine's own buffer), and the batch buffers; allocated once.
+struct Deferred {
+    rows: Vec<Prepared>,
+    coeffs: Vec<f64>,
+    inputs: Vec<Instant>,
+    evals: Vec<Evaluation>,
+    lanes: Lanes,
+}
+
+impl Deferred {
+    fn new(nmax: usize) -> Self {
+        Deferred {
+            rows: Vec::with_capacity(DEFER),
+            coeffs: vec![0.0; DEFER * 9 * nmax],
+            inputs: Vec::with_capacity(DEFER),
+            evals: Vec::with_capacity(DEFER),
+            lanes: Lanes::new(DEFER),
+        }
+    }
+
+    /// Holds `p` back with the coefficients its fits left in `coeffs`.
+    fn push(&mut self, p: Prepared, coeffs: &[f64], nmax: usize) {
+        let slot = &mut self.coeffs[self.rows.len() * 9 * nmax..][..9 * nmax];
+        for c in 0..3 {
+            for r in 0..3 {
+                let at = 3 * nmax * c + nmax * r;
+                slot[at..at + p.lens[c]].copy_from_slice(&coeffs[at..at + p.lens[c]]);
+            }
+        }
+        self.rows.push(p);
+    }
+}
+
+/// Per channel the coefficient rows c_0, c_1, c_2 of a 9·nmax buffer, `lens[c]` long.
+fn coeff_views(buf: &[f64], nmax: usize, lens: [usize; 3]) -> [[&[f64]; 3]; 3] {
+    std::array::from_fn(|c| {
+        let out = &buf[3 * nmax * c..][..3 * nmax];
+        let len = lens[c];
+        [&out[..len], &out[nmax..nmax + len], &out[2 * nmax..2 * nmax + len]]
+    })
+}
+
+fn evaluated<'a>(
+    p: &'a Prepared,
+    eval: Evaluation,
+    coeffs: [[&'a [f64]; 3]; 3],
+    config: &'a FilterConfig,
+    max_window: usize,
+) -> Evaluated<'a> {
+    Evaluated {
+        row: &p.row,
+        index: p.index,
+        motion: p.motion,
+        eval,
+        bias: p.cov.bias,
+        lead: p.lead,
+        windows: p.windows,
+        coeffs,
+        config,
+        max_window,
     }
 }
