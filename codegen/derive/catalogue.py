@@ -162,6 +162,10 @@ def variant_functions(d, v):
     out.append(f)
 
     qf = var.q_expr()
+    # On the drive-space path, a variant that keeps every inertia coordinate
+    # takes Q from Phi_k2's accelerations (same Q, no dM/dq); the others keep
+    # 1D..3D, whose dropped columns are their modelling assumption.
+    qf_drive = var.q_newton_euler(d.drive_acceleration) if var.keeps_every_coordinate() else qf
     f = ir.Function(t, "phi_d1_joint", "Q = (F1, tau2, tau3) of Eq. 28 from the joint-space motion.",
                     [p, ["joint", jm], ["phi0", F64]], V3, [variant_method("phi_d1_joint")])
     d.bind_params(f)
@@ -176,10 +180,10 @@ def variant_functions(d, v):
     d.bind_drive(f, "motion")
     f.bind(d.phi0, "phi0")
     d.alias_joint_from_drive(f)
-    f.value = ["vec", qf]
+    f.value = ["vec", qf_drive]
     out.append(f)
 
-    est = var.estimate(qf, d.joint_space().cylinder_lengths(), d.forces, d.phi_r)
+    est = var.estimate(qf_drive, d.joint_space().cylinder_lengths(), d.forces, d.phi_r)
     estimate = ["struct", "Estimate", [["f_vehicle", ["f64", est[0]]], ["f_buck_x0", ["f64", est[1]]],
                                        ["f_buck_y0", ["f64", est[2]]], ["m_buck3", ["f64", est[3]]]]]
     f = d.estimator_function(

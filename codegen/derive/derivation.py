@@ -121,19 +121,83 @@ class Derivation:
             f.bind(sym, "params", key.lower())
 
     def alias_joint_from_drive(self, f, with_rates=True):
-        """Joint inputs defined by Phi_k2 of the drive inputs (composition)."""
-        for c, th in zip(self.spec.joint_coords[1:], self.th):
-            a = self.k2_angles[c.name]
-            f.alias(th, a)
-            if with_rates:
-                ad = self.d(a)
-                f.alias(self.qd[self.th.index(th) + 1], ad)
-                f.alias(self.qdd[self.th.index(th) + 1], self.d(ad))
+        """Composes the joint-space dynamics with Phi_k2 on (cos, sin) pairs.
+
+        Every staged pose (c, s, t) and point of the joint-plan kinematics,
+        and its time derivatives, stands for the drive-plan value of the same
+        body or point; the joint rates are the bodies' rotation rates
+        omega = c s' - s c' (Eqs. 4-5; c^2 + s^2 = 1 holds by construction),
+        and a cylinder's length is its input. So no joint angle is computed,
+        no sin/cos of one is taken, and the drive chain is solved once."""
+        for x, y in self.composition_pairs():
+            f.alias(x, y)
+        if with_rates:
+            for k, _ in enumerate(self.th):
+                w = self.joint_rate(k, self.dt)
+                f.alias(self.qd[k + 1], w)
+                f.alias(self.qdd[k + 1], self.d(w))
+
+    def composition_pairs(self):
+        """(joint-plan symbol, drive-plan value) for every staged pose part,
+        point and cylinder length, and their first two time derivatives."""
+        t, kj, k2 = self.tape, self.kj, self.k2
+        prim = []
+        for b in self.spec.bodies:
+            pj, p2 = kj.poses[b.name], k2.poses[b.name]
+            prim += [(pj.c, p2.c), (pj.s, p2.s), (pj.tx, p2.tx), (pj.ty, p2.ty)]
+        prim += [(kj.pos[p][i], k2.pos[p][i]) for p in self.spec.points for i in range(2)]
+        prim += list(zip(self.joint_space().cylinder_lengths(), self.l))
+        pairs = []
+        for x, y in prim:
+            for _ in range(3):  # the value, its rate and its acceleration
+                if x == y or x not in t.defs:
+                    break
+                pairs.append((x, y))
+                x, y = t._memo.get((x, self.dt.key)), self.d(y)
+                if x is None:
+                    break
+        return pairs
+
+    def joint_rate(self, k, direction):
+        """The rate of joint angle k along `direction` from the drive-plan
+        rotations: c ds - s dc of its body (minus its reference body's for a
+        relative angle). No atan2 and no division by c^2 + s^2."""
+        jc = self.spec.joint_coords[k + 1]
+
+        def rot_rate(body):
+            c, s = self.k2.body_rotation(body)
+            e = c * self.tape.d(s, direction) - s * self.tape.d(c, direction)
+            return self.tape.let(f"omega_{body.lower()}" if direction is self.dt else
+                                 f"{direction.key}_rot_{body.lower()}", e)
+
+        w = rot_rate(jc.body)
+        if jc.relative_to:
+            base = next(x for x in self.spec.joint_coords if x.name == jc.relative_to)
+            w = w - rot_rate(base.body)
+        return w
+
+    def drive_acceleration(self, kind, name):
+        """Ground-frame accelerations from Phi_k2's second time derivatives
+        (Eqs. 5, 7): a body's centre of mass ("com"), a point ("point"), or a
+        body's angular acceleration ("alpha", d/dt of omega = c s' - s c')."""
+        t, k2 = self.tape, self.k2
+        if kind == "alpha":
+            c, s = k2.body_rotation(name)
+            return self.d(t.let(f"omega_{name.lower()}", c * self.d(s) - s * self.d(c)))
+        if kind == "com":
+            pose = k2.poses[name]
+            cx, cy = self.params[f"com_{name}_x"], self.params[f"com_{name}_y"]
+            x = pose.c * cx - pose.s * cy + pose.tx + self.s_v
+            y = pose.s * cx + pose.c * cy + pose.ty
+        else:
+            x, y = k2.ground(name)
+        return self.d(self.d(x)), self.d(self.d(y))
 
     def input_directions(self):
         """One direction per measured input of Phi_d2, through Phi_k2: the
         joint inputs are seeded with the derivatives of their drive-space
-        definitions, so the chain rule runs through the composition."""
+        definitions (rotation rates of the (c, s) pairs), so the chain rule
+        runs through the composition."""
         if hasattr(self, "_dirs"):
             return self._dirs
         t = self.tape
@@ -144,12 +208,11 @@ class Derivation:
             seed = {x: 1}
             if x in drive_side:
                 base = Direction(f"b_{x.name}", {x: 1})
-                for k, (c, th) in enumerate(zip(self.spec.joint_coords[1:], self.th)):
-                    a = self.k2_angles[c.name]
-                    ad = self.d(a)
-                    seed[th] = t.d(a, base)
-                    seed[self.qd[k + 1]] = t.d(ad, base)
-                    seed[self.qdd[k + 1]] = t.d(self.d(ad), base)
+                for k, th in enumerate(self.th):
+                    w = self.joint_rate(k, self.dt)
+                    seed[th] = self.joint_rate(k, base)
+                    seed[self.qd[k + 1]] = t.d(w, base)
+                    seed[self.qdd[k + 1]] = t.d(self.d(w), base)
             dirs.append(Direction(f"j_{x.name}", seed))
         self._dirs = dirs
         return dirs

@@ -154,6 +154,42 @@ class Variant:
             out.append(t.let(f"q{i}_{self.v.name}", e))
         return out
 
+    def keeps_every_coordinate(self):
+        return all(self.keep)
+
+    def q_newton_euler(self, accel):
+        """Eq. 28's Q from the bodies' accelerations instead of 1D..3D, for a
+        variant that keeps every inertia coordinate. The Lagrange equations
+        (Eqs. 17-19) of E_k = sum 1/2 m |v|^2 + 1/2 izz w^2 with v = J q' and
+        w = J_w q' are, term by term, Q_i = sum m a . J_i + izz alpha J_w,i
+        (d/dt J_i = dv/dq_i), plus 4D's gravity. `accel(kind, name)` gives the
+        ground-frame acceleration (ax, ay) of a body's centre of mass
+        ("com"), of a point ("point"), or a body's angular acceleration
+        ("alpha"), from whatever kinematics the caller composes with (Phi_k2's
+        second time derivatives in drive space): no dM/dq is formed."""
+        js, t, vn = self.js, self.js.tape, self.v.name
+        g = js.params["g"]
+        out = []
+        for i in range(3):
+            e = sp.Integer(0)
+            for b in js.spec.bodies:
+                how = self.v.kinetic.get(b.name)
+                if how is None:
+                    continue
+                m = js.params[f"m_{b.name}"]
+                if how == "full":
+                    x, y = js.com(b.name)
+                    ax, ay = accel("com", b.name)
+                    jw = js.rot_jac(b.name)[i]
+                    e += js.params[f"izz_{b.name}"] * accel("alpha", b.name) * t.let(f"jw{i}_{lower(b.name)}", jw)
+                else:
+                    x, y = js.kin.ground(how[1])
+                    ax, ay = accel("point", how[1])
+                e += m * (ax * t.d(x, js.dirs[i]) + ay * t.d(y, js.dirs[i]))
+            e += sum(self.d4[k][i] * js.params[f"m_{body.name}"] * g for k, body in enumerate(js.spec.bodies))
+            out.append(t.let(f"qne{i}_{vn}", e))
+        return out
+
     def estimate(self, q_force, lengths, forces, phi_r):
         """Eqs. 33-41 in general form. Virtual work maps each kept cylinder's
         force to joint space, tau = (dl/dq)^T F_cyl (paper-notes §7). The

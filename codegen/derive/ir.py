@@ -108,7 +108,9 @@ def mul_tree(e):
     sign = coeff < 0
     coeff = abs(coeff)
     numer, denom = [], []
-    if coeff.is_Rational and not coeff.is_Integer:
+    if coeff.is_Rational and not coeff.is_Integer and coeff.q & (coeff.q - 1) == 0:
+        numer.append(num(coeff))  # p / 2^k is exact in binary: a product, not a division
+    elif coeff.is_Rational and not coeff.is_Integer:
         if coeff.p != 1:
             numer.append(num(coeff.p))
         denom.append(num(coeff.q))
@@ -167,22 +169,13 @@ class Function:
         outs = []
         collect(self.value, outs)
         defs = dict(tape.defs)
-        alias_of = {s: e for s, e in self.aliases}
-        defs.update(alias_of)
-        # Closure over definitions and aliases (an alias stands for a joint input).
-        need, stack = set(), [s for e in outs for s in e.free_symbols]
-        while stack:
-            s = stack.pop()
-            if s in need or s not in defs:
-                continue
-            need.add(s)
-            stack.extend(defs[s].free_symbols)
-            stack.extend(tape.guards.get(s, ()))
+        defs.update({s: e for s, e in self.aliases})
         rank = {s: i for i, s in enumerate(tape.order)}
         hint = lambda s: (rank.get(s, len(rank)), s.name)
-        body = sorted(need, key=hint)
-        rhs = [defs[s] for s in body]
-        out_exprs = [e for e in outs if not (e.is_Symbol or e.is_Number)]
+        body, sub = resolve(defs, outs, tape, hint)
+        rhs = [body[s] for s in body]
+        out_exprs = [e.xreplace(sub) for e in outs]
+        out_exprs = [e for e in dict.fromkeys(out_exprs) if not (e.is_Symbol or e.is_Number)]
         if use_cse and rhs:
             repl, reduced = sp.cse(rhs + out_exprs, symbols=sp.numbered_symbols("cse"), order="none")
         else:
@@ -190,25 +183,10 @@ class Function:
         final = dict(zip(body, reduced[:len(body)]))
         out_map = dict(zip(out_exprs, reduced[len(body):]))
         final.update(repl)
-        # Emit in tape order, each assignment after the ones it reads
-        # (post-order walk): deterministic, and valid whatever the tape order.
-        emitted, done = [], set()
-
-        def visit(s):
-            if s in done or s not in final:
-                return
-            done.add(s)
-            for d in sorted(final[s].free_symbols, key=hint):
-                visit(d)
-            for g in tape.guards.get(s, ()):
-                visit(g)  # the guarding check comes first
-            emitted.append(s)
-
-        for s in body:
-            visit(s)
-        for e in out_map.values():
-            for d in sorted(e.free_symbols, key=hint):
-                visit(d)
+        emitted = emission_order(final, list(body), out_map.values(), tape, hint)
+        final, moved = drop_moves(final, emitted, tape)
+        emitted = [s for s in emitted if s not in moved]
+        out_map = {k: v.xreplace(moved) for k, v in out_map.items()}
         stmts = []
         for s in emitted:
             stmts.append({"let": [s.name, tree(final[s])]})
@@ -219,7 +197,7 @@ class Function:
             used |= final[s].free_symbols
         for e in out_map.values():
             used |= e.free_symbols
-        used |= {e for e in outs if e.is_Symbol}
+        used |= {e.xreplace(sub).xreplace(moved) for e in outs if e.is_Symbol}
         binds = [{"var": s.name, "path": p} for s, p in self.binds if s in used]
         # Checks on inputs themselves (e.g. a cylinder length > 0) come first.
         for s, _ in self.binds:
@@ -234,8 +212,79 @@ class Function:
             "implements": self.implements,
             "binds": binds,
             "body": stmts,
-            "value": value_ir(self.value, out_map),
+            "value": value_ir(self.value, lambda e: final_output(e, sub, out_map, moved)),
         }
+
+
+def resolve(defs, outs, tape, hint):
+    """The definitions `outs` need, each after its operands, with aliases
+    substituted through: a symbol defined as a bare symbol or number is
+    replaced by it (no `let a = b;`), and one whose substituted definition
+    repeats an earlier one is replaced by that (a pose the composition maps
+    onto the drive-plan pose is computed once). A checked symbol is always
+    kept under its own name. Returns ({symbol: definition}, substitution)."""
+    body, sub, seen, state = {}, {}, {}, set()
+
+    def visit(s):
+        if s in state or s not in defs:
+            return
+        state.add(s)
+        e = defs[s]
+        for d in sorted(e.free_symbols, key=hint):
+            visit(d)
+        for g in tape.guards.get(s, ()):
+            visit(g)
+        e = e.xreplace(sub) if sub else e
+        if s not in tape.checks:
+            if e.is_Symbol or e.is_Number:
+                sub[s] = e
+                return
+            if e in seen:
+                sub[s] = seen[e]
+                return
+        seen.setdefault(e, s)
+        body[s] = e
+
+    for s in sorted({x for e in outs for x in e.free_symbols}, key=hint):
+        visit(s)
+    return dict(sorted(body.items(), key=lambda kv: hint(kv[0]))), sub
+
+
+def emission_order(final, body, outs, tape, hint):
+    """Tape order, each assignment after the ones it reads (post-order walk):
+    deterministic, and valid whatever the tape order."""
+    emitted, done = [], set()
+
+    def visit(s):
+        if s in done or s not in final:
+            return
+        done.add(s)
+        for d in sorted(final[s].free_symbols, key=hint):
+            visit(d)
+        for g in tape.guards.get(s, ()):
+            visit(g)  # the guarding check comes first
+        emitted.append(s)
+
+    for s in body:
+        visit(s)
+    for e in outs:
+        for d in sorted(e.free_symbols, key=hint):
+            visit(d)
+    return emitted
+
+
+def drop_moves(final, emitted, tape):
+    """Removes the assignments that CSE left as a bare symbol or number
+    (`let x = cse145;`), substituting them into their readers."""
+    moved = {}
+    out = {}
+    for s in emitted:
+        e = final[s].xreplace(moved) if moved else final[s]
+        if (e.is_Symbol or e.is_Number) and s not in tape.checks:
+            moved[s] = e
+        else:
+            out[s] = e
+    return out, moved
 
 
 def check(s, tape):
@@ -256,14 +305,19 @@ def collect(v, acc):
         raise ValueError(kind)
 
 
-def value_ir(v, out_map):
+def final_output(e, sub, out_map, moved):
+    """An output expression as emitted: aliases substituted, then its CSE form."""
+    k = sp.sympify(e).xreplace(sub)
+    return out_map[k] if k in out_map else k.xreplace(moved)
+
+
+def value_ir(v, final):
     def ex(e):
-        e = sp.sympify(e)
-        return tree(out_map.get(e, e))
+        return tree(final(e))
 
     kind = v[0]
     if kind == "struct":
-        return {"struct": [v[1], [[f, value_ir(fv, out_map)] for f, fv in v[2]]]}
+        return {"struct": [v[1], [[f, value_ir(fv, final)] for f, fv in v[2]]]}
     if kind == "vec":
         return {"vec": [ex(e) for e in v[1]]}
     if kind == "mat":

@@ -176,10 +176,16 @@ class Kinematics:
                 cb, sb = self.body_rotation(base.body)
                 psib = line_angle(self.spec, base.base, base.end)
                 rel = t.let(f"rot_{lower(jc.name)}", sp.atan2(s * cb - c * sb, c * cb + s * sb))
-                out[jc.name] = t.let(lower(jc.name), F(psi0 - psib) + rel)
+                out[jc.name] = t.let(lower(jc.name), F(snap(psi0 - psib)) + rel)
             else:
                 out[jc.name] = t.let(lower(jc.name), F(psi0) + t.let(f"rot_{lower(jc.name)}", sp.atan2(s, c)))
         return out
+
+
+def snap(x, eps=1e-14):
+    """A constant angle that is zero but for rounding (the difference of two
+    equal reference angles) is written as 0, not as 5.55e-17."""
+    return 0.0 if abs(x) < eps else x
 
 
 def line_angle(spec, a, b):

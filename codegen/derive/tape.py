@@ -123,8 +123,14 @@ class Tape:
             return self._memo[key]
         e = self.defs[s]
         if isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2):
-            # d sqrt(u) = du / (2 sqrt(u)): reuse the staged root, no new sqrt.
-            val = self.d(e.base, direction) / (2 * s)
+            # d sqrt(u) = du / (2 sqrt(u)): reuse the staged root, no new sqrt,
+            # and one staged reciprocal of it, so that higher derivatives need
+            # no further division (see the next rule).
+            val = self.d(e.base, direction) * self.let(f"rinv_{s.name}", 1 / s) / 2
+        elif isinstance(e, sp.Pow) and e.exp == -1:
+            # d(1/u) = -(1/u)^2 du: products of the staged reciprocal instead of
+            # divisions by u^2, u^3.
+            val = -s * s * self.d(e.base, direction)
         elif isinstance(e, sp.sin):
             val = self.let(f"cos_{s.name}", sp.cos(e.args[0])) * self.d(e.args[0], direction)
         elif isinstance(e, sp.cos):

@@ -115,8 +115,11 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
     let mut stmts = Vec::new();
     for b in &f.binds {
         let id = b.var.ident();
-        let p = path(&b.path);
-        stmts.push(quote!(let #id = #p;));
+        // An input bound to a whole argument of its own name needs no copy.
+        if !(b.path.0.len() == 1 && b.path.root() == b.var.as_str()) {
+            let p = path(&b.path);
+            stmts.push(quote!(let #id = #p;));
+        }
         // Measured inputs must be finite (parameters are the caller's own).
         if f.fallible && b.path.root() != "params" {
             let name = b.var.as_str();
