@@ -115,8 +115,11 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
     let mut stmts = Vec::new();
     for b in &f.binds {
         let id = b.var.ident();
-        let p = path(&b.path);
-        stmts.push(quote!(let #id = #p;));
+        // An input bound to a whole argument of its own name needs no copy.
+        if !(b.path.0.len() == 1 && b.path.root() == b.var.as_str()) {
+            let p = path(&b.path);
+            stmts.push(quote!(let #id = #p;));
+        }
         // Measured inputs must be finite (parameters are the caller's own).
         if f.fallible && b.path.root() != "params" {
             let name = b.var.as_str();
@@ -586,8 +589,12 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
             vf.extend(t);
             all_ops.push((format!("{}::{}", v.name.as_str(), f.name.as_str()), o));
         }
-        let methods = trait_methods(&v.functions, Trait::Variant)
+        let mut methods = trait_methods(&v.functions, Trait::Variant)
             .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
+        let batch = crate::emit_batch::variant_batch(&v.functions)
+            .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
+        vf.extend(batch.items);
+        methods.extend(batch.methods);
         let vname = v.name.as_str();
         // Titles are spec free text: they stay in the spec, not in generated code.
         let doc = format!(" Variant `{vname}` of the spec.");

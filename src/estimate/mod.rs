@@ -32,6 +32,7 @@ pub mod columns;
 pub mod despike;
 pub mod eval;
 pub mod input;
+pub mod lanes;
 pub(crate) mod lift_phase;
 pub mod outcome;
 pub mod output;
