@@ -416,8 +416,8 @@ fn hard_motions_at_100_hz() {
         r_clean.buck_p95
     );
     // κ flags nothing on the ripple; the σ share limit only the end rows of the log,
-    // whose one-sided fits carry the largest bias bound (measured: the first row, 1 of
-    // 600).
+    // whose one-sided fits carry the largest bias bound (measured: none of 600; the
+    // first row before the data-chosen window's bound kept the pilot's noise).
     assert!(
         r_clean.flagged * 100 <= r_clean.rows,
         "noise-free ripple: {} of {} rows flagged",
