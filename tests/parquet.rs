@@ -78,7 +78,7 @@ fn write_parquet(path: &Path, cols: &[(&str, Col)], group: usize) {
 
 /// A log inside the default loader's strokes, with pressures, as CSV text and
 /// as the columns of the same doubles (the CSV holds their round-trip decimals).
-/// Row 40 is out of the lift stroke.
+/// Row 40 is out of the lift stroke (a one-sample spike).
 fn log(n: usize) -> (String, Vec<(&'static str, Col)>) {
     let names = ["t", "s_v", "l_lift", "l_tilt", "p_lift_head", "p_lift_rod", "p_tilt_head", "p_tilt_rod"];
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
@@ -179,8 +179,8 @@ fn parquet_log_gives_the_csv_logs_estimates_bit_for_bit() {
         assert_eq!(text, std::fs::read_to_string(&from_pq).unwrap(), "the outputs differ");
         assert_eq!(a.status, b.status);
         assert_eq!(a.read.lines, 2000);
-        // (A fixed window's fit smooths row 40's spike back into the stroke.)
-        assert!(extra.len() == 2 || text.contains("out_of_stroke:lift"), "row 40 is out of stroke");
+        // Row 40's one-sample jump out of the stroke is a spike, marked and left out of the fits.
+        assert!(text.contains("bad_input:spike_l_lift"), "row 40 is a spike");
     }
     // With the 1σ columns: a Parquet output holds the CSV output's doubles.
     let extra = ["--sigma-length", "1e-4", "--sigma-pressure", "5e4"];
