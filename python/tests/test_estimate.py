@@ -22,7 +22,9 @@ COLUMNS = ["t", "s_v", "l_lift", "l_tilt", "p_lift_head", "p_lift_rod", "p_tilt_
 
 
 def log(n, out_of_stroke=40):
-    """A motion inside the default loader's strokes at 100 Hz, with pressures (Pa)."""
+    """A motion inside the default loader's strokes at 100 Hz, with pressures (Pa).
+    Row `out_of_stroke` jumps out of the lift stroke for one sample: a spike, which
+    the CLI marks `bad_input:spike_l_lift` and leaves out of every fit."""
     t = np.arange(n) * 0.01
     cols = {
         "t": t,
@@ -92,7 +94,7 @@ def test_estimate_equals_the_cli_bit_for_bit(tmp_path, flags):
         kwargs[k[2:].replace("-", "_")] = v
     out = linkgen.estimate(parsed, **kwargs)
     assert_same_as_cli(out, expected)
-    assert "out_of_stroke:lift" in set(out["status"]) or "--window" in flags
+    assert out["status"][40] == "bad_input:spike_l_lift"
 
 
 def test_estimate_takes_a_pandas_frame_and_keyword_values(tmp_path):
@@ -110,7 +112,8 @@ def test_estimate_takes_a_pandas_frame_and_keyword_values(tmp_path):
     # An ok row is never NaN, a row without an estimate always is.
     ok = out["status"] == "ok"
     assert np.isfinite(out["f_buck_y0"][ok]).all()
-    assert np.isnan(out["f_buck_y0"][out["status"] == "out_of_stroke:lift"]).all()
+    spike = out["status"] == "bad_input:spike_l_lift"
+    assert spike.sum() == 1 and np.isnan(out["f_buck_y0"][spike]).all()
 
 
 def test_parquet_both_ways_through_the_cli_equals_estimate(tmp_path):
