@@ -6,8 +6,14 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use linkgen::generated::LINKAGES;
-use linkgen::runtime::{DriveBatch, DriveMotion, EstimateBatch};
+use linkgen::runtime::DriveMotion;
 use nalgebra::{Vector2, Vector3};
+
+// The batch call's owned columns, shared with the tests (its checks unused here).
+#[allow(dead_code)]
+#[path = "../tests/common/batch_check.rs"]
+mod batch_check;
+use batch_check::{LoadColumns, MotionColumns};
 
 /// The drive motion at the dig pose (the spec's reference lengths, inside the
 /// strokes by validation) with some rates: a fair sample.
@@ -46,30 +52,11 @@ fn bench(c: &mut Criterion) {
             });
             // The batch path on 4096 copies of the sample: ns per call / 4096 is per sample.
             let n = 4096;
-            let cols: Vec<Vec<f64>> = [m.q, m.qd, m.qdd]
-                .iter()
-                .flat_map(|x| (0..3).map(move |k| vec![x[k]; n]))
-                .collect();
+            let motion = MotionColumns::repeated(&m, n);
             let (f0, f1, pr, p0) = (vec![f.x; n], vec![f.y; n], vec![phi_r; n], vec![0.0; n]);
-            let mut o: Vec<Vec<f64>> = (0..4).map(|_| vec![0.0; n]).collect();
-            let mut st = vec![0u32; n];
+            let mut loads = LoadColumns::filled(n, 0.0, 0);
             c.bench_function(&format!("{}/{}/phi_d2_batch_4096", l.name(), v.name()), |b| {
-                b.iter(|| {
-                    let kin = DriveBatch {
-                        q: [&cols[0], &cols[1], &cols[2]],
-                        qd: [&cols[3], &cols[4], &cols[5]],
-                        qdd: [&cols[6], &cols[7], &cols[8]],
-                    };
-                    let [w, x, y, z] = &mut o[..] else { unreachable!() };
-                    let mut out = EstimateBatch {
-                        f_vehicle: w,
-                        f_buck_x0: x,
-                        f_buck_y0: y,
-                        m_buck3: z,
-                        status: &mut st,
-                    };
-                    v.phi_d2_batch(black_box(&kin), [&f0, &f1], &pr, &p0, &mut out)
-                })
+                b.iter(|| v.phi_d2_batch(black_box(&motion.view()), [&f0, &f1], &pr, &p0, &mut loads.view()))
             });
             c.bench_function(&format!("{}/{}/phi_d2_jacobian", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2_jacobian(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))

@@ -21,9 +21,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use linkgen::runtime::{batch_isa, DriveBatch, DriveMotion, EstimateBatch, Linkage, Variant};
+use linkgen::runtime::{batch_isa, DriveMotion, Linkage, Variant};
 use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
+
+// The batch call's owned columns, shared with the tests (its checks unused here).
+#[allow(dead_code)]
+#[path = "../tests/common/batch_check.rs"]
+mod batch_check;
+use batch_check::{LoadColumns, MotionColumns};
 
 const LINKAGE: &str = "reverse_six_bar";
 const VARIANT: &str = "model_f";
@@ -69,49 +75,34 @@ impl State {
 
 /// The states in structure-of-arrays form, with the batch's output buffers.
 struct Columns {
-    motion: [Vec<f64>; 9],
+    motion: MotionColumns,
     forces: [Vec<f64>; 2],
     phi_r: Vec<f64>,
     phi0: Vec<f64>,
-    out: [Vec<f64>; 4],
-    status: Vec<u32>,
+    out: LoadColumns,
 }
 
 impl Columns {
     fn new(states: &[State]) -> Self {
         let col = |f: &dyn Fn(&State) -> f64| states.iter().map(f).collect::<Vec<f64>>();
         Columns {
-            motion: std::array::from_fn(|k| {
+            motion: MotionColumns(std::array::from_fn(|k| {
                 col(&|s: &State| [&s.motion.q, &s.motion.qd, &s.motion.qdd][k / 3][k % 3])
-            }),
+            })),
             forces: std::array::from_fn(|k| col(&|s: &State| s.forces[k])),
             phi_r: col(&|s: &State| s.phi_r),
             phi0: col(&|s: &State| s.phi0),
-            out: std::array::from_fn(|_| vec![0.0; states.len()]),
-            status: vec![0; states.len()],
+            out: LoadColumns::filled(states.len(), 0.0, 0),
         }
     }
 
     /// One batch call over every state; the sum of F_buck,y0 over the ok lanes.
     fn run(&mut self, variant: &dyn Variant) -> f64 {
-        let m = &self.motion;
-        let kin = DriveBatch {
-            q: [&m[0], &m[1], &m[2]],
-            qd: [&m[3], &m[4], &m[5]],
-            qdd: [&m[6], &m[7], &m[8]],
-        };
-        let [a, b, c, d] = &mut self.out;
-        let mut out = EstimateBatch {
-            f_vehicle: a,
-            f_buck_x0: b,
-            f_buck_y0: c,
-            m_buck3: d,
-            status: &mut self.status,
-        };
+        let forces = [&self.forces[0][..], &self.forces[1][..]];
         variant
-            .phi_d2_batch(&kin, [&self.forces[0], &self.forces[1]], &self.phi_r, &self.phi0, &mut out)
+            .phi_d2_batch(&self.motion.view(), forces, &self.phi_r, &self.phi0, &mut self.out.view())
             .expect("equal lengths");
-        self.out[2].iter().zip(&self.status).filter(|(_, s)| **s == 0).map(|(v, _)| v).sum()
+        self.out.loads[2].iter().zip(&self.out.status).filter(|(_, s)| **s == 0).map(|(v, _)| v).sum()
     }
 }
 
@@ -195,12 +186,12 @@ fn literal(v: &serde_json::Value) -> f64 {
     }
 }
 
-/// Valid states spread uniformly over the stroke box, with rates, accelerations
-/// and forces of the size a loader sees; a state that does not assemble is drawn again.
 fn spec() -> linkgen::spec::Spec {
     linkgen::spec::Spec::from_path(&root().join(format!("model/{LINKAGE}.toml"))).expect("the spec")
 }
 
+/// Valid states spread uniformly over the stroke box, with rates, accelerations
+/// and forces of the size a loader sees; a state that does not assemble is drawn again.
 fn states(variant: &dyn Variant) -> Vec<State> {
     let spec = spec();
     let strokes: Vec<[f64; 2]> = spec.drive_cylinders().iter().map(|c| c.stroke).collect();
@@ -236,6 +227,123 @@ fn states(variant: &dyn Variant) -> Vec<State> {
     out
 }
 
+/// Checks that the peer computes what linkgen does on every state (its times
+/// mean nothing otherwise), and prints the worst relative difference.
+fn check_peer(variant: &dyn Variant, peer: PeerFn, params: &[f64], states: &[State], inputs: &[Vec<f64>]) {
+    let mut worst = 0.0f64;
+    for (s, inp) in states.iter().zip(inputs) {
+        let e = variant
+            .phi_d2(&s.motion, &s.forces, s.phi_r, s.phi0)
+            .expect("valid by construction");
+        let mut out = [0.0; 4];
+        // SAFETY: params, inp and out have the lengths the C function reads and writes.
+        let code = unsafe { peer(params.as_ptr(), inp.as_ptr(), out.as_mut_ptr()) };
+        assert_eq!(code, 0, "the peer rejects a state linkgen accepts");
+        let ours = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
+        let scale = ours.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for k in 0..4 {
+            worst = worst.max((ours[k] - out[k]).abs() / scale);
+        }
+    }
+    eprintln!(
+        "peers: {} states; linkgen and SymPy-C agree to {worst:.1e} of the largest output",
+        states.len()
+    );
+    assert!(worst < 1e-9, "linkgen and the SymPy C peer disagree: {worst:e}");
+}
+
+/// Checks that the batch call gives the scalar path's values on every state.
+fn check_batch(variant: &dyn Variant, cols: &mut Columns, states: &[State]) {
+    cols.run(variant);
+    for (i, s) in states.iter().enumerate() {
+        let e = variant.phi_d2(&s.motion, &s.forces, s.phi_r, s.phi0).expect("valid by construction");
+        let lane = cols.out.loads.each_ref().map(|l| l[i]);
+        assert_eq!(cols.out.status[i], 0, "the batch rejects a state the scalar path accepts");
+        assert_eq!(lane, [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3], "batch and scalar differ");
+    }
+}
+
+/// The states as the reference simulator's inputs: drive sample, the bucket load
+/// (2·10⁴ N along the state's φ_R at the load marker) and φ0.
+fn reference_inputs(
+    model: &linkgen::reference::ReferenceModel,
+    states: &[State],
+) -> Vec<(linkgen::reference::DriveSample, linkgen::reference::AppliedLoad, f64)> {
+    let marker = spec()
+        .markers
+        .load
+        .clone()
+        .expect("the default loader has a load marker");
+    states
+        .iter()
+        .map(|s| {
+            let d = linkgen::reference::DriveSample {
+                q: s.motion.q.into(),
+                qd: s.motion.qd.into(),
+                qdd: s.motion.qdd.into(),
+            };
+            let load = model
+                .load_at(&marker, Vector2::new(s.phi_r.cos(), s.phi_r.sin()) * 2.0e4)
+                .expect("the load marker resolves");
+            (d, load, s.phi0)
+        })
+        .collect()
+}
+
+/// The states the reference simulator is timed on (it is slow).
+const REFERENCE_STATES: usize = 256;
+
+/// Seconds per call of each timed path over interleaved rounds of this same run.
+struct RoundTimes {
+    ours: f64,
+    theirs: f64,
+    batch: f64,
+}
+
+fn interleaved(ours: impl Fn() -> f64, theirs: impl Fn() -> f64, batch: impl Fn() -> f64) -> RoundTimes {
+    let mut t = RoundTimes {
+        ours: 0.0,
+        theirs: 0.0,
+        batch: 0.0,
+    };
+    for _ in 0..20 {
+        let t0 = Instant::now();
+        black_box(batch());
+        t.batch += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        black_box(ours());
+        t.ours += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        black_box(theirs());
+        t.theirs += t0.elapsed().as_secs_f64();
+    }
+    t
+}
+
+/// Prints the ratios measured in this run: ns per state of each path.
+fn print_ratios(t: &RoundTimes, states: usize, t_reference: f64, solved: usize) {
+    let per = |t: f64| t / (20.0 * states as f64) * 1e9;
+    eprintln!(
+        "peers ratio (same run): linkgen scalar {:.0} ns, SymPy C (-O3 -march=native) {:.0} ns per state; \
+         SymPy-C / linkgen = {:.2}; reference solver {:.0} ns per state ({solved}/{REFERENCE_STATES} solved), \
+         reference / linkgen scalar = {:.0}",
+        per(t.ours),
+        per(t.theirs),
+        t.theirs / t.ours,
+        t_reference * 1e9,
+        t_reference * 1e9 / per(t.ours)
+    );
+    eprintln!(
+        "peers batch (same run, dispatch {}): linkgen batch {:.1} ns per state; scalar / batch = {:.2}; \
+         SymPy-C / batch = {:.2}; reference / batch = {:.0}",
+        batch_isa(),
+        per(t.batch),
+        t.ours / t.batch,
+        t.theirs / t.batch,
+        t_reference * 1e9 / per(t.batch)
+    );
+}
+
 fn bench(c: &mut Criterion) {
     let linkage: &dyn Linkage = linkgen::generated::linkage(LINKAGE).expect("the default loader is compiled");
     let variant = *linkage
@@ -255,39 +363,12 @@ fn bench(c: &mut Criterion) {
         .iter()
         .map(|s| s.peer_inputs(layout["inputs"].as_array().expect("layout inputs")))
         .collect();
-
-    // Both must compute the same thing before their times mean anything.
-    let mut worst = 0.0f64;
-    for (s, inp) in states.iter().zip(&inputs) {
-        let e = variant
-            .phi_d2(&s.motion, &s.forces, s.phi_r, s.phi0)
-            .expect("valid by construction");
-        let mut out = [0.0; 4];
-        // SAFETY: params, inp and out have the lengths the C function reads and writes.
-        let code = unsafe { peer(params.as_ptr(), inp.as_ptr(), out.as_mut_ptr()) };
-        assert_eq!(code, 0, "the peer rejects a state linkgen accepts");
-        let ours = [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3];
-        let scale = ours.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-        for k in 0..4 {
-            worst = worst.max((ours[k] - out[k]).abs() / scale);
-        }
-    }
-    eprintln!(
-        "peers: {} states; linkgen and SymPy-C agree to {worst:.1e} of the largest output",
-        states.len()
-    );
-    assert!(worst < 1e-9, "linkgen and the SymPy C peer disagree: {worst:e}");
+    check_peer(variant, peer, &params, &states, &inputs);
     let mut cols = Columns::new(&states);
-    cols.run(variant);
-    for (i, s) in states.iter().enumerate() {
-        let e = variant.phi_d2(&s.motion, &s.forces, s.phi_r, s.phi0).expect("valid by construction");
-        let lane = [cols.out[0][i], cols.out[1][i], cols.out[2][i], cols.out[3][i]];
-        assert_eq!(cols.status[i], 0, "the batch rejects a state the scalar path accepts");
-        assert_eq!(lane, [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3], "batch and scalar differ");
-    }
+    check_batch(variant, &mut cols, &states);
+
     let cols = std::cell::RefCell::new(cols);
     let batch = || cols.borrow_mut().run(black_box(variant));
-
     let ours = || {
         let mut acc = 0.0;
         for s in &states {
@@ -315,28 +396,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function(format!("linkgen_batch/{VARIANT}"), |b| b.iter(|| black_box(batch())));
     g.bench_function(format!("sympy_c/{VARIANT}"), |b| b.iter(|| black_box(theirs())));
     // The numeric reference simulator (src/reference/) on the same states, each
-    // solved from scratch (no warm start: the states are not a time series),
-    // with the bucket load the states' φ_R points along.
+    // solved from scratch (no warm start: the states are not a time series).
     let model = linkgen::reference::ReferenceModel::new(&spec()).expect("the reference model builds");
-    let marker = spec()
-        .markers
-        .load
-        .clone()
-        .expect("the default loader has a load marker");
-    let drives: Vec<_> = states
-        .iter()
-        .map(|s| {
-            let d = linkgen::reference::DriveSample {
-                q: s.motion.q.into(),
-                qd: s.motion.qd.into(),
-                qdd: s.motion.qdd.into(),
-            };
-            let load = model
-                .load_at(&marker, Vector2::new(s.phi_r.cos(), s.phi_r.sin()) * 2.0e4)
-                .expect("the load marker resolves");
-            (d, load, s.phi0)
-        })
-        .collect();
+    let drives = reference_inputs(&model, &states);
     let reference = |n: usize| {
         let mut ok = 0usize;
         for (d, load, phi0) in drives.iter().take(n) {
@@ -344,49 +406,17 @@ fn bench(c: &mut Criterion) {
         }
         ok
     };
-    const REFERENCE_STATES: usize = 256;
     g.throughput(Throughput::Elements(REFERENCE_STATES as u64));
     g.bench_function(format!("reference/{VARIANT}"), |b| {
         b.iter(|| black_box(reference(REFERENCE_STATES)))
     });
     g.finish();
 
-    // The ratio from interleaved rounds in this same run.
-    let (mut t_ours, mut t_theirs, mut t_batch) = (0.0, 0.0, 0.0);
-    for _ in 0..20 {
-        let t = Instant::now();
-        black_box(batch());
-        t_batch += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        black_box(ours());
-        t_ours += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        black_box(theirs());
-        t_theirs += t.elapsed().as_secs_f64();
-    }
+    let times = interleaved(ours, theirs, batch);
     let t = Instant::now();
     let solved = reference(REFERENCE_STATES);
     let t_reference = t.elapsed().as_secs_f64() / REFERENCE_STATES as f64;
-    let per = |t: f64| t / (20.0 * states.len() as f64) * 1e9;
-    eprintln!(
-        "peers ratio (same run): linkgen scalar {:.0} ns, SymPy C (-O3 -march=native) {:.0} ns per state; \
-         SymPy-C / linkgen = {:.2}; reference solver {:.0} ns per state ({solved}/{REFERENCE_STATES} solved), \
-         reference / linkgen scalar = {:.0}",
-        per(t_ours),
-        per(t_theirs),
-        t_theirs / t_ours,
-        t_reference * 1e9,
-        t_reference * 1e9 / per(t_ours)
-    );
-    eprintln!(
-        "peers batch (same run, dispatch {}): linkgen batch {:.1} ns per state; scalar / batch = {:.2}; \
-         SymPy-C / batch = {:.2}; reference / batch = {:.0}",
-        batch_isa(),
-        per(t_batch),
-        t_ours / t_batch,
-        t_theirs / t_batch,
-        t_reference * 1e9 / per(t_batch)
-    );
+    print_ratios(&times, states.len(), t_reference, solved);
 }
 
 criterion_group!(benches, bench);

@@ -561,56 +561,56 @@ fn validate_with_params_runs_on_the_calibrated_machine() {
 
 // ------------------------------------------------------------------ weighing on a calibrated machine
 
-/// Payload bias of `weigh` over 200 noisy cycles of the true machine, with the
-/// spec's parameters and with the ones `identify` found from a 3-minute
-/// load-free log of the same machine.
-#[test]
-#[ignore = "long: a 3-minute calibration log and 200 weighing cycles (run once for the README's figures)"]
-fn weighing_bias_on_a_calibrated_machine() {
-    let name = "reverse_six_bar";
-    let truth = true_spec(name);
-    let dir = tempfile::tempdir().unwrap();
-    // 1. Calibrate.
-    let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
-    let log = dir.path().join("calib.csv");
-    write_log(&log, &truth, &rows, noisy(77));
-    let params = dir.path().join("params.toml");
-    let s = identify(name, &[&log], &params, &["--bar"]).unwrap();
-    println!("{s}");
-    // 2. Weighing cycles of the true machine (forces linear in the payload at a fixed motion).
-    let rm = ReferenceModel::new(&truth).unwrap();
-    let areas = Areas::from_spec(&truth).unwrap();
-    let shape = CycleShape {
-        t_hold: 0.6,
-        t_ramp: 0.4,
-        t_lift: 3.0,
-        l0: 1.30,
-        rate: 0.08,
-    };
-    let n = (shape.duration() / 0.01).round() as usize;
-    let drive = |t: f64| {
-        let [l, ld, ldd] = shape.lift(t);
-        DriveSample {
-            q: [0.0, l, 2.05],
-            qd: [0.0, ld, 0.0],
-            qdd: [0.0, ldd, 0.0],
-        }
-    };
+/// The weighing cycle of [`weighing_bias_on_a_calibrated_machine`]: a lift from
+/// 1.30 m at 0.08 m/s with the tilt cylinder held, sampled at 100 Hz.
+const WEIGH_SHAPE: CycleShape = CycleShape {
+    t_hold: 0.6,
+    t_ramp: 0.4,
+    t_lift: 3.0,
+    l0: 1.30,
+    rate: 0.08,
+};
+
+/// The drive motion of the weighing cycle at time `t` into it.
+fn weigh_drive(t: f64) -> DriveSample {
+    let [l, ld, ldd] = WEIGH_SHAPE.lift(t);
+    DriveSample {
+        q: [0.0, l, 2.05],
+        qd: [0.0, ld, 0.0],
+        qdd: [0.0, ldd, 0.0],
+    }
+}
+
+/// The true machine's cylinder forces over one weighing cycle (`n` samples) with
+/// no load and with a unit downward load at R: the forces are linear in the
+/// payload at a fixed motion, so these two give every payload's.
+fn weigh_cycle_forces(truth: &Spec, n: usize) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let rm = ReferenceModel::new(truth).unwrap();
     let solve = |f: nalgebra::Vector2<f64>| -> Vec<[f64; 2]> {
         let mut guess = None;
         (0..n)
             .map(|k| {
                 let t = k as f64 * 0.01;
                 let smp = rm
-                    .solve(t, &drive(t), &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref())
+                    .solve(t, &weigh_drive(t), &rm.load_at("R", f).unwrap(), 0.0, guess.as_ref())
                     .unwrap();
                 guess = Some(smp.config.clone());
                 smp.f_cyl
             })
             .collect()
     };
-    let zero = solve(nalgebra::Vector2::zeros());
-    let unit = solve(nalgebra::Vector2::new(0.0, -1.0));
+    (
+        solve(nalgebra::Vector2::zeros()),
+        solve(nalgebra::Vector2::new(0.0, -1.0)),
+    )
+}
+
+/// A log of `cycles` noisy weighing cycles of the true machine, each with a
+/// payload drawn from 1000..6000 kg: the CSV text and the payloads.
+fn weigh_cycles_log(truth: &Spec, cycles: usize) -> (String, Vec<f64>) {
+    let n = (WEIGH_SHAPE.duration() / 0.01).round() as usize;
+    let (zero, unit) = weigh_cycle_forces(truth, n);
+    let areas = Areas::from_spec(truth).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(2023);
     let gauss = |sd: f64, rng: &mut rand::rngs::StdRng| {
         let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
@@ -619,17 +619,17 @@ fn weighing_bias_on_a_calibrated_machine() {
     };
     let mut text = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
     let mut payloads = Vec::new();
-    for c in 0..200 {
+    for c in 0..cycles {
         let payload: f64 = rng.gen_range(1000.0..6000.0);
         payloads.push(payload);
         for k in 0..n {
             let tau = k as f64 * 0.01;
-            let d = drive(tau);
-            let w = if shape.loaded(tau) { payload * 9.81 } else { 0.0 };
+            let d = weigh_drive(tau);
+            let w = if WEIGH_SHAPE.loaded(tau) { payload * 9.81 } else { 0.0 };
             write!(
                 text,
                 "{:.6},{:e},{:e},{:e}",
-                c as f64 * shape.duration() + tau,
+                c as f64 * WEIGH_SHAPE.duration() + tau,
                 d.q[0],
                 d.q[1] + gauss(1e-4, &mut rng),
                 d.q[2] + gauss(1e-4, &mut rng)
@@ -650,40 +650,61 @@ fn weighing_bias_on_a_calibrated_machine() {
             text.push('\n');
         }
     }
-    let log = dir.path().join("cycles.csv");
-    std::fs::write(&log, text).unwrap();
+    (text, payloads)
+}
+
+/// `weigh` of `log` on linkage `name` with `extra` flags: the payload error's
+/// mean, its standard error, and the mean per-cycle σ (kg).
+fn weigh_bias(name: &str, log: &Path, out: &Path, payloads: &[f64], extra: &[&str]) -> (f64, f64, f64) {
     #[derive(Parser)]
     struct W {
         #[command(flatten)]
         a: linkgen::estimate::WeighArgs,
     }
-    let weigh = |extra: &[&str]| {
-        let mut v: Vec<String> = ["x", "--spec"].iter().map(|s| s.to_string()).collect();
-        v.push(spec_path(name).display().to_string());
-        v.extend(["--input".into(), log.display().to_string(), "--output".into()]);
-        v.push(dir.path().join("out.csv").display().to_string());
-        v.extend(
-            ["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"]
-                .iter()
-                .map(|s| s.to_string()),
-        );
-        v.extend(extra.iter().map(|s| s.to_string()));
-        let sum = linkgen::estimate::run_weigh(&W::parse_from(v).a).unwrap();
-        assert_eq!(sum.cycles.len(), 200);
-        let err: Vec<f64> = sum
-            .cycles
+    let mut v: Vec<String> = ["x", "--spec"].iter().map(|s| s.to_string()).collect();
+    v.push(spec_path(name).display().to_string());
+    v.extend(["--input".into(), log.display().to_string(), "--output".into()]);
+    v.push(out.display().to_string());
+    v.extend(
+        ["--bar", "--sigma-length", "1e-4", "--sigma-pressure", "0.5"]
             .iter()
-            .zip(&payloads)
-            .map(|(c, m)| c.payload_kg - m)
-            .collect();
-        let mean = err.iter().sum::<f64>() / 200.0;
-        let sd = (err.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / 199.0).sqrt();
-        let sigma = sum.cycles.iter().map(|c| c.sd_kg.unwrap()).sum::<f64>() / 200.0;
-        (mean, sd / 200f64.sqrt(), sigma)
-    };
-    let (bias_spec, sem_spec, sig_spec) = weigh(&[]);
+            .map(|s| s.to_string()),
+    );
+    v.extend(extra.iter().map(|s| s.to_string()));
+    let sum = linkgen::estimate::run_weigh(&W::parse_from(v).a).unwrap();
+    let k = payloads.len();
+    assert_eq!(sum.cycles.len(), k);
+    let err: Vec<f64> = sum.cycles.iter().zip(payloads).map(|(c, m)| c.payload_kg - m).collect();
+    let mean = err.iter().sum::<f64>() / k as f64;
+    let sd = (err.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (k - 1) as f64).sqrt();
+    let sigma = sum.cycles.iter().map(|c| c.sd_kg.unwrap()).sum::<f64>() / k as f64;
+    (mean, sd / (k as f64).sqrt(), sigma)
+}
+
+/// Payload bias of `weigh` over 200 noisy cycles of the true machine, with the
+/// spec's parameters and with the ones `identify` found from a 3-minute
+/// load-free log of the same machine.
+#[test]
+#[ignore = "long: a 3-minute calibration log and 200 weighing cycles (run once for the README's figures)"]
+fn weighing_bias_on_a_calibrated_machine() {
+    let name = "reverse_six_bar";
+    let truth = true_spec(name);
+    let dir = tempfile::tempdir().unwrap();
+    // 1. Calibrate.
+    let rows = simulate(&truth, (0..18000).map(|k| k as f64 * 0.01), 0.0);
+    let log = dir.path().join("calib.csv");
+    write_log(&log, &truth, &rows, noisy(77));
+    let params = dir.path().join("params.toml");
+    let s = identify(name, &[&log], &params, &["--bar"]).unwrap();
+    println!("{s}");
+    // 2. Weighing cycles of the true machine, weighed with either parameter set.
+    let (text, payloads) = weigh_cycles_log(&truth, 200);
+    let log = dir.path().join("cycles.csv");
+    std::fs::write(&log, text).unwrap();
+    let out = dir.path().join("out.csv");
+    let (bias_spec, sem_spec, sig_spec) = weigh_bias(name, &log, &out, &payloads, &[]);
     let p = params.display().to_string();
-    let (bias_cal, sem_cal, sig_cal) = weigh(&["--params", &p]);
+    let (bias_cal, sem_cal, sig_cal) = weigh_bias(name, &log, &out, &payloads, &["--params", &p]);
     println!(
         "payload bias over 200 cycles: spec's parameters {bias_spec:+.2} ± {sem_spec:.2} kg (per-cycle σ {sig_spec:.2} kg); \
          calibrated {bias_cal:+.2} ± {sem_cal:.2} kg (per-cycle σ {sig_cal:.2} kg)"

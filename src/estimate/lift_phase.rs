@@ -46,6 +46,23 @@ pub(crate) trait Timed {
     fn into_buf(self) -> Self::Buf;
 }
 
+/// [`Timed`] for a record whose time is its field `t` and whose pooled buffer is
+/// its field `$buf` of type `$ty`: `impl_timed!(Pending, e: Vec<f64>)`.
+macro_rules! impl_timed {
+    ($record:ty, $buf:ident: $ty:ty) => {
+        impl $crate::estimate::lift_phase::Timed for $record {
+            type Buf = $ty;
+            fn t(&self) -> f64 {
+                self.t
+            }
+            fn into_buf(self) -> $ty {
+                self.$buf
+            }
+        }
+    };
+}
+pub(crate) use impl_timed;
+
 /// One lift phase in progress: its time span, the rows waiting out the end trim,
 /// and the method's accumulator.
 pub(crate) struct Phase<P, A> {

@@ -257,15 +257,7 @@ pub(crate) struct Accum {
     g_phi0_sum: f64,
 }
 
-impl lift_phase::Timed for Pending {
-    type Buf = Vec<f64>;
-    fn t(&self) -> f64 {
-        self.t
-    }
-    fn into_buf(self) -> Vec<f64> {
-        self.e
-    }
-}
+lift_phase::impl_timed!(Pending, e: Vec<f64>);
 
 pub(crate) struct WeighSink<'a> {
     variant: &'a dyn Variant,

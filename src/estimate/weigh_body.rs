@@ -50,8 +50,8 @@ use std::io::Write;
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::lift_phase;
 use super::bandwidth::BIAS_SAFETY;
+use super::lift_phase;
 use super::payload_column::PayloadColumns;
 use super::pipeline::{Evaluated, NoiseSd};
 use super::weigh::{weigh_log, write_cycle_table, Cycle, WeighArgs, WeighSummary};
@@ -413,15 +413,7 @@ impl Accum {
     }
 }
 
-impl lift_phase::Timed for Pending {
-    type Buf = Vec<[f64; 18]>;
-    fn t(&self) -> f64 {
-        self.t
-    }
-    fn into_buf(self) -> Vec<[f64; 18]> {
-        self.e
-    }
-}
+lift_phase::impl_timed!(Pending, e: Vec<[f64; 18]>);
 
 /// The body method's sink: lift phases, the per-phase fit and its σ.
 pub(crate) struct BodySink<'a> {

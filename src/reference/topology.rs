@@ -265,24 +265,8 @@ pub fn build(spec: &Spec) -> Result<Topology, ReferenceError> {
             ),
         ));
     }
-    let points = spec
-        .points
-        .iter()
-        .filter_map(|p| {
-            attach_point(spec, &bodies, &p.name, &format!("point.{}", p.name))
-                .ok()
-                .map(|at| NamedPoint {
-                    name: p.name.clone(),
-                    at,
-                })
-        })
-        .collect();
-    let scale = spec
-        .points
-        .iter()
-        .flat_map(|p| p.at)
-        .chain(bodies.iter().flat_map(|b| [b.com_ref.x, b.com_ref.y]))
-        .fold(1.0_f64, |m, x| m.max(x.abs()));
+    let points = named_points(spec, &bodies);
+    let scale = length_scale(spec, &bodies);
     Ok(Topology {
         bodies,
         points,
@@ -293,6 +277,30 @@ pub fn build(spec: &Spec) -> Result<Topology, ReferenceError> {
         cylinder_names,
         scale,
     })
+}
+
+/// Every spec point that some body carries, attached to it.
+fn named_points(spec: &Spec, bodies: &[BodyData]) -> Vec<NamedPoint> {
+    spec.points
+        .iter()
+        .filter_map(|p| {
+            attach_point(spec, bodies, &p.name, &format!("point.{}", p.name))
+                .ok()
+                .map(|at| NamedPoint {
+                    name: p.name.clone(),
+                    at,
+                })
+        })
+        .collect()
+}
+
+/// The model's length scale (m, at least 1): its largest point or com coordinate.
+fn length_scale(spec: &Spec, bodies: &[BodyData]) -> f64 {
+    spec.points
+        .iter()
+        .flat_map(|p| p.at)
+        .chain(bodies.iter().flat_map(|b| [b.com_ref.x, b.com_ref.y]))
+        .fold(1.0_f64, |m, x| m.max(x.abs()))
 }
 
 impl Topology {

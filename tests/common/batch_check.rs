@@ -1,5 +1,6 @@
-//! The batch Phi_d2 against the scalar one, lane by lane: shared by the root
-//! crate's tests/batch.rs and the fixtures crate (which includes this file by path).
+//! The batch Phi_d2 against the scalar one, lane by lane, and the owned columns
+//! a batch call reads and writes: shared by the root crate's tests/batch.rs, the
+//! fixtures crate and benches/estimators.rs (both include this file by path).
 
 use linkgen::runtime::{DriveBatch, DriveMotion, EstimateBatch, Variant};
 use linkgen::spec::Spec;
@@ -23,27 +24,13 @@ pub struct Compared {
 pub fn compare(v: &dyn Variant, states: &[State]) -> Compared {
     let n = states.len();
     let col = |f: &dyn Fn(&State) -> f64| states.iter().map(f).collect::<Vec<f64>>();
-    let q: Vec<Vec<f64>> = (0..3).map(|c| col(&|s: &State| s.0.q[c])).collect();
-    let qd: Vec<Vec<f64>> = (0..3).map(|c| col(&|s: &State| s.0.qd[c])).collect();
-    let qdd: Vec<Vec<f64>> = (0..3).map(|c| col(&|s: &State| s.0.qdd[c])).collect();
+    let motion = MotionColumns(std::array::from_fn(|k| col(&|s: &State| [s.0.q, s.0.qd, s.0.qdd][k / 3][k % 3])));
     let f: Vec<Vec<f64>> = (0..2).map(|c| col(&|s: &State| s.1[c])).collect();
     let (phi_r, phi0) = (col(&|s: &State| s.2), col(&|s: &State| s.3));
-    let kin = DriveBatch {
-        q: [&q[0], &q[1], &q[2]],
-        qd: [&qd[0], &qd[1], &qd[2]],
-        qdd: [&qdd[0], &qdd[1], &qdd[2]],
-    };
+    let kin = motion.view();
     // NaN-filled outputs: a lane the batch did not write would show.
-    let mut o: Vec<Vec<f64>> = (0..4).map(|_| vec![f64::NAN; n]).collect();
-    let mut status = vec![u32::MAX; n];
-    let [a, b, c, d] = &mut o[..] else { unreachable!() };
-    let mut out = EstimateBatch {
-        f_vehicle: a,
-        f_buck_x0: b,
-        f_buck_y0: c,
-        m_buck3: d,
-        status: &mut status,
-    };
+    let mut loads = LoadColumns::filled(n, f64::NAN, u32::MAX);
+    let mut out = loads.view();
     v.phi_d2_batch(&kin, [&f[0], &f[1]], &phi_r, &phi0, &mut out).expect("equal lengths");
     let errors = v.phi_d2_batch_errors();
     let mut seen = Compared::default();
@@ -74,6 +61,58 @@ pub fn compare(v: &dyn Variant, states: &[State]) -> Compared {
         }
     }
     seen
+}
+
+/// The nine drive-motion columns of a batch, in `q`, `qd`, `qdd` order, each
+/// channel's three coordinates in turn.
+pub struct MotionColumns(pub [Vec<f64>; 9]);
+
+impl MotionColumns {
+    /// `n` copies of one drive motion.
+    #[allow(dead_code)] // benches/estimators.rs's; the tests build theirs from states
+    pub fn repeated(m: &DriveMotion, n: usize) -> Self {
+        MotionColumns(std::array::from_fn(|k| vec![[m.q, m.qd, m.qdd][k / 3][k % 3]; n]))
+    }
+
+    /// The columns as the batch call's input.
+    pub fn view(&self) -> DriveBatch<'_> {
+        let c = &self.0;
+        DriveBatch {
+            q: [&c[0], &c[1], &c[2]],
+            qd: [&c[3], &c[4], &c[5]],
+            qdd: [&c[6], &c[7], &c[8]],
+        }
+    }
+}
+
+/// The batch call's output columns: the four loads of [`EstimateBatch`] and a
+/// status per lane.
+pub struct LoadColumns {
+    /// F_vehicle, F_buck,x0, F_buck,y0, 3M_buck, in [`EstimateBatch`]'s order.
+    pub loads: [Vec<f64>; 4],
+    pub status: Vec<u32>,
+}
+
+impl LoadColumns {
+    /// `n` lanes holding `value` and `status` until the call writes them.
+    pub fn filled(n: usize, value: f64, status: u32) -> Self {
+        LoadColumns {
+            loads: std::array::from_fn(|_| vec![value; n]),
+            status: vec![status; n],
+        }
+    }
+
+    /// The columns as the batch call's output.
+    pub fn view(&mut self) -> EstimateBatch<'_> {
+        let [f_vehicle, f_buck_x0, f_buck_y0, m_buck3] = &mut self.loads;
+        EstimateBatch {
+            f_vehicle,
+            f_buck_x0,
+            f_buck_y0,
+            m_buck3,
+            status: &mut self.status,
+        }
+    }
 }
 
 /// States over the stroke box and 30 % beyond each end (so that some cannot
