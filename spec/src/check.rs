@@ -579,51 +579,10 @@ impl Ck<'_> {
             let entry = format!("joint.{name}");
             self.known_keys(j, &p, &entry, "joint")?;
             let kind = self.require(j, &p, &entry, "kind")?;
-            let only = |keys: &[&str], kind: &str| -> R<()> {
-                match keys.iter().find(|k| j.contains_key(**k)) {
-                    Some(k) => self.fail(&p.kn(k), &entry, format!("'{k}' applies to {kind} joints only")),
-                    None => Ok(()),
-                }
-            };
             match kind.as_str() {
-                Some("revolute") => {
-                    only(&["body", "axis"], "prismatic")?;
-                    let at = self.reference(self.require(j, &p, &entry, "at")?, &p.k("at"), &entry, "at")?;
-                    self.known_point(points, &at, &p.k("at"), &entry)?;
-                    let bs = self.require(j, &p, &entry, "bodies")?;
-                    let pair = self.names(bs, &p.k("bodies"), &entry, "bodies")?;
-                    if pair.len() != 2 {
-                        return self.fail(&p.k("bodies"), &entry, "bodies must list exactly two bodies");
-                    }
-                    for (b, bp) in &pair {
-                        self.known_body(bodies, b, bp, &entry)?;
-                    }
-                    if pair[0].0 == pair[1].0 {
-                        return self.fail(
-                            &p.k("bodies"),
-                            &entry,
-                            format!("joint references itself: both ends are body '{}'", pair[0].0),
-                        );
-                    }
-                    revolutes.push(Revolute {
-                        at,
-                        bodies: [pair[0].0.clone(), pair[1].0.clone()],
-                    });
-                }
+                Some("revolute") => revolutes.push(self.revolute(j, &p, &entry, bodies, points)?),
                 Some("prismatic") => {
-                    only(&["at", "bodies"], "revolute")?;
-                    let b = self.reference(self.require(j, &p, &entry, "body")?, &p.k("body"), &entry, "body")?;
-                    self.known_body(bodies, &b, &p.k("body"), &entry)?;
-                    if let Some(a) = j.get("axis") {
-                        let axis = self.vec2(a, &p.k("axis"), &entry, "axis")?;
-                        if (axis[0] - 1.0).abs() > 1e-12 || axis[1].abs() > 1e-12 {
-                            return self.fail(
-                                &p.k("axis"),
-                                &entry,
-                                "axis must be [1, 0]: the ground frame's x0 is the travel direction",
-                            );
-                        }
-                    }
+                    self.prismatic(j, &p, &entry, bodies)?;
                     prismatic.push((name.clone(), i));
                 }
                 _ => {
@@ -649,6 +608,58 @@ impl Ck<'_> {
         }
         let (travel, index) = prismatic.remove(0);
         Ok((revolutes, travel, index))
+    }
+
+    /// None of `keys` in `t`: they belong to another kind of entry (`applies_to`).
+    fn only_elsewhere(&self, t: &Table, path: &P, entry: &str, keys: &[&str], applies_to: &str) -> R<()> {
+        match keys.iter().find(|k| t.contains_key(**k)) {
+            Some(k) => self.fail(&path.kn(k), entry, format!("'{k}' applies to {applies_to} only")),
+            None => Ok(()),
+        }
+    }
+
+    /// A revolute joint: a known pin point between two different known bodies.
+    fn revolute(&self, j: &Table, p: &P, entry: &str, bodies: &[String], points: &Points) -> R<Revolute> {
+        self.only_elsewhere(j, p, entry, &["body", "axis"], "prismatic joints")?;
+        let at = self.reference(self.require(j, p, entry, "at")?, &p.k("at"), entry, "at")?;
+        self.known_point(points, &at, &p.k("at"), entry)?;
+        let bs = self.require(j, p, entry, "bodies")?;
+        let pair = self.names(bs, &p.k("bodies"), entry, "bodies")?;
+        if pair.len() != 2 {
+            return self.fail(&p.k("bodies"), entry, "bodies must list exactly two bodies");
+        }
+        for (b, bp) in &pair {
+            self.known_body(bodies, b, bp, entry)?;
+        }
+        if pair[0].0 == pair[1].0 {
+            return self.fail(
+                &p.k("bodies"),
+                entry,
+                format!("joint references itself: both ends are body '{}'", pair[0].0),
+            );
+        }
+        Ok(Revolute {
+            at,
+            bodies: [pair[0].0.clone(), pair[1].0.clone()],
+        })
+    }
+
+    /// The prismatic (travel) joint: a known body, along x0 if an axis is given.
+    fn prismatic(&self, j: &Table, p: &P, entry: &str, bodies: &[String]) -> R<()> {
+        self.only_elsewhere(j, p, entry, &["at", "bodies"], "revolute joints")?;
+        let b = self.reference(self.require(j, p, entry, "body")?, &p.k("body"), entry, "body")?;
+        self.known_body(bodies, &b, &p.k("body"), entry)?;
+        if let Some(a) = j.get("axis") {
+            let axis = self.vec2(a, &p.k("axis"), entry, "axis")?;
+            if (axis[0] - 1.0).abs() > 1e-12 || axis[1].abs() > 1e-12 {
+                return self.fail(
+                    &p.k("axis"),
+                    entry,
+                    "axis must be [1, 0]: the ground frame's x0 is the travel direction",
+                );
+            }
+        }
+        Ok(())
     }
 
     /// Every point is carried by a body: its `on` body, or both bodies of the
@@ -841,61 +852,86 @@ impl Ck<'_> {
             let name = self.name_of(jc, &p, &format!("coordinates.joint[{i}]"))?;
             let entry = format!("coordinates.joint.{name}");
             self.known_keys(jc, &p, &entry, "coordinates.joint")?;
-            let prefixed = ["l_", "f_", "p_"].iter().any(|x| name.starts_with(x));
-            if RESERVED.contains(&name.as_str()) || (i > 0 && (name == "s_v" || prefixed)) {
-                let mut r = RESERVED.to_vec();
-                r.sort_unstable();
-                return self.fail(
-                    &p.k("name"),
-                    &entry,
-                    format!(
-                        "the name '{name}' is reserved in generated code (arguments {}, s_v, and the prefixes l_, f_, p_)",
-                        r.join(", ")
-                    ),
-                );
-            }
-            let only = |keys: &[&str], what: &str| -> R<()> {
-                match keys.iter().find(|k| jc.contains_key(**k)) {
-                    Some(k) => self.fail(&p.kn(k), &entry, format!("'{k}' applies to {what} only")),
-                    None => Ok(()),
-                }
-            };
+            self.unreserved_coordinate(&name, i, &p, &entry)?;
             if i == 0 {
-                only(&["body", "from", "to", "relative_to"], "the angle coordinates")?;
-                if jc.get("joint").and_then(Value::as_str) != Some(travel) {
-                    return self.fail(
-                        &p.k("joint"),
-                        &entry,
-                        format!("the first joint coordinate must be the travel joint '{travel}'"),
-                    );
-                }
+                self.travel_coordinate(jc, &p, &entry, travel)?;
             } else {
-                only(&["joint"], "the first coordinate (the travel)")?;
-                let b = self.reference(self.require(jc, &p, &entry, "body")?, &p.k("body"), &entry, "body")?;
-                self.known_body(bodies, &b, &p.k("body"), &entry)?;
-                for key in ["from", "to"] {
-                    let n = self.reference(self.require(jc, &p, &entry, key)?, &p.k(key), &entry, key)?;
-                    self.known_point(points, &n, &p.k(key), &entry)?;
-                    if !carried.get(&b).is_some_and(|ps| ps.contains(&n)) {
-                        return self.fail(&p.k(key), &entry, format!("point '{n}' is not on body '{b}'"));
-                    }
-                }
-                if let Some(rel) = jc.get("relative_to") {
-                    let earlier = names.get(1..).unwrap_or(&[]);
-                    if !rel.as_str().is_some_and(|r| earlier.iter().any(|(n, _)| n == r)) {
-                        let shown_rel = rel.as_str().map_or_else(|| shown(rel), str::to_string);
-                        return self.fail(
-                            &p.k("relative_to"),
-                            &entry,
-                            format!("relative_to '{shown_rel}' must name an earlier angle coordinate"),
-                        );
-                    }
-                }
+                let earlier = names.get(1..).unwrap_or(&[]);
+                self.angle_coordinate(jc, &p, &entry, bodies, points, carried, earlier)?;
             }
             names.push((name, p.k("name")));
         }
         self.unique("coordinates.joint", &names)?;
         Ok(names.into_iter().map(|(n, _)| n).collect())
+    }
+
+    /// A coordinate's name may not be one the generated code uses: an argument
+    /// name, or (for the angles) s_v and the l_, f_, p_ prefixes.
+    fn unreserved_coordinate(&self, name: &str, i: usize, p: &P, entry: &str) -> R<()> {
+        let prefixed = ["l_", "f_", "p_"].iter().any(|x| name.starts_with(x));
+        if !(RESERVED.contains(&name) || (i > 0 && (name == "s_v" || prefixed))) {
+            return Ok(());
+        }
+        let mut r = RESERVED.to_vec();
+        r.sort_unstable();
+        self.fail(
+            &p.k("name"),
+            entry,
+            format!(
+                "the name '{name}' is reserved in generated code (arguments {}, s_v, and the prefixes l_, f_, p_)",
+                r.join(", ")
+            ),
+        )
+    }
+
+    /// The first joint coordinate: s_v on the travel joint.
+    fn travel_coordinate(&self, jc: &Table, p: &P, entry: &str, travel: &str) -> R<()> {
+        self.only_elsewhere(jc, p, entry, &["body", "from", "to", "relative_to"], "the angle coordinates")?;
+        if jc.get("joint").and_then(Value::as_str) != Some(travel) {
+            return self.fail(
+                &p.k("joint"),
+                entry,
+                format!("the first joint coordinate must be the travel joint '{travel}'"),
+            );
+        }
+        Ok(())
+    }
+
+    /// An angle coordinate: the line `from` → `to` of a known body, both points
+    /// on it, optionally relative to an `earlier` angle coordinate.
+    #[allow(clippy::too_many_arguments)]
+    fn angle_coordinate(
+        &self,
+        jc: &Table,
+        p: &P,
+        entry: &str,
+        bodies: &[String],
+        points: &Points,
+        carried: &HashMap<String, Vec<String>>,
+        earlier: &[(String, P)],
+    ) -> R<()> {
+        self.only_elsewhere(jc, p, entry, &["joint"], "the first coordinate (the travel)")?;
+        let b = self.reference(self.require(jc, p, entry, "body")?, &p.k("body"), entry, "body")?;
+        self.known_body(bodies, &b, &p.k("body"), entry)?;
+        for key in ["from", "to"] {
+            let n = self.reference(self.require(jc, p, entry, key)?, &p.k(key), entry, key)?;
+            self.known_point(points, &n, &p.k(key), entry)?;
+            if !carried.get(&b).is_some_and(|ps| ps.contains(&n)) {
+                return self.fail(&p.k(key), entry, format!("point '{n}' is not on body '{b}'"));
+            }
+        }
+        let Some(rel) = jc.get("relative_to") else {
+            return Ok(());
+        };
+        if !rel.as_str().is_some_and(|r| earlier.iter().any(|(n, _)| n == r)) {
+            let shown_rel = rel.as_str().map_or_else(|| shown(rel), str::to_string);
+            return self.fail(
+                &p.k("relative_to"),
+                entry,
+                format!("relative_to '{shown_rel}' must name an earlier angle coordinate"),
+            );
+        }
+        Ok(())
     }
 
     /// `[[variant]]` (Section 5.2): kinetic bodies, potential bodies, inertia
