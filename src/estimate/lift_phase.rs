@@ -13,6 +13,7 @@ use std::collections::VecDeque;
 use super::eval::Status;
 use super::pipeline::{Evaluated, Item, NoiseSd, Sink};
 use super::weigh::Cycle;
+use super::weigh_body::BodyFit;
 use super::EstimateError;
 
 /// What a row means for the lift phase.
@@ -62,6 +63,80 @@ macro_rules! impl_timed {
     };
 }
 pub(crate) use impl_timed;
+
+/// What both methods count of a phase's counted rows: how many, the sum of their
+/// lift rates, and the averaged span (first and last counted row's time, s).
+#[derive(Default)]
+pub(crate) struct Tally {
+    pub k: u64,
+    pub sum_rate: f64,
+    pub t_lo: f64,
+    pub t_hi: f64,
+}
+
+impl Tally {
+    /// Counts a row at time `t` with lift rate `rate`; true for the phase's first.
+    pub fn add(&mut self, t: f64, rate: f64) -> bool {
+        let first = self.k == 0;
+        if first {
+            self.t_lo = t;
+        }
+        self.k += 1;
+        self.sum_rate += rate;
+        self.t_hi = t;
+        first
+    }
+}
+
+/// The lowest raw sample that a row (its fit window starting at sample `start`,
+/// the row itself at `index`) or any later row can still reach: a later row's
+/// window starts at most `reach` samples before that row, and each row picks its
+/// own windows, so its start may be earlier than this row's.
+pub(crate) fn lowest_reached(start: u64, index: u64, reach: u64) -> u64 {
+    start.min(index.saturating_sub(reach))
+}
+
+/// Per raw sample of an open phase, what its counted rows' fit windows have put
+/// on it (the sensitivities whose noise adds up once per sample, not per row),
+/// from sample `base` on: samples no later row can reach are handed back.
+#[derive(Default)]
+pub(crate) struct Reached<T> {
+    base: u64,
+    samples: VecDeque<T>,
+}
+
+impl<T: Copy + Default> Reached<T> {
+    /// Empties it for a phase whose lowest reachable sample is `lowest`.
+    pub fn open(&mut self, lowest: u64) {
+        self.base = lowest;
+        self.samples.clear();
+    }
+
+    /// The next sample below `lowest` (no row from here on reaches it), taken out.
+    pub fn pop_unreachable(&mut self, lowest: u64) -> Option<T> {
+        while self.base < lowest {
+            self.base += 1;
+            if let Some(a) = self.samples.pop_front() {
+                return Some(a);
+            }
+        }
+        None
+    }
+
+    /// The `len` samples of a window from sample `start`, zero-filled where new.
+    pub fn window(&mut self, start: u64, len: usize) -> std::collections::vec_deque::IterMut<'_, T> {
+        let off = (start - self.base) as usize;
+        if self.samples.len() < off + len {
+            self.samples.resize(off + len, T::default());
+        }
+        self.samples.range_mut(off..off + len)
+    }
+
+    /// The first sample left, taken out (the phase has ended: each one is final).
+    pub fn pop_first(&mut self) -> Option<T> {
+        self.samples.pop_front()
+    }
+}
 
 /// One lift phase in progress: its time span, the rows waiting out the end trim,
 /// and the method's accumulator.
@@ -139,6 +214,37 @@ impl<P: Timed, A: Default> RuleState<P, A> {
         }
     }
 
+    /// The open phase's accumulator with the rows' noise model (zero without σ),
+    /// for a counted record; None with no phase open.
+    pub fn counting(&mut self) -> Option<(&mut A, NoiseSd)> {
+        let noise = self.noise.unwrap_or_default();
+        self.phase.as_mut().map(|ph| (&mut ph.acc, noise))
+    }
+
+    /// Records the next weighed cycle: the phase from `t_first` to `t_last`, its
+    /// counted rows' `tally`, and the method's payload, its 1σ and fit.
+    pub fn push_cycle(
+        &mut self,
+        (t_first, t_last): (f64, f64),
+        tally: &Tally,
+        payload_kg: f64,
+        sd_kg: Option<f64>,
+        fit: Option<BodyFit>,
+    ) {
+        self.cycles.push(Cycle {
+            index: self.cycles.len() + 1,
+            t_start: t_first,
+            t_end: t_last,
+            t_avg_start: tally.t_lo,
+            t_avg_end: tally.t_hi,
+            samples: tally.k,
+            payload_kg,
+            sd_kg,
+            mean_lift_rate: tally.sum_rate / tally.k as f64,
+            fit,
+        });
+    }
+
     /// Closes the open phase: the records still waiting (in its end trim) give
     /// their buffers back, and the phase is returned for its fit.
     pub fn close(&mut self) -> Option<Phase<P, A>> {
@@ -158,8 +264,9 @@ pub(crate) trait Method {
     fn state(&mut self) -> &mut RuleState<Self::Pending, Self::Accum>;
     /// The row's record; None ends the phase (its model could not be evaluated).
     fn pending_of(&mut self, e: &Evaluated<'_>) -> Option<Self::Pending>;
-    /// A record past the start trim: it joins the phase's fit.
-    fn commit(&mut self, p: Self::Pending);
+    /// A record past the start trim: it joins the phase's fit (its buffer then
+    /// goes back to the pool).
+    fn commit(&mut self, p: &Self::Pending);
     fn end_phase(&mut self);
     /// End of input: the open phase ends.
     fn finish(&mut self) {
@@ -185,12 +292,11 @@ pub(crate) fn feed<M: Method>(m: &mut M, e: &Evaluated<'_>) {
     };
     Phase::push(&mut m.state().phase, p);
     while let Some((q, counts)) = m.state().phase.as_mut().and_then(|ph| ph.due(trim)) {
+        // Inside a trim, only its buffer is kept, for the pool.
         if counts {
-            m.commit(q);
-        } else {
-            // Inside a trim: only its buffer is kept, for the pool.
-            m.state().pool.push(q.into_buf());
+            m.commit(&q);
         }
+        m.state().pool.push(q.into_buf());
     }
 }
 

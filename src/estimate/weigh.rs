@@ -23,7 +23,6 @@
 //! Not in σ: model error of the variant, derivative bias of the filter, a load that
 //! is not vertical, the payload's own inertia and a bias common to a sensor.
 
-use std::collections::VecDeque;
 use std::fmt;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
@@ -246,13 +245,10 @@ pub(crate) struct Pending {
 
 #[derive(Default)]
 pub(crate) struct Accum {
-    k: u64,
+    tally: lift_phase::Tally,
     sum_m: f64,
-    sum_rate: f64,
-    t_lo: f64,
-    t_hi: f64,
-    a_base: u64,
-    a: VecDeque<[f64; 3]>,
+    /// Per raw sample, the summed sensitivity of m to each channel.
+    a: lift_phase::Reached<[f64; 3]>,
     var: f64,
     g_phi0_sum: f64,
 }
@@ -364,38 +360,20 @@ impl lift_phase::Method for WeighSink<'_> {
         Some(p)
     }
 
-    fn commit(&mut self, p: Pending) {
-        let noise = self.rule.noise.unwrap_or_default();
-        let Some(ph) = self.rule.phase.as_mut() else { return };
-        let acc = &mut ph.acc;
-        if acc.k == 0 {
-            acc.t_lo = p.t;
-            // The lowest sample any row of the phase can reach (windows vary per row).
-            acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
-            acc.a.clear();
+    fn commit(&mut self, p: &Pending) {
+        let Some((acc, noise)) = self.rule.counting() else { return };
+        let lowest = lift_phase::lowest_reached(p.start, p.index, p.reach);
+        if acc.tally.add(p.t, p.rate) {
+            acc.a.open(lowest);
         }
-        acc.k += 1;
         acc.sum_m += p.m;
-        acc.sum_rate += p.rate;
-        acc.t_hi = p.t;
         if !p.e.is_empty() {
-            // Flush raw samples no later row can reach: a later row's window starts at
-            // most `reach` samples before that row (and its own start may be earlier
-            // than this row's, since each row picks its windows).
-            let flush_to = p.start.min(p.index.saturating_sub(p.reach));
-            while acc.a_base < flush_to {
-                if let Some(a) = acc.a.pop_front() {
-                    acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
-                }
-                acc.a_base += 1;
+            while let Some(a) = acc.a.pop_unreachable(lowest) {
+                acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
             }
-            let off = (p.start - acc.a_base) as usize;
-            while acc.a.len() < off + p.len {
-                acc.a.push_back([0.0; 3]);
-            }
-            for c in 0..3 {
-                for j in 0..p.len {
-                    acc.a[off + j][c] += p.e[c * p.len + j];
+            for (j, slot) in acc.a.window(p.start, p.len).enumerate() {
+                for c in 0..3 {
+                    slot[c] += p.e[c * p.len + j];
                 }
             }
             acc.var += (0..2).map(|i| (p.g_force[i] * noise.force[i]).powi(2)).sum::<f64>();
@@ -405,42 +383,32 @@ impl lift_phase::Method for WeighSink<'_> {
                 acc.var += (p.g_phi0 * noise.phi0).powi(2);
             }
         }
-        self.rule.pool.push(p.e);
     }
 
     fn end_phase(&mut self) {
         let Some(mut ph) = self.rule.close() else { return };
         let duration = ph.t_last - ph.t_first;
         let acc = &mut ph.acc;
-        if duration < self.min_duration || acc.k == 0 {
+        if duration < self.min_duration || acc.tally.k == 0 {
             self.rule.short_runs += 1;
             return;
         }
         let noise = self.rule.noise.unwrap_or_default();
-        for a in acc.a.drain(..) {
+        while let Some(a) = acc.a.pop_first() {
             acc.var += (0..3).map(|c| (noise.channel[c] * a[c]).powi(2)).sum::<f64>();
         }
         if noise.phi0_constant {
             acc.var += (acc.g_phi0_sum * noise.phi0).powi(2);
         }
-        let k = acc.k as f64;
+        let k = acc.tally.k as f64;
         let payload = acc.sum_m / k;
         if payload < self.min_payload {
             self.rule.empty_lifts += 1;
             return;
         }
-        self.rule.cycles.push(Cycle {
-            index: self.rule.cycles.len() + 1,
-            t_start: ph.t_first,
-            t_end: ph.t_last,
-            t_avg_start: acc.t_lo,
-            t_avg_end: acc.t_hi,
-            samples: acc.k,
-            payload_kg: payload,
-            sd_kg: self.rule.noise.map(|_| acc.var.max(0.0).sqrt() / k),
-            mean_lift_rate: acc.sum_rate / k,
-            fit: None,
-        });
+        let sd = self.rule.noise.map(|_| acc.var.max(0.0).sqrt() / k);
+        self.rule
+            .push_cycle((ph.t_first, ph.t_last), &acc.tally, payload, sd, None);
     }
 }
 

@@ -45,7 +45,6 @@
 //! `bias_bound_kg`), a sensor's calibration bias, the radius of gyration's error (second order through the
 //! bucket's angular acceleration) and δc beyond first order.
 
-use std::collections::VecDeque;
 use std::io::Write;
 
 use nalgebra::{Matrix3, Vector3};
@@ -377,10 +376,7 @@ type Sym3 = Matrix3<f64>;
 
 #[derive(Default)]
 pub(crate) struct Accum {
-    k: u64,
-    sum_rate: f64,
-    t_lo: f64,
-    t_hi: f64,
+    tally: lift_phase::Tally,
     n: Sym3,
     b: Vector3<f64>,
     rr: f64,
@@ -388,8 +384,8 @@ pub(crate) struct Accum {
     raw_rr: [f64; 2],
     raw_ra: [Vector3<f64>; 2],
     raw_aa: [Sym3; 2],
-    a_base: u64,
-    a: VecDeque<[f64; 18]>,
+    /// Per raw sample, the summed sensitivities (see [`Pending::e`]).
+    a: lift_phase::Reached<[f64; 18]>,
     /// The noise part S = S00 + m (S01 + S01ᵀ) + m² S11.
     s00: Sym3,
     s01: Sym3,
@@ -519,20 +515,13 @@ impl lift_phase::Method for BodySink<'_> {
         })
     }
 
-    fn commit(&mut self, p: Pending) {
-        let noise = self.rule.noise.unwrap_or_default();
-        let Some(ph) = self.rule.phase.as_mut() else { return };
-        let acc = &mut ph.acc;
-        if acc.k == 0 {
+    fn commit(&mut self, p: &Pending) {
+        let Some((acc, noise)) = self.rule.counting() else { return };
+        let lowest = lift_phase::lowest_reached(p.start, p.index, p.reach);
+        if acc.tally.add(p.t, p.rate) {
             self.bias_rows.clear();
-            acc.t_lo = p.t;
-            // The lowest sample any row of the phase can reach (windows vary per row).
-            acc.a_base = p.start.min(p.index.saturating_sub(p.reach));
-            acc.a.clear();
+            acc.a.open(lowest);
         }
-        acc.k += 1;
-        acc.sum_rate += p.rate;
-        acc.t_hi = p.t;
         for i in 0..2 {
             let a = Vector3::new(p.a[i][0], p.a[i][1], p.a[i][2]);
             acc.n += p.w[i] * a * a.transpose();
@@ -546,21 +535,11 @@ impl lift_phase::Method for BodySink<'_> {
             acc.s00 += (noise.force[i] * noise.force[i]) * gf * gf.transpose();
         }
         if !p.e.is_empty() {
-            // Flush raw samples no later row can reach: a later row's window starts at
-            // most `reach` samples before that row.
-            let flush_to = p.start.min(p.index.saturating_sub(p.reach));
-            while acc.a_base < flush_to {
-                if let Some(a) = acc.a.pop_front() {
-                    acc.flush(&a, &noise);
-                }
-                acc.a_base += 1;
+            while let Some(a) = acc.a.pop_unreachable(lowest) {
+                acc.flush(&a, &noise);
             }
-            let off = (p.start - acc.a_base) as usize;
-            while acc.a.len() < off + p.len {
-                acc.a.push_back([0.0; 18]);
-            }
-            for (j, e) in p.e.iter().enumerate() {
-                for (dst, src) in acc.a[off + j].iter_mut().zip(e) {
+            for (slot, e) in acc.a.window(p.start, p.len).zip(&p.e) {
+                for (dst, src) in slot.iter_mut().zip(e) {
                     *dst += src;
                 }
             }
@@ -579,19 +558,18 @@ impl lift_phase::Method for BodySink<'_> {
         if !p.e.is_empty() {
             self.bias_rows.push(p.bias);
         }
-        self.rule.pool.push(p.e);
     }
 
     fn end_phase(&mut self) {
         let Some(mut ph) = self.rule.close() else { return };
         let duration = ph.t_last - ph.t_first;
-        if duration < self.min_duration || ph.acc.k == 0 {
+        if duration < self.min_duration || ph.acc.tally.k == 0 {
             self.rule.short_runs += 1;
             return;
         }
         let noise = self.rule.noise.unwrap_or_default();
         let acc = &mut ph.acc;
-        while let Some(a) = acc.a.pop_front() {
+        while let Some(a) = acc.a.pop_first() {
             acc.flush(&a, &noise);
         }
         let Some(fit) = solve(acc, &self.model, self.rule.noise.map(|_| noise), &self.bias_rows) else {
@@ -602,29 +580,20 @@ impl lift_phase::Method for BodySink<'_> {
             self.rule.empty_lifts += 1;
             return;
         }
-        let k = acc.k as f64;
         let residual = fit.chi2_dof.map(f64::sqrt);
-        self.rule.cycles.push(Cycle {
-            index: self.rule.cycles.len() + 1,
-            t_start: ph.t_first,
-            t_end: ph.t_last,
-            t_avg_start: acc.t_lo,
-            t_avg_end: acc.t_hi,
-            samples: acc.k,
-            payload_kg: fit.m,
-            sd_kg: fit.sd.map(|s| s[0]),
-            mean_lift_rate: acc.sum_rate / k,
-            fit: Some(BodyFit {
-                residual,
-                rms_n: fit.rms_n,
-                flagged: residual.is_some_and(|r| r > self.max_residual),
-                com_shift: fit.com_shift,
-                sd_noise_kg: fit.sd.map(|s| s[1]),
-                sd_com_kg: fit.sd.map(|s| s[2]),
-                bias_bound_kg: fit.sd.map(|s| s[3]),
-                bias_kg: fit.sd.map(|s| s[4]),
-            }),
-        });
+        let body = BodyFit {
+            residual,
+            rms_n: fit.rms_n,
+            flagged: residual.is_some_and(|r| r > self.max_residual),
+            com_shift: fit.com_shift,
+            sd_noise_kg: fit.sd.map(|s| s[1]),
+            sd_com_kg: fit.sd.map(|s| s[2]),
+            bias_bound_kg: fit.sd.map(|s| s[3]),
+            bias_kg: fit.sd.map(|s| s[4]),
+        };
+        let sd = fit.sd.map(|s| s[0]);
+        self.rule
+            .push_cycle((ph.t_first, ph.t_last), &acc.tally, fit.m, sd, Some(body));
     }
 }
 
@@ -663,11 +632,11 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &
     if !theta.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let dof = (2 * acc.k) as f64 - n_theta as f64;
+    let dof = (2 * acc.tally.k) as f64 - n_theta as f64;
     let chi2 = acc.rr - 2.0 * theta.dot(&acc.b) + (theta.transpose() * acc.n * theta)[0];
     let rms_n = std::array::from_fn(|i| {
         let ss = acc.raw_rr[i] - 2.0 * theta.dot(&acc.raw_ra[i]) + (theta.transpose() * acc.raw_aa[i] * theta)[0];
-        (ss.max(0.0) / acc.k as f64).sqrt()
+        (ss.max(0.0) / acc.tally.k as f64).sqrt()
     });
     let sd = noise.map(|nz| {
         let mut s = acc.s00 + m * (acc.s01 + acc.s01.transpose()) + m * m * acc.s11;
