@@ -673,6 +673,7 @@ fn gen_body(c: GenCase) -> Result<(), TestCaseError> {
         channel: [[[1e-8, 0.0, 0.0], [0.0, 1e-6, 0.0], [0.0, 0.0, 1e-4]]; 3],
         bias: [[1e-6, 1e-4, 1e-2]; 3],
         force: [1e4, 1e4],
+        force_bias: [0.0; 2],
         phi0: 1e-6,
     };
     for v in l.variants() {

@@ -90,6 +90,11 @@ pub struct LogArgs {
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub order: Option<usize>,
 
+    /// Use the force or pressure columns raw, unsmoothed (by default `estimate` smooths
+    /// them with the data-chosen window when the positions' window is data-chosen).
+    #[arg(long = "raw-forces")]
+    pub raw_forces: bool,
+
     /// Write the 1σ columns even without --sigma-* flags (the noise of every channel
     /// without a flag is then estimated from the log's high-frequency residual).
     #[arg(long)]

@@ -34,6 +34,9 @@ use nalgebra::SMatrix;
 
 use super::savgol::{fit_coefficients, UniformTable};
 
+mod smooth;
+pub use smooth::{smooth_forces, ValueFit};
+
 /// The candidates (window in samples, polynomial order), in the order the ICI rule
 /// walks them: falling noise gain of the acceleration (unit spacing: 0.53 at 5/3 down
 /// to 0.0014 at 51/3). The machinery takes any order up to 5 per rung; an order-5 first
@@ -219,6 +222,8 @@ pub struct Differentiator {
     tau: Vec<f64>,
     /// Uneven fits of every candidate: per candidate c_0, c_1, c_2.
     scratch: Vec<f64>,
+    /// The coefficients of a smoothed raw channel's window ([`Differentiator::smooth`]).
+    value_out: Vec<f64>,
 }
 
 /// One pilot estimate of y^(p+1) at a row ([`Differentiator::pilot`]).
@@ -292,6 +297,7 @@ impl Differentiator {
             fixed,
             tau: vec![0.0; nmax],
             scratch: vec![0.0; 3 * nmax * (count + 1)],
+            value_out: vec![0.0; 3 * nmax],
         })
     }
 

@@ -102,6 +102,9 @@ pub struct InputCovariance {
     pub channel: [[[f64; 3]; 3]; 3],
     pub bias: [[f64; 3]; 3],
     pub force: [f64; 2],
+    /// Bias bound of each smoothed cylinder force (0 for raw forces), added through |J|
+    /// with `bias`.
+    pub force_bias: [f64; 2],
     pub phi0: f64,
 }
 
@@ -284,7 +287,9 @@ pub fn propagate(j: &SMatrix<f64, 4, 12>, cov: &InputCovariance) -> [[f64; 4]; 4
         let b: f64 = (0..3)
             .flat_map(|c| (0..3).map(move |d| (c, d)))
             .map(|(c, d)| j[(r, 3 * d + c)].abs() * cov.bias[c][d])
-            .sum();
+            .sum::<f64>()
+            + j[(r, 9)].abs() * cov.force_bias[0]
+            + j[(r, 10)].abs() * cov.force_bias[1];
         out[r][r] += b * b;
     }
     out

@@ -8,7 +8,7 @@ use std::collections::VecDeque;
 
 use crate::runtime::{DriveMotion, Variant};
 
-use super::bandwidth::{noise_from_residual, place, ChannelFit, Differentiator, LADDER};
+use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Differentiator, LADDER};
 use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, LoadScale, Status, Strokes};
 use super::input::Row;
 use super::lanes::{Instant, Lanes};
@@ -62,6 +62,9 @@ pub struct FilterConfig {
     /// Whether Phi_d2's σ is wanted with `noise` (false: the sink propagates the
     /// noise itself, and Phi_d2's Jacobian is not evaluated).
     pub load_sd: bool,
+    /// Smooth the cylinder forces with the data-chosen window (`bandwidth::smooth`;
+    /// only with [`Bandwidth::Auto`] and a filter); false: the raw forces.
+    pub smooth_forces: bool,
 }
 
 impl FilterConfig {
@@ -73,7 +76,13 @@ impl FilterConfig {
         let ladder = self.needs_filter() && self.bandwidth == Bandwidth::Auto;
         let filtered_unstated = (0..3).any(|c| !self.given[c] && self.stated[c].is_none());
         let force_unstated = self.stated[3].is_none() || self.stated[4].is_none();
-        (ladder && filtered_unstated) || (self.noise.is_some() && (filtered_unstated || force_unstated))
+        (ladder && filtered_unstated)
+            || (self.noise.is_some() && (filtered_unstated || force_unstated))
+            || (self.smooths_forces() && force_unstated)
+    }
+    /// Whether the forces go through the data-chosen smoother.
+    pub fn smooths_forces(&self) -> bool {
+        self.smooth_forces && self.needs_filter() && self.bandwidth == Bandwidth::Auto
     }
 }
 
@@ -453,7 +462,13 @@ impl<'v> Engine<'v> {
         if fits.iter().any(|f| f.uneven) {
             self.stats.uneven_windows += 1;
         }
-        cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
+        // Forces: raw, or smoothed by the data-chosen window with its noise gain and bias bound.
+        let forces = (cfg.smooths_forces() && fit_ok)
+            .then(|| smooth_forces(&mut self.diff, |j| rows[j].t, |j| rows[j].f, kr, seg, dt, [sigma[3], sigma[4]], want_sd))
+            .flatten();
+        let row = Row { f: forces.map_or(row.f, |v| v.map(|v| v.value)), ..row };
+        cov.force = std::array::from_fn(|i| (sigma[3 + i] * forces.map_or(1.0, |v| v[i].gain)).powi(2));
+        cov.force_bias = forces.map_or([0.0; 2], |v| v.map(|v| v.bias));
         let noise = cfg.noise.unwrap_or_default();
         cov.phi0 = noise.phi0 * noise.phi0;
         let windows: [(u64, usize); 3] =

@@ -337,6 +337,8 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
         travel_velocity: matches!(layout.travel, Travel::Velocity(_)),
         noise,
         load_sd: true,
+        // `estimate` smooths the forces; `weigh` averages raw rows (its σ takes them as independent).
+        smooth_forces: !weigh_mode && !args.raw_forces,
     }
 }
 

@@ -36,6 +36,8 @@ pub fn log_args(args: &IdentifyArgs, input: &Path, variant: Option<&str>) -> Log
         // fit averages over many rows, so acceleration noise matters more than bias).
         window: Some(args.window),
         order: Some(args.order),
+        // identify fits the raw forces (its regression weighs rows as independent).
+        raw_forces: true,
         sd: false,
         // The bucket-force conditioning does not concern the fit.
         max_cond: f64::INFINITY,

@@ -1,0 +1,219 @@
+//! The value of a raw channel (a cylinder force, from the chamber pressures) smoothed
+//! by the same data-chosen Savitzky–Golay ladder as the positions, with its noise gain
+//! and its bias bound.
+//!
+//! - **The rule** is the ladder's intersection of confidence intervals, on the value
+//!   instead of the acceleration: the raw sample y_k ± Γσ first, then each rung's
+//!   fitted value ŷ_m ± Γ σ ‖c_0,m‖, narrowest first. A rung is taken only while its
+//!   interval still meets every narrower one's, so a noise-free channel (σ = 0) keeps
+//!   its raw samples exactly, and a noisy, slowly varying force gets a wide window.
+//! - **The σ** of the smoothed value is σ ‖c_0‖ (σ for the raw sample); its bias bound
+//!   is the rung's Σ_j |c_0[j]| |τ_j|⁴ / 4! times the pilot's max|y''''| (the same
+//!   pilot as the positions', see the parent module), 0 for the raw sample.
+//! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
+//!   force smooths each pressure with the same window.
+
+use super::{place, Differentiator, Placed, ICI_GAMMA, LADDER};
+
+/// One smoothed sample of a raw channel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValueFit {
+    pub value: f64,
+    /// ‖c_0‖: the value's noise 1σ per unit sample σ (1 for the raw sample).
+    pub gain: f64,
+    /// Bias bound of the value (0 for the raw sample, or when not asked for).
+    pub bias: f64,
+    /// The ladder rung used; None: the raw sample.
+    pub rung: Option<usize>,
+}
+
+impl ValueFit {
+    fn raw(value: f64) -> Self {
+        ValueFit {
+            value,
+            gain: 1.0,
+            bias: 0.0,
+            rung: None,
+        }
+    }
+}
+
+impl Differentiator {
+    /// The value of row `k` (segment of `seg` rows, times `t(j)`, values `y(j)`,
+    /// `dt` Some(step) when uniformly sampled) smoothed by the data-chosen rung, for
+    /// a channel of white-noise 1σ `sigma`. `want_bias`: compute the bias bound.
+    /// None when a candidate cannot be fitted (clustered times). A fixed-window
+    /// differentiator, or σ = 0, keeps the raw sample.
+    #[allow(clippy::too_many_arguments)]
+    pub fn smooth(
+        &mut self,
+        t: impl Fn(usize) -> f64,
+        y: impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+        want_bias: bool,
+    ) -> Option<ValueFit> {
+        if self.fixed.is_some() || !(sigma > 0.0) {
+            return Some(ValueFit::raw(y(k)));
+        }
+        let Some(m) = self.choose_value(&t, &y, k, seg, dt, sigma)? else {
+            return Some(ValueFit::raw(y(k)));
+        };
+        let (n, order) = LADDER[m];
+        let (start, i) = place(k, n, seg);
+        let mut out = std::mem::take(&mut self.value_out);
+        let fitted = self.coefficients(&t, Some(m), n, order, start, i, dt, &mut out);
+        let result = fitted.and_then(|factors| {
+            let c0 = &out[..n];
+            let value: f64 = (0..n).map(|j| c0[j] * y(start + j)).sum();
+            let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
+            let bias = if want_bias {
+                let win = Placed { start, i, n, order };
+                self.bias_of(&t, &y, k, seg, dt, sigma, Some(m), &win, &factors)?.0[0]
+            } else {
+                0.0
+            };
+            Some(ValueFit {
+                value,
+                gain,
+                bias,
+                rung: Some(m),
+            })
+        });
+        self.value_out = out;
+        result
+    }
+
+    /// The ICI rule on the value: the raw sample's interval first, then the ladder's
+    /// rungs. Some(None): the raw sample; None: a candidate cannot be fitted.
+    fn choose_value(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+    ) -> Option<Option<usize>> {
+        let (mut lo, mut hi) = (y(k) - ICI_GAMMA * sigma, y(k) + ICI_GAMMA * sigma);
+        let mut chosen = None;
+        for (m, &(n, _)) in LADDER.iter().enumerate() {
+            if n > seg {
+                continue;
+            }
+            let (v, s) = self.value_candidate(t, y, k, seg, dt, m, sigma)?;
+            lo = lo.max(v - ICI_GAMMA * s);
+            hi = hi.min(v + ICI_GAMMA * s);
+            if lo > hi {
+                break;
+            }
+            chosen = Some(m);
+        }
+        Some(chosen)
+    }
+
+    /// Rung `m`'s fitted value at row `k` and its noise 1σ.
+    #[allow(clippy::too_many_arguments)]
+    fn value_candidate(
+        &mut self,
+        t: &impl Fn(usize) -> f64,
+        y: &impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        m: usize,
+        sigma: f64,
+    ) -> Option<(f64, f64)> {
+        let n = self.rungs[m].len();
+        let (start, c0) = match dt {
+            Some(_) => {
+                let (start, i) = place(k, n, seg);
+                (start, self.rungs[m].table.rows(i).0)
+            }
+            None => {
+                // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
+                let c = self.candidate(t, y, k, seg, dt, m, sigma)?;
+                let base = 3 * self.tau.len() * m;
+                (c.start, &self.scratch[base..base + n])
+            }
+        };
+        let v: f64 = (0..n).map(|j| c0[j] * y(start + j)).sum();
+        let s = sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt();
+        Some((v, s))
+    }
+}
+
+/// Both cylinder forces of row `kr` smoothed ([`Differentiator::smooth`]); `f(j)` gives
+/// row j's forces. None when either cannot be fitted (the raw forces are then used).
+#[allow(clippy::too_many_arguments)]
+pub fn smooth_forces(
+    diff: &mut Differentiator,
+    t: impl Fn(usize) -> f64,
+    f: impl Fn(usize) -> [f64; 2],
+    kr: usize,
+    seg: usize,
+    dt: Option<f64>,
+    sigma: [f64; 2],
+    want_bias: bool,
+) -> Option<[ValueFit; 2]> {
+    let lift = diff.smooth(&t, |j| f(j)[0], kr, seg, dt, sigma[0], want_bias)?;
+    let tilt = diff.smooth(&t, |j| f(j)[1], kr, seg, dt, sigma[1], want_bias)?;
+    Some([lift, tilt])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma`.
+    fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| sigma * (-2.0 * u().ln()).sqrt() * (std::f64::consts::TAU * u()).cos())
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_samples_stay_raw() {
+        let mut d = Differentiator::new(None).unwrap();
+        let y = |j: usize| 4e4 + 1e4 * (0.03 * j as f64).sin();
+        for k in [0usize, 30, 99] {
+            let v = d.smooth(|j| j as f64 * 0.01, y, k, 100, Some(0.01), 0.0, true).unwrap();
+            assert_eq!(v, ValueFit::raw(y(k)));
+        }
+    }
+
+    /// A slowly varying force under white noise: the smoothed value's error against
+    /// the truth is within 2σ (σ = noise gain and bias bound) in ≥ 95 % of rows, and
+    /// its spread is well below the raw noise (uniform and uneven times).
+    #[test]
+    fn noisy_force_is_smoothed_and_its_sigma_covers_the_error() {
+        let mut d = Differentiator::new(None).unwrap();
+        let (n, sigma) = (1500usize, 2400.0);
+        let noise = white(n, sigma, 2023);
+        for uneven in [false, true] {
+            let t = |j: usize| j as f64 * 0.01 + if uneven { 0.003 * (j as f64 * 1.7).sin() } else { 0.0 };
+            let truth = |j: usize| 4e4 + 1e4 * (std::f64::consts::PI * t(j)).sin() + 3e3 * (std::f64::consts::TAU * t(j)).sin();
+            let y = |j: usize| truth(j) + noise[j];
+            let dt = (!uneven).then_some(0.01);
+            let (mut covered, mut sq) = (0usize, 0.0);
+            for k in 0..n {
+                let v = d.smooth(t, y, k, n, dt, sigma, true).unwrap();
+                let e = v.value - truth(k);
+                let s = (sigma * v.gain).hypot(v.bias);
+                covered += usize::from(e.abs() <= 2.0 * s);
+                sq += e * e;
+            }
+            let rms = (sq / n as f64).sqrt();
+            eprintln!("uneven {uneven}: rms error {rms:.0} N (raw noise {sigma} N), {covered} of {n} within 2σ");
+            assert!(rms < 0.5 * sigma, "rms {rms}");
+            assert!(covered * 100 >= 95 * n, "{covered} of {n}");
+        }
+    }
+}
