@@ -9,17 +9,15 @@
 //! (both linkages, 50/100/200 Hz; a few minutes in debug).
 
 use std::f64::consts::PI;
-use std::fmt::Write as _;
-use std::path::Path;
 
 use clap::Parser;
 use linkgen::estimate::{run_estimate, Areas, Summary};
-use linkgen::reference::{DriveSample, ReferenceModel};
+use linkgen::reference::DriveSample;
 use linkgen::runtime::DriveMotion;
 use nalgebra::{Vector2, Vector3};
-use rand::{Rng, SeedableRng};
 
 mod common;
+use common::reference_log::{self, sine, write_log, Truth};
 use common::EstCli;
 use common::model_spec_path as spec_path;
 
@@ -47,12 +45,6 @@ const MOTIONS: [Motion; 5] = [
 ];
 
 const DURATION: f64 = 6.0;
-
-/// y = a sin(ωt + φ) with its two derivatives.
-fn sine(a: f64, w: f64, ph: f64, t: f64) -> [f64; 3] {
-    let (s, c) = (w * t + ph).sin_cos();
-    [a * s, a * w * c, -a * w * w * s]
-}
 
 /// A C3 smooth step from 0 to `h` over [t0, t0 + d]: 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷.
 fn step(h: f64, t0: f64, d: f64, t: f64) -> [f64; 3] {
@@ -147,77 +139,13 @@ struct Log {
     phi_r: f64,
 }
 
-struct Truth {
-    t: f64,
-    q: [f64; 3],
-    f_cyl: [f64; 2],
-    /// F_vehicle, F_buck,x0, F_buck,y0.
-    loads: [f64; 3],
-}
-
 fn simulate(linkage: &str, motion: Motion, rate: f64) -> Log {
     let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
-    let rm = ReferenceModel::new(&spec).unwrap();
     let strokes = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
     let phi_r = load_direction(linkage, motion, &strokes);
-    let u = Vector2::new(phi_r.cos(), phi_r.sin());
     let n = (DURATION * rate).round() as usize;
-    let mut guess = None;
-    let rows = (0..n)
-        .map(|k| {
-            let t = k as f64 / rate;
-            let d = drive(motion, &strokes, t);
-            let force = (40e3 + 10e3 * (PI * t).sin()) * u;
-            let s = rm
-                .solve(t, &d, &rm.load_at("R", force).unwrap(), 0.0, guess.as_ref())
-                .unwrap();
-            guess = Some(s.config.clone());
-            Truth {
-                t,
-                q: d.q,
-                f_cyl: s.f_cyl,
-                loads: [s.f_vehicle, force.x, force.y],
-            }
-        })
-        .collect();
+    let rows = reference_log::simulate(linkage, n, rate, phi_r, |t| drive(motion, &strokes, t));
     Log { rows, phi_r }
-}
-
-fn normal(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
-}
-
-/// Writes the log as a machine would: t, s_v, lengths and chamber pressures in bar
-/// (8 bar of back pressure on the side that does not push: the rod side of a
-/// pushing cylinder, the head side of a pulling one, so that no chamber is below
-/// vacuum), with white noise of `sigma_l` m and `sigma_bar` bar.
-fn write_log(path: &Path, log: &Log, areas: &Areas, sigma_l: f64, sigma_bar: f64, seed: u64) {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
-    for x in &log.rows {
-        let mut cells = vec![
-            x.t,
-            x.q[0],
-            x.q[1] + sigma_l * normal(&mut rng),
-            x.q[2] + sigma_l * normal(&mut rng),
-        ];
-        for (k, f) in x.f_cyl.iter().enumerate() {
-            // F = p_head·A_head − p_rod·A_rod.
-            let [a_head, a_rod] = areas.a[k];
-            let back = 8e5;
-            let (p_head, p_rod) = if f + back * a_rod >= back * a_head {
-                ((f + back * a_rod) / a_head, back)
-            } else {
-                (back, (back * a_head - f) / a_rod)
-            };
-            cells.push(p_head / 1e5 + sigma_bar * normal(&mut rng));
-            cells.push(p_rod / 1e5 + sigma_bar * normal(&mut rng));
-        }
-        let line: Vec<String> = cells.iter().map(|x| x.to_string()).collect();
-        writeln!(s, "{}", line.join(",")).unwrap();
-    }
-    std::fs::write(path, s).unwrap();
 }
 
 /// The figures of one log, over its `ok` rows (errors relative to the log's peak).
@@ -249,13 +177,22 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 }
 
 fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summary) {
+    run_with(linkage, log, if noisy { NOISE } else { (0.0, 0.0) }, extra)
+}
+
+/// The noisy logs' 1σ: 0.1 mm on the lengths, 0.5 bar on each pressure.
+const NOISE: (f64, f64) = (1e-4, 0.5);
+
+/// [`run`] with noise (`sl` m on the lengths, `sb` bar on the pressures), stated to
+/// `estimate` when either is nonzero (else `--sd`).
+fn run_with(linkage: &str, log: &Log, (sl, sb): (f64, f64), extra: &[&str]) -> (Figures, Summary) {
+    let noisy = sl > 0.0 || sb > 0.0;
     let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
     let areas = Areas::from_spec(&spec).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("log.csv");
     let output = dir.path().join("loads.csv");
-    let (sl, sb) = if noisy { (1e-4, 0.5) } else { (0.0, 0.0) };
-    write_log(&input, log, &areas, sl, sb, 2023);
+    write_log(&input, &log.rows, &areas, (sl, sb), 2023, |_, _| {});
     let phi_r = format!("{}", log.phi_r);
     let mut v: Vec<String> = ["x", "--spec"].map(String::from).to_vec();
     v.push(spec_path(linkage).display().to_string());
@@ -263,7 +200,7 @@ fn run(linkage: &str, log: &Log, noisy: bool, extra: &[&str]) -> (Figures, Summa
     v.extend(["--output".into(), output.display().to_string()]);
     v.extend(["--bar".into(), "--phi-r".into(), phi_r]);
     if noisy {
-        v.extend(["--sigma-length", "1e-4", "--sigma-pressure", "0.5"].map(String::from));
+        v.extend(["--sigma-length".into(), sl.to_string(), "--sigma-pressure".into(), sb.to_string()]);
     } else {
         v.push("--sd".into());
     }
@@ -521,4 +458,29 @@ fn hard_motion_table() {
         "σ coverage below 95 %:\n{}",
         low_coverage.join("\n")
     );
+}
+
+/// Which noise dominates a noisy log's F_buck error and σ: the default loader's 1 Hz
+/// ripple at 100 Hz with the length noise alone, the pressure noise alone and both,
+/// each with raw forces (`--raw-forces`) and with the default smoothed ones, all
+/// without the σ share limit (printed, with the median σ of F_buck / peak).
+#[test]
+#[ignore]
+fn noise_terms_of_the_noisy_ripple() {
+    let log = simulate("reverse_six_bar", Motion::Ripple1Hz, 100.0);
+    let mut table = vec![header()];
+    for noise in [(1e-4, 0.0), (0.0, 0.5), NOISE] {
+        for forces in [&["--raw-forces"][..], &[][..]] {
+            let extra: Vec<&str> = NO_SHARE_LIMIT.iter().copied().chain(forces.iter().copied()).collect();
+            let (f, _) = run_with("reverse_six_bar", &log, noise, &extra);
+            table.push(format!(
+                "{} (lengths {} m, pressures {} bar, {} forces)",
+                line("reverse_six_bar", Motion::Ripple1Hz, 100.0, true, &f),
+                noise.0,
+                noise.1,
+                if forces.is_empty() { "smoothed" } else { "raw" }
+            ));
+        }
+    }
+    println!("{}", table.join("\n"));
 }

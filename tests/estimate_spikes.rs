@@ -6,16 +6,14 @@
 //! (without the spike stage, the rows around a length spike were `ok` at −3e7 N).
 
 use std::f64::consts::PI;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use clap::Parser;
 use linkgen::estimate::{run_estimate, Areas};
-use linkgen::reference::{DriveSample, ReferenceModel};
-use nalgebra::Vector2;
-use rand::{Rng, SeedableRng};
+use linkgen::reference::DriveSample;
 
 mod common;
+use common::reference_log::{self, sine, Truth};
 use common::model_spec_path as spec_path;
 use common::EstCli;
 
@@ -46,85 +44,33 @@ const NOISY: Noise = Some((1e-4, 0.5));
 /// Light pressure noise, so that with the stated σ some rows stay ok.
 const LIGHT: Noise = Some((1e-4, 0.05));
 
-struct Truth {
-    t: f64,
-    q: [f64; 3],
-    f_cyl: [f64; 2],
-    loads: [f64; 3],
-}
-
-fn sine(a: f64, w: f64, ph: f64, t: f64) -> [f64; 3] {
-    let (s, c) = (w * t + ph).sin_cos();
-    [a * s, a * w * c, -a * w * w * s]
-}
-
 fn simulate() -> Vec<Truth> {
     let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
-    let rm = ReferenceModel::new(&spec).unwrap();
     let st = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
-    let u = Vector2::new(PHI_R.cos(), PHI_R.sin());
-    let mut guess = None;
-    (0..600)
-        .map(|k| {
-            let t = k as f64 / RATE;
-            let chan = |i: usize, w: f64, ph: f64| {
-                let (mid, amp) = (0.5 * (st[i][0] + st[i][1]), 0.25 * (st[i][1] - st[i][0]));
-                let g = sine(amp, w, 0.0, t);
-                let r = sine(0.02, 2.0 * PI, ph, t);
-                [mid + g[0] + r[0], g[1] + r[1], g[2] + r[2]]
-            };
-            let (sv, l, tl) = (sine(0.4, 0.7, 0.0, t), chan(0, 1.1, 0.0), chan(1, 1.7, 1.0));
-            let d = DriveSample {
-                q: [0.3 + sv[0], l[0], tl[0]],
-                qd: [sv[1], l[1], tl[1]],
-                qdd: [sv[2], l[2], tl[2]],
-            };
-            let force = (40e3 + 10e3 * (PI * t).sin()) * u;
-            let s = rm
-                .solve(t, &d, &rm.load_at("R", force).unwrap(), 0.0, guess.as_ref())
-                .unwrap();
-            guess = Some(s.config.clone());
-            Truth {
-                t,
-                q: d.q,
-                f_cyl: s.f_cyl,
-                loads: [s.f_vehicle, force.x, force.y],
-            }
-        })
-        .collect()
-}
-
-fn normal(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
-}
-
-/// Lengths and chamber pressures in bar (8 bar back pressure on the side that does
-/// not push), noise, then the glitches.
-fn write_log(path: &Path, log: &[Truth], areas: &Areas, noise: Noise, glitches: bool) {
-    let (sl, sb) = noise.unwrap_or((0.0, 0.0));
-    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
-    for (k, x) in log.iter().enumerate() {
-        let mut cells = vec![x.t, x.q[0], x.q[1] + sl * normal(&mut rng), x.q[2] + sl * normal(&mut rng)];
-        for (c, f) in x.f_cyl.iter().enumerate() {
-            let [a_head, a_rod] = areas.a[c];
-            let back = 8e5;
-            let (p_head, p_rod) = if f + back * a_rod >= back * a_head {
-                ((f + back * a_rod) / a_head, back)
-            } else {
-                (back, (back * a_head - f) / a_rod)
-            };
-            cells.push(p_head / 1e5 + sb * normal(&mut rng));
-            cells.push(p_rod / 1e5 + sb * normal(&mut rng));
+    reference_log::simulate("reverse_six_bar", 600, RATE, PHI_R, |t| {
+        let chan = |i: usize, w: f64, ph: f64| {
+            let (mid, amp) = (0.5 * (st[i][0] + st[i][1]), 0.25 * (st[i][1] - st[i][0]));
+            let g = sine(amp, w, 0.0, t);
+            let r = sine(0.02, 2.0 * PI, ph, t);
+            [mid + g[0] + r[0], g[1] + r[1], g[2] + r[2]]
+        };
+        let (sv, l, tl) = (sine(0.4, 0.7, 0.0, t), chan(0, 1.1, 0.0), chan(1, 1.7, 1.0));
+        DriveSample {
+            q: [0.3 + sv[0], l[0], tl[0]],
+            qd: [sv[1], l[1], tl[1]],
+            qdd: [sv[2], l[2], tl[2]],
         }
+    })
+}
+
+/// Lengths and chamber pressures in bar ([`reference_log::write_log`]), noise, then
+/// the glitches.
+fn write_log(path: &Path, log: &[Truth], areas: &Areas, noise: Noise, glitches: bool) {
+    reference_log::write_log(path, log, areas, noise.unwrap_or((0.0, 0.0)), 7, |k, cells| {
         for g in GLITCHES.iter().filter(|g| glitches && g.row == k) {
             cells[g.column] = g.offset.map_or(0.0, |o| cells[g.column] + o);
         }
-        let line: Vec<String> = cells.iter().map(|x| x.to_string()).collect();
-        writeln!(s, "{}", line.join(",")).unwrap();
-    }
-    std::fs::write(path, s).unwrap();
+    });
 }
 
 /// What one run gave, over the rows without a glitch.

@@ -236,6 +236,30 @@ struct Pilot {
     raw: f64,
 }
 
+/// One channel of a segment as the fits read it: time and value of segment row j,
+/// the segment's length, its uniform step (None: fit in the actual times), and the
+/// channel's white-noise 1σ.
+struct Series<T, Y> {
+    t: T,
+    y: Y,
+    seg: usize,
+    dt: Option<f64>,
+    sigma: f64,
+}
+
+impl<T: Fn(usize) -> f64, Y: Fn(usize) -> f64> Series<T, Y> {
+    /// The same channel from segment row `base` on, `len` rows long.
+    fn from(&self, base: usize, len: usize) -> Series<impl Fn(usize) -> f64 + '_, impl Fn(usize) -> f64 + '_> {
+        Series {
+            t: move |j: usize| (self.t)(base + j),
+            y: move |j: usize| (self.y)(base + j),
+            seg: len,
+            dt: self.dt,
+            sigma: self.sigma,
+        }
+    }
+}
+
 /// Where a fit's window lies: first sample, evaluation position, length and order.
 struct Placed {
     start: usize,
@@ -409,8 +433,9 @@ impl Differentiator {
         out: &mut [f64],
     ) -> Option<ChannelFit> {
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
+        let series = Series { t, y, seg, dt, sigma };
         let chosen = match fixed_n {
-            None => self.choose(&t, &y, k, seg, dt, sigma)?,
+            None => self.choose(&series, k)?,
             Some(_) => None,
         };
         // The window used.
@@ -428,10 +453,11 @@ impl Differentiator {
             return None;
         }
         let (start, i) = place(k, n, seg);
-        let factors = self.coefficients(&t, chosen, n, order, start, i, dt, out)?;
+        let factors = self.coefficients(&series.t, chosen, n, order, start, i, dt, out)?;
         let (bias, lead) = if want_bias {
             let win = Placed { start, i, n, order };
-            self.bias_of(&t, &y, k, seg, dt, sigma, chosen, &win, &factors)?
+            // A data-chosen rung's bound keeps the pilot's noise in (see `bias_of`).
+            self.bias_of(&series, k, chosen, &win, &factors, chosen.is_some())?
         } else {
             ([0.0; 3], [0.0; 3])
         };
@@ -448,22 +474,14 @@ impl Differentiator {
     /// The ICI rule over the ladder at row `k`: the last rung whose confidence
     /// intervals, with every narrower rung's, still share a point. Some(None) when no
     /// rung fits in the segment; None when a candidate cannot be fitted.
-    fn choose(
-        &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
-        k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
-    ) -> Option<Option<usize>> {
+    fn choose(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
         let mut chosen = None;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         for (m, &(n, _)) in LADDER.iter().enumerate() {
-            if n > seg {
+            if n > s.seg {
                 continue;
             }
-            let c = self.candidate(t, y, k, seg, dt, m, sigma)?;
+            let c = self.candidate(s, k, m)?;
             lo = lo.max(c.a - ICI_GAMMA * c.s);
             hi = hi.min(c.a + ICI_GAMMA * c.s);
             if lo > hi {
@@ -549,18 +567,16 @@ impl Differentiator {
     /// 28 % of a noisy 1 Hz ripple's accelerations at 2σ; with this bound, 99.5 %). A
     /// fixed window, which no test chose, keeps the significant estimate, so that its
     /// σ stays the noise where the bias is negligible.
-    #[allow(clippy::too_many_arguments)]
+    /// `untested`: bound with the pilot's untested value (a data-chosen rung), else
+    /// with its significant part.
     fn bias_of(
         &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
+        s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
         k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
         chosen: Option<usize>,
         win: &Placed,
         f: &Factors,
+        untested: bool,
     ) -> Option<([f64; 3], [f64; 3])> {
         let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
         let (n, order) = (win.n, win.order);
@@ -569,14 +585,14 @@ impl Differentiator {
                 let fits = PILOT_WINDOWS.iter().take_while(|&&w| w <= n).count();
                 (fits >= 2).then(|| (pilots[fits - 1], pilots[fits - 2], win.start, n, win.i))
             }
-            (false, Some(m)) => self.partner(m, seg).map(|b| (m, b, 0, seg, k)),
+            (false, Some(m)) => self.partner(m, s.seg).map(|b| (m, b, 0, s.seg, k)),
             _ => None,
         };
         let Some((a, b, base, len, at)) = pair else {
             return Some(([0.0; 3], [0.0; 3]));
         };
-        let raw = chosen.is_some();
-        let (ts, ys) = (|j: usize| t(base + j), |j: usize| y(base + j));
+        let raw = untested;
+        let sub = s.from(base, len);
         // The largest estimate over the window's extent (y^(p+1) may jump inside it).
         // The untested value is taken where the pilot's windows are centred (nearest
         // to the window's ends and row): a one-sided pilot's noise, left in, would be
@@ -587,7 +603,7 @@ impl Differentiator {
         let ends = [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred);
         let (mut m, mut at_row) = (0.0f64, None);
         for j in ends {
-            let p = self.pilot(&ts, &ys, j, len, dt, sigma, a, b)?;
+            let p = self.pilot(&sub, j, a, b)?;
             if j == at {
                 at_row = Some(p.significant);
             }
@@ -595,7 +611,7 @@ impl Differentiator {
         }
         let at_row = match at_row {
             Some(x) => x,
-            None => self.pilot(&ts, &ys, at, len, dt, sigma, a, b)?.significant,
+            None => self.pilot(&sub, at, a, b)?.significant,
         };
         let mut bias = f.bound.map(|x| x * BIAS_SAFETY * m);
         let lead = f.lead.map(|x| x * at_row);
@@ -608,7 +624,7 @@ impl Differentiator {
             if self.rungs[b3].len() <= len {
                 let mut m4 = 0.0f64;
                 for j in ends {
-                    let p = self.pilot(&ts, &ys, j, len, dt, sigma, a3, b3)?;
+                    let p = self.pilot(&sub, j, a3, b3)?;
                     m4 = m4.max(if raw { p.raw } else { p.significant.abs() });
                 }
                 for d in 0..3 {
@@ -628,20 +644,10 @@ impl Differentiator {
     /// is 0 (signed: D / (β_a − β_b) estimates y^(p+1) itself). What the test leaves
     /// undetected is a y^(p+1) within the pilot's own noise, so |D| / |β_a − β_b|,
     /// untested and with the noise left in, is returned beside it for a bound.
-    #[allow(clippy::too_many_arguments)]
-    fn pilot(
-        &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
-        j: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
-        a: usize,
-        b: usize,
-    ) -> Option<Pilot> {
-        let ca = self.candidate(t, y, j, seg, dt, a, sigma)?;
-        let cb = self.candidate(t, y, j, seg, dt, b, sigma)?;
+    fn pilot(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, j: usize, a: usize, b: usize) -> Option<Pilot> {
+        let (dt, sigma) = (s.dt, s.sigma);
+        let ca = self.candidate(s, j, a)?;
+        let cb = self.candidate(s, j, b)?;
         let db = (ca.beta - cb.beta).abs();
         if !(db > 0.0) {
             return Some(Pilot::default());
@@ -701,17 +707,9 @@ impl Differentiator {
 
     /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
     /// noise σ and β.
-    #[allow(clippy::too_many_arguments)]
-    fn candidate(
-        &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
-        k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        m: usize,
-        sigma: f64,
-    ) -> Option<Cand> {
+    fn candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<Cand> {
+        let Series { t, y, seg, dt, sigma } = s;
+        let (seg, dt, sigma) = (*seg, *dt, *sigma);
         let r = &self.rungs[m];
         let n = r.len();
         let order = r.order();
@@ -909,8 +907,15 @@ mod tests {
             let mut gain = 0.0;
             for r in 0..runs {
                 let y = white(120, 1.0, 17 + r as u64);
-                let ca = d.candidate(&t, &|j| y[j], k, 120, step, a, 1.0).unwrap();
-                let cb = d.candidate(&t, &|j| y[j], k, 120, step, b, 1.0).unwrap();
+                let series = Series {
+                    t,
+                    y: |j: usize| y[j],
+                    seg: 120,
+                    dt: step,
+                    sigma: 1.0,
+                };
+                let ca = d.candidate(&series, k, a).unwrap();
+                let cb = d.candidate(&series, k, b).unwrap();
                 gain = d.difference_gain(a, &ca, b, &cb, step);
                 let x = ca.a - cb.a;
                 s1 += x;

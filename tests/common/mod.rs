@@ -1,11 +1,13 @@
 //! Helpers shared by the test crates: where the specs are, the default spec and its
 //! points, the command lines of the log-reading commands, and ([`loading`]) the
-//! loading cycles and payloads of the weighing and calibration tests.
+//! loading cycles and payloads of the weighing and calibration tests, and
+//! ([`reference_log`]) machine logs made by the reference simulator.
 //!
 //! Each test crate compiles this module on its own and uses part of it.
 #![allow(dead_code)]
 
 pub mod loading;
+pub mod reference_log;
 pub mod stroke_grid;
 
 use std::path::{Path, PathBuf};

@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Placed, ICI_GAMMA, LADDER};
+use super::{place, Differentiator, Placed, Series, ICI_GAMMA, LADDER};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -38,6 +38,10 @@ impl ValueFit {
     }
 }
 
+/// Whether a smoothed value's bias bound takes the pilot's untested value (as the
+/// positions' data-chosen rungs do) rather than its significant part.
+const UNTESTED_PILOT: bool = true;
+
 impl Differentiator {
     /// The value of row `k` (segment of `seg` rows, times `t(j)`, values `y(j)`,
     /// `dt` Some(step) when uniformly sampled) smoothed by the data-chosen rung, for
@@ -58,20 +62,21 @@ impl Differentiator {
         if self.fixed.is_some() || !(sigma > 0.0) {
             return Some(ValueFit::raw(y(k)));
         }
-        let Some(m) = self.choose_value(&t, &y, k, seg, dt, sigma)? else {
-            return Some(ValueFit::raw(y(k)));
+        let series = Series { t, y, seg, dt, sigma };
+        let Some(m) = self.choose_value(&series, k)? else {
+            return Some(ValueFit::raw((series.y)(k)));
         };
         let (n, order) = LADDER[m];
         let (start, i) = place(k, n, seg);
         let mut out = std::mem::take(&mut self.value_out);
-        let fitted = self.coefficients(&t, Some(m), n, order, start, i, dt, &mut out);
+        let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
         let result = fitted.and_then(|factors| {
             let c0 = &out[..n];
-            let value: f64 = (0..n).map(|j| c0[j] * y(start + j)).sum();
+            let value: f64 = (0..n).map(|j| c0[j] * (series.y)(start + j)).sum();
             let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
             let bias = if want_bias {
                 let win = Placed { start, i, n, order };
-                self.bias_of(&t, &y, k, seg, dt, sigma, Some(m), &win, &factors)?.0[0]
+                self.bias_of(&series, k, Some(m), &win, &factors, UNTESTED_PILOT)?.0[0]
             } else {
                 0.0
             };
@@ -88,24 +93,17 @@ impl Differentiator {
 
     /// The ICI rule on the value: the raw sample's interval first, then the ladder's
     /// rungs. Some(None): the raw sample; None: a candidate cannot be fitted.
-    fn choose_value(
-        &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
-        k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
-    ) -> Option<Option<usize>> {
-        let (mut lo, mut hi) = (y(k) - ICI_GAMMA * sigma, y(k) + ICI_GAMMA * sigma);
+    fn choose_value(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
+        let (y, sigma) = ((s.y)(k), s.sigma);
+        let (mut lo, mut hi) = (y - ICI_GAMMA * sigma, y + ICI_GAMMA * sigma);
         let mut chosen = None;
         for (m, &(n, _)) in LADDER.iter().enumerate() {
-            if n > seg {
+            if n > s.seg {
                 continue;
             }
-            let (v, s) = self.value_candidate(t, y, k, seg, dt, m, sigma)?;
-            lo = lo.max(v - ICI_GAMMA * s);
-            hi = hi.min(v + ICI_GAMMA * s);
+            let (v, sd) = self.value_candidate(s, k, m)?;
+            lo = lo.max(v - ICI_GAMMA * sd);
+            hi = hi.min(v + ICI_GAMMA * sd);
             if lo > hi {
                 break;
             }
@@ -115,33 +113,23 @@ impl Differentiator {
     }
 
     /// Rung `m`'s fitted value at row `k` and its noise 1σ.
-    #[allow(clippy::too_many_arguments)]
-    fn value_candidate(
-        &mut self,
-        t: &impl Fn(usize) -> f64,
-        y: &impl Fn(usize) -> f64,
-        k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        m: usize,
-        sigma: f64,
-    ) -> Option<(f64, f64)> {
+    fn value_candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
-        let (start, c0) = match dt {
+        let (start, c0) = match s.dt {
             Some(_) => {
-                let (start, i) = place(k, n, seg);
+                let (start, i) = place(k, n, s.seg);
                 (start, self.rungs[m].table.rows(i).0)
             }
             None => {
                 // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
-                let c = self.candidate(t, y, k, seg, dt, m, sigma)?;
+                let c = self.candidate(s, k, m)?;
                 let base = 3 * self.tau.len() * m;
                 (c.start, &self.scratch[base..base + n])
             }
         };
-        let v: f64 = (0..n).map(|j| c0[j] * y(start + j)).sum();
-        let s = sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt();
-        Some((v, s))
+        let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
+        let sd = s.sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt();
+        Some((v, sd))
     }
 }
 
