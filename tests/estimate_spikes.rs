@@ -181,3 +181,99 @@ fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
         without.over
     );
 }
+
+/// The real-time estimator with its spike test (`set_despike`), on the same logs read
+/// back from the CSV (pressures in bar to forces): every glitch sample gets
+/// `bad_input:spike_<channel>` as in the batch command (four pushes later), no other
+/// sample is marked, the outputs lag the delay plus four samples (plus one for the
+/// samples whose window a spike left), and the rows that are ok (noisy: with the stated σ) keep the
+/// glitch-free log's loads (noise-free: to 1e-9 of the load scale, where neither
+/// window holds a glitch) or stay off by no more than 5 % of peak where they do.
+#[test]
+fn streaming_marks_the_same_glitches() {
+    use linkgen::estimate::{NoiseSd, Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
+    #[allow(unused_imports)]
+    use linkgen::runtime::Variant as _;
+    let log = simulate();
+    let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let variant = linkgen::generated::linkage("reverse_six_bar")
+        .unwrap()
+        .variants()
+        .iter()
+        .copied()
+        .find(|v| v.name() == "model_f")
+        .unwrap();
+    let peak_b = log.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let dir = tempfile::tempdir().unwrap();
+    let run = |noise: Noise, glitches: bool| -> Vec<Option<linkgen::estimate::Output>> {
+        let path = dir.path().join("log.csv");
+        write_log(&path, &log, &areas, noise, glitches);
+        let mut est = StreamingEstimator::<51>::new_auto(
+            variant,
+            Strokes::from_spec(&spec).unwrap(),
+            StreamingConfig {
+                order: 3,
+                delay: 25,
+                // The stated σ when noisy: without it only κ is checked (as in the batch).
+                noise: noise.map(|(sl, sb)| NoiseSd {
+                    channel: [0.0, sl, sl],
+                    force: [areas.force_sd(0, sb * 1e5), areas.force_sd(1, sb * 1e5)],
+                    phi0: 0.0,
+                    phi0_constant: true,
+                }),
+            },
+        )
+        .unwrap();
+        est.set_despike(true);
+        assert_eq!(est.delay(), 29);
+        let mut r = csv::Reader::from_path(&path).unwrap();
+        r.records()
+            .map(|rec| {
+                let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
+                est.push(&Sample {
+                    t: c[0],
+                    s_v: c[1],
+                    l_lift: c[2],
+                    l_tilt: c[3],
+                    f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
+                    f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
+                    phi0: 0.0,
+                    phi_r: PHI_R,
+                })
+            })
+            .collect()
+    };
+    for noise in [None, LIGHT] {
+        let clean = run(noise, false);
+        let outs = run(noise, true);
+        let mut marked = 0;
+        for (k, o) in outs.iter().enumerate() {
+            let Some(o) = o else { continue };
+            let row = ((o.t * RATE).round()) as usize;
+            if let Some(g) = GLITCHES.iter().find(|g| g.row == row) {
+                assert_eq!(o.status, Status::BadInput(g.status.trim_start_matches("bad_input:")), "t {}", o.t);
+                marked += 1;
+                continue;
+            }
+            assert!(!matches!(o.status, Status::BadInput(_)), "t {}: {:?}", o.t, o.status);
+            // 25 window samples and the gate's four; a spike is not in the window, so
+            // the samples just before one come out a push later.
+            let near_spike = GLITCHES.iter().any(|g| g.row > row && g.row + 4 < k);
+            assert_eq!(k - row, 29 + usize::from(near_spike), "lag of the delay and four samples");
+            if o.status != Status::Ok {
+                continue;
+            }
+            let e = o.estimate.unwrap();
+            let x = &log[row];
+            let err = (e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]) / peak_b;
+            assert!(err <= 0.05, "t {}: ok with F_buck error {err:.3e} of peak", o.t);
+            let near = GLITCHES.iter().any(|g| g.row.abs_diff(row) <= 29);
+            if noise.is_none() && !near {
+                let c = clean[k].unwrap().estimate.unwrap();
+                assert!((c.f_buck_x0 - e.f_buck_x0).abs() <= 1e-9 * 40e3, "t {}", o.t);
+            }
+        }
+        assert_eq!(marked, GLITCHES.len(), "noise {noise:?}: every glitch marked once");
+    }
+}

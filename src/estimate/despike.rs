@@ -23,7 +23,8 @@
 //! counts it), it is left out of every fit, and the test's context takes the
 //! interpolated value so that the next samples are judged on clean neighbours.
 //! The stage delays rows by four samples; it restarts after a gap or an uneven step,
-//! where no spike is looked for.
+//! where no spike is looked for. [`SpikeGate`] is the same test at a fixed lag for
+//! the real-time estimator.
 
 use std::collections::VecDeque;
 
@@ -55,11 +56,9 @@ enum Held {
     Bad { line: u64, t: f64, status: Status },
 }
 
-/// The spike stage in front of the [`Engine`]; it allocates nothing per row.
-pub struct Despiker {
-    held: VecDeque<Held>,
-    /// Good rows in `held` not yet tested.
-    pending_goods: usize,
+/// The test itself over the last [`CTX`] samples (module docs): the context, its
+/// residuals and the running scale of |r| per channel; fixed arrays only.
+struct SpikeTest {
     /// The last `n` good samples (times and channel values), oldest first.
     t: [f64; CTX],
     v: [[f64; CHANNELS]; CTX],
@@ -72,15 +71,11 @@ pub struct Despiker {
     sum: [f64; CHANNELS],
     count: usize,
     slot: usize,
-    /// Rows marked as spikes.
-    pub spikes: u64,
 }
 
-impl Default for Despiker {
+impl Default for SpikeTest {
     fn default() -> Self {
-        Despiker {
-            held: VecDeque::with_capacity(64),
-            pending_goods: 0,
+        SpikeTest {
             t: [0.0; CTX],
             v: [[0.0; CHANNELS]; CTX],
             n: 0,
@@ -90,6 +85,26 @@ impl Default for Despiker {
             sum: [0.0; CHANNELS],
             count: 0,
             slot: 0,
+        }
+    }
+}
+
+/// The spike stage in front of the [`Engine`]; it allocates nothing per row.
+pub struct Despiker {
+    held: VecDeque<Held>,
+    /// Good rows in `held` not yet tested.
+    pending_goods: usize,
+    test: SpikeTest,
+    /// Rows marked as spikes.
+    pub spikes: u64,
+}
+
+impl Default for Despiker {
+    fn default() -> Self {
+        Despiker {
+            held: VecDeque::with_capacity(64),
+            pending_goods: 0,
+            test: SpikeTest::default(),
             spikes: 0,
         }
     }
@@ -116,61 +131,46 @@ fn residual(t: &[f64], y: impl Fn(usize) -> f64) -> f64 {
     (0..7).map(|j| q[j] * y(j)).sum()
 }
 
-impl Despiker {
-    pub fn push_good(&mut self, row: Row, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        if self.n > 0 {
-            let step = row.t - self.t[self.n - 1];
-            let uneven = self.last_step > 0.0 && !(step <= STEP_RATIO * self.last_step && step * STEP_RATIO >= self.last_step);
-            if !(step > 0.0) || uneven {
-                self.flush(engine, sink)?;
-            } else {
-                self.last_step = step;
-            }
+impl SpikeTest {
+    /// Whether a sample at `t` restarts the test: a time not after the last one, or a
+    /// step more than [`STEP_RATIO`] off the previous one (a gap, uneven sampling).
+    fn restarts_at(&mut self, t: f64) -> bool {
+        if self.n == 0 {
+            return false;
         }
+        let step = t - self.t[self.n - 1];
+        let uneven = self.last_step > 0.0 && !(step <= STEP_RATIO * self.last_step && step * STEP_RATIO >= self.last_step);
+        if !(step > 0.0) || uneven {
+            return true;
+        }
+        self.last_step = step;
+        false
+    }
+
+    /// Forgets the context (the running scale is kept).
+    fn restart(&mut self) {
+        self.n = 0;
+        self.last_step = 0.0;
+    }
+
+    /// Adds a sample. Once the context is full, tests the sample four back: Some(the
+    /// first channel found to spike there, or None).
+    fn push(&mut self, t: f64, vals: [f64; CHANNELS]) -> Option<Option<usize>> {
         if self.n == CTX {
             self.t.copy_within(1.., 0);
             self.v.copy_within(1.., 0);
             self.r.copy_within(1.., 0);
             self.n -= 1;
         }
-        self.t[self.n] = row.t;
-        self.v[self.n] = channels(&row);
+        self.t[self.n] = t;
+        self.v[self.n] = vals;
         self.n += 1;
-        self.held.push_back(Held::Good(row));
-        self.pending_goods += 1;
         if self.n >= 7 {
             // The newest residual: context position n − 4.
             let at = self.n - 7;
             self.r[self.n - 7] = self.residuals(at);
         }
-        if self.n == CTX {
-            self.test_candidate();
-            self.release(4, engine, sink)?;
-        }
-        Ok(())
-    }
-
-    pub fn push_bad(
-        &mut self,
-        line: u64,
-        t: f64,
-        status: Status,
-        engine: &mut Engine,
-        sink: &mut dyn Sink,
-    ) -> Result<(), EstimateError> {
-        if self.held.is_empty() {
-            return engine.push_bad(line, t, status, sink);
-        }
-        self.held.push_back(Held::Bad { line, t, status });
-        Ok(())
-    }
-
-    /// Releases every held row untested (end of input, or a restart).
-    pub fn flush(&mut self, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        self.release(0, engine, sink)?;
-        self.n = 0;
-        self.last_step = 0.0;
-        Ok(())
+        (self.n == CTX).then(|| self.test_candidate())
     }
 
     /// Residuals of every channel at the sample `at + 3` (context positions at…at+6).
@@ -179,9 +179,9 @@ impl Despiker {
         std::array::from_fn(|c| (0..7).map(|j| q[j] * self.v[at + j][c]).sum())
     }
 
-    /// Tests context position 4 (the oldest untested good row held); a spike turns
-    /// its held row into a bad one and repairs the context.
-    fn test_candidate(&mut self) {
+    /// Tests context position 4; a spike repairs the context. Returns the first
+    /// channel that spikes.
+    fn test_candidate(&mut self) -> Option<usize> {
         let [r3, r4, r5] = self.r;
         let ready = self.count >= MIN_SCALE_ROWS;
         let mut hit: Option<usize> = None;
@@ -206,27 +206,20 @@ impl Despiker {
                 post[c] = 0.0;
             }
         }
-        if let Some(c) = hit {
+        if hit.is_some() {
             // The newest residual saw the spike: recompute it on the repaired context.
             self.r[2] = self.residuals(2);
             self.r[1] = post;
-            self.spikes += 1;
-            // The candidate is the oldest untested good row held.
-            let idx = self.candidate_index();
-            if let Some(h) = self.held.get_mut(idx) {
-                if let Held::Good(row) = h {
-                    let (line, t) = (row.line, row.t);
-                    *h = Held::Bad {
-                        line,
-                        t,
-                        status: Status::BadInput(STATUS[c]),
-                    };
-                }
-            }
         }
+        self.add_to_scale(ready, post);
+        hit
+    }
+
+    /// The candidate's residuals (0 where it spiked) into the running scale,
+    /// winsorised at half the threshold, so that a spike's neighbours, whose
+    /// residuals entered before it was found, raise the scale only a little.
+    fn add_to_scale(&mut self, ready: bool, post: [f64; CHANNELS]) {
         for c in 0..CHANNELS {
-            // Winsorised at half the threshold, so that a spike's neighbours, whose
-            // residuals entered before it was found, raise the scale only a little.
             let mean = self.sum[c] / self.count.clamp(1, SCALE_ROWS) as f64;
             let cap = if ready { 0.5 * SPIKE_GAMMA * mean } else { f64::INFINITY };
             let x = post[c].abs().min(cap);
@@ -237,6 +230,62 @@ impl Despiker {
         }
         self.slot = (self.slot + 1) % SCALE_ROWS;
         self.count += 1;
+    }
+}
+
+impl Despiker {
+    pub fn push_good(&mut self, row: Row, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        if self.test.restarts_at(row.t) {
+            self.flush(engine, sink)?;
+        }
+        let tested = self.test.push(row.t, channels(&row));
+        self.held.push_back(Held::Good(row));
+        self.pending_goods += 1;
+        if let Some(hit) = tested {
+            if let Some(c) = hit {
+                self.mark_candidate(c);
+            }
+            self.release(4, engine, sink)?;
+        }
+        Ok(())
+    }
+
+    pub fn push_bad(
+        &mut self,
+        line: u64,
+        t: f64,
+        status: Status,
+        engine: &mut Engine,
+        sink: &mut dyn Sink,
+    ) -> Result<(), EstimateError> {
+        if self.held.is_empty() {
+            return engine.push_bad(line, t, status, sink);
+        }
+        self.held.push_back(Held::Bad { line, t, status });
+        Ok(())
+    }
+
+    /// Releases every held row untested (end of input, or a restart).
+    pub fn flush(&mut self, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        self.release(0, engine, sink)?;
+        self.test.restart();
+        Ok(())
+    }
+
+    /// Turns the candidate (the oldest untested good row held) into a spike of channel `c`.
+    fn mark_candidate(&mut self, c: usize) {
+        self.spikes += 1;
+        let idx = self.candidate_index();
+        if let Some(h) = self.held.get_mut(idx) {
+            if let Held::Good(row) = h {
+                let (line, t) = (row.line, row.t);
+                *h = Held::Bad {
+                    line,
+                    t,
+                    status: Status::BadInput(STATUS[c]),
+                };
+            }
+        }
     }
 
     /// Index in `held` of the candidate: the fifth good row from the end.
@@ -272,6 +321,71 @@ impl Despiker {
             }
         }
         Ok(())
+    }
+}
+
+/// Samples a [`SpikeGate`] holds back: the test needs four samples after the one it judges.
+pub const GATE_LAG: usize = 4;
+
+/// What a [`SpikeGate`] hands on: the sample [`GATE_LAG`] pushes back, clean or a
+/// spike (with its `spike_<channel>` status).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Gated<T> {
+    Clean(T),
+    Spike(T, Status),
+}
+
+/// The same test for a real-time stream, at a fixed lag of [`GATE_LAG`] samples: every
+/// push hands on the sample four pushes back. After a restart (a gap, uneven steps)
+/// the held samples still go out in order, untested, until the context has refilled
+/// (the batch stage releases them at once instead). Fixed arrays only.
+pub struct SpikeGate<T> {
+    test: SpikeTest,
+    held: [T; GATE_LAG + 1],
+    len: usize,
+    head: usize,
+}
+
+impl<T: Copy + Default> Default for SpikeGate<T> {
+    fn default() -> Self {
+        SpikeGate {
+            test: SpikeTest::default(),
+            held: [T::default(); GATE_LAG + 1],
+            len: 0,
+            head: 0,
+        }
+    }
+}
+
+impl<T: Copy + Default> SpikeGate<T> {
+    /// Takes `item` (time `t`, channels s_v, l_lift, l_tilt, f_lift, f_tilt); returns
+    /// the item [`GATE_LAG`] pushes back once that many are held.
+    pub fn push(&mut self, t: f64, vals: [f64; CHANNELS], item: T) -> Option<Gated<T>> {
+        if self.test.restarts_at(t) {
+            self.test.restart();
+        }
+        let hit = self.test.push(t, vals).flatten();
+        self.held[(self.head + self.len) % (GATE_LAG + 1)] = item;
+        self.len += 1;
+        if self.len <= GATE_LAG {
+            return None;
+        }
+        let out = self.held[self.head];
+        self.head = (self.head + 1) % (GATE_LAG + 1);
+        self.len -= 1;
+        // The test judged the sample four back in its context, which a full context
+        // shares with the held queue: the oldest held item.
+        Some(match hit {
+            Some(c) => Gated::Spike(out, Status::BadInput(STATUS[c])),
+            None => Gated::Clean(out),
+        })
+    }
+
+    /// Forgets the held samples and the context (the running scale is kept).
+    pub fn reset(&mut self) {
+        self.len = 0;
+        self.head = 0;
+        self.test.restart();
     }
 }
 

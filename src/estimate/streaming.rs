@@ -24,6 +24,7 @@
 use crate::runtime::{DriveMotion, Estimate, Variant};
 
 use super::bandwidth::Differentiator;
+use super::despike::{Gated, SpikeGate, GATE_LAG};
 use super::eval::{evaluate, Conditioning, InputCovariance, LoadScale, Status, Strokes};
 use super::pipeline::{NoiseSd, UNIFORM_TOL};
 use super::savgol::{covariance, uniform_step};
@@ -92,6 +93,10 @@ pub struct StreamingEstimator<'v, const N: usize> {
     /// Running mean of |Δ⁶y| per channel and its sample count (noise estimate).
     d6: [f64; 3],
     d6_n: u64,
+    /// The spike test in front of the ring ([`Self::set_despike`]), and the time of
+    /// the last sample it took.
+    gate: Option<SpikeGate<Sample>>,
+    gate_t: f64,
 }
 
 impl<'v, const N: usize> StreamingEstimator<'v, N> {
@@ -147,6 +152,8 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             last_t: f64::NEG_INFINITY,
             d6: [0.0; 3],
             d6_n: 0,
+            gate: None,
+            gate_t: f64::NEG_INFINITY,
         })
     }
 
@@ -156,9 +163,19 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         self.conditioning = c;
     }
 
-    /// The output delay in samples.
+    /// Puts the batch command's spike test in front of the window (or takes it out):
+    /// a one-sample spike or dropout in s_v, a length or a force gets an output with
+    /// `bad_input:spike_<channel>` and is left out of every fit, as in `estimate`. The
+    /// test needs four samples after the one it judges, so the outputs lag
+    /// [`GATE_LAG`] more samples ([`Self::delay`] counts them). Forgets the window.
+    pub fn set_despike(&mut self, on: bool) {
+        self.gate = on.then(SpikeGate::default);
+        self.reset();
+    }
+
+    /// The output delay in samples (with the spike test, [`GATE_LAG`] more).
     pub fn delay(&self) -> usize {
-        self.cfg.delay
+        self.cfg.delay + if self.gate.is_some() { GATE_LAG } else { 0 }
     }
 
     /// Forgets every sample (e.g. after a gap in the data).
@@ -166,6 +183,10 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         self.count = 0;
         self.head = 0;
         self.last_t = f64::NEG_INFINITY;
+        self.gate_t = f64::NEG_INFINITY;
+        if let Some(g) = self.gate.as_mut() {
+            g.reset();
+        }
     }
 
     #[inline]
@@ -180,13 +201,27 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             return;
         }
         const W: [f64; 7] = [1.0, -6.0, 15.0, -20.0, 15.0, -6.0, 1.0];
+        let times = (0..7).map(|j| self.at(self.count - 7 + j).t);
+        // Uneven times (jitter, or a spike left out of the window): the sixth divided
+        // difference in actual time, scaled to Δ⁶y's white-noise gain (‖W‖ = √924).
+        let weights = match uniform_step(times.clone(), UNIFORM_TOL) {
+            Some(_) => W,
+            None => {
+                let t: [f64; 7] = std::array::from_fn(|j| self.at(self.count - 7 + j).t);
+                let u = |j: usize| (t[j] - t[3]) / (t[6] - t[0]);
+                let w: [f64; 7] =
+                    std::array::from_fn(|j| 1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>());
+                let g = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+                w.map(|x| x * 924f64.sqrt() / g)
+            }
+        };
         self.d6_n += 1;
         let w = 1.0 / (self.d6_n.min(1024) as f64);
         for c in 0..3 {
             let d: f64 = (0..7)
                 .map(|j| {
                     let s = self.at(self.count - 7 + j);
-                    W[j] * [s.s_v, s.l_lift, s.l_tilt][c]
+                    weights[j] * [s.s_v, s.l_lift, s.l_tilt][c]
                 })
                 .sum();
             self.d6[c] += w * (d.abs() - self.d6[c]);
@@ -195,13 +230,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
 
     /// Checks `s` and puts it into the ring (the oldest sample drops out once full).
     fn take(&mut self, s: &Sample) -> Result<(), Status> {
-        let vals = [s.t, s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt, s.phi0, s.phi_r];
-        if !vals.iter().all(|x| x.is_finite()) {
-            return Err(Status::BadInput("non_finite"));
-        }
-        if !(s.t > self.last_t) {
-            return Err(Status::BadInput("t"));
-        }
+        check(s, self.last_t)?;
         self.last_t = s.t;
         if self.count == N {
             self.head = (self.head + 1) % N;
@@ -264,8 +293,22 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
         Ok((m, cov))
     }
 
-    /// Takes one sample; returns the loads `delay` samples back once the window is full.
+    /// Takes one sample; returns the loads [`Self::delay`] samples back once the window
+    /// is full.
     pub fn push(&mut self, s: &Sample) -> Option<Output> {
+        let s = &match self.gate.as_mut() {
+            None => *s,
+            Some(gate) => {
+                if let Err(status) = check(s, self.gate_t) {
+                    return Some(bad_output(s.t, status));
+                }
+                self.gate_t = s.t;
+                match gate.push(s.t, [s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt], *s)? {
+                    Gated::Clean(x) => x,
+                    Gated::Spike(x, status) => return Some(bad_output(x.t, status)),
+                }
+            }
+        };
         if let Err(status) = self.take(s) {
             return Some(bad_output(s.t, status));
         }
@@ -307,6 +350,18 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             cond: e.cond,
         })
     }
+}
+
+/// `bad_input:non_finite` for a non-finite value, `bad_input:t` for a time not after `last_t`.
+fn check(s: &Sample, last_t: f64) -> Result<(), Status> {
+    let vals = [s.t, s.s_v, s.l_lift, s.l_tilt, s.f_lift, s.f_tilt, s.phi0, s.phi_r];
+    if !vals.iter().all(|x| x.is_finite()) {
+        return Err(Status::BadInput("non_finite"));
+    }
+    if !(s.t > last_t) {
+        return Err(Status::BadInput("t"));
+    }
+    Ok(())
 }
 
 /// The output for a sample that gave no loads (`status` says why).
