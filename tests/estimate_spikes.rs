@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use clap::Parser;
-use linkgen::estimate::{run_estimate, Areas};
+use linkgen::estimate::{run_estimate, Areas, NoiseSd, Output, Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
 use linkgen::reference::DriveSample;
 
 mod common;
@@ -182,19 +182,11 @@ fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
     );
 }
 
-/// The real-time estimator with its spike test (`set_despike`), on the same logs read
-/// back from the CSV (pressures in bar to forces): every glitch sample gets
-/// `bad_input:spike_<channel>` as in the batch command (four pushes later), no other
-/// sample is marked, the outputs lag the delay plus four samples (plus one for the
-/// samples whose window a spike left), and the rows that are ok (noisy: with the stated σ) keep the
-/// glitch-free log's loads (noise-free: to 1e-9 of the load scale, where neither
-/// window holds a glitch) or stay off by no more than 5 % of peak where they do.
-#[test]
-fn streaming_marks_the_same_glitches() {
-    use linkgen::estimate::{NoiseSd, Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
+/// The log (with or without the glitches) read back from its CSV and pushed through
+/// `StreamingEstimator::<51>::new_auto` with the spike test, delay 25; one push per line.
+fn stream_log(log: &[Truth], noise: Noise, glitches: bool) -> Vec<Option<Output>> {
     #[allow(unused_imports)]
     use linkgen::runtime::Variant as _;
-    let log = simulate();
     let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
     let areas = Areas::from_spec(&spec).unwrap();
     let variant = linkgen::generated::linkage("reverse_six_bar")
@@ -204,46 +196,57 @@ fn streaming_marks_the_same_glitches() {
         .copied()
         .find(|v| v.name() == "model_f")
         .unwrap();
-    let peak_b = log.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
     let dir = tempfile::tempdir().unwrap();
-    let run = |noise: Noise, glitches: bool| -> Vec<Option<linkgen::estimate::Output>> {
-        let path = dir.path().join("log.csv");
-        write_log(&path, &log, &areas, noise, glitches);
-        let mut est = StreamingEstimator::<51>::new_auto(
-            variant,
-            Strokes::from_spec(&spec).unwrap(),
-            StreamingConfig {
-                order: 3,
-                delay: 25,
-                // The stated σ when noisy: without it only κ is checked (as in the batch).
-                noise: noise.map(|(sl, sb)| NoiseSd {
-                    channel: [0.0, sl, sl],
-                    force: [areas.force_sd(0, sb * 1e5), areas.force_sd(1, sb * 1e5)],
-                    phi0: 0.0,
-                    phi0_constant: true,
-                }),
-            },
-        )
-        .unwrap();
-        est.set_despike(true);
-        assert_eq!(est.delay(), 29);
-        let mut r = csv::Reader::from_path(&path).unwrap();
-        r.records()
-            .map(|rec| {
-                let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
-                est.push(&Sample {
-                    t: c[0],
-                    s_v: c[1],
-                    l_lift: c[2],
-                    l_tilt: c[3],
-                    f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
-                    f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
-                    phi0: 0.0,
-                    phi_r: PHI_R,
-                })
+    let path = dir.path().join("log.csv");
+    write_log(&path, log, &areas, noise, glitches);
+    let mut est = StreamingEstimator::<51>::new_auto(
+        variant,
+        Strokes::from_spec(&spec).unwrap(),
+        StreamingConfig {
+            order: 3,
+            delay: 25,
+            // The stated σ when noisy: without it only κ is checked (as in the batch).
+            noise: noise.map(|(sl, sb)| NoiseSd {
+                channel: [0.0, sl, sl],
+                force: [areas.force_sd(0, sb * 1e5), areas.force_sd(1, sb * 1e5)],
+                phi0: 0.0,
+                phi0_constant: true,
+            }),
+        },
+    )
+    .unwrap();
+    est.set_despike(true);
+    assert_eq!(est.delay(), 29);
+    let mut r = csv::Reader::from_path(&path).unwrap();
+    r.records()
+        .map(|rec| {
+            let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
+            est.push(&Sample {
+                t: c[0],
+                s_v: c[1],
+                l_lift: c[2],
+                l_tilt: c[3],
+                f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
+                f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
+                phi0: 0.0,
+                phi_r: PHI_R,
             })
-            .collect()
-    };
+        })
+        .collect()
+}
+
+/// The real-time estimator with its spike test (`set_despike`), on the same logs read
+/// back from the CSV (pressures in bar to forces): every glitch sample gets
+/// `bad_input:spike_<channel>` as in the batch command (four pushes later), no other
+/// sample is marked, the outputs lag the delay plus four samples (plus one for the
+/// samples whose window a spike left), and the rows that are ok (noisy: with the stated σ) keep the
+/// glitch-free log's loads (noise-free: to 1e-9 of the load scale, where neither
+/// window holds a glitch) or stay off by no more than 5 % of peak where they do.
+#[test]
+fn streaming_marks_the_same_glitches() {
+    let log = simulate();
+    let peak_b = log.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let run = |noise: Noise, glitches: bool| stream_log(&log, noise, glitches);
     for noise in [None, LIGHT] {
         let clean = run(noise, false);
         let outs = run(noise, true);

@@ -879,8 +879,9 @@ mod tests {
         }
     }
 
-    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma`.
-    fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
+    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma` (also used by
+    /// the smoother's tests).
+    pub(super) fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
         let mut s = seed;
         let mut u = || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);

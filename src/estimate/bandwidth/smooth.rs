@@ -195,19 +195,8 @@ pub fn smooth_forces(
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::white;
     use super::*;
-
-    /// A seeded white-noise sequence (LCG, Box–Muller) of 1σ `sigma`.
-    fn white(n: usize, sigma: f64, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        let mut u = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        };
-        (0..n)
-            .map(|_| sigma * (-2.0 * u().ln()).sqrt() * (std::f64::consts::TAU * u()).cos())
-            .collect()
-    }
 
     #[test]
     fn noise_free_samples_stay_raw() {
