@@ -45,30 +45,24 @@ impl ValueFit {
 const UNTESTED_PILOT: bool = true;
 
 impl Differentiator {
-    /// The value of row `k` (segment of `seg` rows, times `t(j)`, values `y(j)`,
-    /// `dt` Some(step) when uniformly sampled) smoothed by the data-chosen rung, for
-    /// a channel of white-noise 1σ `sigma`. `want_bias`: report the bias bound (it is
+    /// The value of row `k` of the series (its noise 1σ `s.sigma`) smoothed by the
+    /// data-chosen rung. `want_bias`: report the bias bound (it is
     /// always computed: the raw sample is kept wherever the smoothed value's error bar,
     /// noise and bias bound together, would not be narrower than the raw σ, so that
     /// the values do not depend on whether σ is asked for). None when a candidate
     /// cannot be fitted (clustered times). A fixed-window differentiator, or σ = 0,
     /// keeps the raw sample.
-    #[allow(clippy::too_many_arguments)]
-    pub fn smooth(
+    fn smooth(
         &mut self,
-        t: impl Fn(usize) -> f64,
-        y: impl Fn(usize) -> f64,
+        series: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
         k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
         want_bias: bool,
     ) -> Option<ValueFit> {
+        let (seg, dt, sigma) = (series.seg, series.dt, series.sigma);
         if self.fixed.is_some() || !(sigma > 0.0) {
-            return Some(ValueFit::raw(y(k)));
+            return Some(ValueFit::raw((series.y)(k)));
         }
-        let series = Series { t, y, seg, dt, sigma };
-        let Some(m) = self.choose_value(&series, k)? else {
+        let Some(m) = self.choose_value(series, k)? else {
             return Some(ValueFit::raw((series.y)(k)));
         };
         let (n, order) = LADDER[m];
@@ -79,11 +73,11 @@ impl Differentiator {
             let c0 = &out[..n];
             let value: f64 = (0..n).map(|j| c0[j] * (series.y)(start + j)).sum();
             let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
-            let bias = match self.value_bias(&series, k, m)? {
+            let bias = match self.value_bias(series, k, m)? {
                 Some(b) => b,
                 None => {
                     let win = Placed { start, i, n, order };
-                    self.bias_of(&series, k, Some(m), &win, &factors, UNTESTED_PILOT)?.0[0]
+                    self.bias_of(series, k, Some(m), &win, &factors, UNTESTED_PILOT)?.0[0]
                 }
             };
             // Smoothing only where it narrows the error bar: the raw sample's is σ.
@@ -175,7 +169,7 @@ impl Differentiator {
     }
 }
 
-/// Both cylinder forces of row `kr` smoothed ([`Differentiator::smooth`]); `f(j)` gives
+/// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j)` gives
 /// row j's forces. None when either cannot be fitted (the raw forces are then used).
 #[allow(clippy::too_many_arguments)]
 pub fn smooth_forces(
@@ -188,8 +182,16 @@ pub fn smooth_forces(
     sigma: [f64; 2],
     want_bias: bool,
 ) -> Option<[ValueFit; 2]> {
-    let lift = diff.smooth(&t, |j| f(j)[0], kr, seg, dt, sigma[0], want_bias)?;
-    let tilt = diff.smooth(&t, |j| f(j)[1], kr, seg, dt, sigma[1], want_bias)?;
+    let f = &f;
+    let channel = |i: usize| Series {
+        t: &t,
+        y: move |j: usize| f(j)[i],
+        seg,
+        dt,
+        sigma: sigma[i],
+    };
+    let lift = diff.smooth(&channel(0), kr, want_bias)?;
+    let tilt = diff.smooth(&channel(1), kr, want_bias)?;
     Some([lift, tilt])
 }
 
@@ -203,7 +205,14 @@ mod tests {
         let mut d = Differentiator::new(None).unwrap();
         let y = |j: usize| 4e4 + 1e4 * (0.03 * j as f64).sin();
         for k in [0usize, 30, 99] {
-            let v = d.smooth(|j| j as f64 * 0.01, y, k, 100, Some(0.01), 0.0, true).unwrap();
+            let s = Series {
+                t: |j: usize| j as f64 * 0.01,
+                y,
+                seg: 100,
+                dt: Some(0.01),
+                sigma: 0.0,
+            };
+            let v = d.smooth(&s, k, true).unwrap();
             assert_eq!(v, ValueFit::raw(y(k)));
         }
     }
@@ -222,10 +231,16 @@ mod tests {
             let t = |j: usize| j as f64 * 0.01 + if uneven { 0.003 * (j as f64 * 1.7).sin() } else { 0.0 };
             let truth = |j: usize| 4e4 + 1e4 * (std::f64::consts::PI * t(j)).sin() + 3e3 * (std::f64::consts::TAU * t(j)).sin();
             let y = |j: usize| truth(j) + noise[j];
-            let dt = (!uneven).then_some(0.01);
+            let s = Series {
+                t: &t,
+                y: &y,
+                seg: n,
+                dt: (!uneven).then_some(0.01),
+                sigma,
+            };
             let (mut covered, mut sq) = (0usize, 0.0);
             for k in 0..n {
-                let v = d.smooth(t, y, k, n, dt, sigma, true).unwrap();
+                let v = d.smooth(&s, k, true).unwrap();
                 let e = v.value - truth(k);
                 let s = (sigma * v.gain).hypot(v.bias);
                 covered += usize::from(e.abs() <= 2.0 * s);
