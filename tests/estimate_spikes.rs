@@ -6,16 +6,14 @@
 //! (without the spike stage, the rows around a length spike were `ok` at −3e7 N).
 
 use std::f64::consts::PI;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use clap::Parser;
-use linkgen::estimate::{run_estimate, Areas};
-use linkgen::reference::{DriveSample, ReferenceModel};
-use nalgebra::Vector2;
-use rand::{Rng, SeedableRng};
+use linkgen::estimate::{run_estimate, Areas, NoiseSd, Output, Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
+use linkgen::reference::DriveSample;
 
 mod common;
+use common::reference_log::{self, sine, Truth};
 use common::model_spec_path as spec_path;
 use common::EstCli;
 
@@ -46,85 +44,33 @@ const NOISY: Noise = Some((1e-4, 0.5));
 /// Light pressure noise, so that with the stated σ some rows stay ok.
 const LIGHT: Noise = Some((1e-4, 0.05));
 
-struct Truth {
-    t: f64,
-    q: [f64; 3],
-    f_cyl: [f64; 2],
-    loads: [f64; 3],
-}
-
-fn sine(a: f64, w: f64, ph: f64, t: f64) -> [f64; 3] {
-    let (s, c) = (w * t + ph).sin_cos();
-    [a * s, a * w * c, -a * w * w * s]
-}
-
 fn simulate() -> Vec<Truth> {
     let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
-    let rm = ReferenceModel::new(&spec).unwrap();
     let st = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
-    let u = Vector2::new(PHI_R.cos(), PHI_R.sin());
-    let mut guess = None;
-    (0..600)
-        .map(|k| {
-            let t = k as f64 / RATE;
-            let chan = |i: usize, w: f64, ph: f64| {
-                let (mid, amp) = (0.5 * (st[i][0] + st[i][1]), 0.25 * (st[i][1] - st[i][0]));
-                let g = sine(amp, w, 0.0, t);
-                let r = sine(0.02, 2.0 * PI, ph, t);
-                [mid + g[0] + r[0], g[1] + r[1], g[2] + r[2]]
-            };
-            let (sv, l, tl) = (sine(0.4, 0.7, 0.0, t), chan(0, 1.1, 0.0), chan(1, 1.7, 1.0));
-            let d = DriveSample {
-                q: [0.3 + sv[0], l[0], tl[0]],
-                qd: [sv[1], l[1], tl[1]],
-                qdd: [sv[2], l[2], tl[2]],
-            };
-            let force = (40e3 + 10e3 * (PI * t).sin()) * u;
-            let s = rm
-                .solve(t, &d, &rm.load_at("R", force).unwrap(), 0.0, guess.as_ref())
-                .unwrap();
-            guess = Some(s.config.clone());
-            Truth {
-                t,
-                q: d.q,
-                f_cyl: s.f_cyl,
-                loads: [s.f_vehicle, force.x, force.y],
-            }
-        })
-        .collect()
-}
-
-fn normal(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
-}
-
-/// Lengths and chamber pressures in bar (8 bar back pressure on the side that does
-/// not push), noise, then the glitches.
-fn write_log(path: &Path, log: &[Truth], areas: &Areas, noise: Noise, glitches: bool) {
-    let (sl, sb) = noise.unwrap_or((0.0, 0.0));
-    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-    let mut s = String::from("t,s_v,l_lift,l_tilt,p_lift_head,p_lift_rod,p_tilt_head,p_tilt_rod\n");
-    for (k, x) in log.iter().enumerate() {
-        let mut cells = vec![x.t, x.q[0], x.q[1] + sl * normal(&mut rng), x.q[2] + sl * normal(&mut rng)];
-        for (c, f) in x.f_cyl.iter().enumerate() {
-            let [a_head, a_rod] = areas.a[c];
-            let back = 8e5;
-            let (p_head, p_rod) = if f + back * a_rod >= back * a_head {
-                ((f + back * a_rod) / a_head, back)
-            } else {
-                (back, (back * a_head - f) / a_rod)
-            };
-            cells.push(p_head / 1e5 + sb * normal(&mut rng));
-            cells.push(p_rod / 1e5 + sb * normal(&mut rng));
+    reference_log::simulate("reverse_six_bar", 600, RATE, PHI_R, |t| {
+        let chan = |i: usize, w: f64, ph: f64| {
+            let (mid, amp) = (0.5 * (st[i][0] + st[i][1]), 0.25 * (st[i][1] - st[i][0]));
+            let g = sine(amp, w, 0.0, t);
+            let r = sine(0.02, 2.0 * PI, ph, t);
+            [mid + g[0] + r[0], g[1] + r[1], g[2] + r[2]]
+        };
+        let (sv, l, tl) = (sine(0.4, 0.7, 0.0, t), chan(0, 1.1, 0.0), chan(1, 1.7, 1.0));
+        DriveSample {
+            q: [0.3 + sv[0], l[0], tl[0]],
+            qd: [sv[1], l[1], tl[1]],
+            qdd: [sv[2], l[2], tl[2]],
         }
+    })
+}
+
+/// Lengths and chamber pressures in bar ([`reference_log::write_log`]), noise, then
+/// the glitches.
+fn write_log(path: &Path, log: &[Truth], areas: &Areas, noise: Noise, glitches: bool) {
+    reference_log::write_log(path, log, areas, noise.unwrap_or((0.0, 0.0)), 7, |k, cells| {
         for g in GLITCHES.iter().filter(|g| glitches && g.row == k) {
             cells[g.column] = g.offset.map_or(0.0, |o| cells[g.column] + o);
         }
-        let line: Vec<String> = cells.iter().map(|x| x.to_string()).collect();
-        writeln!(s, "{}", line.join(",")).unwrap();
-    }
-    std::fs::write(path, s).unwrap();
+    });
 }
 
 /// What one run gave, over the rows without a glitch.
@@ -234,4 +180,103 @@ fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
         with.over,
         without.over
     );
+}
+
+/// The log (with or without the glitches) read back from its CSV and pushed through
+/// `StreamingEstimator::<51>::new_auto` with the spike test, delay 25; one push per line.
+fn stream_log(log: &[Truth], noise: Noise, glitches: bool) -> Vec<Option<Output>> {
+    #[allow(unused_imports)]
+    use linkgen::runtime::Variant as _;
+    let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let variant = linkgen::generated::linkage("reverse_six_bar")
+        .unwrap()
+        .variants()
+        .iter()
+        .copied()
+        .find(|v| v.name() == "model_f")
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("log.csv");
+    write_log(&path, log, &areas, noise, glitches);
+    let mut est = StreamingEstimator::<51>::new_auto(
+        variant,
+        Strokes::from_spec(&spec).unwrap(),
+        StreamingConfig {
+            order: 3,
+            delay: 25,
+            // The stated σ when noisy: without it only κ is checked (as in the batch).
+            noise: noise.map(|(sl, sb)| NoiseSd {
+                channel: [0.0, sl, sl],
+                force: [areas.force_sd(0, sb * 1e5), areas.force_sd(1, sb * 1e5)],
+                phi0: 0.0,
+                phi0_constant: true,
+            }),
+        },
+    )
+    .unwrap();
+    est.set_despike(true);
+    assert_eq!(est.delay(), 29);
+    let mut r = csv::Reader::from_path(&path).unwrap();
+    r.records()
+        .map(|rec| {
+            let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
+            est.push(&Sample {
+                t: c[0],
+                s_v: c[1],
+                l_lift: c[2],
+                l_tilt: c[3],
+                f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
+                f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
+                phi0: 0.0,
+                phi_r: PHI_R,
+            })
+        })
+        .collect()
+}
+
+/// The real-time estimator with its spike test (`set_despike`), on the same logs read
+/// back from the CSV (pressures in bar to forces): every glitch sample gets
+/// `bad_input:spike_<channel>` as in the batch command (four pushes later), no other
+/// sample is marked, the outputs lag the delay plus four samples (plus one for the
+/// samples whose window a spike left), and the rows that are ok (noisy: with the stated σ) keep the
+/// glitch-free log's loads (noise-free: to 1e-9 of the load scale, where neither
+/// window holds a glitch) or stay off by no more than 5 % of peak where they do.
+#[test]
+fn streaming_marks_the_same_glitches() {
+    let log = simulate();
+    let peak_b = log.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let run = |noise: Noise, glitches: bool| stream_log(&log, noise, glitches);
+    for noise in [None, LIGHT] {
+        let clean = run(noise, false);
+        let outs = run(noise, true);
+        let mut marked = 0;
+        for (k, o) in outs.iter().enumerate() {
+            let Some(o) = o else { continue };
+            let row = ((o.t * RATE).round()) as usize;
+            if let Some(g) = GLITCHES.iter().find(|g| g.row == row) {
+                assert_eq!(o.status, Status::BadInput(g.status.trim_start_matches("bad_input:")), "t {}", o.t);
+                marked += 1;
+                continue;
+            }
+            assert!(!matches!(o.status, Status::BadInput(_)), "t {}: {:?}", o.t, o.status);
+            // 25 window samples and the gate's four; a spike is not in the window, so
+            // the samples just before one come out a push later.
+            let near_spike = GLITCHES.iter().any(|g| g.row > row && g.row + 4 < k);
+            assert_eq!(k - row, 29 + usize::from(near_spike), "lag of the delay and four samples");
+            if o.status != Status::Ok {
+                continue;
+            }
+            let e = o.estimate.unwrap();
+            let x = &log[row];
+            let err = (e.f_buck_x0 - x.loads[1]).hypot(e.f_buck_y0 - x.loads[2]) / peak_b;
+            assert!(err <= 0.05, "t {}: ok with F_buck error {err:.3e} of peak", o.t);
+            let near = GLITCHES.iter().any(|g| g.row.abs_diff(row) <= 29);
+            if noise.is_none() && !near {
+                let c = clean[k].unwrap().estimate.unwrap();
+                assert!((c.f_buck_x0 - e.f_buck_x0).abs() <= 1e-9 * 40e3, "t {}", o.t);
+            }
+        }
+        assert_eq!(marked, GLITCHES.len(), "noise {noise:?}: every glitch marked once");
+    }
 }
