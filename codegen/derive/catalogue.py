@@ -193,14 +193,14 @@ def variant_functions(d, v):
     f.value = estimate
     out.append(f)
 
-    # The estimate's Jacobian w.r.t. its measured inputs, by forward-mode
-    # chain rule over the same stages (for uncertainty propagation).
+    # The estimate's Jacobian w.r.t. its measured inputs (for uncertainty propagation).
     f = d.estimator_function(
         "phi_d2_jacobian", "Phi_d2 (Eq. 42) and its Jacobian d(F_vehicle, F_buck,x0, F_buck,y0, 3M_buck)/"
         f"d({drive}, their rates, their accelerations, {forces}, phi0), 4 x 12, derived symbolically "
         "by the chain rule.", "EstimateJacobian", [variant_method("phi_d2_jacobian")])
     dirs = d.input_directions()
-    jac = [t.d(e, dx) for e in est for dx in dirs]
+    cols = [jacobian_column(d, var, est, dirs, k) for k in range(len(dirs))]
+    jac = [cols[k][i] for i in range(len(est)) for k in range(len(dirs))]
     f.value = ["struct", "EstimateJacobian", [["estimate", estimate], ["jacobian", ["mat", 4, len(dirs), jac]]]]
     out.append(f)
 
@@ -213,3 +213,19 @@ def variant_functions(d, v):
     f.value = ["struct", "Energy", [["kinetic", ["f64", var.ek_expr]], ["potential", ["f64", var.ep_expr]]]]
     out.append(f)
     return out
+
+
+def jacobian_column(d, var, est, dirs, k):
+    """Column k of Phi_d2's Jacobian (direction `dirs[k]`). A variant whose Q
+    is Newton-Euler's (linear in the bodies' accelerations, which are linear
+    in the drive accelerations and quadratic in the rates) gets its rate and
+    acceleration columns from the identities of `acceleration_partial` through
+    the linear load solution (Eqs. 40-42): Q's partial, then the 2x2 solve.
+    Every other column is the forward-mode chain rule over the same stages."""
+    n = len(d.drive)
+    if var.keeps_every_coordinate() and n <= k < 3 * n:
+        wrt, i = ("rate", k - n) if k < 2 * n else ("acc", k - 2 * n)
+        dq = var.q_newton_euler(lambda kind, name: d.acceleration_partial(kind, name, dirs[i], wrt),
+                                gravity=False, tag=f"jq_{wrt}{i}_")
+        return var.load_solution(dq, f"{dirs[k].key}_{var.v.name}")
+    return [d.tape.d(e, dirs[k]) for e in est]

@@ -180,18 +180,46 @@ class Derivation:
         """Ground-frame accelerations from Phi_k2's second time derivatives
         (Eqs. 5, 7): a body's centre of mass ("com"), a point ("point"), or a
         body's angular acceleration ("alpha", d/dt of omega = c s' - s c')."""
-        t, k2 = self.tape, self.k2
         if kind == "alpha":
-            c, s = k2.body_rotation(name)
-            return self.d(t.let(f"omega_{name.lower()}", c * self.d(s) - s * self.d(c)))
-        if kind == "com":
-            pose = k2.poses[name]
-            cx, cy = self.params[f"com_{name}_x"], self.params[f"com_{name}_y"]
-            x = pose.c * cx - pose.s * cy + pose.tx + self.s_v
-            y = pose.s * cx + pose.c * cy + pose.ty
-        else:
-            x, y = k2.ground(name)
+            return self.d(self.drive_omega(name))
+        x, y = self.drive_position(kind, name)
         return self.d(self.d(x)), self.d(self.d(y))
+
+    def drive_omega(self, body):
+        """A body's angular velocity from Phi_k2's rotation, c s' - s c'."""
+        c, s = self.k2.body_rotation(body)
+        return self.tape.let(f"omega_{body.lower()}", c * self.d(s) - s * self.d(c))
+
+    def drive_position(self, kind, name):
+        """Ground-frame position of a body's centre of mass ("com") or of a point, from Phi_k2."""
+        if kind == "com":
+            pose = self.k2.poses[name]
+            cx, cy = self.params[f"com_{name}_x"], self.params[f"com_{name}_y"]
+            return (pose.c * cx - pose.s * cy + pose.tx + self.s_v,
+                    pose.s * cx + pose.c * cy + pose.ty)
+        return self.k2.ground(name)
+
+    def acceleration_partial(self, kind, name, position_direction, wrt):
+        """The partial derivative of `drive_acceleration(kind, name)` with
+        respect to one drive rate (wrt "rate") or acceleration ("acc"), by the
+        identities of a function x(q) of the drive positions: with x' = J q'
+        and x'' = J q'' + q'^T H q',
+          dx''/dq''_k = dx/dq_k   and   dx''/dq'_k = 2 dx'/dq_k,
+        and for a rotation (whose rate is the gradient of its angle) the same
+        with omega = c s' - s c' for x'. `position_direction` is the drive
+        position q_k's direction. So a rate or acceleration column of the
+        Jacobian costs a product with first derivatives the position columns
+        share, instead of a forward pass through the second-order kinematics."""
+        t = self.tape
+        if kind == "alpha":
+            if wrt == "acc":
+                c, s = self.k2.body_rotation(name)
+                return c * t.d(s, position_direction) - s * t.d(c, position_direction)
+            return 2 * t.d(self.drive_omega(name), position_direction)
+        xs = self.drive_position(kind, name)
+        if wrt == "acc":
+            return tuple(t.d(x, position_direction) for x in xs)
+        return tuple(2 * t.d(self.d(x), position_direction) for x in xs)
 
     def input_directions(self):
         """One direction per measured input of Phi_d2, through Phi_k2: the

@@ -157,7 +157,7 @@ class Variant:
     def keeps_every_coordinate(self):
         return all(self.keep)
 
-    def q_newton_euler(self, accel):
+    def q_newton_euler(self, accel, gravity=True, tag="qne"):
         """Eq. 28's Q from the bodies' accelerations instead of 1D..3D, for a
         variant that keeps every inertia coordinate. The Lagrange equations
         (Eqs. 17-19) of E_k = sum 1/2 m |v|^2 + 1/2 izz w^2 with v = J q' and
@@ -186,8 +186,9 @@ class Variant:
                     x, y = js.kin.ground(how[1])
                     ax, ay = accel("point", how[1])
                 e += m * (ax * t.d(x, js.dirs[i]) + ay * t.d(y, js.dirs[i]))
-            e += sum(self.d4[k][i] * js.params[f"m_{body.name}"] * g for k, body in enumerate(js.spec.bodies))
-            out.append(t.let(f"qne{i}_{vn}", e))
+            if gravity:
+                e += sum(self.d4[k][i] * js.params[f"m_{body.name}"] * g for k, body in enumerate(js.spec.bodies))
+            out.append(t.let(f"{tag}{i}_{vn}", e))
         return out
 
     def estimate(self, q_force, lengths, forces, phi_r):
@@ -221,11 +222,21 @@ class Variant:
         t.check(sing, singular_label(spec), strict=True, kind="singular")
         inv = t.let("inv_load_det", 1 / det)
         t.guard(inv, sing)
-        f_mag = t.let(f"f_buck_{vn}", (resid[1] * a[2][1] - resid[2] * a[1][1]) * inv)
-        m_o = t.let(f"m_buck3_{vn}", (a[1][0] * resid[2] - a[2][0] * resid[1]) * inv)
-        fx = t.let(f"f_buck_x0_{vn}", f_mag * ux)
-        fy = t.let(f"f_buck_y0_{vn}", f_mag * uy)
-        f_vehicle = t.let(f"f_vehicle_{vn}", resid[0] - (f_mag * a[0][0] + m_o * a[0][1]))
+        self._load = (a, inv, ux, uy)
+        return self.load_solution(resid, vn)
+
+    def load_solution(self, resid, tag):
+        """Eqs. 40-42 given the residual Q - tau: (F_vehicle, F_buck,x0,
+        F_buck,y0, 3M_buck), linear in `resid` (the 2x2 system's matrix
+        depends on the positions and phi_R only), so the same map takes a
+        derivative of the residual to the derivative of the estimate."""
+        t = self.js.tape
+        a, inv, ux, uy = self._load
+        f_mag = t.let(f"f_buck_{tag}", (resid[1] * a[2][1] - resid[2] * a[1][1]) * inv)
+        m_o = t.let(f"m_buck3_{tag}", (a[1][0] * resid[2] - a[2][0] * resid[1]) * inv)
+        fx = t.let(f"f_buck_x0_{tag}", f_mag * ux)
+        fy = t.let(f"f_buck_y0_{tag}", f_mag * uy)
+        f_vehicle = t.let(f"f_vehicle_{tag}", resid[0] - (f_mag * a[0][0] + m_o * a[0][1]))
         return f_vehicle, fx, fy, m_o
 
 
