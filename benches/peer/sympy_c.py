@@ -79,6 +79,10 @@ def main(argv):
         if "let" in s:
             name, e = s["let"]
             lines.append(f"    const double {name} = {sp.ccode(expr(e, sym), standard='C99')};")
+        elif "sin_cos" in s:
+            sn, cn, e = s["sin_cos"]
+            x = sp.ccode(expr(e, sym), standard='C99')
+            lines += [f"    const double {sn} = sin({x});", f"    const double {cn} = cos({x});"]
         else:
             checks += 1
             c = s["check"]

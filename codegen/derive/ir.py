@@ -10,13 +10,14 @@ into typed enums. Expressions are trees of plain operators; the Rust emitter
 walks them (SymPy's own printers are not used).
 """
 
+import json
 import sys
 
 import sympy as sp
 
 sys.setrecursionlimit(100000)
 
-IR_VERSION = 3
+IR_VERSION = 4
 
 # ---------------------------------------------------------------- types
 F64 = "f64"
@@ -192,6 +193,7 @@ class Function:
             stmts.append({"let": [s.name, tree(final[s])]})
             if s in tape.checks:
                 stmts.append(check(s, tape))
+        stmts = pair_sin_cos(stmts)
         used = set()
         for s in emitted:
             used |= final[s].free_symbols
@@ -285,6 +287,28 @@ def drop_moves(final, emitted, tape):
         else:
             out[s] = e
     return out, moved
+
+
+def pair_sin_cos(stmts):
+    """Merges `let s = sin(x)` and `let c = cos(x)` of the same argument into
+    one `sin_cos` statement at the first one's place (one libm call for both;
+    std's f64::sin_cos returns exactly (sin, cos)). Both names are defined
+    there, before any reader of either."""
+    key = lambda e: json.dumps(e, sort_keys=True)
+    trig = {}
+    for i, st in enumerate(stmts):
+        if "let" in st and len(st["let"][1]) == 1:
+            (kind, arg), = st["let"][1].items()
+            if kind in ("sin", "cos"):
+                trig.setdefault(key(arg), {}).setdefault(kind, i)
+    merged, drop = {}, set()
+    for pair in trig.values():
+        if len(pair) == 2:
+            first, other = sorted(pair.values())
+            sin, cos = stmts[pair["sin"]]["let"], stmts[pair["cos"]]["let"]
+            merged[first] = {"sin_cos": [sin[0], cos[0], sin[1]["sin"]]}
+            drop.add(other)
+    return [merged.get(i, st) for i, st in enumerate(stmts) if i not in drop]
 
 
 def check(s, tape):

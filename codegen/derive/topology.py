@@ -51,19 +51,37 @@ def dist(a, b):
 def plan(spec, mode):
     """Solution order. mode "drive": inputs s_v and the cylinder lengths
     (Phi_k2). mode "joint": inputs s_v and the joint-space angles."""
-    pts = spec.points
-    known = set(spec.body(spec.vehicle).points)
-    placed = {spec.vehicle}
-    steps = []
-    used_cyl = set()
-    dyad_pairs = set()  # (body, known point, solved pin): distances a dyad enforces
-    drive_cyls = spec.drive[1:] if mode == "drive" else []
-    angle_coords = [c for c in spec.joint_coords if c.kind == "angle"] if mode == "joint" else []
-    coord_body = {c.name: c.body for c in angle_coords}
+    pl = Planner(spec, mode)
+    while len(pl.placed) < len(spec.bodies):
+        if not (pl.place_ready() or pl.angle_ready() or pl.dyad_ready()):
+            pl.unsolvable()
+    for cn in pl.drive_cyls:
+        if cn not in pl.used_cyl:
+            raise SpecError(spec.path, f"cylinder.{cn}",
+                            "the drive cylinder determines no body: the mechanism is over-constrained "
+                            "(its loop cannot close when the cylinder moves)")
+    return pl.steps
 
-    def place_ready():
-        for b in spec.bodies:
-            if b.name in placed:
+
+class Planner:
+    """The state of `plan`: known points, placed bodies and the steps so far.
+    Each `*_ready` method adds the first step it can and says whether it did."""
+
+    def __init__(self, spec, mode):
+        self.spec, self.mode, self.pts = spec, mode, spec.points
+        self.known = set(spec.body(spec.vehicle).points)
+        self.placed = {spec.vehicle}
+        self.steps = []
+        self.used_cyl = set()
+        self.dyad_pairs = set()  # (body, known point, solved pin): distances a dyad enforces
+        self.drive_cyls = spec.drive[1:] if mode == "drive" else []
+        self.angle_coords = [c for c in spec.joint_coords if c.kind == "angle"] if mode == "joint" else []
+        self.coord_body = {c.name: c.body for c in self.angle_coords}
+
+    def place_ready(self):
+        pts, known, dyad_pairs = self.pts, self.known, self.dyad_pairs
+        for b in self.spec.bodies:
+            if b.name in self.placed:
                 continue
             kp = [p for p in b.points if p in known]
             pairs = [(p, j) for i, p in enumerate(kp) for j in kp[i + 1:] if dist(pts[p], pts[j]) > 1e-9]
@@ -75,75 +93,78 @@ def plan(spec, mode):
                 p, j = pairs[0]
                 enforced = (b.name, p, j) in dyad_pairs or (b.name, j, p) in dyad_pairs
                 extra = [q for q in kp if q not in (p, j)]
-                steps.append(PlaceByPoints(b.name, p, j, extra, check_distance=not enforced))
-                placed.add(b.name)
+                self.steps.append(PlaceByPoints(b.name, p, j, extra, check_distance=not enforced))
+                self.placed.add(b.name)
                 known.update(b.points)
                 return True
         return False
 
-    def angle_ready():
-        for c in angle_coords:
-            if c.body in placed or c.base not in known:
+    def angle_ready(self):
+        spec, known = self.spec, self.known
+        for c in self.angle_coords:
+            if c.body in self.placed or c.base not in known:
                 continue
-            if c.relative_to and coord_body[c.relative_to] not in placed:
+            if c.relative_to and self.coord_body[c.relative_to] not in self.placed:
                 continue
             extra = [q for q in spec.body(c.body).points if q in known and q != c.base]
-            steps.append(PlaceByAngle(c.body, c.name, extra))
-            placed.add(c.body)
+            self.steps.append(PlaceByAngle(c.body, c.name, extra))
+            self.placed.add(c.body)
             known.update(spec.body(c.body).points)
             return True
         return False
 
-    def dyad_ready():
-        for j in pts:
-            if j in known:
+    def sides(self, j):
+        """The known points at a known distance from the unknown pin j: through
+        an unplaced body that holds both, or an unused drive cylinder."""
+        spec, known = self.spec, self.known
+        sides = []
+        for b in spec.bodies:
+            if b.name in self.placed or j not in b.points:
                 continue
-            sides = []
-            for b in spec.bodies:
-                if b.name in placed or j not in b.points:
-                    continue
-                for p in b.points:
-                    if p in known:
-                        sides.append((p, ("body", b.name)))
-            for cn in drive_cyls:
-                c = spec.cylinder(cn)
-                if cn in used_cyl:
-                    continue
-                if c.end == j and c.base in known:
-                    sides.append((c.base, ("cylinder", cn)))
-                elif c.base == j and c.end in known:
-                    sides.append((c.end, ("cylinder", cn)))
+            for p in b.points:
+                if p in known:
+                    sides.append((p, ("body", b.name)))
+        for cn in self.drive_cyls:
+            c = spec.cylinder(cn)
+            if cn in self.used_cyl:
+                continue
+            if c.end == j and c.base in known:
+                sides.append((c.base, ("cylinder", cn)))
+            elif c.base == j and c.end in known:
+                sides.append((c.end, ("cylinder", cn)))
+        return sides
+
+    def dyad_ready(self):
+        pts = self.pts
+        for j in pts:
+            if j in self.known:
+                continue
+            sides = self.sides(j)
             for i, (p, sa) in enumerate(sides):
                 for k, sb in sides[i + 1:]:
                     if sa == sb or p == k or dist(pts[p], pts[k]) < 1e-9:
                         continue
-                    steps.append(make_dyad(spec, j, p, sa, k, sb))
+                    self.steps.append(make_dyad(self.spec, j, p, sa, k, sb))
                     for s, known_pt in ((sa, p), (sb, k)):
                         if s[0] == "cylinder":
-                            used_cyl.add(s[1])
+                            self.used_cyl.add(s[1])
                         else:
-                            dyad_pairs.add((s[1], known_pt, j))
-                    known.add(j)
+                            self.dyad_pairs.add((s[1], known_pt, j))
+                    self.known.add(j)
                     return True
         return False
 
-    while len(placed) < len(spec.bodies):
-        if not (place_ready() or angle_ready() or dyad_ready()):
-            left = [b.name for b in spec.bodies if b.name not in placed]
-            why = []
-            for b in left:
-                kp = [p for p in spec.body(b).points if p in known]
-                why.append(f"{b} (known points: {', '.join(kp) if kp else 'none'})")
-            raise SpecError(spec.path, "topology",
-                            f"the linkage does not decompose into solvable triangles ({mode} space): "
-                            f"bodies {', '.join(left)} remain unsolved; no body has two known points and no "
-                            f"unknown pin has two known neighbours at known distances. Unsolved: {'; '.join(why)}")
-    for cn in drive_cyls:
-        if cn not in used_cyl:
-            raise SpecError(spec.path, f"cylinder.{cn}",
-                            "the drive cylinder determines no body: the mechanism is over-constrained "
-                            "(its loop cannot close when the cylinder moves)")
-    return steps
+    def unsolvable(self):
+        spec = self.spec
+        left = [b.name for b in spec.bodies if b.name not in self.placed]
+        why = []
+        for b in left:
+            kp = [p for p in spec.body(b).points if p in self.known]
+            why.append(f"{b} (known points: {', '.join(kp) if kp else 'none'})")
+        raise SpecError(spec.path, "topology",
+                        f"the linkage does not decompose into solvable triangles ({self.mode} space): "
+                        f"bodies {', '.join(left)} remain unsolved; no body has two known points and no "
+                        f"unknown pin has two known neighbours at known distances. Unsolved: {'; '.join(why)}")
 
 
 def make_dyad(spec, j, p, sa, k, sb):

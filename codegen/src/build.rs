@@ -1,6 +1,6 @@
 //! The build-script side: bring every spec of a folder to Rust in OUT_DIR.
 //!
-//! Shared by the root crate's `build.rs` (specs in `model/`) and the fixture
+//! Shared by linkgen-core's `core/build.rs` (specs in `model/`) and the fixture
 //! crate's (specs in `tests/fixtures/`). A committed `generated/…/<name>.rs`
 //! whose header hash matches is reused without Python; otherwise the
 //! derivation runs. Nothing outside OUT_DIR is ever written.

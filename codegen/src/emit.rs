@@ -13,7 +13,7 @@ use std::collections::BTreeSet;
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
-use crate::expr::{constant, emit, ident, OpCounts};
+use crate::expr::{constant, emit, ident, sin_cos, OpCounts};
 use crate::ir::{Adapter, CheckKind, Function, Implements, Ir, Path, Seg, Stmt, Trait, Ty, Value, IR_VERSION};
 use crate::EmitError;
 
@@ -86,7 +86,8 @@ fn value(v: &Value, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
     })
 }
 
-fn path(p: &Path) -> TokenStream {
+/// A bind path as an access expression (`motion.q[1]`, `params.m_boom`).
+pub(crate) fn path(p: &Path) -> TokenStream {
     let mut out = TokenStream::new();
     for (i, seg) in p.0.iter().enumerate() {
         match seg {
@@ -103,15 +104,18 @@ fn path(p: &Path) -> TokenStream {
     out
 }
 
-/// One generated function.
-pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
-    let ctx = |e: EmitError| EmitError::Ir(format!("function {}: {e}", f.name.as_str()));
-    let name = f.name.ident();
-    let mut ops = OpCounts::default();
-    let args = f.args.iter().map(|(n, t)| {
-        let (id, t) = (n.ident(), ty(t));
-        quote!(#id: #t)
-    });
+/// The error a failing check returns: the triangle or the condition it names.
+pub(crate) fn check_error(c: &crate::ir::Check) -> TokenStream {
+    let label = &c.label;
+    match c.kind {
+        CheckKind::Triangle => quote!(EvalError::NoAssembly { triangle: #label }),
+        CheckKind::Singular => quote!(EvalError::Singular { condition: #label }),
+    }
+}
+
+/// The binds (each measured input checked finite) and the body's statements,
+/// each check an early return of its error.
+fn statements(f: &Function, ops: &mut OpCounts) -> Result<Vec<TokenStream>, EmitError> {
     let mut stmts = Vec::new();
     for b in &f.binds {
         let id = b.var.ident();
@@ -130,16 +134,17 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
         match s {
             Stmt::Let(name, e) => {
                 let id = name.ident();
-                let e = emit(e, &mut ops).map_err(ctx)?;
+                let e = emit(e, ops)?;
                 stmts.push(quote!(let #id = #e;));
+            }
+            Stmt::SinCos(s, c, e) => {
+                let (s, c) = (s.ident(), c.ident());
+                let e = sin_cos(e, ops)?;
+                stmts.push(quote!(let (#s, #c) = #e;));
             }
             Stmt::Check(c) => {
                 let id = c.var.ident();
-                let label = &c.label;
-                let err = match c.kind {
-                    CheckKind::Triangle => quote!(EvalError::NoAssembly { triangle: #label }),
-                    CheckKind::Singular => quote!(EvalError::Singular { condition: #label }),
-                };
+                let err = check_error(c);
                 // Written as !(x > 0) so that a NaN input fails the check too.
                 let cond = if c.strict {
                     quote!(!(#id > 0.0))
@@ -150,6 +155,19 @@ pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
             }
         }
     }
+    Ok(stmts)
+}
+
+/// One generated function.
+pub fn function(f: &Function) -> Result<(TokenStream, OpCounts), EmitError> {
+    let ctx = |e: EmitError| EmitError::Ir(format!("function {}: {e}", f.name.as_str()));
+    let name = f.name.ident();
+    let mut ops = OpCounts::default();
+    let args = f.args.iter().map(|(n, t)| {
+        let (id, t) = (n.ident(), ty(t));
+        quote!(#id: #t)
+    });
+    let stmts = statements(f, &mut ops).map_err(ctx)?;
     let ret = ty(&f.ret);
     let v = value(&f.value, &mut ops).map_err(ctx)?;
     let doc = format!(" {}", f.doc);
@@ -374,6 +392,53 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
             ir.bodies.len()
         )));
     }
+    let (map, header) = base_map(ir, &std_names)?;
+    let r = inr.base.len();
+    let base_names: Vec<&str> = inr.base.iter().map(|b| b.name.as_str()).collect();
+    let unident: Vec<&str> = inr.unidentifiable.iter().map(String::as_str).collect();
+    let (pl, rl, ul) = (
+        Literal::usize_unsuffixed(p),
+        Literal::usize_unsuffixed(r),
+        Literal::usize_unsuffixed(unident.len()),
+    );
+    let rp = Literal::usize_unsuffixed(r * p);
+    let map_lits: Vec<TokenStream> = map.iter().map(|v| constant(*v)).collect::<Result<_, EmitError>>()?;
+    let (to_pi, from_pi) = pi_conversions(ir)?;
+    let tokens = quote! {
+        /// The standard inertial parameters pi, the regressor's columns: per body
+        /// (spec order) m, m c_x, m c_y and izz_o, in the body frame, which is the
+        /// ground frame O0 at the reference configuration carried by the body;
+        /// izz_o is the moment of inertia about that frame's origin (the body
+        /// point at O0 at the reference configuration), Izz + m |c|^2.
+        pub const STANDARD_NAMES: [&str; #pl] = [#(#std_names),*];
+        /// The base parameters of the cylinder forces, each named after the
+        /// standard parameter it keeps: pi_b = BASE_MAP pi.
+        pub const BASE_NAMES: [&str; #rl] = [#(#base_names),*];
+        /// pi_b = BASE_MAP pi, row-major (base parameters x standard parameters).
+        pub const BASE_MAP: [f64; #rp] = [#(#map_lits),*];
+        /// Standard parameters that no cylinder force depends on.
+        pub const UNIDENTIFIABLE: [&str; #ul] = [#(#unident),*];
+        /// The standard parameters pi of a parameter set (see [`STANDARD_NAMES`]).
+        pub fn standard_parameters(params: &Params) -> SMatrix<f64, #pl, 1> {
+            SMatrix::<f64, #pl, 1>::from_column_slice(&[#(#to_pi),*])
+        }
+        /// The parameter set with the standard parameters pi, other fields from
+        /// `base`. A body whose mass is not positive keeps `base`'s centre of
+        /// mass and Izz (they are undefined for it).
+        pub fn params_from_standard(pi: &SMatrix<f64, #pl, 1>, base: &Params) -> Params {
+            let mut p = *base;
+            #(#from_pi)*
+            p
+        }
+    };
+    Ok((tokens, header))
+}
+
+/// The base map pi_b = BASE_MAP pi (row-major, base x standard) and the header
+/// lines that write each base parameter as its combination.
+fn base_map(ir: &Ir, std_names: &[&str]) -> Result<(Vec<f64>, Vec<String>), EmitError> {
+    let inr = &ir.inertial;
+    let p = std_names.len();
     let mut map = vec![0.0f64; inr.base.len() * p];
     let mut header = vec![format!(
         "// Base parameters of the cylinder forces ({} of {p}; pivoted QR of the regressor over {} seeded samples):",
@@ -409,16 +474,12 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
             inr.unidentifiable.join(", ")
         }
     ));
-    let r = inr.base.len();
-    let base_names: Vec<&str> = inr.base.iter().map(|b| b.name.as_str()).collect();
-    let unident: Vec<&str> = inr.unidentifiable.iter().map(String::as_str).collect();
-    let (pl, rl, ul) = (
-        Literal::usize_unsuffixed(p),
-        Literal::usize_unsuffixed(r),
-        Literal::usize_unsuffixed(unident.len()),
-    );
-    let rp = Literal::usize_unsuffixed(r * p);
-    let map_lits: Vec<TokenStream> = map.iter().map(|v| constant(*v)).collect::<Result<_, EmitError>>()?;
+    Ok((map, header))
+}
+
+/// Per body, the standard parameters (m, m c, izz_o) from the mass
+/// properties, and back (the parallel-axis theorem), as tokens.
+fn pi_conversions(ir: &Ir) -> Result<(Vec<TokenStream>, Vec<TokenStream>), EmitError> {
     let mut to_pi = Vec::new();
     let mut from_pi = Vec::new();
     for (bi, body) in ir.bodies.iter().enumerate() {
@@ -442,34 +503,7 @@ fn inertial(ir: &Ir) -> Result<(TokenStream, Vec<String>), EmitError> {
             }
         });
     }
-    let tokens = quote! {
-        /// The standard inertial parameters pi, the regressor's columns: per body
-        /// (spec order) m, m c_x, m c_y and izz_o, in the body frame, which is the
-        /// ground frame O0 at the reference configuration carried by the body;
-        /// izz_o is the moment of inertia about that frame's origin (the body
-        /// point at O0 at the reference configuration), Izz + m |c|^2.
-        pub const STANDARD_NAMES: [&str; #pl] = [#(#std_names),*];
-        /// The base parameters of the cylinder forces, each named after the
-        /// standard parameter it keeps: pi_b = BASE_MAP pi.
-        pub const BASE_NAMES: [&str; #rl] = [#(#base_names),*];
-        /// pi_b = BASE_MAP pi, row-major (base parameters x standard parameters).
-        pub const BASE_MAP: [f64; #rp] = [#(#map_lits),*];
-        /// Standard parameters that no cylinder force depends on.
-        pub const UNIDENTIFIABLE: [&str; #ul] = [#(#unident),*];
-        /// The standard parameters pi of a parameter set (see [`STANDARD_NAMES`]).
-        pub fn standard_parameters(params: &Params) -> SMatrix<f64, #pl, 1> {
-            SMatrix::<f64, #pl, 1>::from_column_slice(&[#(#to_pi),*])
-        }
-        /// The parameter set with the standard parameters pi, other fields from
-        /// `base`. A body whose mass is not positive keeps `base`'s centre of
-        /// mass and Izz (they are undefined for it).
-        pub fn params_from_standard(pi: &SMatrix<f64, #pl, 1>, base: &Params) -> Params {
-            let mut p = *base;
-            #(#from_pi)*
-            p
-        }
-    };
-    Ok((tokens, header))
+    Ok((to_pi, from_pi))
 }
 
 /// Header line prefix of a derivation warning recorded in a generated module.
@@ -594,6 +628,7 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
         let batch = crate::emit_batch::variant_batch(&v.functions)
             .map_err(|e| EmitError::Ir(format!("variant {}: {e}", v.name.as_str())))?;
         vf.extend(batch.items);
+        all_ops.push((format!("{}::{}", v.name.as_str(), batch.ops.0), batch.ops.1));
         methods.extend(batch.methods);
         let vname = v.name.as_str();
         // Titles are spec free text: they stay in the spec, not in generated code.

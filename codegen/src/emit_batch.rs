@@ -16,8 +16,8 @@
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
 
-use crate::expr::{emit, ident, OpCounts};
-use crate::ir::{Adapter, CheckKind, Expr, Function, Seg, Stmt, Trait, Ty, Value};
+use crate::expr::{emit, ident, sin_cos, OpCounts};
+use crate::ir::{Adapter, Expr, Function, Seg, Stmt, Trait, Ty, Value};
 use crate::EmitError;
 
 /// Lanes per chunk: the size of the per-chunk trig buffers on the stack.
@@ -94,23 +94,6 @@ fn path_text(p: &crate::ir::Path) -> String {
     s
 }
 
-fn path_tokens(p: &crate::ir::Path) -> TokenStream {
-    let mut out = TokenStream::new();
-    for (i, seg) in p.0.iter().enumerate() {
-        match seg {
-            Seg::Field(n) => {
-                let id = n.ident();
-                out = if i == 0 { quote!(#id) } else { quote!(#out.#id) };
-            }
-            Seg::Index(k) => {
-                let k = Literal::usize_unsuffixed(*k);
-                out = quote!(#out[#k]);
-            }
-        }
-    }
-    out
-}
-
 /// A slice checked against the batch length `n` and cut to it.
 fn checked_slice(id: &Ident, src: TokenStream, field: &str) -> TokenStream {
     quote! {
@@ -128,158 +111,172 @@ fn status_update(ok: &TokenStream, code: u32) -> TokenStream {
     quote!(batch_status = if batch_status == 0 && !(#ok) { #code } else { batch_status };)
 }
 
+/// The pieces of a batch function, filled in by the passes over the scalar
+/// function's arguments, binds, body and value.
+#[derive(Default)]
+struct Lanes<'a> {
+    ops: OpCounts,
+    /// The batch function's parameters, the trait method's, and the call between them.
+    args: Vec<TokenStream>,
+    method_params: Vec<TokenStream>,
+    call: Vec<TokenStream>,
+    /// The error of each nonzero lane status, in status order.
+    errors: Vec<TokenStream>,
+    /// Before the chunk loop: slices checked and cut to the batch length.
+    setup: Vec<TokenStream>,
+    /// Per chunk: the input and output sub-slices.
+    chunk_slices: Vec<TokenStream>,
+    /// The per-chunk pre-pass (sin/cos of the inputs) and the lane body.
+    trig: Vec<TokenStream>,
+    n_trig: usize,
+    lane: Vec<TokenStream>,
+    /// The bound inputs' names (a trig call of one is hoisted to the pre-pass).
+    inputs: Vec<&'a str>,
+}
+
+impl<'a> Lanes<'a> {
+    fn signature(&mut self, f: &Function) -> Result<(), EmitError> {
+        for (n, t) in &f.args {
+            let id = n.ident();
+            if n.as_str() == "params" {
+                self.args.push(quote!(params: &Params));
+                self.call.push(quote!(&self.params));
+            } else {
+                let bt = batch_ty(t)?;
+                self.args.push(quote!(#id: #bt));
+                self.method_params.push(quote!(#id: #bt));
+                self.call.push(quote!(#id));
+            }
+        }
+        Ok(())
+    }
+
+    /// Parameters are shared by every lane; a measured input is a slice, and
+    /// a non-finite lane value is the first check (as in the scalar function).
+    fn binds(&mut self, f: &'a Function) {
+        for b in &f.binds {
+            let id = b.var.ident();
+            let p = crate::emit::path(&b.path);
+            if b.path.root() == "params" {
+                self.setup.push(quote!(let #id = #p;));
+                continue;
+            }
+            let (src, chunk) = (input(b.var.as_str()), chunk_input(b.var.as_str()));
+            self.setup.push(checked_slice(&src, p, &path_text(&b.path)));
+            self.chunk_slices.push(quote!(let #chunk = &#src[base..base + m];));
+            self.inputs.push(b.var.as_str());
+            self.lane.push(quote!(let #id = #chunk[j];));
+            if f.fallible {
+                let label = b.var.as_str();
+                self.errors.push(quote!(EvalError::NonFinite { input: #label }));
+                self.lane.push(status_update(&quote!(#id.is_finite()), self.errors.len() as u32));
+                self.lane.push(quote!(let #id = if #id.is_finite() { #id } else { 0.0 };));
+            }
+        }
+    }
+
+    /// The input `x` of a trig call `x.sin()`, `x.cos()` or `x.sin_cos()`, if it is one.
+    fn trig_of_input(&self, e: &'a Expr) -> Option<&'a str> {
+        match e {
+            Expr::Var(x) if self.inputs.contains(&x.as_str()) => Some(x.as_str()),
+            _ => None,
+        }
+    }
+
+    /// A pre-pass buffer slot for each value, filled per lane by `call`; the
+    /// lane reads the slots back under `names`.
+    fn hoist(&mut self, names: &[Ident], call: TokenStream) {
+        let k: Vec<Literal> = (self.n_trig..self.n_trig + names.len()).map(Literal::usize_unsuffixed).collect();
+        self.n_trig += names.len();
+        let pattern = match names {
+            [one] => quote!(#one),
+            _ => quote!((#(#names),*)),
+        };
+        self.trig.push(quote! {
+            let #pattern = #call;
+            #(batch_trig[#k][j] = #names;)*
+        });
+        self.lane.extend(names.iter().zip(&k).map(|(id, k)| quote!(let #id = batch_trig[#k][j];)));
+    }
+
+    fn stmt(&mut self, s: &'a Stmt) -> Result<(), EmitError> {
+        match s {
+            Stmt::Let(v, e @ (Expr::Sin(a) | Expr::Cos(a))) if self.trig_of_input(a).is_some() => {
+                let chunk = chunk_input(self.trig_of_input(a).unwrap_or_default());
+                let m = Ident::new(if matches!(e, Expr::Sin(_)) { "sin" } else { "cos" }, Span::call_site());
+                self.ops.trig += 1;
+                self.hoist(&[v.ident()], quote!(#chunk[j].#m()));
+            }
+            Stmt::SinCos(sn, cn, a) if self.trig_of_input(a).is_some() => {
+                let chunk = chunk_input(self.trig_of_input(a).unwrap_or_default());
+                self.ops.trig += 1;
+                self.hoist(&[sn.ident(), cn.ident()], quote!(#chunk[j].sin_cos()));
+            }
+            Stmt::Let(v, e) => {
+                let (id, e) = (v.ident(), emit(e, &mut self.ops)?);
+                self.lane.push(quote!(let #id = #e;));
+            }
+            Stmt::SinCos(sn, cn, e) => {
+                let (sn, cn, e) = (sn.ident(), cn.ident(), sin_cos(e, &mut self.ops)?);
+                self.lane.push(quote!(let (#sn, #cn) = #e;));
+            }
+            Stmt::Check(c) => self.check(c),
+        }
+        Ok(())
+    }
+
+    /// A check as a mask: the scalar check fails on !(x > 0) (so on NaN too),
+    /// and a failed lane goes on with a harmless 1.0.
+    fn check(&mut self, c: &crate::ir::Check) {
+        let id = c.var.ident();
+        self.errors.push(crate::emit::check_error(c));
+        let ok = if c.strict { quote!(#id > 0.0) } else { quote!(#id >= 0.0) };
+        self.lane.push(status_update(&ok, self.errors.len() as u32));
+        self.lane.push(quote!(let #id = if #ok { #id } else { 1.0 };));
+    }
+
+    /// Each f64 field of the value is an output slice; a failed lane writes 0.
+    fn outputs(&mut self, f: &Function) -> Result<(), EmitError> {
+        let Value::Struct(_, fields) = &f.value else {
+            return Err(EmitError::Ir("the batch form needs a struct value".into()));
+        };
+        for (field, v) in fields {
+            let Value::F64(e) = v else {
+                return Err(EmitError::Ir(format!("field {} of the batch value is not an f64", field.as_str())));
+            };
+            let fid = field.ident();
+            let (src, chunk) = (
+                Ident::new(&format!("batch_out_{}", field.as_str()), Span::call_site()),
+                Ident::new(&format!("chunk_out_{}", field.as_str()), Span::call_site()),
+            );
+            let text = format!("out.{}", field.as_str());
+            self.setup.push(quote! {
+                let #src = &mut *out.#fid;
+                if #src.len() != n {
+                    return Err(BatchLenError { field: #text, expected: n, found: #src.len() });
+                }
+                let #src = &mut #src[..n];
+            });
+            self.chunk_slices.push(quote!(let #chunk = &mut #src[base..base + m];));
+            let e = emit(e, &mut self.ops)?;
+            self.lane.push(quote!(#chunk[j] = if batch_status == 0 { #e } else { 0.0 };));
+        }
+        Ok(())
+    }
+}
+
 fn batch(f: &Function) -> Result<VariantBatch, EmitError> {
     let name = Ident::new(&format!("{}_batch", f.name.as_str()), Span::call_site());
     let errors_name = ident(&format!("{}_BATCH_ERRORS", f.name.as_str().to_uppercase()))?;
-    let mut ops = OpCounts::default();
-    let mut args = Vec::new();
-    let mut method_params = Vec::new();
-    let mut call = Vec::new();
-    for (n, t) in &f.args {
-        let id = n.ident();
-        if n.as_str() == "params" {
-            args.push(quote!(params: &Params));
-            call.push(quote!(&self.params));
-        } else {
-            let bt = batch_ty(t)?;
-            args.push(quote!(#id: #bt));
-            method_params.push(quote!(#id: #bt));
-            call.push(quote!(#id));
-        }
-    }
-    let mut errors = Vec::new();
-    let mut setup = Vec::new();
-    let mut chunk_slices = Vec::new();
-    let mut lane = Vec::new();
-    let mut inputs: Vec<&str> = Vec::new();
-    for b in &f.binds {
-        let id = b.var.ident();
-        let p = path_tokens(&b.path);
-        if b.path.root() == "params" {
-            setup.push(quote!(let #id = #p;));
-            continue;
-        }
-        let (src, chunk) = (input(b.var.as_str()), chunk_input(b.var.as_str()));
-        setup.push(checked_slice(&src, p, &path_text(&b.path)));
-        chunk_slices.push(quote!(let #chunk = &#src[base..base + m];));
-        inputs.push(b.var.as_str());
-        lane.push(quote!(let #id = #chunk[j];));
-        if f.fallible {
-            let label = b.var.as_str();
-            errors.push(quote!(EvalError::NonFinite { input: #label }));
-            lane.push(status_update(&quote!(#id.is_finite()), errors.len() as u32));
-            lane.push(quote!(let #id = if #id.is_finite() { #id } else { 0.0 };));
-        }
-    }
-    // sin/cos of an input: once per sample, before the lane loop.
-    let mut trig = Vec::new();
+    let mut l = Lanes::default();
+    l.signature(f)?;
+    l.binds(f);
     for s in &f.body {
-        match s {
-            Stmt::Let(v, e) => {
-                let id = v.ident();
-                let hoisted = match e {
-                    Expr::Sin(a) | Expr::Cos(a) => match a.as_ref() {
-                        Expr::Var(x) if inputs.contains(&x.as_str()) => Some((x, matches!(e, Expr::Sin(_)))),
-                        _ => None,
-                    },
-                    _ => None,
-                };
-                if let Some((x, sin)) = hoisted {
-                    ops.trig += 1;
-                    let k = Literal::usize_unsuffixed(trig.len());
-                    let chunk = chunk_input(x.as_str());
-                    let call = if sin { quote!(#chunk[j].sin()) } else { quote!(#chunk[j].cos()) };
-                    trig.push(quote!(batch_trig[#k][j] = #call;));
-                    lane.push(quote!(let #id = batch_trig[#k][j];));
-                } else {
-                    let e = emit(e, &mut ops)?;
-                    lane.push(quote!(let #id = #e;));
-                }
-            }
-            Stmt::Check(c) => {
-                let id = c.var.ident();
-                let label = &c.label;
-                errors.push(match c.kind {
-                    CheckKind::Triangle => quote!(EvalError::NoAssembly { triangle: #label }),
-                    CheckKind::Singular => quote!(EvalError::Singular { condition: #label }),
-                });
-                // The scalar check fails on !(x > 0) (so on NaN too): the same test as a mask.
-                let ok = if c.strict { quote!(#id > 0.0) } else { quote!(#id >= 0.0) };
-                lane.push(status_update(&ok, errors.len() as u32));
-                lane.push(quote!(let #id = if #ok { #id } else { 1.0 };));
-            }
-        }
+        l.stmt(s)?;
     }
-    let Value::Struct(_, fields) = &f.value else {
-        return Err(EmitError::Ir("the batch form needs a struct value".into()));
-    };
-    let mut out_setup = Vec::new();
-    let mut out_chunk = Vec::new();
-    for (field, v) in fields {
-        let Value::F64(e) = v else {
-            return Err(EmitError::Ir(format!("field {} of the batch value is not an f64", field.as_str())));
-        };
-        let fid = field.ident();
-        let (src, chunk) = (
-            Ident::new(&format!("batch_out_{}", field.as_str()), Span::call_site()),
-            Ident::new(&format!("chunk_out_{}", field.as_str()), Span::call_site()),
-        );
-        let text = format!("out.{}", field.as_str());
-        out_setup.push(quote! {
-            let #src = &mut *out.#fid;
-            if #src.len() != n {
-                return Err(BatchLenError { field: #text, expected: n, found: #src.len() });
-            }
-            let #src = &mut #src[..n];
-        });
-        out_chunk.push(quote!(let #chunk = &mut #src[base..base + m];));
-        let e = emit(e, &mut ops)?;
-        lane.push(quote!(#chunk[j] = if batch_status == 0 { #e } else { 0.0 };));
-    }
-    let nt = Literal::usize_unsuffixed(trig.len());
-    let ne = Literal::usize_unsuffixed(errors.len());
-    let chunk_len = Literal::usize_unsuffixed(CHUNK);
-    let targets = TARGETS.iter().map(|t| Literal::string(t));
-    let doc = format!(
-        " The batch form of [`{}`]: lane i of every slice is one sample, lane i of `out` its value and status (0, or k for entry k − 1 of [`{}`]). Branch-free lanes, no allocation, runtime CPU dispatch.",
-        f.name.as_str(),
-        errors_name
-    );
-    let errors_doc = format!(" The error of each nonzero lane status of [`{name}`] (status k is entry k − 1).");
-    let items = quote! {
-        use crate::runtime::{BatchLenError, DriveBatch, EstimateBatch};
-        #[doc = #errors_doc]
-        pub const #errors_name: [EvalError; #ne] = [#(#errors),*];
-        #[doc = #doc]
-        #[doc = ""]
-        #[doc = " # Errors"]
-        #[doc = " [`BatchLenError`] when a slice is not as long as `out.status`."]
-        #[multiversion::multiversion(targets(#(#targets),*))]
-        pub fn #name(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
-            let n = out.status.len();
-            #(#setup)*
-            #(#out_setup)*
-            let batch_out_status = &mut *out.status;
-            let mut base = 0;
-            while base < n {
-                let m = (n - base).min(#chunk_len);
-                #(#chunk_slices)*
-                #(#out_chunk)*
-                let chunk_status = &mut batch_out_status[base..base + m];
-                let mut batch_trig = [[0.0f64; #chunk_len]; #nt];
-                for j in 0..m {
-                    #(#trig)*
-                }
-                for j in 0..m {
-                    let mut batch_status: u32 = 0;
-                    #(#lane)*
-                    chunk_status[j] = batch_status;
-                }
-                base += m;
-            }
-            Ok(())
-        }
-    };
+    l.outputs(f)?;
+    let items = batch_items(f, &name, &errors_name, &l);
+    let (method_params, call) = (&l.method_params, &l.call);
     let method = Ident::new(&format!("{BATCHED_METHOD}_batch"), Span::call_site());
     let errors_method = Ident::new(&format!("{BATCHED_METHOD}_batch_errors"), Span::call_site());
     let methods = vec![
@@ -295,6 +292,55 @@ fn batch(f: &Function) -> Result<VariantBatch, EmitError> {
     Ok(VariantBatch {
         items,
         methods,
-        ops: (name.to_string(), ops),
+        ops: (name.to_string(), l.ops),
     })
+}
+
+/// The error table and the dispatched batch function: chunks of [`CHUNK`]
+/// lanes, the trig pre-pass, then the branch-free lane loop.
+fn batch_items(f: &Function, name: &Ident, errors_name: &Ident, l: &Lanes<'_>) -> TokenStream {
+    let (args, errors, setup, chunk_slices, trig, lane) =
+        (&l.args, &l.errors, &l.setup, &l.chunk_slices, &l.trig, &l.lane);
+    let nt = Literal::usize_unsuffixed(l.n_trig);
+    let ne = Literal::usize_unsuffixed(errors.len());
+    let chunk_len = Literal::usize_unsuffixed(CHUNK);
+    let targets = TARGETS.iter().map(|t| Literal::string(t));
+    let doc = format!(
+        " The batch form of [`{}`]: lane i of every slice is one sample, lane i of `out` its value and status (0, or k for entry k − 1 of [`{}`]). Branch-free lanes, no allocation, runtime CPU dispatch.",
+        f.name.as_str(),
+        errors_name
+    );
+    let errors_doc = format!(" The error of each nonzero lane status of [`{name}`] (status k is entry k − 1).");
+    quote! {
+        use crate::runtime::{BatchLenError, DriveBatch, EstimateBatch};
+        #[doc = #errors_doc]
+        pub const #errors_name: [EvalError; #ne] = [#(#errors),*];
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = " # Errors"]
+        #[doc = " [`BatchLenError`] when a slice is not as long as `out.status`."]
+        #[multiversion::multiversion(targets(#(#targets),*))]
+        pub fn #name(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
+            let n = out.status.len();
+            #(#setup)*
+            let batch_out_status = &mut *out.status;
+            let mut base = 0;
+            while base < n {
+                let m = (n - base).min(#chunk_len);
+                #(#chunk_slices)*
+                let chunk_status = &mut batch_out_status[base..base + m];
+                let mut batch_trig = [[0.0f64; #chunk_len]; #nt];
+                for j in 0..m {
+                    #(#trig)*
+                }
+                for j in 0..m {
+                    let mut batch_status: u32 = 0;
+                    #(#lane)*
+                    chunk_status[j] = batch_status;
+                }
+                base += m;
+            }
+            Ok(())
+        }
+    }
 }

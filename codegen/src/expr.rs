@@ -83,6 +83,12 @@ pub fn emit(e: &Expr, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
     Ok(node(e, ops)?.0)
 }
 
+/// `x.sin_cos()`: the sine and cosine of `x` from one call, counted as one trig call.
+pub fn sin_cos(x: &Expr, ops: &mut OpCounts) -> Result<TokenStream, EmitError> {
+    ops.trig += 1;
+    Ok(method(x, "sin_cos", ops)?.0)
+}
+
 fn method(x: &Expr, name: &str, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
     let x = wrap(node(x, ops)?, Prec::Atom);
     let m = Ident::new(name, Span::call_site());
@@ -137,44 +143,10 @@ fn node(e: &Expr, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> 
                 _ => (quote!(-#t), Prec::Unary),
             }
         }
-        Expr::Powi(a, Exponent(n)) => {
-            let base = node(a, ops)?;
-            ops.mul += n - 1;
-            if base.1 == Prec::Atom {
-                // Small integer powers as products (x*x*x), not powi/powf.
-                let b = base.0;
-                let mut out = quote!(#b);
-                for _ in 1..*n {
-                    out = quote!(#out * #b);
-                }
-                (out, Prec::Mul)
-            } else {
-                let b = wrap(base, Prec::Atom);
-                let n = *n as i32;
-                (quote!(#b.powi(#n)), Prec::Atom)
-            }
+        Expr::Powi(a, Exponent(n)) => powi(a, *n, ops)?,
+        Expr::Sqrt(_) | Expr::Sin(_) | Expr::Cos(_) | Expr::Acos(_) | Expr::Asin(_) | Expr::Abs(_) => {
+            function(e, ops)?
         }
-        Expr::Sqrt(x) => {
-            ops.sqrt += 1;
-            method(x, "sqrt", ops)?
-        }
-        Expr::Sin(x) => {
-            ops.trig += 1;
-            method(x, "sin", ops)?
-        }
-        Expr::Cos(x) => {
-            ops.trig += 1;
-            method(x, "cos", ops)?
-        }
-        Expr::Acos(x) => {
-            ops.inv_trig += 1;
-            method(x, "acos", ops)?
-        }
-        Expr::Asin(x) => {
-            ops.inv_trig += 1;
-            method(x, "asin", ops)?
-        }
-        Expr::Abs(x) => method(x, "abs", ops)?,
         Expr::Atan2(y, x) => {
             ops.inv_trig += 1;
             let y = wrap(node(y, ops)?, Prec::Atom);
@@ -182,6 +154,45 @@ fn node(e: &Expr, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> 
             (quote!(#y.atan2(#x)), Prec::Atom)
         }
     })
+}
+
+/// `a^n` for a small integer n: a product of an atom (x*x*x), else `powi`.
+fn powi(a: &Expr, n: u32, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
+    let base = node(a, ops)?;
+    ops.mul += n - 1;
+    Ok(if base.1 == Prec::Atom {
+        let b = base.0;
+        let mut out = quote!(#b);
+        for _ in 1..n {
+            out = quote!(#out * #b);
+        }
+        (out, Prec::Mul)
+    } else {
+        let b = wrap(base, Prec::Atom);
+        let n = n as i32;
+        (quote!(#b.powi(#n)), Prec::Atom)
+    })
+}
+
+/// A one-argument function as a method call (`x.sqrt()`), counted by kind.
+fn function(e: &Expr, ops: &mut OpCounts) -> Result<(TokenStream, Prec), EmitError> {
+    let (x, name) = match e {
+        Expr::Sqrt(x) => {
+            ops.sqrt += 1;
+            (x, "sqrt")
+        }
+        Expr::Sin(x) | Expr::Cos(x) => {
+            ops.trig += 1;
+            (x, if matches!(e, Expr::Sin(_)) { "sin" } else { "cos" })
+        }
+        Expr::Acos(x) | Expr::Asin(x) => {
+            ops.inv_trig += 1;
+            (x, if matches!(e, Expr::Acos(_)) { "acos" } else { "asin" })
+        }
+        Expr::Abs(x) => (x, "abs"),
+        other => return Err(EmitError::Ir(format!("{other:?} is not a one-argument function"))),
+    };
+    method(x, name, ops)
 }
 
 #[cfg(test)]

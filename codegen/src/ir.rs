@@ -18,7 +18,7 @@ use serde::Deserialize;
 use crate::EmitError;
 
 /// The IR version this emitter reads.
-pub const IR_VERSION: u32 = 3;
+pub const IR_VERSION: u32 = 4;
 
 /// Reads an IR file's text; a malformed node is named by its path, line and column.
 pub fn parse(text: &str) -> Result<Ir, EmitError> {
@@ -276,6 +276,9 @@ pub enum Value {
 pub enum Stmt {
     /// `{"let": [name, EXPR]}`
     Let(Name, Expr),
+    /// `{"sin_cos": [sin_name, cos_name, EXPR]}`: both from one call (`EXPR.sin_cos()`).
+    #[serde(rename = "sin_cos")]
+    SinCos(Name, Name, Expr),
     /// `{"check": {...}}`: the symbol must be > 0 (strict) or >= 0.
     Check(Check),
 }
@@ -483,7 +486,7 @@ mod tests {
     /// bind, a let, a check, a struct value and a catalogue entry.
     fn minimal() -> Json {
         json!({
-            "ir_version": 3, "generator_version": "0.1.0", "spec_hash": "", "linkage": "toy", "title": "Toy",
+            "ir_version": 4, "generator_version": "0.1.0", "spec_hash": "", "linkage": "toy", "title": "Toy",
             "bodies": ["vehicle"], "points": ["A"], "joint_coordinates": ["s_v"], "drive_coordinates": ["travel"],
             "params": [{"name": "m_vehicle", "value": {"neg": {"num": "1.5"}}, "doc": "mass"}],
             "structs": [{"name": "Points", "doc": "points", "fields": [{"name": "a", "ty": {"vec": 2}, "doc": "point A", "key": "A"}]}],

@@ -13,6 +13,7 @@ pub trait Real: Copy {
     fn sqrt(self) -> Self;
     fn sin(self) -> Self;
     fn cos(self) -> Self;
+    fn sin_cos(self) -> (Self, Self);
     fn asin(self) -> Self;
     fn acos(self) -> Self;
     fn atan2(self, x: Self) -> Self;
@@ -32,6 +33,10 @@ impl Real for f64 {
     #[inline]
     fn cos(self) -> f64 {
         libm::cos(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (f64, f64) {
+        libm::sincos(self)
     }
     #[inline]
     fn asin(self) -> f64 {
@@ -80,6 +85,8 @@ mod tests {
             for (a, b) in [
                 (Real::sin(x), f64::sin(x)),
                 (Real::cos(x), f64::cos(x)),
+                (Real::sin_cos(x).0, f64::sin(x)),
+                (Real::sin_cos(x).1, f64::cos(x)),
                 (Real::atan2(x, 1.5), f64::atan2(x, 1.5)),
                 (Real::asin(x / 200.0), f64::asin(x / 200.0)),
                 (Real::acos(x / 200.0), f64::acos(x / 200.0)),
