@@ -1,6 +1,7 @@
 //! The batch form of a variant's Phi_d2 (Eq. 42): the same IR body as the
 //! scalar function, emitted as a branch-free lane loop over structure-of-arrays
-//! slices, with runtime CPU dispatch (multiversion: AVX-512, AVX2, baseline).
+//! slices, with runtime CPU dispatch: an AVX-512 (F, DQ, VL) clone of its own,
+//! then multiversion's AVX2 and baseline clones.
 //!
 //! Owns the lane body's rules. Every check of the scalar body (a non-finite
 //! input, a triangle that cannot close, a singular load) becomes a per-lane mask:
@@ -23,11 +24,14 @@ use crate::EmitError;
 /// Lanes per chunk: the size of the per-chunk trig buffers on the stack.
 pub const CHUNK: usize = 64;
 
-/// The dispatch targets, best first (the runtime's `batch_isa` names the same).
-const TARGETS: [&str; 2] = [
-    "x86_64+avx512f+avx512dq+avx512vl+avx2+avx+fma",
-    "x86_64+avx2+avx+fma",
-];
+/// multiversion's dispatch targets after the AVX-512 clone (the runtime's
+/// `batch_isa` names the same). multiversion's own AVX-512 target also wants
+/// Ice Lake's extensions (VBMI2, GFNI, …), which a Skylake-SP Xeon lacks, so the
+/// AVX-512 clone is emitted here with exactly the features its code needs.
+const TARGETS: [&str; 1] = ["x86_64+avx2+avx+fma"];
+
+/// The AVX-512 clone's features; `runtime::batch_has_avx512` checks the same.
+const AVX512_FEATURES: &str = "avx512f,avx512dq,avx512vl,avx2,avx,fma";
 
 /// The runtime trait method whose batch form the runtime declares (`<method>_batch`).
 const BATCHED_METHOD: &str = "phi_d2";
@@ -311,6 +315,12 @@ fn batch_items(f: &Function, name: &Ident, errors_name: &Ident, l: &Lanes<'_>) -
         errors_name
     );
     let errors_doc = format!(" The error of each nonzero lane status of [`{name}`] (status k is entry k − 1).");
+    let inner_args: Vec<Ident> = f.args.iter().map(|(n, _)| n.ident()).collect();
+    let (lanes, portable, avx512) = (
+        Ident::new(&format!("{name}_lanes"), Span::call_site()),
+        Ident::new(&format!("{name}_portable"), Span::call_site()),
+        Ident::new(&format!("{name}_avx512"), Span::call_site()),
+    );
     quote! {
         use crate::runtime::{BatchLenError, DriveBatch, EstimateBatch};
         #[doc = #errors_doc]
@@ -319,8 +329,26 @@ fn batch_items(f: &Function, name: &Ident, errors_name: &Ident, l: &Lanes<'_>) -
         #[doc = ""]
         #[doc = " # Errors"]
         #[doc = " [`BatchLenError`] when a slice is not as long as `out.status`."]
-        #[multiversion::multiversion(targets(#(#targets),*))]
         pub fn #name(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            if crate::runtime::batch_has_avx512() {
+                // SAFETY: the CPU has every feature the clone is compiled for (checked just above).
+                return unsafe { #avx512(#(#inner_args,)* out) };
+            }
+            #portable(#(#inner_args,)* out)
+        }
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        #[target_feature(enable = #AVX512_FEATURES)]
+        fn #avx512(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
+            #lanes(#(#inner_args,)* out)
+        }
+        #[multiversion::multiversion(targets(#(#targets),*))]
+        fn #portable(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
+            #lanes(#(#inner_args,)* out)
+        }
+        /// The lane loop, inlined into each clone so that each compiles it for its own features.
+        #[inline(always)]
+        fn #lanes(#(#args,)* out: &mut EstimateBatch<'_>) -> Result<(), BatchLenError> {
             let n = out.status.len();
             #(#setup)*
             let batch_out_status = &mut *out.status;

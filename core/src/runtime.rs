@@ -270,13 +270,30 @@ pub struct BatchLenError {
     pub found: usize,
 }
 
+/// Whether this CPU runs the generated batch functions' AVX-512 clone: AVX-512
+/// F, DQ and VL with AVX2 and FMA (a Skylake-SP Xeon or later). The detection
+/// is std's, cached after the first call.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline]
+pub fn batch_has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512dq")
+        && std::is_x86_feature_detected!("avx512vl")
+        && std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("avx")
+        && std::is_x86_feature_detected!("fma")
+}
+
 /// The instruction set the batch Phi_d2's runtime dispatch picks on this CPU:
 /// `avx512`, `avx2` or `baseline` (the same targets as the generated batch functions).
 pub fn batch_isa() -> &'static str {
-    #[multiversion::multiversion(targets("x86_64+avx512f+avx512dq+avx512vl+avx2+avx+fma", "x86_64+avx2+avx+fma"))]
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    if batch_has_avx512() {
+        return "avx512";
+    }
+    #[multiversion::multiversion(targets("x86_64+avx2+avx+fma"))]
     fn isa() -> &'static str {
         multiversion::target::match_target! {
-            "x86_64+avx512f" => "avx512",
             "x86_64+avx2" => "avx2",
             _ => "baseline",
         }
