@@ -693,6 +693,6 @@ mod tests {
         let mut v = minimal();
         v["ir_version"] = json!(2);
         let e = parse_json(&v).unwrap_err();
-        assert!(e.contains("IR version 2 (this emitter reads 3)"), "{e}");
+        assert!(e.contains(&format!("IR version 2 (this emitter reads {IR_VERSION})")), "{e}");
     }
 }
