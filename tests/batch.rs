@@ -4,7 +4,7 @@
 //! crate runs the same check on its linkages.
 
 use linkgen::generated::LINKAGES;
-use linkgen::runtime::{batch_isa, DriveBatch, EstimateBatch, Linkage};
+use linkgen::runtime::{batch_isa, DriveBatch, Linkage};
 use linkgen::validation::{self, Setup, ValidationConfig};
 
 mod common;
@@ -60,16 +60,8 @@ fn a_short_slice_is_a_located_error_not_a_panic() {
         qd: [&a, &a, &a],
         qdd: [&a, &short, &a],
     };
-    let mut o: Vec<Vec<f64>> = (0..4).map(|_| vec![0.0; 5]).collect();
-    let mut status = vec![0; 5];
-    let [w, x, y, z] = &mut o[..] else { unreachable!() };
-    let mut out = EstimateBatch {
-        f_vehicle: w,
-        f_buck_x0: x,
-        f_buck_y0: y,
-        m_buck3: z,
-        status: &mut status,
-    };
+    let mut loads = batch_check::LoadColumns::filled(5, 0.0, 0);
+    let mut out = loads.view();
     let e = v.phi_d2_batch(&kin, [&a, &a], &a, &a, &mut out).unwrap_err();
     assert_eq!((e.field, e.expected, e.found), ("motion.qdd[1]", 5, 4), "{e}");
 }
