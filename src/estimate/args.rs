@@ -153,6 +153,21 @@ pub struct LogArgs {
     /// masses, centres of mass and inertias.
     #[arg(long, value_name = "PARAMS.toml")]
     pub params: Option<PathBuf>,
+
+    /// Threads for the filter and Phi_d2: 1 runs both on one thread, 2 gives the
+    /// filter a thread of its own (the output is the same byte for byte). Default: 2
+    /// on a machine with two or more cores, else 1. (Reading and writing have a
+    /// thread each in any case.)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: Option<u8>,
+}
+
+impl LogArgs {
+    /// Whether the filter gets a thread of its own ([`LogArgs::threads`]).
+    pub fn filter_thread(&self) -> bool {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        self.threads.map_or(cores >= 2, |n| n >= 2)
+    }
 }
 
 fn parse_max_pressure(s: &str) -> Result<f64, String> {

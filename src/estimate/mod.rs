@@ -31,6 +31,7 @@ pub mod bandwidth;
 pub mod columns;
 pub mod despike;
 pub mod eval;
+mod evaluator;
 pub mod input;
 pub mod lanes;
 pub(crate) mod lift_phase;

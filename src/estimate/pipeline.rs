@@ -1,17 +1,21 @@
 //! The offline engine: rows in, one windowed Savitzky–Golay fit per row and channel
 //! (window chosen by the data, or fixed; central, one-sided at segment ends), Phi_d2
 //! per row, results out in input order. A gap longer than half the widest window
-//! splits the log into segments that no fit bridges. Memory is O(window): a window
-//! of rows and the queue of rows waiting for their window.
+//! splits the log into segments that no fit bridges. The prepared rows go on, in
+//! hand-overs of up to [`WORK_ITEMS`](super::evaluator::WORK_ITEMS) items, to the evaluation stage (Phi_d2, κ, the
+//! status: [`Evaluator`]), here or on a thread of its own. Memory is O(window +
+//! hand-overs): a window of rows, the queue of rows waiting for their window, and
+//! the hand-overs in flight.
 
 use std::collections::VecDeque;
+use std::sync::mpsc::{Receiver, SyncSender};
 
 use crate::runtime::{DriveMotion, Variant};
 
 use super::bandwidth::{noise_from_residual, place, ChannelFit, Differentiator, LADDER};
-use super::eval::{evaluate, Conditioning, Evaluation, InputCovariance, LoadScale, Status, Strokes};
+use super::eval::{Conditioning, Evaluation, InputCovariance, Status, Strokes};
+use super::evaluator::{Evaluator, Work, WorkBatch};
 use super::input::Row;
-use super::lanes::{Instant, Lanes};
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
 
@@ -139,8 +143,6 @@ pub struct FilterStats {
 
 /// The windowed engine.
 pub struct Engine<'v> {
-    variant: &'v dyn Variant,
-    strokes: Strokes,
     cfg: FilterConfig,
     diff: Differentiator,
     window: VecDeque<Row>,
@@ -155,11 +157,23 @@ pub struct Engine<'v> {
     s_int: f64,
     /// Noise 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt) once known.
     sigma: Option<[f64; 5]>,
-    /// The run's load scale for the σ share limit.
-    scale: LoadScale,
     pub stats: FilterStats,
-    /// Rows waiting for the batch Phi_d2 (the path without σ).
-    deferred: Deferred,
+    /// The prepared rows not yet handed on, and where they go.
+    work: WorkBatch,
+    out: Out<'v>,
+}
+
+/// Where the engine hands its prepared rows.
+enum Out<'v> {
+    /// To the evaluation stage on this thread.
+    Here(Evaluator<'v>),
+    /// To the evaluation stage on another thread, which sends spent batches back.
+    Thread {
+        tx: SyncSender<WorkBatch>,
+        spare: Receiver<WorkBatch>,
+    },
+    /// Closed: the evaluation thread has been told that the rows have ended.
+    Closed,
 }
 
 impl<'v> Engine<'v> {
@@ -174,11 +188,10 @@ impl<'v> Engine<'v> {
         })?;
         let n = if cfg.needs_filter() { diff.max_window() } else { 1 };
         let coeffs = vec![0.0; 9 * diff.max_window()];
-        let deferred = Deferred::new(diff.max_window());
+        let work = WorkBatch::new(cfg, diff.max_window());
+        let out = Out::Here(Evaluator::new(variant, strokes, diff.max_window()));
         let sigma = (!cfg.needs_noise_estimate()).then(|| cfg.stated.map(|s| s.unwrap_or(0.0)));
         let mut e = Engine {
-            variant,
-            strokes,
             cfg,
             diff,
             // Room beyond the window so that keeping it contiguous (make_contiguous)
@@ -193,12 +206,12 @@ impl<'v> Engine<'v> {
             last_v: None,
             s_int: 0.0,
             sigma: None,
-            scale: LoadScale::default(),
             stats: FilterStats {
                 segments: 1,
                 ..FilterStats::default()
             },
-            deferred,
+            work,
+            out,
         };
         if let Some(s) = sigma {
             e.set_sigma(s, [false; 5]);
@@ -292,10 +305,10 @@ impl<'v> Engine<'v> {
         self.drain(false, sink)
     }
 
-    /// End of input: the last half-window gets one-sided fits.
+    /// End of input: the last half-window gets one-sided fits, and every row is handed on.
     pub fn finish(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
         self.drain(true, sink)?;
-        self.flush(sink)
+        self.hand_on(sink)
     }
 
     /// Row k can be evaluated once every window it may use is final: the segment
@@ -309,10 +322,9 @@ impl<'v> Engine<'v> {
         while let Some(front) = self.pending.front() {
             match *front {
                 Pending::Bad { line, t, status } => {
-                    // Rows held back for the batch go first: items stay in input order.
-                    self.flush(sink)?;
                     self.pending.pop_front();
-                    sink.item(Item::Bad { line, t, status })?;
+                    self.work.items.push(Work::Bad { line, t, status });
+                    self.hand_on_if_full(sink)?;
                 }
                 Pending::Good(k) => {
                     if !self.ready(k, seg_closed) {
@@ -361,9 +373,7 @@ impl<'v> Engine<'v> {
         self.window.make_contiguous();
         let off = (first - self.base) as usize;
         let rows = &self.window.as_slices().0[off..off + seg];
-        let row = rows[kr];
         let nmax = self.diff.max_window();
-        let want_sd = cfg.noise.is_some();
         // Uniform sampling over the widest window: every narrower one lies inside it.
         let dt = if cfg.needs_filter() {
             let (s, _) = place(kr, nmax.min(seg), seg);
@@ -371,262 +381,229 @@ impl<'v> Engine<'v> {
         } else {
             None
         };
-        let mut fits = [ChannelFit::default(); 3];
-        // Channels fitted from moments carry no coefficients (only without σ).
-        let mut moments_only = [false; 3];
-        let mut fit_ok = true;
-        let mut motion = DriveMotion::default();
-        let mut cov = InputCovariance::default();
-        let mut lead = [[0.0; 3]; 3];
+        let mut acc = Fits {
+            fit_ok: true,
+            ..Fits::default()
+        };
+        let at = Position { rows, kr, seg, dt };
         for c in 0..3 {
             let var = sigma[c] * sigma[c];
-            if cfg.given[c] {
-                motion.q[c] = if c == 0 { row.s } else { row.y[c] };
-                motion.qd[c] = row.given[c][0];
-                motion.qdd[c] = row.given[c][1];
-                cov.channel[c][0][0] = var;
-                continue;
-            }
-            if let (Some(dt), false, Bandwidth::Auto) = (dt, want_sd, cfg.bandwidth) {
-                // Interior rows without σ: the choice and the fit from window moments.
-                if let Some((fit, v)) = self.diff.fit_central(|j| rows[j].y[c], kr, seg, dt, sigma[c]) {
-                    fits[c] = fit;
-                    moments_only[c] = true;
-                    if let Some(m) = fit.rung {
-                        self.stats.window_counts[c][m] += 1;
-                    }
-                    if c == 0 && cfg.travel_velocity {
-                        motion.q[0] = row.s;
-                        motion.qd[0] = v[0];
-                        motion.qdd[0] = v[1];
-                    } else {
-                        motion.q[c] = v[0];
-                        motion.qd[c] = v[1];
-                        motion.qdd[c] = v[2];
-                    }
-                    continue;
-                }
-            }
-            let out = &mut self.coeffs[3 * nmax * c..][..3 * nmax];
-            let Some(fit) = self
-                .diff
-                .fit(|j| rows[j].t, |j| rows[j].y[c], kr, seg, dt, sigma[c], want_sd, out)
-            else {
-                fit_ok = false;
-                break;
+            let fitted = if cfg.given[c] {
+                acc.given(rows[kr], c, var);
+                true
+            } else {
+                acc.filtered(&mut self.diff, &cfg, &at, c, sigma[c], &mut self.coeffs[3 * nmax * c..][..3 * nmax])
             };
-            fits[c] = fit;
-            if let Some(m) = fit.rung {
+            if let Some(m) = acc.fits[c].rung.filter(|_| fitted && !cfg.given[c]) {
                 self.stats.window_counts[c][m] += 1;
             }
-            let (c0, rest) = out.split_at(nmax);
-            let (c1, c2) = rest.split_at(nmax);
-            let (c0, c1, c2) = (&c0[..fit.len], &c1[..fit.len], &c2[..fit.len]);
-            let w = &rows[fit.start..fit.start + fit.len];
-            let dot = |cf: &[f64]| cf.iter().zip(w).map(|(a, r)| a * r.y[c]).sum::<f64>();
-            let cct = if want_sd { covariance(c0, c1, c2) } else { [[0.0; 3]; 3] };
-            if c == 0 && cfg.travel_velocity {
-                // The filtered samples are speeds: q̇ = c_0·v, q̈ = c_1·v.
-                motion.q[0] = row.s;
-                motion.qd[0] = dot(c0);
-                motion.qdd[0] = dot(c1);
-                for a in 0..2 {
-                    for b in 0..2 {
-                        cov.channel[0][a + 1][b + 1] = var * cct[a][b];
-                    }
-                }
-                cov.bias[0] = [0.0, fit.bias[0], fit.bias[1]];
-                lead[0] = [0.0, fit.lead[0], fit.lead[1]];
-            } else {
-                motion.q[c] = dot(c0);
-                motion.qd[c] = dot(c1);
-                motion.qdd[c] = dot(c2);
-                for a in 0..3 {
-                    for b in 0..3 {
-                        cov.channel[c][a][b] = var * cct[a][b];
-                    }
-                }
-                cov.bias[c] = fit.bias;
-                lead[c] = fit.lead;
+            if !fitted {
+                acc.fit_ok = false;
+                break;
             }
         }
-        if fits.iter().any(|f| f.uneven) {
+        if acc.fits.iter().any(|f| f.uneven) {
             self.stats.uneven_windows += 1;
         }
-        cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
-        let noise = cfg.noise.unwrap_or_default();
-        cov.phi0 = noise.phi0 * noise.phi0;
-        let windows: [(u64, usize); 3] =
-            std::array::from_fn(|c| (first + fits[c].start as u64, if fit_ok { fits[c].len } else { 0 }));
-        let lens = std::array::from_fn(|c| if fit_ok && !moments_only[c] { fits[c].len } else { 0 });
-        Prepared {
-            row,
-            index: k,
-            motion,
-            cov,
-            lead,
-            windows,
-            lens,
-            fit_ok,
-        }
+        acc.into_prepared(rows[kr], k, first, &sigma, &cfg)
     }
 
-    /// Row k through Phi_d2 and into `sink`: at once with σ (the load scale grows row
-    /// by row), else held back for the next batch of [`DEFER`] rows.
+    /// Row k through its fits and on to the evaluation stage.
     fn evaluate(&mut self, k: u64, sink: &mut dyn Sink) -> Result<(), EstimateError> {
         let p = self.prepare(k);
-        let cfg = self.cfg;
-        if !(cfg.noise.is_some() && cfg.load_sd) {
-            self.deferred.push(p, &self.coeffs, self.diff.max_window());
-            if self.deferred.rows.len() == DEFER {
-                self.flush(sink)?;
-            }
-            return Ok(());
-        }
-        let conditioning = Conditioning {
-            scale: self.scale.peak,
-            ..cfg.conditioning
-        };
-        let eval = if p.fit_ok {
-            evaluate(
-                self.variant,
-                &self.strokes,
-                &p.motion,
-                p.row.f,
-                p.row.phi_r,
-                p.row.phi0,
-                Some(&p.cov),
-                &conditioning,
-            )
-        } else {
-            Evaluation::failed(Status::BadInput("too_few_rows"))
-        };
-        self.scale.update(&eval);
-        let nmax = self.diff.max_window();
-        let ev = evaluated(&p, eval, coeff_views(&self.coeffs, nmax, p.lens), &self.cfg, nmax);
-        sink.item(Item::Good(ev))
+        self.work.push_good(p, &self.coeffs);
+        self.hand_on_if_full(sink)
     }
 
-    /// The held-back rows through the batch Phi_d2 and into `sink`, in order.
-    fn flush(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        let Engine {
-            deferred: d,
-            scale,
-            cfg,
-            variant,
-            strokes,
-            diff,
-            ..
-        } = self;
-        let n = d.rows.len();
-        if n == 0 {
+    fn hand_on_if_full(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        if self.work.is_full() {
+            self.hand_on(sink)?;
+        }
+        Ok(())
+    }
+
+    /// The prepared rows so far to the evaluation stage (with the configuration as
+    /// it stands: the noise, once estimated, is in it).
+    fn hand_on(&mut self, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+        if self.work.items.is_empty() {
             return Ok(());
         }
-        d.inputs.clear();
-        d.inputs.extend(d.rows.iter().map(|p| Instant {
-            motion: p.motion,
-            f: p.row.f,
-            phi_r: p.row.phi_r,
-            phi0: p.row.phi0,
-        }));
-        d.evals.resize(n, Evaluation::failed(Status::Singular));
-        let conditioning = Conditioning {
-            scale: scale.peak,
-            ..cfg.conditioning
-        };
-        d.lanes.evaluate(*variant, strokes, &conditioning, &d.inputs, &mut d.evals[..n]);
-        let nmax = diff.max_window();
-        for (slot, p) in d.rows.iter().enumerate() {
-            let eval = if p.fit_ok {
-                d.evals[slot]
-            } else {
-                Evaluation::failed(Status::BadInput("too_few_rows"))
-            };
-            scale.update(&eval);
-            let coeffs = coeff_views(&d.coeffs[slot * 9 * nmax..(slot + 1) * 9 * nmax], nmax, p.lens);
-            sink.item(Item::Good(evaluated(p, eval, coeffs, cfg, nmax)))?;
+        self.work.cfg = self.cfg;
+        match &mut self.out {
+            Out::Here(ev) => {
+                ev.run(&self.work, sink)?;
+                self.work.clear();
+                Ok(())
+            }
+            Out::Thread { tx, spare } => {
+                let fresh = spare
+                    .try_recv()
+                    .unwrap_or_else(|_| WorkBatch::new(self.cfg, self.diff.max_window()));
+                let full = std::mem::replace(&mut self.work, fresh);
+                // A closed channel means the evaluation stopped; its error is reported instead.
+                tx.send(full)
+                    .map_err(|_| EstimateError::Args("the evaluation stage stopped".into()))
+            }
+            Out::Closed => Err(EstimateError::Args("rows after the end of the evaluation".into())),
         }
-        d.rows.clear();
-        Ok(())
+    }
+
+    /// Moves the evaluation stage out, for a thread of its own: from now on the
+    /// engine sends its prepared rows on `tx` (and takes spent batches back from
+    /// `spare`), and the sinks passed to it are not used. None if already moved.
+    pub(super) fn hand_off(&mut self, tx: SyncSender<WorkBatch>, spare: Receiver<WorkBatch>) -> Option<Evaluator<'v>> {
+        match std::mem::replace(&mut self.out, Out::Thread { tx, spare }) {
+            Out::Here(ev) => Some(ev),
+            other => {
+                self.out = other;
+                None
+            }
+        }
+    }
+
+    /// Closes the channel to the evaluation thread (after `finish`, or on an error),
+    /// so that it ends.
+    pub(super) fn close(&mut self) {
+        if let Out::Thread { .. } = self.out {
+            self.out = Out::Closed;
+        }
     }
 }
 
-/// Rows held back for one batch of Phi_d2 without σ.
-const DEFER: usize = 128;
+/// Where row k's fits look: the segment's rows held, k's position, the uniform step.
+struct Position<'r> {
+    rows: &'r [Row],
+    kr: usize,
+    seg: usize,
+    dt: Option<f64>,
+}
 
-/// A row's motion and filters, before Phi_d2.
-struct Prepared {
-    row: Row,
-    index: u64,
+/// One row's fits per channel, as they are made.
+#[derive(Default)]
+struct Fits {
+    fits: [ChannelFit; 3],
+    /// Channels fitted from moments carry no coefficients (only without σ).
+    moments_only: [bool; 3],
+    fit_ok: bool,
     motion: DriveMotion,
     cov: InputCovariance,
     lead: [[f64; 3]; 3],
-    windows: [(u64, usize); 3],
-    /// Per channel: how many coefficients its fit left (0: none, or from moments).
-    lens: [usize; 3],
-    fit_ok: bool,
 }
 
-/// The rows held back, a copy of each one's coefficients (slot s at 9·nmax·s, laid
-/// out like the engine's own buffer), and the batch buffers; allocated once.
-struct Deferred {
-    rows: Vec<Prepared>,
-    coeffs: Vec<f64>,
-    inputs: Vec<Instant>,
-    evals: Vec<Evaluation>,
-    lanes: Lanes,
-}
-
-impl Deferred {
-    fn new(nmax: usize) -> Self {
-        Deferred {
-            rows: Vec::with_capacity(DEFER),
-            coeffs: vec![0.0; DEFER * 9 * nmax],
-            inputs: Vec::with_capacity(DEFER),
-            evals: Vec::with_capacity(DEFER),
-            lanes: Lanes::new(DEFER),
-        }
+impl Fits {
+    /// A logged channel: used as given, with the noise on its position only.
+    fn given(&mut self, row: Row, c: usize, var: f64) {
+        self.motion.q[c] = if c == 0 { row.s } else { row.y[c] };
+        self.motion.qd[c] = row.given[c][0];
+        self.motion.qdd[c] = row.given[c][1];
+        self.cov.channel[c][0][0] = var;
     }
 
-    /// Holds `p` back with the coefficients its fits left in `coeffs`.
-    fn push(&mut self, p: Prepared, coeffs: &[f64], nmax: usize) {
-        let slot = &mut self.coeffs[self.rows.len() * 9 * nmax..][..9 * nmax];
-        for c in 0..3 {
-            for r in 0..3 {
-                let at = 3 * nmax * c + nmax * r;
-                slot[at..at + p.lens[c]].copy_from_slice(&coeffs[at..at + p.lens[c]]);
+    /// Channel `c` through the differentiator: from window moments at interior rows
+    /// without σ, else from coefficients (left in `out`). False when no fit is possible.
+    fn filtered(
+        &mut self,
+        diff: &mut Differentiator,
+        cfg: &FilterConfig,
+        at: &Position<'_>,
+        c: usize,
+        sigma: f64,
+        out: &mut [f64],
+    ) -> bool {
+        let (rows, kr, seg) = (at.rows, at.kr, at.seg);
+        let want_sd = cfg.noise.is_some();
+        let vel = c == 0 && cfg.travel_velocity;
+        if let (Some(dt), false, Bandwidth::Auto) = (at.dt, want_sd, cfg.bandwidth) {
+            if let Some((fit, v)) = diff.fit_central(|j| rows[j].y[c], kr, seg, dt, sigma) {
+                self.fits[c] = fit;
+                self.moments_only[c] = true;
+                self.place(c, vel, rows[kr].s, v);
+                return true;
             }
         }
-        self.rows.push(p);
+        let Some(fit) = diff.fit(|j| rows[j].t, |j| rows[j].y[c], kr, seg, at.dt, sigma, want_sd, out) else {
+            return false;
+        };
+        self.fits[c] = fit;
+        let nmax = out.len() / 3;
+        let (c0, rest) = out.split_at(nmax);
+        let (c1, c2) = rest.split_at(nmax);
+        let (c0, c1, c2) = (&c0[..fit.len], &c1[..fit.len], &c2[..fit.len]);
+        let w = &rows[fit.start..fit.start + fit.len];
+        let dot = |cf: &[f64]| cf.iter().zip(w).map(|(a, r)| a * r.y[c]).sum::<f64>();
+        // A filtered speed needs no c_2: q̇ = c_0·v, q̈ = c_1·v.
+        let v = if vel { [dot(c0), dot(c1), 0.0] } else { [dot(c0), dot(c1), dot(c2)] };
+        self.place(c, vel, rows[kr].s, v);
+        let cct = if want_sd { covariance(c0, c1, c2) } else { [[0.0; 3]; 3] };
+        self.noise(c, vel, sigma * sigma, &cct, &fit);
+        true
+    }
+
+    /// Channel c's (q, q̇, q̈) from the fit's values: for a filtered speed (`vel`) the
+    /// values are (v, v̇) and q is the integrated travel `s`.
+    fn place(&mut self, c: usize, vel: bool, s: f64, v: [f64; 3]) {
+        let m = &mut self.motion;
+        if vel {
+            (m.q[0], m.qd[0], m.qdd[0]) = (s, v[0], v[1]);
+        } else {
+            (m.q[c], m.qd[c], m.qdd[c]) = (v[0], v[1], v[2]);
+        }
+    }
+
+    /// Channel c's covariance block var·C Cᵀ, bias bound and signed bias (shifted one
+    /// derivative up for a filtered speed).
+    fn noise(&mut self, c: usize, vel: bool, var: f64, cct: &[[f64; 3]; 3], fit: &ChannelFit) {
+        if vel {
+            for a in 0..2 {
+                for b in 0..2 {
+                    self.cov.channel[0][a + 1][b + 1] = var * cct[a][b];
+                }
+            }
+            self.cov.bias[0] = [0.0, fit.bias[0], fit.bias[1]];
+            self.lead[0] = [0.0, fit.lead[0], fit.lead[1]];
+        } else {
+            for a in 0..3 {
+                for b in 0..3 {
+                    self.cov.channel[c][a][b] = var * cct[a][b];
+                }
+            }
+            self.cov.bias[c] = fit.bias;
+            self.lead[c] = fit.lead;
+        }
+    }
+
+    /// The row's [`Prepared`] record: forces' and pitch's noise, the windows used.
+    fn into_prepared(mut self, row: Row, k: u64, first: u64, sigma: &[f64; 5], cfg: &FilterConfig) -> Prepared {
+        self.cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
+        let noise = cfg.noise.unwrap_or_default();
+        self.cov.phi0 = noise.phi0 * noise.phi0;
+        let ok = self.fit_ok;
+        let fits = &self.fits;
+        let windows = std::array::from_fn(|c| (first + fits[c].start as u64, if ok { fits[c].len } else { 0 }));
+        let lens = std::array::from_fn(|c| if ok && !self.moments_only[c] { fits[c].len } else { 0 });
+        Prepared {
+            row,
+            index: k,
+            motion: self.motion,
+            cov: self.cov,
+            lead: self.lead,
+            windows,
+            lens,
+            fit_ok: ok,
+        }
     }
 }
 
-/// Per channel the coefficient rows c_0, c_1, c_2 of a 9·nmax buffer, `lens[c]` long.
-fn coeff_views(buf: &[f64], nmax: usize, lens: [usize; 3]) -> [[&[f64]; 3]; 3] {
-    std::array::from_fn(|c| {
-        let out = &buf[3 * nmax * c..][..3 * nmax];
-        let len = lens[c];
-        [&out[..len], &out[nmax..nmax + len], &out[2 * nmax..2 * nmax + len]]
-    })
-}
-
-fn evaluated<'a>(
-    p: &'a Prepared,
-    eval: Evaluation,
-    coeffs: [[&'a [f64]; 3]; 3],
-    config: &'a FilterConfig,
-    max_window: usize,
-) -> Evaluated<'a> {
-    Evaluated {
-        row: &p.row,
-        index: p.index,
-        motion: p.motion,
-        eval,
-        bias: p.cov.bias,
-        lead: p.lead,
-        windows: p.windows,
-        coeffs,
-        config,
-        max_window,
-    }
+/// A row's motion and filters, before Phi_d2.
+#[derive(Debug)]
+pub(super) struct Prepared {
+    pub row: Row,
+    pub index: u64,
+    pub motion: DriveMotion,
+    pub cov: InputCovariance,
+    pub lead: [[f64; 3]; 3],
+    pub windows: [(u64, usize); 3],
+    /// Per channel: how many coefficients its fit left (0: none, or from moments).
+    pub lens: [usize; 3],
+    pub fit_ok: bool,
 }

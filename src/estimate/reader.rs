@@ -5,6 +5,7 @@
 use std::fs::File;
 use std::io::{BufReader, IsTerminal, Read};
 use std::path::Path;
+use std::sync::mpsc::Receiver;
 
 use csv::ByteRecord;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -16,7 +17,7 @@ use super::input::{self, Areas, CellError, Cells, Layout, Locus, RowDefaults, Tr
 #[cfg(feature = "parquet")]
 use super::parquet_log::ParquetTable;
 use super::output::Rejects;
-use super::pipeline::{Engine, FilterConfig, FilterStats, NoiseSd, Sink};
+use super::pipeline::{Engine, FilterConfig, FilterStats, Item, NoiseSd, Sink};
 use super::sanity::{Evidence, Limits};
 use super::{weigh, EstimateError, LogArgs, LogFormat, Session};
 
@@ -168,10 +169,7 @@ fn process_rows(
         weigh_mode,
         limits: &limits,
     };
-    let mut despike = Despiker::default();
-    let (lines, evidence, rejected) = stream(&ctx, read, &mut engine, &mut despike, sink, rejects)?;
-    despike.flush(&mut engine, sink)?;
-    engine.finish(sink)?;
+    let (lines, evidence, rejected) = stream(&ctx, read, &mut engine, args.filter_thread(), sink, rejects)?;
     if lines == 0 {
         return Err(EstimateError::NoRows { path: path.clone() });
     }
@@ -355,37 +353,103 @@ fn progress_bar(size: Option<u64>) -> Option<ProgressBar> {
 /// The channel from the reader thread: batches of checked rows, or the error that stopped it.
 type Batches = std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>;
 
-/// The reader thread (`read`) parses and checks rows into batches; this thread
-/// runs the filter, Phi_d2 and the sink. Memory: a few batches in flight.
+/// The reader thread (`read`) parses and checks rows into batches; the despike
+/// stage, the filter, Phi_d2 and the sink run on this thread, or (`filter_thread`)
+/// the despike stage and the filter on a thread of their own, handing their rows
+/// on to Phi_d2 and the sink here. Memory: a few batches in flight.
 /// Returns the rows read, the unit evidence and the rows rejected.
 fn stream(
     ctx: &ReadCtx<'_>,
     read: impl FnOnce(&ReadCtx<'_>, &Batches) -> (u64, Evidence) + Send,
     engine: &mut Engine,
-    despike: &mut Despiker,
+    filter_thread: bool,
     sink: &mut dyn Sink,
     mut rejects: Option<&mut Rejects>,
 ) -> Result<(u64, Evidence, u64), EstimateError> {
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Parsed>, EstimateError>>(4);
     let (lines, evidence) = std::thread::scope(|scope| -> Result<(u64, Evidence), EstimateError> {
         let reader = scope.spawn(move || read(ctx, &tx));
-        let consumed = (|| -> Result<(), EstimateError> {
-            for batch in rx.iter() {
-                for p in batch? {
-                    consume(ctx.path, p, engine, despike, sink, rejects.as_deref_mut())?;
-                }
-            }
-            Ok(())
-        })();
-        // On an early stop the receiver is dropped here, so the reader stops too.
-        drop(rx);
+        // Either way `rx` is dropped when the filter stops, so on an early stop the
+        // reader stops too.
+        let filtered = if filter_thread {
+            filter_apart(ctx.path, rx, engine, sink, rejects.as_deref_mut())
+        } else {
+            filter(ctx.path, rx, engine, sink, rejects.as_deref_mut())
+        };
         let lines = reader
             .join()
             .map_err(|_| EstimateError::Args("the reader thread panicked".into()))?;
-        consumed?;
+        filtered?;
         Ok(lines)
     })?;
     Ok((lines, evidence, rejects.map_or(0, |r| r.count)))
+}
+
+/// Every checked line through the despike stage and the engine, then the ends of
+/// both: the rows' items into `sink` (or, once the engine has handed its evaluation
+/// off, to the evaluation thread).
+fn filter(
+    path: &Path,
+    rx: Receiver<Result<Vec<Parsed>, EstimateError>>,
+    engine: &mut Engine,
+    sink: &mut dyn Sink,
+    mut rejects: Option<&mut Rejects>,
+) -> Result<(), EstimateError> {
+    let mut despike = Despiker::default();
+    for batch in rx.iter() {
+        for p in batch? {
+            consume(path, p, engine, &mut despike, sink, rejects.as_deref_mut())?;
+        }
+    }
+    despike.flush(engine, sink)?;
+    engine.finish(sink)
+}
+
+/// [`filter`] on a thread of its own, Phi_d2 and the sink on this one: the same
+/// rows in the same order through the same code, so the same output.
+fn filter_apart(
+    path: &Path,
+    rx: Receiver<Result<Vec<Parsed>, EstimateError>>,
+    engine: &mut Engine,
+    sink: &mut dyn Sink,
+    rejects: Option<&mut Rejects>,
+) -> Result<(), EstimateError> {
+    // Two hand-overs in flight, and the spent ones back for reuse.
+    let (tx, work) = std::sync::mpsc::sync_channel(2);
+    let (spent, spare) = std::sync::mpsc::channel();
+    let Some(mut eval) = engine.hand_off(tx, spare) else {
+        return Err(EstimateError::Args("the evaluation stage was already handed off".into()));
+    };
+    std::thread::scope(|scope| {
+        let filterer = scope.spawn(move || {
+            let r = filter(path, rx, engine, &mut Unused, rejects);
+            engine.close();
+            r
+        });
+        let evaluated = (|| {
+            for mut batch in work.iter() {
+                eval.run(&batch, sink)?;
+                batch.clear();
+                let _ = spent.send(batch);
+            }
+            Ok(())
+        })();
+        // On an error here the filter's next hand-over fails, and it stops.
+        drop(work);
+        let filtered = filterer
+            .join()
+            .map_err(|_| EstimateError::Args("the filter thread panicked".into()))?;
+        evaluated.and(filtered)
+    })
+}
+
+/// The sink the filter thread is given: its engine sends its rows on instead.
+struct Unused;
+
+impl Sink for Unused {
+    fn item(&mut self, _: Item<'_>) -> Result<(), EstimateError> {
+        Err(EstimateError::Args("a row reached the filter thread's sink".into()))
+    }
 }
 
 /// One checked line into the engine (and the rejects file, with --keep-going).

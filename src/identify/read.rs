@@ -51,6 +51,7 @@ pub fn log_args(args: &IdentifyArgs, input: &Path, variant: Option<&str>) -> Log
         max_failed_share: 1.0,
         max_pressure: crate::estimate::sanity::DEFAULT_MAX_PRESSURE_BAR,
         params: None,
+        threads: None,
     }
 }
 
