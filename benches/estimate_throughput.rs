@@ -3,7 +3,8 @@
 //! estimate, to show where the time goes.
 //!
 //! The same log as Parquet (`model_f/parquet`, `model_f/parquet_in_out`) gives
-//! the reader's cost per format.
+//! the reader's cost per format; `model_f/auto/threads_1` the default with the
+//! filter and Phi_d2 on one thread, `model_f/auto/with_sigma` with the σ columns.
 //!
 //! Run with `cargo bench --bench estimate_throughput`. The log is written once
 //! into a temporary folder in the setup (about 80 MB as CSV).
@@ -133,6 +134,11 @@ fn bench(c: &mut Criterion) {
     // The default: windows chosen per channel and row, the conditioning figure per row.
     g.bench_function("model_f/auto", |b| {
         let a = args(&plain, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    // The same with the filter and Phi_d2 on one thread (the default gives the filter its own).
+    g.bench_function("model_f/auto/threads_1", |b| {
+        let a = args(&plain, &out, &["--threads", "1"]);
         b.iter(|| run_estimate(&a).unwrap())
     });
     // The same log and the same pipeline, read from Parquet (CSV out), and Parquet both ways.

@@ -317,7 +317,11 @@ impl Cells for ByteRecord {
     #[inline]
     fn number(&self, idx: usize) -> Option<f64> {
         let b = self.get(idx)?;
-        let s = std::str::from_utf8(b).ok()?.trim();
+        let s = std::str::from_utf8(b).ok()?;
+        // A cell that starts and ends in a visible ASCII character has nothing to trim
+        // (the common case: skips the Unicode whitespace test at both ends).
+        let bare = |c: Option<&u8>| c.is_some_and(u8::is_ascii_graphic);
+        let s = if bare(b.first()) && bare(b.last()) { s } else { s.trim() };
         let v: f64 = s.parse().ok()?;
         v.is_finite().then_some(v)
     }

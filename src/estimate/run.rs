@@ -1,6 +1,7 @@
-//! [`run_estimate`]: `linkgen estimate` end to end, three threads (reading and
-//! parsing, filter and Phi_d2, formatting and writing); [`estimate_table`]:
-//! the same on columns in memory, into columns.
+//! [`run_estimate`]: `linkgen estimate` end to end, four threads (reading and
+//! parsing; the despike stage and the filter; Phi_d2, κ and the statuses;
+//! formatting and writing; with `--threads 1` the middle two share one);
+//! [`estimate_table`]: the same on columns in memory, into columns.
 
 use std::time::Instant;
 
@@ -14,7 +15,8 @@ use super::{EstimateArgs, EstimateError, LogArgs, Session, Summary};
 
 /// `linkgen estimate`: reads `--input` row by row, writes `--output` (via a
 /// temporary file renamed on success), and with `--keep-going` the rejects file.
-/// Three threads: reading and parsing, filter and Phi_d2, formatting and writing.
+/// Four threads: reading and parsing, the filter, Phi_d2, formatting and writing
+/// (the filter and Phi_d2 share one with `--threads 1`).
 pub fn run_estimate(args: &EstimateArgs) -> Result<Summary, EstimateError> {
     let start = Instant::now();
     let mut log = args.log.clone();

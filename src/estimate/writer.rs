@@ -4,8 +4,6 @@
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use csv::ByteRecord;
-
 use super::eval::Status;
 use super::output::Dest;
 use super::pipeline::{Item, Sink};
@@ -31,16 +29,15 @@ pub(crate) trait RowWriter: Send {
     fn finish(self: Box<Self>) -> Result<(), EstimateError>;
 }
 
-/// Shortest round-trip decimal of a finite f64.
-fn push_f64(rec: &mut ByteRecord, buf: &mut ryu::Buffer, x: f64) {
-    rec.push_field(buf.format_finite(x).as_bytes());
-}
-
-/// The CSV output: one record per row; an empty cell where there is no value.
+/// The CSV output: one line per row; an empty cell where there is no value. The
+/// cells are numbers (shortest round-trip decimals, ryu), `inf` and status names,
+/// none of which the csv crate would quote, so the line is written straight into
+/// the buffer (the bytes the csv crate writes, without its per-field scan); a
+/// status that would need quoting goes through the csv crate's own quoting.
 struct CsvRows<W: Write> {
-    wtr: csv::Writer<W>,
+    out: W,
     path: PathBuf,
-    rec: ByteRecord,
+    line: Vec<u8>,
     buf: ryu::Buffer,
     with_sd: bool,
     status_buf: String,
@@ -48,60 +45,86 @@ struct CsvRows<W: Write> {
 
 impl<W: Write + Send> CsvRows<W> {
     fn new(w: W, with_sd: bool, path: &Path) -> Result<Self, EstimateError> {
-        let mut wtr = csv::WriterBuilder::new().buffer_capacity(1 << 16).from_writer(w);
-        wtr.write_record(column_names(with_sd)).map_err(|source| EstimateError::Csv {
+        let mut rows = CsvRows {
+            out: w,
             path: path.into(),
-            source,
-        })?;
-        Ok(CsvRows {
-            wtr,
-            path: path.into(),
-            rec: ByteRecord::new(),
+            line: Vec::with_capacity(256),
             buf: ryu::Buffer::new(),
             with_sd,
             status_buf: String::new(),
-        })
+        };
+        rows.line.extend_from_slice(column_names(with_sd).join(",").as_bytes());
+        rows.line.push(b'\n');
+        rows.flush_line()?;
+        Ok(rows)
+    }
+
+    fn flush_line(&mut self) -> Result<(), EstimateError> {
+        let r = self.out.write_all(&self.line);
+        self.line.clear();
+        r.map_err(|e| crate::safe_output::IoError::new("writing", self.path.clone(), e).into())
+    }
+
+    /// A finite number's cell and its separator.
+    fn number(&mut self, x: f64) {
+        self.line.extend_from_slice(self.buf.format_finite(x).as_bytes());
+        self.line.push(b',');
+    }
+
+    /// Four numbers, or four empty cells.
+    fn four(&mut self, v: Option<[f64; 4]>) {
+        match v {
+            Some(v) => v.iter().for_each(|x| self.number(*x)),
+            None => self.line.extend_from_slice(b",,,,"),
+        }
+    }
+
+    /// The status cell and its separator.
+    fn status(&mut self, status: &Status) {
+        use std::fmt::Write as _;
+        if status.is_ok() {
+            self.line.extend_from_slice(b"ok,");
+            return;
+        }
+        self.status_buf.clear();
+        let _ = write!(self.status_buf, "{status}");
+        if self.status_buf.bytes().any(|b| matches!(b, b',' | b'"' | b'\r' | b'\n')) {
+            let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b',')).from_writer(Vec::new());
+            let _ = w.write_field(&self.status_buf);
+            let _ = w.write_record(None::<&[u8]>);
+            self.line.extend_from_slice(&w.into_inner().unwrap_or_default());
+        } else {
+            self.line.extend_from_slice(self.status_buf.as_bytes());
+            self.line.push(b',');
+        }
     }
 }
 
 impl<W: Write + Send> RowWriter for CsvRows<W> {
     fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
-        use std::fmt::Write as _;
-        self.rec.clear();
-        push_f64(&mut self.rec, &mut self.buf, r.t);
-        match r.est {
-            Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
-            None => (0..4).for_each(|_| self.rec.push_field(b"")),
-        }
-        if r.status.is_ok() {
-            self.rec.push_field(b"ok");
-        } else {
-            self.status_buf.clear();
-            let _ = write!(self.status_buf, "{}", r.status);
-            self.rec.push_field(self.status_buf.as_bytes());
-        }
+        self.number(r.t);
+        self.four(r.est);
+        self.status(&r.status);
         if self.with_sd {
-            match r.sd {
-                Some(v) => v.iter().for_each(|x| push_f64(&mut self.rec, &mut self.buf, *x)),
-                None => (0..4).for_each(|_| self.rec.push_field(b"")),
-            }
+            self.four(r.sd);
         }
         if r.cond.is_finite() {
-            push_f64(&mut self.rec, &mut self.buf, r.cond);
+            self.number(r.cond);
+        } else if !r.cond.is_nan() {
+            self.line.extend_from_slice(b"inf,");
         } else {
-            self.rec.push_field(if r.cond.is_nan() { b"" } else { b"inf" });
+            self.line.push(b',');
         }
-        self.wtr.write_byte_record(&self.rec).map_err(|source| EstimateError::Csv {
-            path: self.path.clone(),
-            source,
-        })
+        // The last cell's separator becomes the line's end.
+        if let Some(last) = self.line.last_mut() {
+            *last = b'\n';
+        }
+        self.flush_line()
     }
 
-    fn finish(self: Box<Self>) -> Result<(), EstimateError> {
-        let path = self.path;
-        let w = self.wtr.into_inner().map_err(|e| EstimateError::from(crate::safe_output::IoError::new("writing", path.clone(), std::io::Error::other(e.to_string()))))?;
-        drop(w);
-        Ok(())
+    fn finish(mut self: Box<Self>) -> Result<(), EstimateError> {
+        let r = self.out.flush();
+        r.map_err(|e| crate::safe_output::IoError::new("writing", self.path.clone(), e).into())
     }
 }
 

@@ -1,0 +1,96 @@
+//! `estimate --threads 1` against `--threads 2` (the filter on a thread of its own):
+//! the same output byte for byte, the same rejects and the same summary, on a log
+//! with a gap, uneven stretches, noise, spikes, a dropout, rows out of stroke and a
+//! bad cell, with and without σ, with the data-chosen and a fixed window, and with
+//! the travel logged as a speed.
+
+mod common;
+
+use std::io::Write;
+use std::path::Path;
+
+use clap::Parser;
+use linkgen::estimate::{run_estimate, EstimateArgs, Summary};
+use rand::{Rng, SeedableRng};
+
+#[derive(Parser)]
+struct EstCli {
+    #[command(flatten)]
+    a: EstimateArgs,
+}
+
+const ROWS: usize = 6000;
+
+/// A 100 Hz motion inside the strokes with every kind of trouble the engine handles.
+fn write_log(path: &Path, speed: bool) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let travel = if speed { "v_vehicle" } else { "s_v" };
+    writeln!(w, "t,{travel},l_lift,l_tilt,f_lift,f_tilt").unwrap();
+    let (wv, c, a) = ([0.7, 1.1, 1.7], [0.3, 1.6, 2.0], [0.4, 0.3, 0.18]);
+    let mut t = 0.0;
+    for k in 0..ROWS {
+        t += 0.01;
+        if k == 2500 {
+            t += 1.0; // a gap that splits the log
+        }
+        // Uneven stretches: ±3 ms jitter on every other 1000 rows.
+        let tj = t + if (k / 1000) % 2 == 1 { rng.gen_range(-0.003..0.003) } else { 0.0 };
+        let mut q: [f64; 3] = std::array::from_fn(|i| c[i] + a[i] * (wv[i] * tj).sin() + 1e-4 * rng.gen_range(-1.0..1.0));
+        if speed {
+            q[0] = a[0] * wv[0] * (wv[0] * tj).cos();
+        }
+        let mut f = [2.0e5 + 5e4 * (std::f64::consts::PI * tj).sin(), 4.0e4 + 1e4 * (0.5 * tj).cos()];
+        f.iter_mut().for_each(|x| *x += 2000.0 * rng.gen_range(-1.0..1.0));
+        match k {
+            900 | 3900 => q[1] += 0.05, // spikes
+            1200 => f[0] = 0.0,         // a dropout
+            4000..=4039 => q[1] = 2.6,  // out of stroke
+            _ => {}
+        }
+        let cells = [format!("{tj:.4}"), format!("{:.6}", q[0]), format!("{:.6}", q[1]), format!("{:.6}", q[2])];
+        let l_tilt = if k == 3000 { "abc".to_string() } else { cells[3].clone() };
+        writeln!(w, "{},{},{},{},{:.1},{:.1}", cells[0], cells[1], cells[2], l_tilt, f[0], f[1]).unwrap();
+    }
+}
+
+fn run(dir: &Path, log: &Path, name: &str, flags: &[&str]) -> (Vec<u8>, Vec<u8>, Summary) {
+    let out = dir.join(format!("{name}.csv"));
+    let v = common::io_argv("x", log, &out, flags);
+    let sum = run_estimate(&EstCli::parse_from(v).a).unwrap();
+    let rejects = std::fs::read(dir.join(format!("{name}.csv.rejects.csv"))).unwrap_or_default();
+    (std::fs::read(&out).unwrap(), rejects, sum)
+}
+
+fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    write_log(&log, speed);
+    let with = |n: &str| [flags, &["--keep-going", "--threads", n]].concat();
+    let (one, rej1, s1) = run(dir.path(), &log, "one", &with("1"));
+    let (two, rej2, s2) = run(dir.path(), &log, "two", &with("2"));
+    let text = String::from_utf8(one.clone()).unwrap();
+    // The log's troubles are in the output, so the comparison covers them.
+    for status in ["bad_input:spike_l_lift", "bad_input:spike_f_lift", "out_of_stroke", "bad_input:l_tilt"] {
+        assert!(text.contains(status), "no `{status}` row in the output ({flags:?})");
+    }
+    assert!(s1.read.filter.segments >= 2, "the gap did not split the log");
+    assert!(s1.read.uneven_windows > 0, "no uneven window");
+    assert_eq!(text.lines().count(), ROWS + 1);
+    assert!(one == two, "the outputs differ ({flags:?}, speed {speed})");
+    assert!(!rej1.is_empty() && rej1 == rej2, "the rejects differ");
+    assert_eq!((s1.rows_written, &s1.status, &s1.read), (s2.rows_written, &s2.status, &s2.read));
+}
+
+#[test]
+fn default_window_without_and_with_sigma() {
+    same_with_one_and_two_threads(false, &[]);
+    same_with_one_and_two_threads(false, &["--sigma-length", "1e-4", "--sigma-force", "2000"]);
+}
+
+#[test]
+fn fixed_window_with_sigma_and_travel_as_speed() {
+    same_with_one_and_two_threads(false, &["--window", "21", "--order", "3", "--sd"]);
+    same_with_one_and_two_threads(true, &[]);
+    same_with_one_and_two_threads(true, &["--sd"]);
+}
