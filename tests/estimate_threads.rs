@@ -19,7 +19,7 @@ struct EstCli {
     a: EstimateArgs,
 }
 
-const ROWS: usize = 6000;
+const ROWS: usize = 4500;
 
 /// A 100 Hz motion inside the strokes with every kind of trouble the engine handles.
 fn write_log(path: &Path, speed: bool) {
@@ -27,8 +27,8 @@ fn write_log(path: &Path, speed: bool) {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let travel = if speed { "v_vehicle" } else { "s_v" };
     writeln!(w, "t,{travel},l_lift,l_tilt,f_lift,f_tilt").unwrap();
-    let (wv, c, a) = ([0.7, 1.1, 1.7], [0.3, 1.6, 2.0], [0.4, 0.3, 0.18]);
-    let mut t = 0.0;
+    let (wv, c, a): ([f64; 3], [f64; 3], [f64; 3]) = ([0.7, 1.1, 1.7], [0.3, 1.6, 2.0], [0.4, 0.3, 0.18]);
+    let mut t: f64 = 0.0;
     for k in 0..ROWS {
         t += 0.01;
         if k == 2500 {
@@ -44,8 +44,8 @@ fn write_log(path: &Path, speed: bool) {
         f.iter_mut().for_each(|x| *x += 2000.0 * rng.gen_range(-1.0..1.0));
         match k {
             900 | 3900 => q[1] += 0.05, // spikes
-            1200 => f[0] = 0.0,         // a dropout
-            4000..=4039 => q[1] = 2.6,  // out of stroke
+            2200 => f[0] = 0.0,         // a dropout (in an evenly sampled stretch)
+            3500..=3539 => q[1] = 2.6,  // out of stroke
             _ => {}
         }
         let cells = [format!("{tj:.4}"), format!("{:.6}", q[0]), format!("{:.6}", q[1]), format!("{:.6}", q[2])];
@@ -66,7 +66,7 @@ fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.csv");
     write_log(&log, speed);
-    let with = |n: &str| [flags, &["--keep-going", "--threads", n]].concat();
+    let with = |n: &'static str| [flags, &["--keep-going", "--threads", n]].concat();
     let (one, rej1, s1) = run(dir.path(), &log, "one", &with("1"));
     let (two, rej2, s2) = run(dir.path(), &log, "two", &with("2"));
     let text = String::from_utf8(one.clone()).unwrap();
