@@ -36,6 +36,11 @@ struct Cli {
     /// The `validate` flags, for running without a subcommand.
     #[command(flatten)]
     validate: ValidateArgs,
+
+    /// Replace existing output files that linkgen did not write (another log, a
+    /// result edited by hand). Without it such a file is refused and left as it is.
+    #[arg(long, global = true)]
+    overwrite: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -135,6 +140,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C / SIGTERM remove the temporary outputs (exit 128 + signal).
     linkgen::safe_output::install_signal_cleanup();
+    linkgen::safe_output::allow_overwrite(cli.overwrite);
     let result = match cli.command {
         None => validate(&cli.validate).map(|()| None),
         Some(Command::Validate(args)) => validate(&args).map(|()| None),

@@ -11,9 +11,15 @@
 //!   or SIGHUP and exits with 128 + the signal number.
 //! - A temporary file left by a killed run (SIGKILL, power loss) is found by the next
 //!   run on the same output, reported and removed ([`PendingFile::create`]).
+//! - An existing file is replaced only if linkgen wrote it and nobody has changed it
+//!   since, or with `--overwrite` ([`allow_overwrite`]). Each committed output is
+//!   stamped (length, modification time, device, inode) in the folder's
+//!   `.linkgen_outputs` ledger; a file whose stamp is not there is the user's (another
+//!   log, a result edited by hand) and is refused, not replaced.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, Once};
 
 /// The `-` that names stdin (`--input -`) or stdout (`--output -`).
@@ -31,6 +37,8 @@ pub enum OutputError {
     SameAsInput { output: PathBuf, input: PathBuf },
     #[error("refusing to replace `{}`: it is a {kind}, not a regular file; write to a regular file path, or use `-` for stdout", path.display())]
     NotRegular { path: PathBuf, kind: &'static str },
+    #[error("refusing to replace `{}`: it exists and linkgen did not write it (or it was changed since); choose another output path, remove the file, or pass --overwrite", path.display())]
+    Foreign { path: PathBuf },
     #[error(transparent)]
     Io(#[from] IoError),
 }
@@ -143,9 +151,96 @@ fn same_file(output: &Path, out_meta: &std::fs::Metadata, input: &Path) -> bool 
     }
 }
 
+/// Whether an existing output that linkgen did not write may be replaced (`--overwrite`).
+static OVERWRITE: AtomicBool = AtomicBool::new(false);
+
+/// Lets every later output replace an existing regular file, whoever wrote it
+/// (the CLI's `--overwrite`). Off by default.
+pub fn allow_overwrite(yes: bool) {
+    OVERWRITE.store(yes, Ordering::Relaxed);
+}
+
+/// The ledger of committed outputs, one per folder.
+pub const LEDGER: &str = ".linkgen_outputs";
+
+/// The folder a target lives in (`.` for a bare name).
+fn folder(target: &Path) -> &Path {
+    match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// A file's stamp: length, modification time (ns), device and inode. Any write, a
+/// `touch` or a replacement by another program changes it.
+fn stamp(m: &std::fs::Metadata) -> Option<String> {
+    let t = m.modified().ok()?.duration_since(std::time::UNIX_EPOCH).ok()?.as_nanos();
+    let (dev, ino) = identity(m).unwrap_or((0, 0));
+    Some(format!("{}:{t}:{dev}:{ino}", m.len()))
+}
+
+/// The ledger's lines as (stamp, file name); an absent or unreadable ledger is empty.
+fn ledger_entries(dir: &Path) -> Vec<(String, String)> {
+    let text = std::fs::read_to_string(dir.join(LEDGER)).unwrap_or_default();
+    text.lines()
+        .filter_map(|l| l.split_once('\t'))
+        .map(|(s, n)| (s.to_string(), n.to_string()))
+        .collect()
+}
+
+/// Whether the existing regular file `target` is one linkgen committed, unchanged.
+fn is_ours(target: &Path, meta: &std::fs::Metadata) -> bool {
+    let (Some(name), Some(st)) = (target.file_name().and_then(|n| n.to_str()), stamp(meta)) else {
+        return false;
+    };
+    ledger_entries(folder(target)).iter().any(|(s, n)| *s == st && n == name)
+}
+
+/// Fails if `target` is an existing regular file that linkgen did not write (unless
+/// [`allow_overwrite`]).
+fn ensure_not_foreign(target: &Path) -> Result<(), OutputError> {
+    match std::fs::symlink_metadata(target) {
+        Ok(m) if m.file_type().is_file() && !OVERWRITE.load(Ordering::Relaxed) && !is_ours(target, &m) => {
+            Err(OutputError::Foreign {
+                path: target.to_path_buf(),
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Stamps the just-committed `target` in its folder's ledger (written by rename, so
+/// a crash leaves the old ledger). A name the line format cannot hold is not stamped:
+/// the file is then treated as the user's next time, which refuses, never destroys.
+fn record(target: &Path) -> Result<(), OutputError> {
+    let dir = folder(target);
+    let Some(name) = target.file_name().and_then(|n| n.to_str()).filter(|n| !n.contains(['\t', '\n', '\r'])) else {
+        return Ok(());
+    };
+    let Some(st) = std::fs::metadata(target).ok().as_ref().and_then(stamp) else {
+        return Ok(());
+    };
+    let mut text = String::new();
+    for (s, n) in ledger_entries(dir) {
+        // Keep the other files' stamps while those files still exist.
+        if n != name && dir.join(&n).is_file() {
+            text.push_str(&format!("{s}\t{n}\n"));
+        }
+    }
+    text.push_str(&format!("{st}\t{name}\n"));
+    let ledger = dir.join(LEDGER);
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".linkgen_outputs.")
+        .tempfile_in(dir)
+        .map_err(io_err("creating a temporary file next to", &ledger))?;
+    std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(io_err("writing", &ledger))?;
+    tmp.persist(&ledger).map(drop).map_err(|e| IoError::new("renaming into", &ledger, e.error).into())
+}
+
 /// Refuses `output` when it is one of `inputs` (by inode, so hard links and other
-/// relative paths count) or when it exists and is not a regular file. `-` (stdout)
-/// is always accepted.
+/// relative paths count), when it exists and is not a regular file, and when it is
+/// a regular file linkgen did not write (see [`allow_overwrite`]). `-` (stdout) is
+/// always accepted.
 pub fn check_target(output: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
     if is_stdio(output) {
         return Ok(());
@@ -163,7 +258,7 @@ pub fn check_target(output: &Path, inputs: &[&Path]) -> Result<(), OutputError> 
             });
         }
     }
-    Ok(())
+    ensure_not_foreign(output)
 }
 
 /// Temporary files being written, removed by the signal handler.
@@ -276,9 +371,11 @@ pub struct PendingFile {
 impl PendingFile {
     /// Creates the target's folder if needed, removes stale temporary files of the
     /// same target (see [`stale_removed`](Self::stale_removed)) and creates a new one.
-    /// Fails if the target exists and is not a regular file.
+    /// Fails if the target exists and is not a regular file, or is a file linkgen did
+    /// not write (see [`allow_overwrite`]).
     pub fn create(target: &Path) -> Result<Self, OutputError> {
         ensure_replaceable(target)?;
+        ensure_not_foreign(target)?;
         let dir = match target.parent() {
             Some(d) if !d.as_os_str().is_empty() => {
                 std::fs::create_dir_all(d).map_err(io_err("creating folder", d))?;
@@ -335,7 +432,8 @@ impl PendingFile {
             .map(drop)
             .map_err(|e| IoError::new("renaming into", &self.target, e.error).into());
         files.retain(|p| p != &self.path);
-        res
+        drop(files);
+        res.and_then(|()| record(&self.target))
     }
 }
 
@@ -372,14 +470,27 @@ mod tests {
     fn commit_renames_and_unregisters() {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("out.csv");
-        std::fs::write(&target, "old").unwrap();
-        let p = PendingFile::create(&target).unwrap();
-        std::fs::write(p.path(), "new").unwrap();
-        let path = p.path().to_path_buf();
-        p.commit().unwrap();
+        let write = |text: &str| -> Result<PathBuf, OutputError> {
+            let p = PendingFile::create(&target)?;
+            std::fs::write(p.path(), text).unwrap();
+            let path = p.path().to_path_buf();
+            p.commit().map(|()| path)
+        };
+        write("old").unwrap();
+        let path = write("new").unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
         assert!(!live().contains(&path));
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        let mut names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert_eq!(names, [LEDGER, "out.csv"]);
+        // Changed by someone else: refused, and kept as it is.
+        std::fs::write(&target, "edited by hand").unwrap();
+        assert!(matches!(write("newer"), Err(OutputError::Foreign { .. })));
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "edited by hand");
+        // A file linkgen never wrote: refused by check_target too.
+        let other = dir.path().join("log.csv");
+        std::fs::write(&other, "t,s_v").unwrap();
+        assert!(matches!(check_target(&other, &[]), Err(OutputError::Foreign { .. })));
     }
 
     #[test]

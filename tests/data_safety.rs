@@ -192,6 +192,42 @@ fn output_that_is_the_input_is_refused_and_the_input_kept() {
     assert_eq!(temp_files(dir.path()), Vec::<String>::new());
 }
 
+/// Another file at the output path (the user's other log, a result edited by hand)
+/// is refused and kept byte for byte; a file linkgen wrote and nobody changed is
+/// replaced; `--overwrite` replaces anything regular.
+#[test]
+fn an_existing_file_linkgen_did_not_write_is_refused_and_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("s.csv");
+    std::fs::copy(main_job().join("motion.csv"), &log).unwrap();
+    let other = dir.path().join("other_log.csv");
+    std::fs::copy(&log, &other).unwrap();
+    let before = std::fs::read(&other).unwrap();
+    let o = estimate(&log, &other, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("linkgen did not write it"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&other).unwrap(), before);
+    // linkgen's own output is replaced by the next run...
+    let out = dir.path().join("loads.csv");
+    for _ in 0..2 {
+        let o = estimate(&log, &out, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    // ...until somebody changes it.
+    let mut edited = std::fs::read(&out).unwrap();
+    edited.extend_from_slice(b"# checked by hand\n");
+    std::fs::write(&out, &edited).unwrap();
+    let o = estimate(&log, &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&out).unwrap(), edited);
+    // --overwrite is the user's consent.
+    let o = estimate(&log, &other, &["--overwrite"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_ne!(std::fs::read(&other).unwrap(), before);
+    assert_eq!(temp_files(dir.path()), Vec::<String>::new());
+}
+
 // ---------------------------------------------------------------- non-regular outputs, stdin and stdout
 
 #[test]
@@ -277,7 +313,7 @@ fn sigterm_and_sigint_remove_the_temporary_file_and_keep_the_old_output() {
     let out = dir.path().join("loads.csv");
     for (sig, code) in [("TERM", 143), ("INT", 130)] {
         std::fs::write(&out, "previous\n").unwrap();
-        let child = estimate_cmd(&log, &out, &[])
+        let child = estimate_cmd(&log, &out, &["--overwrite"])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -313,7 +349,7 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(13);
     let mut killed = 0;
     for _ in 0..6 {
-        let mut child = estimate_cmd(&log, &out, &[])
+        let mut child = estimate_cmd(&log, &out, &["--overwrite"])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -335,7 +371,7 @@ fn sigkill_never_leaves_a_partial_output_and_the_next_run_cleans_up() {
     let stale = temp_files(dir.path());
     assert!(!stale.is_empty(), "SIGKILL leaves its temporary file for the next run");
     // The next run on the same output reports and removes them.
-    let o = estimate(&log, &out, &[]);
+    let o = estimate(&log, &out, &["--overwrite"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary = stdout(&o);
     for name in &stale {

@@ -275,7 +275,7 @@ fn leftovers(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "in.csv")
+        .filter(|n| n != "in.csv" && n != linkgen::safe_output::LEDGER)
         .collect()
 }
 

@@ -340,11 +340,14 @@ fn bad_parquet_logs_are_located_errors() {
 fn parquet_output_is_atomic() {
     let w = twins(300);
     let out = w.dir.path().join("loads.parquet");
-    std::fs::write(&out, "previous").unwrap();
+    // An earlier run's output (linkgen's own, so a later run may replace it).
+    run_estimate(&est_args(&w.csv, &out, &[])).unwrap();
+    let previous = std::fs::read(&out).unwrap();
     // A failing run (a bad cell) leaves the previous file as it was, and no temporary file.
     let (_, bad) = with_column(300, "l_lift", None);
-    assert!(run_estimate(&est_args(&bad, &out, &[])).is_err());
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous");
+    let err = run_estimate(&est_args(&bad, &out, &[])).unwrap_err();
+    assert!(!matches!(err, EstimateError::Output(_)), "the log's fault, not the output's: {err}");
+    assert_eq!(std::fs::read(&out).unwrap(), previous);
     assert!(no_temp_files(w.dir.path()));
     // The output may not be the input.
     let err = run_estimate(&est_args(&w.parquet, &w.parquet, &[])).unwrap_err();

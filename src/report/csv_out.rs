@@ -104,6 +104,7 @@ mod tests {
         let names: Vec<_> = std::fs::read_dir(path.parent().unwrap())
             .unwrap()
             .map(|e| e.unwrap().file_name())
+            .filter(|n| n != crate::safe_output::LEDGER)
             .collect();
         assert_eq!(names, ["tip.csv"]);
     }

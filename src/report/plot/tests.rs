@@ -62,7 +62,8 @@ fn line_plot_writes_svg_and_png() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     // Only the two figures are left: no temporary files.
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+    let left = std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name() != crate::safe_output::LEDGER);
+    assert_eq!(left.count(), 2);
 }
 
 #[test]
