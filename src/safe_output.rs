@@ -212,6 +212,8 @@ fn ensure_not_foreign(target: &Path) -> Result<(), OutputError> {
 /// Stamps the just-committed `target` in its folder's ledger (written by rename, so
 /// a crash leaves the old ledger). A name the line format cannot hold is not stamped:
 /// the file is then treated as the user's next time, which refuses, never destroys.
+/// The ledger's temporary file follows the outputs' naming, so a run killed during
+/// this write leaves a temporary that the next run's sweep removes.
 fn record(target: &Path) -> Result<(), OutputError> {
     let dir = folder(target);
     let Some(name) = target.file_name().and_then(|n| n.to_str()).filter(|n| !n.contains(['\t', '\n', '\r'])) else {
@@ -229,12 +231,35 @@ fn record(target: &Path) -> Result<(), OutputError> {
     }
     text.push_str(&format!("{st}\t{name}\n"));
     let ledger = dir.join(LEDGER);
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".linkgen_outputs.")
+    remove_stale(&ledger);
+    let mut tmp = {
+        let mut files = live();
+        let tmp = new_temp(&ledger, dir)?;
+        files.push(tmp.path().to_path_buf());
+        tmp
+    };
+    let path = tmp.path().to_path_buf();
+    let written = std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(io_err("writing", &ledger));
+    // Under the lock, so the signal handler never removes a file being renamed; a
+    // failed rename drops (removes) the temporary.
+    let mut files = live();
+    let res = written.and_then(|()| {
+        tmp.persist(&ledger).map(drop).map_err(|e| IoError::new("renaming into", &ledger, e.error).into())
+    });
+    files.retain(|p| p != &path);
+    res
+}
+
+/// A new temporary file for `target` in `dir`, named `.<name>.linkgen-<pid>-XXXXXX.tmp[.ext]`
+/// so that [`remove_stale`] recognises it once its writer is gone.
+fn new_temp(target: &Path, dir: &Path) -> Result<tempfile::NamedTempFile, OutputError> {
+    let prefix = format!("{}{}-", temp_prefix(target), std::process::id());
+    tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(&temp_suffix(target))
+        .rand_bytes(6)
         .tempfile_in(dir)
-        .map_err(io_err("creating a temporary file next to", &ledger))?;
-    std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(io_err("writing", &ledger))?;
-    tmp.persist(&ledger).map(drop).map_err(|e| IoError::new("renaming into", &ledger, e.error).into())
+        .map_err(io_err("creating a temporary file next to", target))
 }
 
 /// Refuses `output` when it is one of `inputs` (by inode, so hard links and other
@@ -384,15 +409,8 @@ impl PendingFile {
             _ => Path::new("."),
         };
         let stale = remove_stale(target);
-        let prefix = format!("{}{}-", temp_prefix(target), std::process::id());
-        let suffix = temp_suffix(target);
         let mut files = live();
-        let tmp = tempfile::Builder::new()
-            .prefix(&prefix)
-            .suffix(&suffix)
-            .rand_bytes(6)
-            .tempfile_in(dir)
-            .map_err(io_err("creating a temporary file next to", target))?;
+        let tmp = new_temp(target, dir)?;
         let path = tmp.path().to_path_buf();
         files.push(path.clone());
         Ok(PendingFile {
@@ -427,13 +445,22 @@ impl PendingFile {
         tmp.as_file().sync_all().map_err(io_err("syncing", &self.path))?;
         ensure_replaceable(&self.target)?;
         let mut files = live();
-        let res = tmp
+        let res: Result<(), OutputError> = tmp
             .persist(&self.target)
             .map(drop)
             .map_err(|e| IoError::new("renaming into", &self.target, e.error).into());
         files.retain(|p| p != &self.path);
         drop(files);
-        res.and_then(|()| record(&self.target))
+        res?;
+        // The output is complete: a ledger that cannot be written only means the file
+        // counts as the user's next time (refused, never destroyed), so it is a warning.
+        if let Err(e) = record(&self.target) {
+            eprintln!(
+                "warning: {} is written, but not stamped as linkgen's ({e}); a later run will refuse to replace it without --overwrite",
+                self.target.display()
+            );
+        }
+        Ok(())
     }
 }
 
@@ -491,6 +518,39 @@ mod tests {
         let other = dir.path().join("log.csv");
         std::fs::write(&other, "t,s_v").unwrap();
         assert!(matches!(check_target(&other, &[]), Err(OutputError::Foreign { .. })));
+    }
+
+    #[test]
+    fn a_ledger_temporary_left_by_a_killed_run_is_swept_by_the_next_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("loads.csv");
+        // As a SIGKILL during the ledger's rename leaves it (pid above pid_max: dead).
+        let dead = dir.path().join(format!(".{LEDGER}.linkgen-4194304-abcdef.tmp"));
+        std::fs::write(&dead, "partial").unwrap();
+        let p = PendingFile::create(&target).unwrap();
+        std::fs::write(p.path(), "t\n").unwrap();
+        p.commit().unwrap();
+        let mut names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert_eq!(names, [LEDGER, "loads.csv"]);
+        assert!(is_ours(&target, &std::fs::metadata(&target).unwrap()));
+    }
+
+    #[test]
+    fn a_ledger_that_cannot_be_written_leaves_the_output_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("loads.csv");
+        // A folder in the ledger's place: the ledger's rename fails, the output stands.
+        std::fs::create_dir(dir.path().join(LEDGER)).unwrap();
+        let p = PendingFile::create(&target).unwrap();
+        std::fs::write(p.path(), "t\n").unwrap();
+        p.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "t\n");
+        let mut names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert_eq!(names, [LEDGER, "loads.csv"], "no temporary left behind");
+        // Not stamped, so it counts as the user's: refused next time, never destroyed.
+        assert!(matches!(PendingFile::create(&target), Err(OutputError::Foreign { .. })));
     }
 
     #[test]
