@@ -385,6 +385,16 @@ fn cycle_runs(rm: &ReferenceModel, rate: f64, dt: f64) -> CycleRuns {
 }
 
 fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen::estimate::WeighSummary) {
+    weigh_run_with(cycles, seed, runs, &[])
+}
+
+/// [`weigh_run`] with more `weigh` flags.
+fn weigh_run_with(
+    cycles: usize,
+    seed: u64,
+    runs: &[CycleRuns],
+    more: &[&str],
+) -> (Vec<f64>, linkgen::estimate::WeighSummary) {
     let sp = spec();
     let areas = linkgen::estimate::Areas::from_spec(&sp).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
@@ -409,14 +419,18 @@ fn weigh_run(cycles: usize, seed: u64, runs: &[CycleRuns]) -> (Vec<f64>, linkgen
         &output,
         // These logs load the bucket with a weight at R (no inertia): the weight method's own model.
         &[
-            "--bar",
-            "--sigma-length",
-            "1e-4",
-            "--sigma-pressure",
-            "0.5",
-            "--method",
-            "weight",
-        ],
+            &[
+                "--bar",
+                "--sigma-length",
+                "1e-4",
+                "--sigma-pressure",
+                "0.5",
+                "--method",
+                "weight",
+            ],
+            more,
+        ]
+        .concat(),
     ))
     .unwrap();
     let (h, rows) = read_csv_cells(&output);
@@ -475,6 +489,40 @@ fn weigh_coverage_200_cycles() {
     );
     assert!((0.8..1.25).contains(&sd), "z spread {sd}: σ is not calibrated");
     assert!(inside >= 190, "{inside}/200 within 2σ");
+}
+
+/// One constant φ0 (no `phi0` column) has one error, which moves every cycle the
+/// same way. Each cycle's shared part must match a central difference of its payload
+/// in φ0 (an independent check of the generated gradient), and the total must add
+/// the shared parts linearly, above the plain quadrature sum.
+#[test]
+fn a_constant_phi0_error_is_shared_by_the_cycles_and_added_linearly() {
+    let rm = ReferenceModel::new(&spec()).unwrap();
+    let runs = vec![cycle_runs(&rm, 0.08, 0.01)];
+    let (sigma, h) = (0.01, 1e-4);
+    let at = |phi0: f64| {
+        let p = format!("{phi0}");
+        weigh_run_with(3, 11, &runs, &["--phi0", &p, "--sigma-phi0", "0.01"]).1
+    };
+    let (lo, mid, hi) = (at(-h), at(0.0), at(h));
+    assert_eq!(mid.cycles.len(), 3, "{mid}");
+    let mut fd_sum = 0.0;
+    for ((a, c), b) in lo.cycles.iter().zip(&mid.cycles).zip(&hi.cycles) {
+        let fd = (b.payload_kg - a.payload_kg) / (2.0 * h) * sigma;
+        let shared = c.sd_shared_kg.unwrap();
+        eprintln!("cycle {}: shared {shared:.4} kg, central difference {fd:.4} kg, σ {:.3} kg", c.index, c.sd_kg.unwrap());
+        assert!(fd.abs() > 1e-3, "φ0 must move the payload ({fd} kg)");
+        assert!((shared - fd).abs() <= 0.02 * fd.abs(), "shared {shared} vs central difference {fd}");
+        assert!(shared.abs() <= c.sd_kg.unwrap() * (1.0 + 1e-12), "the shared part is part of the cycle's σ");
+        fd_sum += fd;
+    }
+    let quadrature = mid.cycles.iter().map(|c| c.sd_kg.unwrap().powi(2)).sum::<f64>().sqrt();
+    let total = mid.total_sd_kg().unwrap();
+    let own: f64 = mid.cycles.iter().map(|c| c.sd_kg.unwrap().powi(2) - c.sd_shared_kg.unwrap().powi(2)).sum();
+    eprintln!("total σ {total:.3} kg; quadrature {quadrature:.3} kg; shared sum by differences {fd_sum:.3} kg");
+    assert!((total - (own + fd_sum * fd_sum).sqrt()).abs() <= 0.02 * total, "{total} vs {own} + {fd_sum}²");
+    assert!(total > quadrature, "same-signed shared errors add up linearly: {total} ≤ {quadrature}");
+    assert!(mid.to_string().contains("constant φ0's error added linearly"), "{mid}");
 }
 
 // ------------------------------------------------------------------ uncertainty

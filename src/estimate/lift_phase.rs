@@ -222,13 +222,14 @@ impl<P: Timed, A: Default> RuleState<P, A> {
     }
 
     /// Records the next weighed cycle: the phase from `t_first` to `t_last`, its
-    /// counted rows' `tally`, and the method's payload, its 1σ and fit.
+    /// counted rows' `tally`, and the method's payload, its 1σ (and the signed part
+    /// of it that all cycles share) and fit.
     pub fn push_cycle(
         &mut self,
         (t_first, t_last): (f64, f64),
         tally: &Tally,
         payload_kg: f64,
-        sd_kg: Option<f64>,
+        (sd_kg, sd_shared_kg): (Option<f64>, Option<f64>),
         fit: Option<BodyFit>,
     ) {
         self.cycles.push(Cycle {
@@ -240,6 +241,7 @@ impl<P: Timed, A: Default> RuleState<P, A> {
             samples: tally.k,
             payload_kg,
             sd_kg,
+            sd_shared_kg,
             mean_lift_rate: tally.sum_rate / tally.k as f64,
             fit,
         });

@@ -93,6 +93,10 @@ pub struct Cycle {
     /// 1σ from the sensor noise, and for the body method also from the payload's
     /// position (None without noise flags).
     pub sd_kg: Option<f64>,
+    /// The part of `sd_kg` that every cycle shares, signed: the error of one constant
+    /// φ0 (`--sigma-phi0` without a `phi0` column) moves all cycles together, so the
+    /// total adds these linearly, not in quadrature. None without noise flags.
+    pub sd_shared_kg: Option<f64>,
     pub mean_lift_rate: f64,
     /// The body method's fit (residual, flag, centre-of-mass shift); None for the weight method.
     pub fit: Option<super::weigh_body::BodyFit>,
@@ -120,6 +124,24 @@ pub struct WeighSummary {
 }
 
 impl WeighSummary {
+    /// 1σ of the total payload: each cycle's own error (sensor noise, payload
+    /// position, filter bias) in quadrature, plus the error all cycles share (one
+    /// constant φ0) added linearly: σ² = Σ (σ_i² − s_i²) + (Σ s_i)². None without
+    /// noise flags or without cycles.
+    pub fn total_sd_kg(&self) -> Option<f64> {
+        if self.cycles.is_empty() {
+            return None;
+        }
+        let mut own = 0.0;
+        let mut shared = 0.0;
+        for c in &self.cycles {
+            let (sd, s) = (c.sd_kg?, c.sd_shared_kg.unwrap_or(0.0));
+            own += (sd * sd - s * s).max(0.0);
+            shared += s;
+        }
+        Some((own + shared * shared).sqrt())
+    }
+
     /// Why the run should exit non-zero: no row estimated, too many failed, or no
     /// cycle weighed (with the reasons).
     pub fn shortfall(&self) -> Option<Shortfall> {
@@ -170,12 +192,7 @@ impl fmt::Display for WeighSummary {
             )?;
         }
         let total: f64 = self.cycles.iter().map(|c| c.payload_kg).sum();
-        let sd_total = self
-            .cycles
-            .iter()
-            .map(|c| c.sd_kg.map(|s| s * s))
-            .sum::<Option<f64>>()
-            .map(f64::sqrt);
+        let sd_total = self.total_sd_kg();
         if self.cycles.is_empty() {
             // No total: an empty sum would print as a meaningless `-0.0 kg`.
             writeln!(f, "0 cycles: {}", self.why_no_cycle())?;
@@ -188,9 +205,10 @@ impl fmt::Display for WeighSummary {
                 sd_total.map_or(String::new(), |s| format!(
                     // Quadrature is right for the sensor noise (other samples per
                     // cycle), not for what every cycle shares: the error of one
-                    // constant φ0 and a sensor's bias add up linearly.
-                    " ± {s:.1} kg (1σ, sensor noise{}; cycles added in quadrature, so an error they share, \
-                     such as a constant φ0, is understated)",
+                    // constant φ0 adds up linearly (see `total_sd_kg`); a sensor's
+                    // bias would too, but linkgen is not told of one.
+                    " ± {s:.1} kg (1σ, sensor noise{}; cycles' own errors in quadrature, a constant φ0's \
+                     error added linearly; a sensor bias is not included)",
                     if self.cycles.iter().any(|c| c.fit.is_some()) {
                         ", payload position and the filter's bias"
                     } else {
@@ -407,8 +425,12 @@ impl lift_phase::Method for WeighSink<'_> {
             return;
         }
         let sd = self.rule.noise.map(|_| acc.var.max(0.0).sqrt() / k);
+        let shared = self
+            .rule
+            .noise
+            .map(|_| if noise.phi0_constant { acc.g_phi0_sum * noise.phi0 / k } else { 0.0 });
         self.rule
-            .push_cycle((ph.t_first, ph.t_last), &acc.tally, payload, sd, None);
+            .push_cycle((ph.t_first, ph.t_last), &acc.tally, payload, (sd, shared), None);
     }
 }
 

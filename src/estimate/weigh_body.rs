@@ -591,7 +591,7 @@ impl lift_phase::Method for BodySink<'_> {
             bias_bound_kg: fit.sd.map(|s| s[3]),
             bias_kg: fit.sd.map(|s| s[4]),
         };
-        let sd = fit.sd.map(|s| s[0]);
+        let sd = (fit.sd.map(|s| s[0]), fit.sd.map(|s| s[5]));
         self.rule
             .push_cycle((ph.t_first, ph.t_last), &acc.tally, fit.m, sd, Some(body));
     }
@@ -601,8 +601,9 @@ struct Fit {
     m: f64,
     com_shift: [f64; 2],
     /// The 1σ of m_p; its noise and centre-of-mass parts; the filter's worst-case
-    /// bias bound; the filter's leading-order bias (the part of the σ).
-    sd: Option<[f64; 5]>,
+    /// bias bound; the filter's leading-order bias (the part of the σ); the signed
+    /// part of the σ that all cycles share (a constant φ0's error).
+    sd: Option<[f64; 6]>,
     chi2_dof: Option<f64>,
     rms_n: [f64; 2],
 }
@@ -652,7 +653,14 @@ fn solve(acc: &Accum, model: &PayloadModel, noise: Option<NoiseSd>, bias_rows: &
         let bound: f64 = bias_rows.iter().map(|b| b.bound(&h0, m)).sum();
         let lead = BIAS_SAFETY * bias_rows.iter().map(|b| b.lead(&h0, m)).sum::<f64>().abs();
         let random = part(&(s + prior));
-        [random.hypot(lead), part(&s), part(&prior), bound, lead]
+        // The signed part every cycle shares: one constant φ0's error through H⁻¹.
+        let shared = if nz.phi0_constant {
+            let g = acc.g_phi0_sum[0] + m * acc.g_phi0_sum[1];
+            nz.phi0 * (h_inv * g)[0]
+        } else {
+            0.0
+        };
+        [random.hypot(lead), part(&s), part(&prior), bound, lead, shared]
     });
     let safe = |x: f64| if m.abs() > 0.0 { x / m } else { 0.0 };
     Some(Fit {
