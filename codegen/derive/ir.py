@@ -165,7 +165,9 @@ class Function:
     def alias(self, sym, expr):
         self.aliases.append((sym, sp.sympify(expr)))
 
-    def build(self, use_cse=True):
+    def resolved(self, extra=()):
+        """The outputs, the definitions they need with aliases substituted
+        (`resolve`), the substitution and the tape-order key."""
         tape = self.tape
         outs = []
         collect(self.value, outs)
@@ -173,7 +175,55 @@ class Function:
         defs.update({s: e for s, e in self.aliases})
         rank = {s: i for i, s in enumerate(tape.order)}
         hint = lambda s: (rank.get(s, len(rank)), s.name)
-        body, sub = resolve(defs, outs, tape, hint)
+        body, sub = resolve(defs, outs + list(extra), tape, hint)
+        return outs, body, sub, hint
+
+    def motion_only(self, body):
+        return motion_only(self.binds, body)
+
+    def frontier(self):
+        """The motion-only values this function's other statements and
+        outputs read (its part of `DriveKinematics`), and the motion-only
+        checks it runs; both as tape symbols."""
+        outs, body, sub, hint = self.resolved()
+        only = self.motion_only(body)
+        read = set()
+        for s, e in body.items():
+            if s not in only:
+                read |= e.free_symbols & only
+        for e in outs:
+            e = e.xreplace(sub)
+            read |= e.free_symbols & only
+        checks = {s for s in body if s in only and s in self.tape.checks}
+        return read, checks
+
+    def on_kinematics(self, name, doc, kin, kin_checks, motion_arg=False):
+        """This function with the shared pass `kin` (tape symbols, the fields
+        of `DriveKinematics`) read from its argument `kin`: the same value,
+        with the motion-only statements left to `drive_kinematics`. With
+        `motion_arg` the motion stays an argument, for motion-only values the
+        pass does not hold."""
+        args = []
+        for a in self.args:
+            if a[0] == "motion":
+                args.append(["kin", ref(named("DriveKinematics"))])
+                if motion_arg:
+                    args.append(a)
+            else:
+                args.append(a)
+        f = Function(self.tape, name, doc, args, self.ret, [], self.fallible)
+        f.binds = [(s, p) for s, p in self.binds if motion_arg or not (p and p[0] == "motion")]
+        f.aliases = list(self.aliases)
+        f.value = self.value
+        f.kin = (list(kin), set(kin_checks), list(self.binds))
+        return f
+
+    def build(self, use_cse=True):
+        tape = self.tape
+        outs, body, sub, hint = self.resolved(getattr(self, "extra_roots", ()))
+        kin_binds = []
+        if getattr(self, "kin", None):
+            body, kin_binds = self.cut_at_kinematics(outs, body, sub)
         rhs = [body[s] for s in body]
         out_exprs = [e.xreplace(sub) for e in outs]
         out_exprs = [e for e in dict.fromkeys(out_exprs) if not (e.is_Symbol or e.is_Number)]
@@ -205,6 +255,7 @@ class Function:
         for s, _ in self.binds:
             if s in used and s in tape.checks:
                 stmts.insert(0, check(s, tape))
+        binds += [{"var": s.name, "path": p} for s, p in kin_binds if s in used]
         return {
             "name": self.name,
             "doc": self.doc,
@@ -216,6 +267,58 @@ class Function:
             "body": stmts,
             "value": value_ir(self.value, lambda e: final_output(e, sub, out_map, moved)),
         }
+
+
+    def cut_at_kinematics(self, outs, body, sub):
+        """The statements left when the values of the shared pass are read
+        from `kin`: walking down from the outputs, a motion-only symbol the
+        pass holds (under its own or, after alias merging, another tape name)
+        is a bind of its `kin` field; a motion-only check the pass runs is
+        dropped. Returns (body, kin binds)."""
+        kin, kin_checks, full_binds = self.kin
+        only = motion_only(full_binds, body)
+        provided = {}
+        for k in kin:
+            provided.setdefault(sub.get(k, k), k)
+        done_checks = {sub.get(c, c) for c in kin_checks}
+        # (symbol, reached through a guard only): a motion-only check the
+        # pass ran is not repeated, but a value that is read is computed.
+        need, stack = set(), [(x, False) for e in outs for x in e.xreplace(sub).free_symbols]
+        reads = set()
+        motion_args = any(a[0] == "motion" for a in self.args)
+        inputs = {x for x, p in full_binds if p and p[0] == "motion"}
+        while stack:
+            s, guard = stack.pop()
+            if s in provided and not (motion_args and s in inputs):
+                reads.add(s)
+                continue
+            if s in need or s not in body or (guard and s in only and s in done_checks):
+                continue
+            need.add(s)
+            stack.extend((x, False) for x in body[s].free_symbols)
+            stack.extend((g, True) for g in self.tape.guards.get(s, ()))
+        for s in need:
+            if s in only and not motion_args:
+                raise ValueError(f"{self.name}: motion-only {s} is not in the shared kinematics pass")
+        body = {s: e for s, e in body.items() if s in need}
+        kin_binds = [(s, ["kin", provided[s].name]) for s in sorted(reads, key=lambda x: x.name)]
+        return body, kin_binds
+
+
+def motion_only(binds, body):
+    """The staged symbols (and drive inputs) of `body` that depend on the drive
+    motion alone: no parameter, force, phi_R or phi0 reaches them. This is the
+    cut between the shared kinematics pass (`drive_kinematics`) and a
+    variant's dynamics, found on the tape, not in the text."""
+    only = {s for s, p in binds if p and p[0] == "motion"}
+    grown = True
+    while grown:  # aliases can put an operand after its reader in tape order
+        grown = False
+        for s, e in body.items():
+            if s not in only and all(x in only for x in e.free_symbols):
+                only.add(s)
+                grown = True
+    return only
 
 
 def resolve(defs, outs, tape, hint):

@@ -54,6 +54,8 @@ def derive(spec, spec_hash, use_cse=True):
         variants.append({"name": v.name, "title": v.title, "functions": catalogue.variant_functions(d, v)})
     reg_fns, inertial = regressor_functions(d)
     linkage_fns += reg_fns
+    kin_struct, kin_fn = shared_kinematics(d, variants)
+    linkage_fns.append(kin_fn)
     out = {
         "ir_version": ir.IR_VERSION,
         "generator_version": GENERATOR_VERSION,
@@ -65,7 +67,7 @@ def derive(spec, spec_hash, use_cse=True):
         "joint_coordinates": [c.name for c in spec.joint_coords],
         "drive_coordinates": spec.drive,
         "params": [{"name": n, "value": ir.num(v), "doc": doc} for n, v, doc in d.param_list],
-        "structs": structs(spec, d.k2),
+        "structs": structs(spec, d.k2) + [kin_struct],
         "inertial": inertial,
         "functions": [f.build(use_cse) for f in linkage_fns],
         "variants": [{"name": v["name"], "title": v["title"], "functions": [f.build(use_cse) for f in v["functions"]]}
@@ -74,3 +76,90 @@ def derive(spec, spec_hash, use_cse=True):
     return out, d.warnings
 
 
+
+
+# Every variant's drive-space estimators that get a `_kin` form on the shared pass.
+ON_KINEMATICS = ("phi_d1", "phi_d2")
+
+
+def shared_kinematics(d, variants):
+    """The one kinematics pass per sample that every variant shares (the role
+    of Pinocchio's `Data`): the fields of `DriveKinematics` are the union, over
+    the variants' Phi_d1 and Phi_d2, of the motion-only values their dynamics
+    read (poses as (c, s), points, Phi_k2's rates and accelerations, the
+    kinematic Jacobians and their rates), in tape order. Each of those
+    functions gets a `_kin` twin reading them from the struct. Returns the
+    struct's IR and `drive_kinematics`."""
+    fields, checks = set(), set()
+    for v in variants:
+        for f in v["functions"]:
+            if f.name in ON_KINEMATICS:
+                read, chk = f.frontier()
+                fields |= read
+                checks |= chk
+    rank = {s: i for i, s in enumerate(d.tape.order)}
+    order = lambda s: (rank.get(s, -1), s.name)  # the drive inputs first
+    fields = sorted(fields, key=order)
+    for v in variants:
+        extra = []
+        for f in v["functions"]:
+            if f.name in ON_KINEMATICS:
+                doc = (f"{f.name} on the shared kinematics pass: the same value as `{f.name}` (to rounding), with "
+                       "the drive chain's values (Eqs. 2-14, Phi_k2) read from `kin` = `drive_kinematics(motion)`.")
+                extra.append(f.on_kinematics(f"{f.name}_kin", doc, fields, checks))
+        v["functions"] += extra
+    struct = {"name": "DriveKinematics",
+              "doc": "One kinematics pass over the drive motion, shared by every variant's `phi_d1_kin` and "
+                     "`phi_d2_kin`: what their dynamics read from Phi_k2 (Eqs. 2-14) on (cos, sin) pairs. Field "
+                     "names are the derivation's staged names (spec body and point names; `dt_` a time "
+                     "derivative, `c_`/`s_` a rotation's cosine/sine).",
+              "fields": [pipeline_field(s.name, ir.F64, kin_field_doc(s.name)) for s in fields]}
+    f = ir.Function(d.tape, "drive_kinematics", "The shared kinematics pass (Eqs. 2-14, Phi_k2 on (cos, sin) "
+                    "pairs): every value of the drive chain that a variant's `phi_d1_kin` or `phi_d2_kin` reads, "
+                    "from the drive motion; fails with the triangle that cannot close.",
+                    [["motion", ir.ref(ir.named("DriveMotion"))]], ir.named("DriveKinematics"))
+    d.bind_drive(f, "motion")
+    d.alias_joint_from_drive(f)
+    f.value = ["struct", "DriveKinematics", [[s.name, ["f64", s]] for s in fields]]
+    f.extra_roots = sorted(checks, key=order)
+    return struct, f
+
+
+pipeline_field = field
+
+
+def kin_field_doc(name):
+    """A field's doc from its staged name (tape.py and kinematics.py name
+    every stage): derivative prefixes outside in, then the quantity."""
+    import re
+    words, rest = [], name
+    while True:
+        m = re.match(r"(dt|dq(\d+)|jw(\d+))_(.+)", rest)
+        if not m:
+            break
+        if m.group(1) == "dt":
+            words.append("d/dt of")
+        elif m.group(2):
+            words.append(f"d/dq{m.group(2)} of")
+        else:
+            words.append(f"d(rotation angle)/dq{m.group(3)} of")
+        rest = m.group(4)
+    rest = re.sub(r"_\d+$", "", rest)  # a second staging of the same quantity
+    kinds = [(r"(\w+)_dd", "the acceleration of coordinate {} (Phi_k2, Eq. 14)"),
+             (r"(\w+)_d", "the rate of coordinate {} (Phi_k2, Eq. 14)"),
+             (r"c_(\w+)", "the cosine of body {}'s rotation (Rodrigues, Eq. 2)"),
+             (r"s_(\w+)", "the sine of body {}'s rotation (Rodrigues, Eq. 2)"),
+             (r"tx_(\w+)", "body {}'s translation, x0 (Eq. 2)"),
+             (r"ty_(\w+)", "body {}'s translation, y0 (Eq. 2)"),
+             (r"omega_(\w+)", "body {}'s angular velocity, c s' - s c' (Eq. 4)"),
+             (r"len_(\w+)", "cylinder {}'s pin-to-pin length"),
+             (r"(\w+)_x", "point {}'s x0 coordinate (Eqs. 6-7)"),
+             (r"(\w+)_y", "point {}'s y0 coordinate (Eqs. 6-7)")]
+    what = f"body {rest}" if words and words[-1].startswith("d(rotation") else f"the staged value {rest}"
+    for pat, text in kinds:
+        m = re.fullmatch(pat, rest)
+        if m:
+            what = text.format(m.group(1).upper() if "point" in text else m.group(1))
+            break
+    qs = " (q0, q1, q2: the joint coordinates in spec order)" if "/dq" in " ".join(words) else ""
+    return f"`{name}`: {' '.join(words + [what])}{qs}."

@@ -124,8 +124,9 @@ fn statements(f: &Function, ops: &mut OpCounts) -> Result<Vec<TokenStream>, Emit
             let p = path(&b.path);
             stmts.push(quote!(let #id = #p;));
         }
-        // Measured inputs must be finite (parameters are the caller's own).
-        if f.fallible && b.path.root() != "params" {
+        // Measured inputs must be finite (parameters are the caller's own, and
+        // the shared pass's fields come from inputs `drive_kinematics` checked).
+        if f.fallible && b.path.root() != "params" && b.path.root() != "kin" {
             let name = b.var.as_str();
             stmts.push(quote!(if !#id.is_finite() { return Err(EvalError::NonFinite { input: #name }); }));
         }
@@ -630,6 +631,7 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
         vf.extend(batch.items);
         all_ops.push((format!("{}::{}", v.name.as_str(), batch.ops.0), batch.ops.1));
         methods.extend(batch.methods);
+        methods.extend(shared_pass_methods(&v.functions));
         let vname = v.name.as_str();
         // Titles are spec free text: they stay in the spec, not in generated code.
         let doc = format!(" Variant `{vname}` of the spec.");
@@ -654,6 +656,36 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
     Ok(variant_mods)
 }
 
+/// The `Variant` methods on the shared kinematics pass (`phi_d1_shared`,
+/// `phi_d2_shared`) for a variant whose catalogue has the `_kin` functions:
+/// `kin` is the linkage's `DriveKinematics` for the same motion, or the
+/// single-call function runs on the motion (a `kin` of another linkage).
+fn shared_pass_methods(functions: &[Function]) -> Vec<TokenStream> {
+    let has = |n: &str| functions.iter().any(|f| f.name.as_str() == n);
+    let mut out = Vec::new();
+    if has("phi_d1_kin") && has("phi_d1") {
+        out.push(quote! {
+            fn phi_d1_shared(&self, kin: &dyn core::any::Any, m: &DriveMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> {
+                match kin.downcast_ref::<DriveKinematics>() {
+                    Some(k) => phi_d1_kin(&self.params, k, phi0),
+                    None => phi_d1(&self.params, m, phi0),
+                }
+            }
+        });
+    }
+    if has("phi_d2_kin") && has("phi_d2") {
+        out.push(quote! {
+            fn phi_d2_shared(&self, kin: &dyn core::any::Any, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<Estimate, EvalError> {
+                match kin.downcast_ref::<DriveKinematics>() {
+                    Some(k) => phi_d2_kin(&self.params, k, f, phi_r, phi0),
+                    None => phi_d2(&self.params, m, f, phi_r, phi0),
+                }
+            }
+        });
+    }
+    out
+}
+
 /// `VARIANTS`, the `Kinematic` linkage and its `Linkage` impl. The two methods
 /// that return owned values (a `Vec`, a `Box`) exist only with the including
 /// crate's `std` feature, so the module also compiles without an allocator.
@@ -668,6 +700,20 @@ fn linkage_impl(ir: &Ir) -> Result<TokenStream, EmitError> {
         })
         .collect();
     let nv = Literal::usize_unsuffixed(statics.len());
+    // The shared kinematics pass, handed to the caller's visitor by reference
+    // (no allocation; the variants' `*_shared` methods downcast it).
+    let shared = if ir.functions.iter().any(|f| f.name.as_str() == "drive_kinematics") {
+        quote! {
+            fn with_drive_kinematics(&self, m: &DriveMotion, visit: &mut dyn FnMut(Result<&dyn core::any::Any, EvalError>)) {
+                match drive_kinematics(m) {
+                    Ok(k) => visit(Ok(&k)),
+                    Err(e) => visit(Err(e)),
+                }
+            }
+        }
+    } else {
+        quote!()
+    };
     let with_params = ir.variants.iter().map(|v| {
         let (m, vname) = (v.name.ident(), v.name.as_str());
         quote!(#vname => Some(std::boxed::Box::new(#m::Model { params })))
@@ -688,6 +734,7 @@ fn linkage_impl(ir: &Ir) -> Result<TokenStream, EmitError> {
             fn triangles(&self) -> &'static [&'static str] { &TRIANGLES }
             fn variants(&self) -> &'static [&'static dyn Variant] { &VARIANTS }
             #(#linkage_methods)*
+            #shared
             fn param_names(&self) -> &'static [&'static str] { &Params::NAMES }
             #[cfg(feature = "std")]
             fn default_param_values(&self) -> std::vec::Vec<f64> { Params::DEFAULT.values().to_vec() }

@@ -161,6 +161,29 @@ pub trait Variant: Sync {
     ) -> Result<(), BatchLenError>;
     /// What each nonzero lane status of [`Variant::phi_d2_batch`] means (status k is entry k − 1).
     fn phi_d2_batch_errors(&self) -> &'static [EvalError];
+    /// Phi_d1 (Eq. 33) on the linkage's shared kinematics pass `kin` for the
+    /// motion `m` (from [`Linkage::with_drive_kinematics`]): the drive chain is
+    /// solved once per sample for every variant. A `kin` this variant does not
+    /// know (another linkage's, or the default pass) falls back to
+    /// [`Variant::phi_d1`] on `m`, which is also the default.
+    fn phi_d1_shared(&self, kin: &dyn core::any::Any, m: &DriveMotion, phi0: f64) -> Result<Vector3<f64>, EvalError> {
+        let _ = kin;
+        self.phi_d1(m, phi0)
+    }
+    /// Phi_d2 (Eq. 42) on the shared kinematics pass `kin` for the motion `m`
+    /// (see [`Variant::phi_d1_shared`]); the same value as [`Variant::phi_d2`]
+    /// to rounding.
+    fn phi_d2_shared(
+        &self,
+        kin: &dyn core::any::Any,
+        m: &DriveMotion,
+        f: &Vector2<f64>,
+        phi_r: f64,
+        phi0: f64,
+    ) -> Result<Estimate, EvalError> {
+        let _ = kin;
+        self.phi_d2(m, f, phi_r, phi0)
+    }
     /// The variant's energies (Eqs. 23-24).
     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError>;
     /// 1D of Eq. 28 at joint position q.
@@ -194,6 +217,15 @@ pub trait Linkage: Sync {
     fn body_state(&self, m: &DriveMotion, body: &str) -> Result<Option<BodyState>, EvalError>;
     /// A point's state from the joint motion (Eqs. 6-7).
     fn point_state(&self, j: &JointMotion, name: &str) -> Result<Option<PointState>, EvalError>;
+    /// One kinematics pass over the drive motion `m` (the generated
+    /// `drive_kinematics`, the role of Pinocchio's `Data`), handed to `visit` by
+    /// reference for the variants' `phi_d1_shared`/`phi_d2_shared`; or the
+    /// error naming the triangle that cannot close. No allocation. The default
+    /// hands an empty pass, on which every variant evaluates from `m` alone.
+    fn with_drive_kinematics(&self, m: &DriveMotion, visit: &mut dyn FnMut(Result<&dyn core::any::Any, EvalError>)) {
+        let _ = m;
+        visit(Ok(&()));
+    }
     /// The run-time parameters' names (the generated `Params` fields), in order.
     fn param_names(&self) -> &'static [&'static str];
     /// The spec's parameter values, in [`Linkage::param_names`] order.

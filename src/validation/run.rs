@@ -381,18 +381,33 @@ fn dynamic_run(
             .solve(t, &to_sample(s), &load, config.phi0, guess.as_ref())
             .map_err(reference_err(&stage))?;
         let cyl = Vector2::new(r.f_cyl[0], r.f_cyl[1]);
-        for (v, vr) in variants.iter().zip(run.variants.iter_mut()) {
-            let e = v
-                .phi_d2(&s.drive, &cyl, phi_r, config.phi0)
-                .map_err(|source| ValidationError::Estimate {
-                    variant: v.name().to_string(),
-                    t,
-                    source,
-                })?;
-            vr.errors
-                .push([e.f_vehicle - r.f_vehicle, e.f_buck_x0 - f[0], e.f_buck_y0 - f[1]]);
-            vr.estimates.push(e);
-        }
+        // One kinematics pass for every variant on this row; a row the drive
+        // chain cannot close falls back to each variant's own call, so the
+        // error names that variant and the triangle as before.
+        let mut estimated: Result<(), ValidationError> = Ok(());
+        setup.linkage.with_drive_kinematics(&s.drive, &mut |kin| {
+            for (v, vr) in variants.iter().zip(run.variants.iter_mut()) {
+                let e = match kin {
+                    Ok(k) => v.phi_d2_shared(k, &s.drive, &cyl, phi_r, config.phi0),
+                    Err(_) => v.phi_d2(&s.drive, &cyl, phi_r, config.phi0),
+                };
+                let e = match e {
+                    Ok(e) => e,
+                    Err(source) => {
+                        estimated = Err(ValidationError::Estimate {
+                            variant: v.name().to_string(),
+                            t,
+                            source,
+                        });
+                        return;
+                    }
+                };
+                vr.errors
+                    .push([e.f_vehicle - r.f_vehicle, e.f_buck_x0 - f[0], e.f_buck_y0 - f[1]]);
+                vr.estimates.push(e);
+            }
+        });
+        estimated?;
         run.peak_force = run.peak_force.max(r.f_vehicle.abs()).max(mag.abs());
         run.applied.push([mag, f[0], f[1]]);
         run.reference.push([r.f_vehicle, r.f_cyl[0], r.f_cyl[1]]);
