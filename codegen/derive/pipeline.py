@@ -113,7 +113,8 @@ def shared_kinematics(d, variants):
                      "`phi_d2_kin`: what their dynamics read from Phi_k2 (Eqs. 2-14) on (cos, sin) pairs. Field "
                      "names are the derivation's staged names (spec body and point names; `dt_` a time "
                      "derivative, `c_`/`s_` a rotation's cosine/sine).",
-              "fields": [pipeline_field(s.name, ir.F64, kin_field_doc(s.name)) for s in fields]}
+              # Keyed by its own name: `get(name)` for by-name checks and tools.
+              "fields": [pipeline_field(s.name, ir.F64, kin_field_doc(s.name), s.name) for s in fields]}
     f = ir.Function(d.tape, "drive_kinematics", "The shared kinematics pass (Eqs. 2-14, Phi_k2 on (cos, sin) "
                     "pairs): every value of the drive chain that a variant's `phi_d1_kin` or `phi_d2_kin` reads, "
                     "from the drive motion; fails with the triangle that cannot close.",
