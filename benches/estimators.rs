@@ -2,7 +2,8 @@
 //! an estimator calls, for every variant of every linkage (kinematics included).
 //!
 //! Run with `cargo bench --bench estimators`; the per-function operation
-//! counts are in each generated file's header.
+//! counts are in each generated file's header. `drive_kinematics`,
+//! `*/phi_d2_kin` and `all_variants/*` time the shared kinematics pass.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use linkgen::generated::LINKAGES;
@@ -46,9 +47,47 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("{}/tip", l.name()), |b| b.iter(|| l.tip(black_box(&j))));
         let f = Vector2::new(2.0e5, 4.0e4);
         let phi_r = 4.0 * std::f64::consts::PI / 3.0;
+        // The shared kinematics pass alone, and every variant on one row: one
+        // pass and each `_kin` estimator, against each variant's own call.
+        c.bench_function(&format!("{}/drive_kinematics", l.name()), |b| {
+            b.iter(|| l.with_drive_kinematics(black_box(&m), &mut |k| drop(black_box(k.is_ok()))))
+        });
+        let vs = l.variants();
+        c.bench_function(&format!("{}/all_variants/phi_d2_single", l.name()), |b| {
+            b.iter(|| {
+                for v in vs {
+                    let _ = black_box(v.phi_d2(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)));
+                }
+            })
+        });
+        c.bench_function(&format!("{}/all_variants/phi_d2_shared", l.name()), |b| {
+            b.iter(|| {
+                l.with_drive_kinematics(black_box(&m), &mut |k| {
+                    let k = k.expect("the sample assembles");
+                    for v in vs {
+                        let _ = black_box(v.phi_d2_shared(k, &m, black_box(&f), black_box(phi_r), black_box(0.0)));
+                    }
+                })
+            })
+        });
         for v in l.variants() {
             c.bench_function(&format!("{}/{}/phi_d2", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
+            });
+            // Kinematics pass + `_kin`, and `_kin` alone on a pass computed once.
+            c.bench_function(&format!("{}/{}/drive_kinematics+phi_d2_kin", l.name(), v.name()), |b| {
+                b.iter(|| {
+                    l.with_drive_kinematics(black_box(&m), &mut |k| {
+                        let k = k.expect("the sample assembles");
+                        let _ = black_box(v.phi_d2_shared(k, &m, black_box(&f), black_box(phi_r), black_box(0.0)));
+                    })
+                })
+            });
+            l.with_drive_kinematics(&m, &mut |k| {
+                let k = k.expect("the sample assembles");
+                c.bench_function(&format!("{}/{}/phi_d2_kin", l.name(), v.name()), |b| {
+                    b.iter(|| v.phi_d2_shared(black_box(k), &m, black_box(&f), black_box(phi_r), black_box(0.0)))
+                });
             });
             // The batch path on 4096 copies of the sample: ns per call / 4096 is per sample.
             let n = 4096;
