@@ -27,9 +27,13 @@ mod common;
 mod batch_check;
 use batch_check::{states, State};
 
-/// Largest |a − b| / max(|b|, 1) over the values (forces in N, moments in N m).
+/// Largest |a − b| over the values, relative to the sample's largest |b| (at
+/// least 1: forces in N, moments in N m). A component that cancels to nearly
+/// zero (no load) keeps the rounding of the terms it cancelled, so its own
+/// magnitude is not the scale.
 fn rel(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs() / y.abs().max(1.0)).fold(0.0, f64::max)
+    let scale = b.iter().fold(1.0f64, |m, y| m.max(y.abs()));
+    a.iter().zip(b).map(|(x, y)| (x - y).abs() / scale).fold(0.0, f64::max)
 }
 
 /// Every variant of `l` on one shared pass per state against its own single
@@ -57,6 +61,8 @@ fn shared_against_single(l: &dyn Linkage, variants: &[&dyn Variant], st: &[State
                         let a = [y.f_vehicle, y.f_buck_x0, y.f_buck_y0, y.m_buck3];
                         let b = [x.f_vehicle, x.f_buck_x0, x.f_buck_y0, x.m_buck3];
                         let r = rel(&a, &b);
+                        // Not bit for bit: CSE groups the pass and the dynamics apart,
+                        // so the sums round differently, by 1e-13 of the sample's scale.
                         assert!(r <= 1e-13, "{}/{} state {i}: shared {a:?} vs single {b:?}", l.name(), v.name());
                         worst = worst.max(r);
                         let (p, q) = (shared_d1.unwrap(), single_d1.unwrap());
@@ -159,15 +165,15 @@ fn split(name: &str) -> (Vec<String>, String) {
 /// A position-level quantity at drive position `q`, from the generated
 /// `poses` and `points` (separate functions, checked against the spec's
 /// geometry by tests/kinematics.rs): `c_B`, `s_B`, `tx_B`, `ty_B`, `angle_B`
-/// (atan2 of the pose), `P_x`/`P_y` without the travel (the vehicle frame, as
-/// staged), a cylinder length `len_C`.
+/// (atan2 of the pose), and `tx_B`, `P_x` without the travel (the vehicle
+/// frame, as staged), `P_y`, a cylinder length `len_C`.
 fn quantity(q: &Vector3<f64>, name: &str) -> Option<f64> {
     let poses = r6::poses(q).ok()?;
     let points = r6::points(q).ok()?;
     for (pre, k) in [("c_", 0), ("s_", 1), ("tx_", 2), ("ty_", 3), ("angle_", 4)] {
         if let Some(b) = name.strip_prefix(pre) {
             if let Some(p) = poses.get(b) {
-                return Some([p.c, p.s, p.t.x, p.t.y, p.s.atan2(p.c)][k]);
+                return Some([p.c, p.s, p.t.x - q[0], p.t.y, p.s.atan2(p.c)][k]);
             }
         }
     }
@@ -193,12 +199,17 @@ fn drive_at(j: &Vector3<f64>) -> Vector3<f64> {
     r6::drive_from_joint(&jm).unwrap().q
 }
 
+/// Finite motions inside both strokes (beyond them, near a triangle's limit,
+/// the differences' truncation error is no longer small).
 fn motion_states() -> Vec<DriveMotion> {
     let spec = common::spec();
-    states(&spec, 7)
+    let cyl = spec.drive_cylinders();
+    let inside = |m: &DriveMotion| (0..2).all(|c| (cyl[c].stroke[0]..=cyl[c].stroke[1]).contains(&m.q[c + 1]));
+    states(&spec, 9)
         .into_iter()
         .map(|s| s.0)
         .filter(|m| m.q.iter().chain(&m.qd).chain(&m.qdd).all(|x| x.is_finite()))
+        .filter(inside)
         .filter(|m| r6::drive_kinematics(m).is_ok() && r6::drive_kinematics(&shift(m, 0.01)).is_ok())
         .collect()
 }
@@ -249,12 +260,9 @@ fn fields_against_finite_differences() {
             } else if dts == 0 && !joint_dirs.is_empty() {
                 let j0 = jm.q;
                 let f = |j: Vector3<f64>| quantity(&drive_at(&j), &base).unwrap();
-                let h = 1e-4;
+                let h = 1e-3;
                 match joint_dirs.as_slice() {
-                    [a] => {
-                        let e = Vector3::ith(*a, h);
-                        (f(j0 + e) - f(j0 - e)) / (2.0 * h)
-                    }
+                    [a] => central(&|t| f(j0 + Vector3::ith(*a, t)), h),
                     [a, b] => {
                         let h = 1e-3;
                         let (ea, eb) = (Vector3::ith(*a, h), Vector3::ith(*b, h));
@@ -278,12 +286,15 @@ fn fields_against_finite_differences() {
     assert_eq!(checked.len(), names.len());
 }
 
+/// Central differences with one Richardson step (error O(h^4)).
 fn central(f: &dyn Fn(f64) -> f64, h: f64) -> f64 {
-    (f(h) - f(-h)) / (2.0 * h)
+    let d = |h: f64| (f(h) - f(-h)) / (2.0 * h);
+    (4.0 * d(h / 2.0) - d(h)) / 3.0
 }
 
 fn central2(f: &dyn Fn(f64) -> f64, h: f64) -> f64 {
-    (f(h) - 2.0 * f(0.0) + f(-h)) / (h * h)
+    let d = |h: f64| (f(h) - 2.0 * f(0.0) + f(-h)) / (h * h);
+    (4.0 * d(h / 2.0) - d(h)) / 3.0
 }
 
 #[test]

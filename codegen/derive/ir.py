@@ -158,6 +158,7 @@ class Function:
         self.binds = []  # (Symbol, path)
         self.aliases = []  # (Symbol, expr)
         self.value = None
+        self._resolved = {}  # extra roots -> `resolved()`; shared with a `_kin` twin
 
     def bind(self, sym, *path):
         self.binds.append((sym, list(path)))
@@ -167,7 +168,14 @@ class Function:
 
     def resolved(self, extra=()):
         """The outputs, the definitions they need with aliases substituted
-        (`resolve`), the substitution and the tape-order key."""
+        (`resolve`), the substitution and the tape-order key; computed once
+        (the tape only grows, and a symbol's definition never changes)."""
+        key = tuple(extra)
+        if key not in self._resolved:
+            self._resolved[key] = self._resolve(extra)
+        return self._resolved[key]
+
+    def _resolve(self, extra):
         tape = self.tape
         outs = []
         collect(self.value, outs)
@@ -216,6 +224,7 @@ class Function:
         f.aliases = list(self.aliases)
         f.value = self.value
         f.kin = (list(kin), set(kin_checks), list(self.binds))
+        f._resolved = self._resolved  # same tape, aliases and value: the same resolution
         return f
 
     def build(self, use_cse=True):
