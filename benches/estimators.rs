@@ -50,7 +50,11 @@ fn bench(c: &mut Criterion) {
         // The shared kinematics pass alone, and every variant on one row: one
         // pass and each `_kin` estimator, against each variant's own call.
         c.bench_function(&format!("{}/drive_kinematics", l.name()), |b| {
-            b.iter(|| l.with_drive_kinematics(black_box(&m), &mut |k| drop(black_box(k.is_ok()))))
+            b.iter(|| {
+                l.with_drive_kinematics(black_box(&m), &mut |k| {
+                    let _ = black_box(k.is_ok());
+                })
+            })
         });
         let vs = l.variants();
         c.bench_function(&format!("{}/all_variants/phi_d2_single", l.name()), |b| {

@@ -1,5 +1,6 @@
-//! The estimator path is trig-free: no variant's generated `phi_d2` takes an
-//! inverse trigonometric function, or a sine or cosine, of a linkage angle.
+//! The estimator path is trig-free: no variant's generated `phi_d2` (nor the
+//! shared pass `drive_kinematics` and its `phi_d2_kin`) takes an inverse
+//! trigonometric function, or a sine or cosine, of a linkage angle.
 //!
 //! Phi_d2 is composed with Phi_k2 on (cos, sin) pairs, so the only trig calls
 //! left are cos/sin of the inputs phi0 (ground pitch) and phi_R (load
@@ -26,7 +27,8 @@ fn generated_files() -> Vec<PathBuf> {
     files
 }
 
-/// The bodies of every `pub fn phi_d2(` in `text`, with the module it is in:
+/// The bodies of every `pub fn phi_d2(`, `phi_d2_kin(` and `drive_kinematics(`
+/// in `text`, with the module it is in:
 /// from the signature to the closing brace at the signature's indentation.
 fn phi_d2_bodies(text: &str) -> Vec<(String, String)> {
     let mut out = Vec::new();
@@ -37,7 +39,9 @@ fn phi_d2_bodies(text: &str) -> Vec<(String, String)> {
             module = m.trim_end_matches(" {").to_string();
         }
         let indent = line.len() - line.trim_start().len();
-        if line.trim_start().starts_with("pub fn phi_d2(") {
+        // The single call, and the shared pass with its `_kin` half.
+        let t = line.trim_start();
+        if ["pub fn phi_d2(", "pub fn phi_d2_kin(", "pub fn drive_kinematics("].iter().any(|s| t.starts_with(s)) {
             let close = format!("{}}}", " ".repeat(indent));
             let body: Vec<&str> = lines.by_ref().take_while(|l| *l != close).collect();
             out.push((module.clone(), body.join("\n")));
