@@ -57,7 +57,8 @@ fn shared_pass_equals_single_calls_beyond_the_strokes() {
         let (ok, failed, worst) = shared_against_single(l, l.variants(), &st);
         eprintln!("{}: {ok} ok, {failed} failed, worst rel {worst:.2e}", l.name());
         // Both kinds of sample, or the comparison proved little.
-        assert!(ok > st.len() && failed > st.len() / 2, "{ok} ok, {failed} failed");
+        let n = st.len() * l.variants().len();
+        assert!(ok > n / 4 && failed > n / 10, "{ok} ok, {failed} failed of {n}");
     }
 }
 
