@@ -23,6 +23,7 @@ use linkgen::validation::{self, Setup, ValidationConfig};
 use nalgebra::{Vector2, Vector3};
 
 mod common;
+#[allow(dead_code)] // its `states` only
 #[path = "common/batch_check.rs"]
 mod batch_check;
 use batch_check::{states, State};
