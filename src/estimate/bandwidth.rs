@@ -37,13 +37,37 @@ use super::savgol::{fit_coefficients, UniformTable};
 mod smooth;
 pub use smooth::{smooth_forces, ValueFit};
 
-/// The candidates (window in samples, polynomial order), in the order the ICI rule
-/// walks them: falling noise gain of the acceleration (unit spacing: 0.53 at 5/3 down
-/// to 0.0014 at 51/3). The machinery takes any order up to 5 per rung; an order-5 first
-/// rung (7/5) cut the noise-free 1 Hz ripple's F_buck error at 100 Hz from 5.6e-4 to
-/// 6.6e-7 of peak (95th percentile), but the 200-cycle weighing test's payload
-/// coverage fell from 190 to 180 of 200 (z spread 1.11 to 1.27), so it is not used.
-pub const LADDER: [(usize, usize); 8] = [(5, 3), (7, 3), (9, 3), (13, 3), (17, 3), (25, 3), (35, 3), (51, 3)];
+/// The candidates (window in samples, polynomial order) of the default ladder, in the
+/// order the ICI rule walks them: falling noise gain of the acceleration. Order 5 from
+/// 7 to 51 samples, then 51/3 (the lowest noise gain, for gentle noisy motions). For a
+/// smooth motion an order-5 window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of
+/// β₄ y'''' dt².
+pub const LADDER: [(usize, usize); 8] = [(7, 5), (9, 5), (13, 5), (17, 5), (25, 5), (35, 5), (51, 5), (51, 3)];
+/// The order-3 ladder (windows 5 to 51): what `weigh` uses. Its σ treats the rows of a
+/// lift as independent and has no bias term, and with the order-5 ladder the 200-cycle
+/// weighing test kept 180 instead of 190 of 200 payloads within 2σ.
+pub const LADDER_CUBIC: [(usize, usize); 8] = [(5, 3), (7, 3), (9, 3), (13, 3), (17, 3), (25, 3), (35, 3), (51, 3)];
+
+/// Which ladder a data-chosen differentiator walks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Ladder {
+    /// [`LADDER`] (the default of `estimate` and the streaming estimator).
+    #[default]
+    Quintic,
+    /// [`LADDER_CUBIC`] (`weigh`).
+    Cubic,
+}
+
+impl Ladder {
+    /// The rungs (window, order), in the order the ICI rule walks them.
+    pub fn rungs(self) -> &'static [(usize, usize); 8] {
+        match self {
+            Ladder::Quintic => &LADDER,
+            Ladder::Cubic => &LADDER_CUBIC,
+        }
+    }
+}
+
 /// Widest candidate window.
 pub const MAX_WINDOW: usize = 51;
 /// Order of the fallback fit of a segment shorter than every candidate.
@@ -52,8 +76,8 @@ pub const LADDER_ORDER: usize = 3;
 /// (the two widest inside it).
 const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 /// Rungs used only as the pilot partner of a ladder rung with no other of its order
-/// (for an order-5 rung 7/5 it would be 9/5; the order-3 ladder needs none).
-const PILOT_EXTRA: [(usize, usize); 0] = [];
+/// (the order-5 ladder's 51/3; the order-3 ladder needs none).
+const PILOT_EXTRA: [(usize, usize); 1] = [(35, 3)];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
 /// Significance threshold of a pilot estimate of y^(p+1), in its own noise σ: pure
@@ -217,6 +241,8 @@ pub struct Differentiator {
     /// then the pilot-only rungs ([`PILOT_EXTRA`]). The same for every
     /// differentiator, so built once per process ([`ladder_rungs`]).
     rungs: &'static [Rung],
+    /// The ladder's (window, order) pairs, as `rungs[..8]`.
+    ladder: &'static [(usize, usize); 8],
     /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
     fixed: Option<Rung>,
     tau: Vec<f64>,
@@ -291,25 +317,36 @@ struct Cand {
 /// The ladder's rungs, the pilot rungs and the pilot-only rungs, built on first
 /// use: they depend on no input, and building their tables is most of a short
 /// run's time (in a debug build, about 0.1 s per differentiator).
-fn ladder_rungs() -> Option<&'static [Rung]> {
-    static RUNGS: std::sync::OnceLock<Option<Vec<Rung>>> = std::sync::OnceLock::new();
-    RUNGS
-        .get_or_init(|| {
-            LADDER
-                .iter()
-                .copied()
-                .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
-                .chain(PILOT_EXTRA.iter().copied())
-                .map(|(n, p)| Rung::new(n, p))
-                .collect()
-        })
-        .as_deref()
+fn ladder_rungs(ladder: Ladder) -> Option<&'static [Rung]> {
+    type Rungs = std::sync::OnceLock<Option<Vec<Rung>>>;
+    static QUINTIC: Rungs = std::sync::OnceLock::new();
+    static CUBIC: Rungs = std::sync::OnceLock::new();
+    let cell = match ladder {
+        Ladder::Quintic => &QUINTIC,
+        Ladder::Cubic => &CUBIC,
+    };
+    cell.get_or_init(|| {
+        ladder
+            .rungs()
+            .iter()
+            .copied()
+            .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
+            .chain(PILOT_EXTRA.iter().copied())
+            .map(|(n, p)| Rung::new(n, p))
+            .collect()
+    })
+    .as_deref()
 }
 
 impl Differentiator {
     /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
     pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
-        let rungs = ladder_rungs()?;
+        Self::with_ladder(fixed, Ladder::default())
+    }
+
+    /// [`Self::new`] walking `ladder` when no window is fixed.
+    pub fn with_ladder(fixed: Option<(usize, usize)>, ladder: Ladder) -> Option<Self> {
+        let rungs = ladder_rungs(ladder)?;
         let fixed = match fixed {
             Some((n, p)) => Some(Rung::new(n, p)?),
             None => None,
@@ -318,6 +355,7 @@ impl Differentiator {
         let count = rungs.len();
         Some(Differentiator {
             rungs,
+            ladder: ladder.rungs(),
             fixed,
             tau: vec![0.0; nmax],
             scratch: vec![0.0; 3 * nmax * (count + 1)],
@@ -350,7 +388,7 @@ impl Differentiator {
         let mut best: Option<(usize, [f64; 6])> = None;
         let mut h = 0usize;
         let s2dt = 1.0 / (dt * dt);
-        for (m, r) in self.rungs[..LADDER.len()].iter().enumerate() {
+        for (m, r) in self.rungs[..self.ladder.len()].iter().enumerate() {
             let hm = r.len() / 2;
             while h < hm {
                 h += 1;
@@ -370,7 +408,7 @@ impl Differentiator {
             best = Some((m, s));
         }
         let (m, s) = best?;
-        let (n, _) = LADDER[m];
+        let (n, _) = self.ladder[m];
         let w = &self.rungs[m].moments;
         let v = y0 + w[0][0] * s[0] + w[0][2] * s[2] + w[0][4] * s[4];
         let d1 = (w[1][1] * s[1] + w[1][3] * s[3] + w[1][5] * s[5]) / dt;
@@ -409,7 +447,7 @@ impl Differentiator {
         let p = self.rungs[a].order();
         let same = |i: &usize| *i != a && self.rungs[*i].order() == p && self.rungs[*i].len() <= len;
         let extra = self.rungs.len() - PILOT_EXTRA.len();
-        (a + 1..LADDER.len())
+        (a + 1..self.ladder.len())
             .find(same)
             .or_else(|| (0..a).rev().find(same))
             .or_else(|| (extra..self.rungs.len()).find(same))
@@ -441,12 +479,12 @@ impl Differentiator {
         // The window used.
         let n = match (fixed_n, chosen) {
             (Some(n), _) => n.min(seg),
-            (None, Some(m)) => LADDER[m].0,
+            (None, Some(m)) => self.ladder[m].0,
             // A segment shorter than every rung: fit all of it.
             (None, None) => seg,
         };
         let order = match (fixed_n, chosen) {
-            (None, Some(m)) => LADDER[m].1,
+            (None, Some(m)) => self.ladder[m].1,
             _ => self.order(),
         };
         if n < order + 1 {
@@ -477,7 +515,7 @@ impl Differentiator {
     fn choose(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
         let mut chosen = None;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        for (m, &(n, _)) in LADDER.iter().enumerate() {
+        for (m, &(n, _)) in self.ladder.iter().enumerate() {
             if n > s.seg {
                 continue;
             }
@@ -578,7 +616,7 @@ impl Differentiator {
         f: &Factors,
         untested: bool,
     ) -> Option<([f64; 3], [f64; 3])> {
-        let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
+        let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| self.ladder.len() + i);
         let (n, order) = (win.n, win.order);
         let pair = match (self.fixed.is_some(), chosen) {
             (true, _) if order == 3 => {
@@ -616,11 +654,17 @@ impl Differentiator {
         let mut bias = f.bound.map(|x| x * BIAS_SAFETY * m);
         let lead = f.lead.map(|x| x * at_row);
         if order > 3 {
-            // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
-            // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
-            // too, and the larger of the two bounds is kept.
+            // An order-5 fit reproduces cubics too, so the order-3 remainder with the
+            // order-3 pilot's y'''' bounds it as well. Each bound holds where its own
+            // derivative is bounded, so the smaller one is kept: on a smooth motion
+            // that is the y⁽⁶⁾ bound (orders of magnitude below the y'''' one on a wide
+            // window); where y'''' jumps (a motion that is only C3) the y⁽⁶⁾ pilot
+            // reads the jump as a y⁽⁶⁾ of order J/dt², and the y'''' bound is kept.
+            // (The larger of the two, kept before, flagged 2.8 % of the noise-free
+            // ripple's rows: the wide order-5 windows the ICI takes where y⁽⁶⁾
+            // crosses zero carry a large y'''' bound.)
             // The two narrowest order-3 pilot rungs (5/3 and 7/3).
-            let (a3, b3) = (LADDER.len(), LADDER.len() + 1);
+            let (a3, b3) = (self.ladder.len(), self.ladder.len() + 1);
             if self.rungs[b3].len() <= len {
                 let mut m4 = 0.0f64;
                 for j in ends {
@@ -628,7 +672,7 @@ impl Differentiator {
                     m4 = m4.max(if raw { p.raw } else { p.significant.abs() });
                 }
                 for d in 0..3 {
-                    bias[d] = bias[d].max(f.bound4[d] * BIAS_SAFETY * m4);
+                    bias[d] = bias[d].min(f.bound4[d] * BIAS_SAFETY * m4);
                 }
             }
         }

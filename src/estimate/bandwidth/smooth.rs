@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Placed, Series, BIAS_SAFETY, ICI_GAMMA, LADDER};
+use super::{place, Differentiator, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -65,7 +65,7 @@ impl Differentiator {
         let Some(m) = self.choose_value(series, k)? else {
             return Some(ValueFit::raw((series.y)(k)));
         };
-        let (n, order) = LADDER[m];
+        let (n, order) = self.ladder[m];
         let (start, i) = place(k, n, seg);
         let mut out = std::mem::take(&mut self.value_out);
         let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
@@ -101,7 +101,7 @@ impl Differentiator {
         let (y, sigma) = ((s.y)(k), s.sigma);
         let (mut lo, mut hi) = (y - ICI_GAMMA * sigma, y + ICI_GAMMA * sigma);
         let mut chosen = None;
-        for (m, &(n, _)) in LADDER.iter().enumerate() {
+        for (m, &(n, _)) in self.ladder.iter().enumerate() {
             if n > s.seg {
                 continue;
             }
