@@ -12,7 +12,7 @@ use std::sync::mpsc::{Receiver, SyncSender};
 
 use crate::runtime::{DriveMotion, Variant};
 
-use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Differentiator, LADDER};
+use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Differentiator, Ladder, LADDER};
 use super::eval::{Conditioning, Evaluation, InputCovariance, Status, Strokes};
 use super::evaluator::{Evaluator, Work, WorkBatch};
 use super::input::Row;
@@ -53,6 +53,8 @@ pub const NOISE_ROWS: usize = 1000;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterConfig {
     pub bandwidth: Bandwidth,
+    /// The ladder a data-chosen bandwidth walks (order 5 for `estimate`, order 3 for `weigh`).
+    pub ladder: Ladder,
     /// Channels whose derivatives are logged (used as given).
     pub given: [bool; 3],
     /// The travel is logged as v_vehicle (integrated for s_v).
@@ -143,8 +145,13 @@ pub struct FilterStats {
     pub uneven_windows: u64,
     /// Segments (1 + the gaps that split the log).
     pub segments: u64,
-    /// Per filtered channel: rows per ladder rung (auto bandwidth), in [`LADDER`] order.
+    /// Per filtered channel: rows per ladder rung (auto bandwidth), in the order of
+    /// [`FilterStats::ladder`].
     pub window_counts: [[u64; LADDER.len()]; 3],
+    /// The ladder walked (auto bandwidth).
+    pub ladder: Ladder,
+    /// Rows whose cylinder forces (either one) were smoothed rather than used raw.
+    pub smoothed_forces: u64,
     /// The noise 1σ used per (s_v, l_lift, l_tilt, f_lift, f_tilt), and whether each was estimated.
     pub noise: Option<[f64; 5]>,
     pub estimated: [bool; 5],
@@ -191,7 +198,7 @@ impl<'v> Engine<'v> {
             Bandwidth::Auto => None,
             Bandwidth::Fixed { window, order } => Some((window, order)),
         };
-        let diff = Differentiator::new(fixed).ok_or_else(|| {
+        let diff = Differentiator::with_ladder(fixed, cfg.ladder).ok_or_else(|| {
             let (w, o) = fixed.unwrap_or((0, 0));
             EstimateError::Args(format!("a window of {w} samples cannot carry an order-{o} fit"))
         })?;
@@ -217,6 +224,7 @@ impl<'v> Engine<'v> {
             sigma: None,
             stats: FilterStats {
                 segments: 1,
+                ladder: cfg.ladder,
                 ..FilterStats::default()
             },
             work,
@@ -419,6 +427,9 @@ impl<'v> Engine<'v> {
         let forces = (cfg.smooths_forces() && acc.fit_ok)
             .then(|| smooth_forces(&mut self.diff, |j| rows[j].t, |j| rows[j].f, kr, seg, dt, [sigma[3], sigma[4]], want_sd))
             .flatten();
+        if forces.is_some_and(|v| v.iter().any(|v| v.rung.is_some())) {
+            self.stats.smoothed_forces += 1;
+        }
         let row = Row { f: forces.map_or(rows[kr].f, |v| v.map(|v| v.value)), ..rows[kr] };
         let mut prepared = acc.into_prepared(row, k, first, &sigma, &cfg);
         prepared.cov.force = std::array::from_fn(|i| (sigma[3 + i] * forces.map_or(1.0, |v| v[i].gain)).powi(2));

@@ -10,6 +10,7 @@ use std::sync::mpsc::Receiver;
 use csv::ByteRecord;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use super::bandwidth::Ladder;
 use super::eval::{self, Status};
 use super::columns::Table;
 use super::despike::Despiker;
@@ -310,6 +311,9 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
     });
     FilterConfig {
         bandwidth: s.bandwidth,
+        // `weigh` keeps the order-3 ladder: its σ has no bias term, and with order 5
+        // the 200-cycle weighing test's payload coverage fell from 190 to 180 of 200.
+        ladder: if weigh_mode { Ladder::Cubic } else { Ladder::Quintic },
         stated: [
             args.sigma_sv,
             args.sigma_length,

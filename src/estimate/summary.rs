@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use super::eval::Status;
 use super::outcome::{self, FailureTally, Shortfall};
 use super::pipeline::Bandwidth;
-use super::{bandwidth, ReadStats};
+use super::ReadStats;
 
 /// Counts of output statuses.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -93,14 +93,14 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
                 f,
                 "  derivatives of {}: Savitzky–Golay, window and order chosen per channel and row (window/order {})",
                 read.filtered.join(", "),
-                bandwidth::LADDER.map(|(n, p)| format!("{n}/{p}")).join(", ")
+                st.ladder.rungs().map(|(n, p)| format!("{n}/{p}")).join(", ")
             )?;
             for (c, name) in ["s_v", "l_lift", "l_tilt"].iter().enumerate() {
                 let n: u64 = st.window_counts[c].iter().sum();
                 if n > 0 {
                     let share: Vec<String> = st.window_counts[c]
                         .iter()
-                        .zip(bandwidth::LADDER)
+                        .zip(st.ladder.rungs())
                         .filter(|(k, _)| **k > 0)
                         .map(|(k, (w, p))| format!("{w}/{p}: {:.1} %", 100.0 * *k as f64 / n as f64))
                         .collect();
@@ -108,6 +108,13 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
                 }
             }
         }
+    }
+    if st.smoothed_forces > 0 {
+        writeln!(
+            f,
+            "  forces smoothed (data-chosen window) in {} rows, raw in the others",
+            st.smoothed_forces
+        )?;
     }
     if let Some(n) = st.noise {
         let names = ["s_v", "l_lift", "l_tilt", "f_lift", "f_tilt"];
