@@ -484,3 +484,170 @@ fn noise_terms_of_the_noisy_ripple() {
     }
     println!("{}", table.join("\n"));
 }
+
+/// The noisy log of `motion` at 100 Hz on the default loader (0.1 mm, 0.5 bar) pushed
+/// through `StreamingEstimator::<51>::new_auto` (delay 25, the stated noise, no σ share
+/// limit), with the forces smoothed or raw: (|F_buck error| per output row, whether
+/// within 2σ per component), for the rows it calls ok.
+fn stream_noisy(motion: Motion, smooth: bool) -> Vec<(usize, f64, [bool; 3])> {
+    use linkgen::estimate::{Conditioning, NoiseSd, Sample, StreamingConfig, StreamingEstimator, Strokes};
+    #[allow(unused_imports)]
+    use linkgen::runtime::Variant as _;
+    let linkage = "reverse_six_bar";
+    let log = simulate(linkage, motion, 100.0);
+    let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let variant = linkgen::generated::linkage(linkage)
+        .unwrap()
+        .variants()
+        .iter()
+        .copied()
+        .find(|v| v.name() == "model_f")
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("log.csv");
+    write_log(&path, &log.rows, &areas, NOISE, 2023, |_, _| {});
+    let (sl, sb) = NOISE;
+    let mut est = StreamingEstimator::<51>::new_auto(
+        variant,
+        Strokes::from_spec(&spec).unwrap(),
+        StreamingConfig {
+            order: 3,
+            delay: 25,
+            noise: Some(NoiseSd {
+                channel: [0.0, sl, sl],
+                force: [areas.force_sd(0, sb * 1e5), areas.force_sd(1, sb * 1e5)],
+                phi0: 0.0,
+                phi0_constant: true,
+            }),
+        },
+    )
+    .unwrap();
+    est.set_conditioning(Conditioning {
+        max_sd_share: None,
+        ..Conditioning::default()
+    });
+    est.set_smooth_forces(smooth);
+    let mut r = csv::Reader::from_path(&path).unwrap();
+    let mut out = Vec::new();
+    for (k, rec) in r.records().enumerate() {
+        let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
+        let o = est.push(&Sample {
+            t: c[0],
+            s_v: c[1],
+            l_lift: c[2],
+            l_tilt: c[3],
+            f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
+            f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
+            phi0: 0.0,
+            phi_r: log.phi_r,
+        });
+        let Some(o) = o.filter(|o| o.status == linkgen::estimate::Status::Ok) else {
+            continue;
+        };
+        let x = &log.rows[k - 25];
+        assert_eq!(o.t, x.t);
+        let (e, sd) = (o.estimate.unwrap(), o.sd.unwrap());
+        let err = [e.f_vehicle - x.loads[0], e.f_buck_x0 - x.loads[1], e.f_buck_y0 - x.loads[2]];
+        out.push((
+            k - 25,
+            err[1].hypot(err[2]),
+            std::array::from_fn(|i| err[i].abs() <= 2.0 * sd[i]),
+        ));
+    }
+    out
+}
+
+/// The real-time estimator's smoothed forces (`set_smooth_forces`) on noisy logs from
+/// the reference simulator: the F_buck error is smaller than with raw forces over the
+/// rows both call ok, and the σ (which then carries the smoothed forces' noise gain and
+/// bias bound) covers ≥ 95 % of its ok rows at 2σ per component.
+#[test]
+fn streaming_smoothed_forces_on_noisy_logs() {
+    for motion in [Motion::VehicleReversal, Motion::Ripple1Hz] {
+        let raw = stream_noisy(motion, false);
+        let smooth = stream_noisy(motion, true);
+        let raw_at: std::collections::HashMap<usize, f64> = raw.iter().map(|(k, e, _)| (*k, *e)).collect();
+        let both: Vec<(f64, f64)> = smooth
+            .iter()
+            .filter_map(|(k, e, _)| raw_at.get(k).map(|r| (*r, *e)))
+            .collect();
+        let rms = |v: &mut dyn Iterator<Item = f64>| {
+            let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+            (s / n.max(1) as f64).sqrt()
+        };
+        let rms_raw = rms(&mut both.iter().map(|x| x.0));
+        let rms_smooth = rms(&mut both.iter().map(|x| x.1));
+        let coverage = (0..3)
+            .map(|i| smooth.iter().filter(|x| x.2[i]).count() as f64 / smooth.len().max(1) as f64)
+            .fold(1.0, f64::min);
+        eprintln!(
+            "{motion:?}: {} rows ok in both; rms |F_buck error| raw {rms_raw:.0} N, smoothed {rms_smooth:.0} N; smoothed σ coverage {:.1} % of {} ok rows",
+            both.len(),
+            100.0 * coverage,
+            smooth.len()
+        );
+        assert!(both.len() > 300, "{} rows ok in both", both.len());
+        assert!(rms_smooth < rms_raw, "smoothed {rms_smooth} vs raw {rms_raw}");
+        assert!(coverage >= 0.95, "coverage {coverage}");
+    }
+}
+
+/// The floor of a Savitzky–Golay differentiator on the noisy logs: for each log, every
+/// fixed window (orders 2 and 3, 5 to 101 samples; raw forces, as `--window` gives)
+/// against the truth, and the one an oracle that knows the truth picks (smallest F_buck
+/// p95 over the rows the κ limit leaves ok, no σ share limit), beside the defaults.
+/// Noise: 0.1 mm and 0.5 bar, and 0.1 mm on the lengths alone (the differentiator's
+/// own floor). Prints a table; asserts nothing beyond the runs succeeding.
+#[test]
+#[ignore]
+fn oracle_window_floor() {
+    let logs: Vec<(Motion, f64)> = vec![
+        (Motion::Ripple1Hz, 50.0),
+        (Motion::Ripple1Hz, 100.0),
+        (Motion::Ripple1Hz, 200.0),
+        (Motion::Ripple2Hz, 100.0),
+        (Motion::JerkyStartStop, 100.0),
+        (Motion::VehicleReversal, 100.0),
+    ];
+    let windows = [5usize, 7, 9, 11, 15, 21, 31, 41, 51, 71, 101];
+    let mut table = vec![
+        "| motion | Hz | noise | defaults: F_buck max, p95 (ok rows) | defaults, no σ share limit: max, p95 | oracle window/order | oracle max, p95 |\n\
+         |---|---:|---|---:|---:|---|---:|"
+            .to_string(),
+    ];
+    for (motion, rate) in logs {
+        let log = simulate("reverse_six_bar", motion, rate);
+        for noise in [NOISE, (1e-4, 0.0)] {
+            let label = if noise.1 > 0.0 { "0.1 mm, 0.5 bar" } else { "0.1 mm (lengths only)" };
+            let (def, _) = run_with("reverse_six_bar", &log, noise, &[]);
+            let (all, _) = run_with("reverse_six_bar", &log, noise, &NO_SHARE_LIMIT);
+            let mut best: Option<(f64, f64, String)> = None;
+            for order in [2usize, 3] {
+                for &w in windows.iter().filter(|&&w| w > order + 1) {
+                    let (ws, os) = (w.to_string(), order.to_string());
+                    let extra: Vec<&str> = NO_SHARE_LIMIT.iter().copied().chain(["--window", &ws, "--order", &os]).collect();
+                    let (f, _) = run_with("reverse_six_bar", &log, noise, &extra);
+                    if f.ok > 0 && best.as_ref().is_none_or(|b| f.buck_p95 < b.1) {
+                        best = Some((f.buck_max, f.buck_p95, format!("{w}/{order}")));
+                    }
+                }
+            }
+            let (bmax, bp95, bwin) = best.unwrap_or((f64::NAN, f64::NAN, "–".into()));
+            let fig = |f: &Figures| {
+                if f.ok == 0 {
+                    "– (0 ok)".to_string()
+                } else {
+                    format!("{:.1e}, {:.1e} ({} ok)", f.buck_max, f.buck_p95, f.ok)
+                }
+            };
+            table.push(format!(
+                "| {motion:?} | {rate} | {label} | {} | {} | {bwin} | {bmax:.1e}, {bp95:.1e} |",
+                fig(&def),
+                fig(&all)
+            ));
+            eprintln!("{}", table.last().unwrap());
+        }
+    }
+    println!("{}", table.join("\n"));
+}

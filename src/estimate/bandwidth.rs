@@ -638,7 +638,14 @@ impl Differentiator {
         let h = n / 2;
         let hp = self.rungs[a].len().max(self.rungs[b].len()) / 2;
         let centred = |j: usize| if raw && len > 2 * hp { j.clamp(hp, len - 1 - hp) } else { j };
-        let ends = [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred);
+        // A data-chosen window's own extent (shifted inward at a segment's ends): read
+        // at the row ± h alone, a one-sided window's bound saw one pilot point at the
+        // segment's end, and a sine whose y'''' and y⁽⁶⁾ both vanish there got a bound
+        // of 1e-16 m against a value error of 7e-11 m.
+        let ends = match chosen.filter(|_| !self.fixed.is_some()) {
+            Some(_) => [win.start - base, win.start - base + h, win.start - base + n - 1].map(centred),
+            None => [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred),
+        };
         let (mut m, mut at_row) = (0.0f64, None);
         for j in ends {
             let p = self.pilot(&sub, j, a, b)?;
@@ -981,10 +988,18 @@ mod tests {
     /// bound of the data-chosen rung stays at the pilot's noise floor: never 0, and at
     /// centred rows about ten times the rung's own noise 1σ (the widest rung, whose
     /// only pilot partner is the noisier 35-sample rung; the one-sided rows at the
-    /// log's ends reach about 110).
+    /// log's ends reach about 110). Order-3 ladder (`weigh`'s) with the limits it had
+    /// as the default; the order-5 ladder's worst centred row is higher (measured 54,
+    /// a middle order-5 rung whose pilot partner is the next one), held below 60.
     #[test]
     fn noise_alone_gives_no_bias_estimate_and_a_floor_bound() {
-        let mut d = Differentiator::new(None).unwrap();
+        for (ladder, max_hi) in [(Ladder::Cubic, 40.0), (Ladder::Quintic, 60.0)] {
+            noise_floor_bound(ladder, max_hi);
+        }
+    }
+
+    fn noise_floor_bound(ladder: Ladder, max_hi: f64) {
+        let mut d = Differentiator::with_ladder(None, ladder).unwrap();
         let dt = 0.01;
         let sigma = 1e-4;
         let n = 3000;
@@ -1006,9 +1021,113 @@ mod tests {
         }
         centred.sort_by(f64::total_cmp);
         let (med, hi) = (centred[centred.len() / 2], centred[centred.len() - 1]);
-        eprintln!("bias bound / noise 1σ: min {lo:.2}; centred rows: median {med:.2}, max {hi:.2}");
+        eprintln!("{ladder:?}: bias bound / noise 1σ: min {lo:.2}; centred rows: median {med:.2}, max {hi:.2}");
         assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a signed bias estimate");
-        assert!(lo > 0.0 && med < 15.0 && hi < 40.0, "bias bound / noise 1σ {lo}, {med}, {hi}");
+        assert!(lo > 0.0 && med < 15.0 && hi < max_hi, "bias bound / noise 1σ {lo}, {med}, {hi}");
+    }
+
+    /// The order-5 ladder's bias bound against analytic signals, noise-free (so the
+    /// whole error is bias, beside the coefficients' own rounding).
+    /// - Smooth signals (1–4 Hz sines at 50–200 Hz, where the y⁽⁶⁾ remainder is the
+    ///   smaller bound): |ŷ^(d) − y^(d)| ≤ bias_d at every row, for the value, rate and
+    ///   acceleration, and the bound is useful (median within 20 times the median
+    ///   acceleration error; measured 5–6 times).
+    /// - A C3 step (35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, y'''' jumps at both ends): the bound
+    ///   fails on at most one row-derivative per jump (two jumps). Measured: the rate
+    ///   at the jump's own row, error/bound 1.1, 2.0 and 3.8 at 50, 100, 200 Hz (neither
+    ///   pilot reads the jump there: the y⁽⁶⁾ one under-reads it and is the smaller
+    ///   bound). Known and kept: a one-row shortfall at the onset of a C3 step; the
+    ///   order-3 ladder has none on the step but fails at a one-sided end row of each
+    ///   50 Hz sine (error/bound 1.2), which the order-5 ladder does not.
+    #[test]
+    fn order_5_bias_bound_holds_on_analytic_signals() {
+        use std::f64::consts::TAU;
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        type Signal = Box<dyn Fn(f64) -> [f64; 3]>;
+        let sine = |a: f64, f: f64| -> Signal {
+            Box::new(move |t: f64| {
+                let w = TAU * f;
+                [a * (w * t).sin(), a * w * (w * t).cos(), -a * w * w * (w * t).sin()]
+            })
+        };
+        // A 0.6 s C3 step of 0.3 m starting at 0.5 s.
+        let step: Signal = Box::new(|t: f64| {
+            let (h, t0, dur) = (0.3, 0.5, 0.6);
+            let u = ((t - t0) / dur).clamp(0.0, 1.0);
+            let p = 35.0 * u.powi(4) - 84.0 * u.powi(5) + 70.0 * u.powi(6) - 20.0 * u.powi(7);
+            let dp = 140.0 * u.powi(3) - 420.0 * u.powi(4) + 420.0 * u.powi(5) - 140.0 * u.powi(6);
+            let ddp = 420.0 * u.powi(2) - 1680.0 * u.powi(3) + 2100.0 * u.powi(4) - 840.0 * u.powi(5);
+            [h * p, h * dp / dur, h * ddp / (dur * dur)]
+        });
+        let cases: Vec<(&str, Signal, bool)> = vec![
+            ("1 Hz", sine(0.02, 1.0), true),
+            ("2 Hz", sine(0.01, 2.0), true),
+            ("4 Hz", sine(0.005, 4.0), true),
+            ("C3 step", step, false),
+        ];
+        for (name, sig, smooth) in &cases {
+            for rate in [50.0, 100.0, 200.0] {
+                let dt = 1.0 / rate;
+                let n = (1.6 * rate) as usize;
+                let y = |j: usize| 1.2 + sig(j as f64 * dt)[0];
+                // Per ladder: row-derivatives where the bound fails, the worst
+                // error/bound; the order-5 accelerations' errors and bounds.
+                let mut fails = [0usize; 2];
+                let mut worst = [0.0f64; 2];
+                let (mut errs, mut bounds) = (Vec::new(), Vec::new());
+                for (li, ladder) in [Ladder::Quintic, Ladder::Cubic].into_iter().enumerate() {
+                    let mut d = Differentiator::with_ladder(None, ladder).unwrap();
+                    for k in 0..n {
+                        let f = d.fit(|j| j as f64 * dt, y, k, n, Some(dt), 0.0, true, &mut out).unwrap();
+                        let truth = sig(k as f64 * dt);
+                        for dd in 0..3 {
+                            let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
+                            let mut est: f64 = c.iter().enumerate().map(|(j, c)| c * y(f.start + j)).sum();
+                            if dd == 0 {
+                                est -= 1.2;
+                            }
+                            let err = (est - truth[dd]).abs();
+                            // The coefficients' own rounding, times the samples (y ≈ 1.2 m):
+                            // a one-sided order-5 fit solves a Gram matrix of condition ~1e8
+                            // in the monomial basis (measured: 2.4e-11 m on the value at a
+                            // log's first row, 200 Hz), far below any load's resolution.
+                            let round = 1e-10 * 1.2 * c.iter().map(|c| c.abs()).sum::<f64>();
+                            if err > f.bias[dd] + round {
+                                fails[li] += 1;
+                                worst[li] = worst[li].max(err / f.bias[dd]);
+                                assert!(
+                                    !smooth || li == 1,
+                                    "{name} at {rate} Hz, row {k}, d {dd} (window {}): error {err:.3e} > bound {:.3e}",
+                                    f.len,
+                                    f.bias[dd]
+                                );
+                            }
+                            if dd == 2 && li == 0 {
+                                errs.push(err);
+                                bounds.push(f.bias[dd]);
+                            }
+                        }
+                    }
+                }
+                errs.sort_by(f64::total_cmp);
+                bounds.sort_by(f64::total_cmp);
+                let (me, mb) = (errs[errs.len() / 2], bounds[bounds.len() / 2]);
+                eprintln!(
+                    "{name} at {rate} Hz: acceleration error median {me:.2e}, bound median {mb:.2e}; \
+                     bound fails on {} (order 5) and {} (order 3) of {} row-derivatives, worst error/bound {:.2} and {:.2}",
+                    fails[0],
+                    fails[1],
+                    3 * n,
+                    worst[0],
+                    worst[1]
+                );
+                if *smooth {
+                    assert!(mb <= 20.0 * me.max(1e-9), "{name} at {rate} Hz: bound {mb:.2e} vs error {me:.2e}");
+                } else {
+                    assert!(fails[0] <= 2, "{name} at {rate} Hz: {} of {} fail", fails[0], 3 * n);
+                }
+            }
+        }
     }
 
     #[test]

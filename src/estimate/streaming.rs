@@ -14,6 +14,8 @@
 //! window of at most `N` samples around the delayed sample, picked by the same rule as
 //! the offline command, with the stated noise or a running estimate of it from the
 //! sixth differences of the newest samples. [`StreamingEstimator::new`] fits all `N`.
+//! With noise configured, [`StreamingEstimator::set_smooth_forces`] also smooths the
+//! cylinder forces by the batch command's rule (`bandwidth::smooth`), inside the ring.
 //!
 //! Uniform sampling (within 1e-6 of the window's mean step) uses the coefficients
 //! precomputed at construction, scaled by the step; otherwise the fit is made in
@@ -23,7 +25,7 @@
 
 use crate::runtime::{DriveMotion, Estimate, Variant};
 
-use super::bandwidth::Differentiator;
+use super::bandwidth::{smooth_forces, Differentiator};
 use super::despike::{Gated, SpikeGate, GATE_LAG};
 use super::eval::{evaluate, Conditioning, InputCovariance, LoadScale, Status, Strokes};
 use super::pipeline::{NoiseSd, UNIFORM_TOL};
@@ -64,7 +66,7 @@ pub struct Output {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamingConfig {
     /// Polynomial order, 2 or 3 (the fixed window of [`StreamingEstimator::new`];
-    /// the ladder of `new_auto` is of order 3).
+    /// `new_auto` walks the batch command's ladder, of order 5 and 3).
     pub order: usize,
     /// Output delay in samples, 0..N.
     pub delay: usize,
@@ -97,6 +99,8 @@ pub struct StreamingEstimator<'v, const N: usize> {
     /// the last sample it took.
     gate: Option<SpikeGate<Sample>>,
     gate_t: f64,
+    /// Smooth the forces with the data-chosen window ([`Self::set_smooth_forces`]).
+    smooth: bool,
 }
 
 impl<'v, const N: usize> StreamingEstimator<'v, N> {
@@ -154,6 +158,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             d6_n: 0,
             gate: None,
             gate_t: f64::NEG_INFINITY,
+            smooth: false,
         })
     }
 
@@ -176,6 +181,16 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
     /// The output delay in samples (with the spike test, [`GATE_LAG`] more).
     pub fn delay(&self) -> usize {
         self.cfg.delay + if self.gate.is_some() { GATE_LAG } else { 0 }
+    }
+
+    /// Smooths the cylinder forces as `linkgen estimate` does by default (off by
+    /// default here): the data-chosen window ([`Self::new_auto`]) with the configured
+    /// force noise, each force raw wherever smoothing would not narrow its error bar,
+    /// the smoothed value's noise gain and bias bound in the σ. Without noise
+    /// configured, or with a fixed window, the forces stay raw (as in the batch, where
+    /// `--window` keeps them raw).
+    pub fn set_smooth_forces(&mut self, on: bool) {
+        self.smooth = on;
     }
 
     /// Forgets every sample (e.g. after a gap in the data).
@@ -322,8 +337,27 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             Err(status) => return Some(bad_output(s.t, status)),
         };
         let noise = self.cfg.noise;
+        let mut forces = [row.f_lift, row.f_tilt];
+        let mut gain = [1.0; 2];
+        let mut force_bias = [0.0; 2];
+        if let Some(n) = noise.filter(|_| self.smooth && self.auto) {
+            let dt = uniform_step((0..N).map(|j| self.at(j).t), UNIFORM_TOL);
+            let (ring, head) = (&self.ring, self.head);
+            let t = |j: usize| ring[(head + j) % N].t;
+            let f = |j: usize| {
+                let x = &ring[(head + j) % N];
+                [x.f_lift, x.f_tilt]
+            };
+            // None (a window that cannot be fitted): the raw forces, as in the batch.
+            if let Some(v) = smooth_forces(&mut self.diff, t, f, i, N, dt, n.force, true) {
+                forces = v.map(|v| v.value);
+                gain = v.map(|v| v.gain);
+                force_bias = v.map(|v| v.bias);
+            }
+        }
         let cov = noise.map(|n| {
-            cov.force = [n.force[0] * n.force[0], n.force[1] * n.force[1]];
+            cov.force = std::array::from_fn(|k| (n.force[k] * gain[k]).powi(2));
+            cov.force_bias = force_bias;
             cov.phi0 = n.phi0 * n.phi0;
             cov
         });
@@ -331,7 +365,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             self.variant,
             &self.strokes,
             &m,
-            [row.f_lift, row.f_tilt],
+            forces,
             row.phi_r,
             row.phi0,
             cov.as_ref(),
