@@ -2,8 +2,9 @@
 //! Savitzky–Golay window and order picked from a ladder of candidates, its bias bound,
 //! and the sensor-noise estimate from the high-frequency residual when no σ is stated.
 //!
-//! - **The ladder** ([`LADDER`]): windows of order 3 from 5 to 51 samples, ordered by
-//!   falling noise gain ‖c_2‖. Each rung carries its own order (up to 5): an order-5
+//! - **The ladders** ([`Ladder`]): by default [`LADDER`], order 5 from 7 to 51 samples
+//!   then 51/3; for `weigh` [`LADDER_CUBIC`], order 3 from 5 to 51. Each is ordered by
+//!   falling noise gain ‖c_2‖, and each rung carries its own order: an order-5
 //!   window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of β₄ y'''' dt², and the bias
 //!   bound, the pilot pairs and the moment fits below are written for either.
 //! - **Selection** (intersection of confidence intervals, ICI): the acceleration
@@ -22,9 +23,11 @@
 //!   variance taken out in quadrature. Without that, on a noisy log the estimate sits
 //!   at its noise floor, and a sum of bias bounds over the rows of a lift (`weigh`)
 //!   treats that floor as systematic. The largest of the estimates at the window's
-//!   centre and ends, times a safety factor, bounds the maximum over the window. An order-5 fit
-//!   also reproduces cubics, so the order-3 remainder bounds it too; the larger of the
-//!   two is kept, since a motion that is only C3 (y'''' jumps) has no y⁽⁶⁾ bound.
+//!   first, middle and last sample, times a safety factor, bounds the maximum over the
+//!   window. An order-5 fit also reproduces cubics, so the order-3 remainder bounds it
+//!   too; each bound holds where its derivative is bounded, and the smaller is kept
+//!   (on a C3 motion, where y'''' jumps, the y⁽⁶⁾ pilot reads the jump as large, and
+//!   the order-3 bound is the smaller).
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
 //!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
 //!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
