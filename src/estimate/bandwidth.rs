@@ -83,16 +83,6 @@ const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 const PILOT_EXTRA: [(usize, usize); 1] = [(35, 3)];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
-/// The least noise 1σ the ICI rule assumes, relative to the sample's magnitude: the
-/// fits' own rounding. An order-5 window's coefficients carry relative errors of about
-/// 1e-10 (a one-sided fit solves a Gram matrix of condition ~1e8; measured 2.4e-11 m on
-/// a value of 1.2 m), so on a noise-free log two rungs whose accelerations differ by
-/// less than that are not told apart by the data; below it the choice would follow
-/// the noise estimate's last digits (a spike left out of a real-time ring, which
-/// changes the running noise estimate by a few 1e-11 m, changed the chosen rung at
-/// rows a second away). Only the choice uses it; the σ and the bias bound use the
-/// channel's own noise.
-pub const ICI_RESOLUTION: f64 = 1e-10;
 /// Significance threshold of a pilot estimate of y^(p+1), in its own noise σ: pure
 /// noise passes it at one point in 370, so on a noisy log the bias bound is the
 /// signal's, not the noise floor's.
@@ -412,7 +402,7 @@ impl Differentiator {
             let s = if hm < h { moments(&y, k, hm) } else { s };
             let w = &r.moments[2];
             let acc = (w[0] * s[0] + w[2] * s[2] + w[4] * s[4]) * s2dt;
-            let sd = sigma.max(ICI_RESOLUTION * y0.abs()) * r.norm2[hm] * s2dt;
+            let sd = sigma * r.norm2[hm] * s2dt;
             lo = lo.max(acc - ICI_GAMMA * sd);
             hi = hi.min(acc + ICI_GAMMA * sd);
             if lo > hi {
@@ -526,13 +516,6 @@ impl Differentiator {
     /// intervals, with every narrower rung's, still share a point. Some(None) when no
     /// rung fits in the segment; None when a candidate cannot be fitted.
     fn choose(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
-        let s = &Series {
-            t: &s.t,
-            y: &s.y,
-            seg: s.seg,
-            dt: s.dt,
-            sigma: s.sigma.max(ICI_RESOLUTION * (s.y)(k).abs()),
-        };
         let mut chosen = None;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         for (m, &(n, _)) in self.ladder.iter().enumerate() {
