@@ -651,3 +651,20 @@ fn oracle_window_floor() {
     }
     println!("{}", table.join("\n"));
 }
+
+/// The run summary counts the rows whose forces were smoothed: some but not all rows
+/// of a noisy log by default, none with `--raw-forces` or without noise, and says so.
+#[test]
+fn summary_counts_smoothed_force_rows() {
+    let log = simulate("reverse_six_bar", Motion::VehicleReversal, 100.0);
+    let (_, noisy) = run("reverse_six_bar", &log, true, &[]);
+    let (_, raw) = run("reverse_six_bar", &log, true, &["--raw-forces"]);
+    let (_, clean) = run("reverse_six_bar", &log, false, &[]);
+    let n = noisy.read.filter.smoothed_forces;
+    eprintln!("smoothed force rows: {n} of {}", log.rows.len());
+    assert!(n > 0 && n < log.rows.len() as u64, "{n}");
+    assert!(noisy.to_string().contains(&format!("forces smoothed (data-chosen window) in {n} rows")));
+    assert_eq!(raw.read.filter.smoothed_forces, 0);
+    assert_eq!(clean.read.filter.smoothed_forces, 0);
+    assert!(!clean.to_string().contains("forces smoothed"));
+}
