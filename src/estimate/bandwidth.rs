@@ -1051,7 +1051,7 @@ mod tests {
     /// - Smooth signals (1–4 Hz sines over a slow sweep at 50–200 Hz, where the y⁽⁶⁾ remainder is the
     ///   smaller bound): |ŷ^(d) − y^(d)| ≤ bias_d at every row, for the value, rate and
     ///   acceleration, and the bound is useful (median within 20 times the median
-    ///   acceleration error; measured 5–6 times).
+    ///   acceleration error; measured 5–8 times).
     /// - A C3 step (35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, y'''' jumps at both ends): the bound
     ///   fails on at most two row-derivatives per jump (two jumps). Measured: 3, 3 and
     ///   2 at 50, 100 and 200 Hz, the rate at or next to a jump's row, error/bound up
