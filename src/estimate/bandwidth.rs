@@ -2,8 +2,9 @@
 //! Savitzky–Golay window and order picked from a ladder of candidates, its bias bound,
 //! and the sensor-noise estimate from the high-frequency residual when no σ is stated.
 //!
-//! - **The ladder** ([`LADDER`]): windows of order 3 from 5 to 51 samples, ordered by
-//!   falling noise gain ‖c_2‖. Each rung carries its own order (up to 5): an order-5
+//! - **The ladders** ([`Ladder`]): by default [`LADDER`], order 5 from 7 to 51 samples
+//!   then 51/3; for `weigh` [`LADDER_CUBIC`], order 3 from 5 to 51. Each is ordered by
+//!   falling noise gain ‖c_2‖, and each rung carries its own order: an order-5
 //!   window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of β₄ y'''' dt², and the bias
 //!   bound, the pilot pairs and the moment fits below are written for either.
 //! - **Selection** (intersection of confidence intervals, ICI): the acceleration
@@ -22,9 +23,11 @@
 //!   variance taken out in quadrature. Without that, on a noisy log the estimate sits
 //!   at its noise floor, and a sum of bias bounds over the rows of a lift (`weigh`)
 //!   treats that floor as systematic. The largest of the estimates at the window's
-//!   centre and ends, times a safety factor, bounds the maximum over the window. An order-5 fit
-//!   also reproduces cubics, so the order-3 remainder bounds it too; the larger of the
-//!   two is kept, since a motion that is only C3 (y'''' jumps) has no y⁽⁶⁾ bound.
+//!   first, middle and last sample, times a safety factor, bounds the maximum over the
+//!   window. An order-5 fit also reproduces cubics, so the order-3 remainder bounds it
+//!   too; each bound holds where its derivative is bounded, and the smaller is kept
+//!   (on a C3 motion, where y'''' jumps, the y⁽⁶⁾ pilot reads the jump as large, and
+//!   the order-3 bound is the smaller).
 //! - **Noise** (when no `--sigma-*` is given): white noise σ shows in the sixth
 //!   divided difference of seven samples, in actual time ([`noise_from_residual`]);
 //!   for uniform times that is Δ⁶y, of variance C(12, 6) σ² = 924 σ². A smooth motion
@@ -37,13 +40,37 @@ use super::savgol::{fit_coefficients, UniformTable};
 mod smooth;
 pub use smooth::{smooth_forces, ValueFit};
 
-/// The candidates (window in samples, polynomial order), in the order the ICI rule
-/// walks them: falling noise gain of the acceleration (unit spacing: 0.53 at 5/3 down
-/// to 0.0014 at 51/3). The machinery takes any order up to 5 per rung; an order-5 first
-/// rung (7/5) cut the noise-free 1 Hz ripple's F_buck error at 100 Hz from 5.6e-4 to
-/// 6.6e-7 of peak (95th percentile), but the 200-cycle weighing test's payload
-/// coverage fell from 190 to 180 of 200 (z spread 1.11 to 1.27), so it is not used.
-pub const LADDER: [(usize, usize); 8] = [(5, 3), (7, 3), (9, 3), (13, 3), (17, 3), (25, 3), (35, 3), (51, 3)];
+/// The candidates (window in samples, polynomial order) of the default ladder, in the
+/// order the ICI rule walks them: falling noise gain of the acceleration. Order 5 from
+/// 7 to 51 samples, then 51/3 (the lowest noise gain, for gentle noisy motions). For a
+/// smooth motion an order-5 window's acceleration bias is β₆ y⁽⁶⁾ dt⁴ instead of
+/// β₄ y'''' dt².
+pub const LADDER: [(usize, usize); 8] = [(7, 5), (9, 5), (13, 5), (17, 5), (25, 5), (35, 5), (51, 5), (51, 3)];
+/// The order-3 ladder (windows 5 to 51): what `weigh` uses. Its σ treats the rows of a
+/// lift as independent and has no bias term, and with the order-5 ladder the 200-cycle
+/// weighing test kept 180 instead of 190 of 200 payloads within 2σ.
+pub const LADDER_CUBIC: [(usize, usize); 8] = [(5, 3), (7, 3), (9, 3), (13, 3), (17, 3), (25, 3), (35, 3), (51, 3)];
+
+/// Which ladder a data-chosen differentiator walks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Ladder {
+    /// [`LADDER`] (the default of `estimate` and the streaming estimator).
+    #[default]
+    Quintic,
+    /// [`LADDER_CUBIC`] (`weigh`).
+    Cubic,
+}
+
+impl Ladder {
+    /// The rungs (window, order), in the order the ICI rule walks them.
+    pub fn rungs(self) -> &'static [(usize, usize); 8] {
+        match self {
+            Ladder::Quintic => &LADDER,
+            Ladder::Cubic => &LADDER_CUBIC,
+        }
+    }
+}
+
 /// Widest candidate window.
 pub const MAX_WINDOW: usize = 51;
 /// Order of the fallback fit of a segment shorter than every candidate.
@@ -52,10 +79,20 @@ pub const LADDER_ORDER: usize = 3;
 /// (the two widest inside it).
 const PILOT_WINDOWS: [usize; 8] = [5, 7, 9, 13, 17, 25, 35, 51];
 /// Rungs used only as the pilot partner of a ladder rung with no other of its order
-/// (for an order-5 rung 7/5 it would be 9/5; the order-3 ladder needs none).
-const PILOT_EXTRA: [(usize, usize); 0] = [];
+/// (the order-5 ladder's 51/3; the order-3 ladder needs none).
+const PILOT_EXTRA: [(usize, usize); 1] = [(35, 3)];
 /// Confidence-interval half-width of the ICI rule, in noise σ.
 pub const ICI_GAMMA: f64 = 3.0;
+/// The least noise 1σ the ICI rule assumes, relative to the sample's magnitude: the
+/// fits' own rounding. An order-5 window's coefficients carry relative errors of about
+/// 1e-10 (a one-sided fit solves a Gram matrix of condition ~1e8; measured 2.4e-11 m on
+/// a value of 1.2 m), so on a noise-free log two rungs whose accelerations differ by
+/// less than that are not told apart by the data; below it the choice would follow
+/// the noise estimate's last digits (a spike left out of a real-time ring, which
+/// changes the running noise estimate by a few 1e-11 m, changed the chosen rung at
+/// rows a second away). Only the choice uses it; the σ and the bias bound use the
+/// channel's own noise.
+pub const ICI_RESOLUTION: f64 = 1e-10;
 /// Significance threshold of a pilot estimate of y^(p+1), in its own noise σ: pure
 /// noise passes it at one point in 370, so on a noisy log the bias bound is the
 /// signal's, not the noise floor's.
@@ -217,6 +254,8 @@ pub struct Differentiator {
     /// then the pilot-only rungs ([`PILOT_EXTRA`]). The same for every
     /// differentiator, so built once per process ([`ladder_rungs`]).
     rungs: &'static [Rung],
+    /// The ladder's (window, order) pairs, as `rungs[..8]`.
+    ladder: &'static [(usize, usize); 8],
     /// A fixed window (`--window/--order`), or None for the data-chosen ladder.
     fixed: Option<Rung>,
     tau: Vec<f64>,
@@ -291,25 +330,36 @@ struct Cand {
 /// The ladder's rungs, the pilot rungs and the pilot-only rungs, built on first
 /// use: they depend on no input, and building their tables is most of a short
 /// run's time (in a debug build, about 0.1 s per differentiator).
-fn ladder_rungs() -> Option<&'static [Rung]> {
-    static RUNGS: std::sync::OnceLock<Option<Vec<Rung>>> = std::sync::OnceLock::new();
-    RUNGS
-        .get_or_init(|| {
-            LADDER
-                .iter()
-                .copied()
-                .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
-                .chain(PILOT_EXTRA.iter().copied())
-                .map(|(n, p)| Rung::new(n, p))
-                .collect()
-        })
-        .as_deref()
+fn ladder_rungs(ladder: Ladder) -> Option<&'static [Rung]> {
+    type Rungs = std::sync::OnceLock<Option<Vec<Rung>>>;
+    static QUINTIC: Rungs = std::sync::OnceLock::new();
+    static CUBIC: Rungs = std::sync::OnceLock::new();
+    let cell = match ladder {
+        Ladder::Quintic => &QUINTIC,
+        Ladder::Cubic => &CUBIC,
+    };
+    cell.get_or_init(|| {
+        ladder
+            .rungs()
+            .iter()
+            .copied()
+            .chain(PILOT_WINDOWS.iter().map(|&n| (n, 3)))
+            .chain(PILOT_EXTRA.iter().copied())
+            .map(|(n, p)| Rung::new(n, p))
+            .collect()
+    })
+    .as_deref()
 }
 
 impl Differentiator {
     /// `fixed`: Some((window, order)) for a fixed window; None for the ladder.
     pub fn new(fixed: Option<(usize, usize)>) -> Option<Self> {
-        let rungs = ladder_rungs()?;
+        Self::with_ladder(fixed, Ladder::default())
+    }
+
+    /// [`Self::new`] walking `ladder` when no window is fixed.
+    pub fn with_ladder(fixed: Option<(usize, usize)>, ladder: Ladder) -> Option<Self> {
+        let rungs = ladder_rungs(ladder)?;
         let fixed = match fixed {
             Some((n, p)) => Some(Rung::new(n, p)?),
             None => None,
@@ -318,6 +368,7 @@ impl Differentiator {
         let count = rungs.len();
         Some(Differentiator {
             rungs,
+            ladder: ladder.rungs(),
             fixed,
             tau: vec![0.0; nmax],
             scratch: vec![0.0; 3 * nmax * (count + 1)],
@@ -350,7 +401,7 @@ impl Differentiator {
         let mut best: Option<(usize, [f64; 6])> = None;
         let mut h = 0usize;
         let s2dt = 1.0 / (dt * dt);
-        for (m, r) in self.rungs[..LADDER.len()].iter().enumerate() {
+        for (m, r) in self.rungs[..self.ladder.len()].iter().enumerate() {
             let hm = r.len() / 2;
             while h < hm {
                 h += 1;
@@ -361,7 +412,7 @@ impl Differentiator {
             let s = if hm < h { moments(&y, k, hm) } else { s };
             let w = &r.moments[2];
             let acc = (w[0] * s[0] + w[2] * s[2] + w[4] * s[4]) * s2dt;
-            let sd = sigma * r.norm2[hm] * s2dt;
+            let sd = sigma.max(ICI_RESOLUTION * y0.abs()) * r.norm2[hm] * s2dt;
             lo = lo.max(acc - ICI_GAMMA * sd);
             hi = hi.min(acc + ICI_GAMMA * sd);
             if lo > hi {
@@ -370,7 +421,7 @@ impl Differentiator {
             best = Some((m, s));
         }
         let (m, s) = best?;
-        let (n, _) = LADDER[m];
+        let (n, _) = self.ladder[m];
         let w = &self.rungs[m].moments;
         let v = y0 + w[0][0] * s[0] + w[0][2] * s[2] + w[0][4] * s[4];
         let d1 = (w[1][1] * s[1] + w[1][3] * s[3] + w[1][5] * s[5]) / dt;
@@ -409,7 +460,7 @@ impl Differentiator {
         let p = self.rungs[a].order();
         let same = |i: &usize| *i != a && self.rungs[*i].order() == p && self.rungs[*i].len() <= len;
         let extra = self.rungs.len() - PILOT_EXTRA.len();
-        (a + 1..LADDER.len())
+        (a + 1..self.ladder.len())
             .find(same)
             .or_else(|| (0..a).rev().find(same))
             .or_else(|| (extra..self.rungs.len()).find(same))
@@ -441,12 +492,12 @@ impl Differentiator {
         // The window used.
         let n = match (fixed_n, chosen) {
             (Some(n), _) => n.min(seg),
-            (None, Some(m)) => LADDER[m].0,
+            (None, Some(m)) => self.ladder[m].0,
             // A segment shorter than every rung: fit all of it.
             (None, None) => seg,
         };
         let order = match (fixed_n, chosen) {
-            (None, Some(m)) => LADDER[m].1,
+            (None, Some(m)) => self.ladder[m].1,
             _ => self.order(),
         };
         if n < order + 1 {
@@ -475,9 +526,16 @@ impl Differentiator {
     /// intervals, with every narrower rung's, still share a point. Some(None) when no
     /// rung fits in the segment; None when a candidate cannot be fitted.
     fn choose(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
+        let s = &Series {
+            t: &s.t,
+            y: &s.y,
+            seg: s.seg,
+            dt: s.dt,
+            sigma: s.sigma.max(ICI_RESOLUTION * (s.y)(k).abs()),
+        };
         let mut chosen = None;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        for (m, &(n, _)) in LADDER.iter().enumerate() {
+        for (m, &(n, _)) in self.ladder.iter().enumerate() {
             if n > s.seg {
                 continue;
             }
@@ -578,7 +636,7 @@ impl Differentiator {
         f: &Factors,
         untested: bool,
     ) -> Option<([f64; 3], [f64; 3])> {
-        let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| LADDER.len() + i);
+        let pilots: [usize; PILOT_WINDOWS.len()] = std::array::from_fn(|i| self.ladder.len() + i);
         let (n, order) = (win.n, win.order);
         let pair = match (self.fixed.is_some(), chosen) {
             (true, _) if order == 3 => {
@@ -600,7 +658,14 @@ impl Differentiator {
         let h = n / 2;
         let hp = self.rungs[a].len().max(self.rungs[b].len()) / 2;
         let centred = |j: usize| if raw && len > 2 * hp { j.clamp(hp, len - 1 - hp) } else { j };
-        let ends = [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred);
+        // A data-chosen window's own extent (shifted inward at a segment's ends): read
+        // at the row ± h alone, a one-sided window's bound saw one pilot point at the
+        // segment's end, and a sine whose y'''' and y⁽⁶⁾ both vanish there got a bound
+        // of 1e-16 m against a value error of 7e-11 m.
+        let ends = match chosen.filter(|_| !self.fixed.is_some()) {
+            Some(_) => [win.start - base, win.start - base + h, win.start - base + n - 1].map(centred),
+            None => [at.saturating_sub(h), at, (at + h).min(len - 1)].map(centred),
+        };
         let (mut m, mut at_row) = (0.0f64, None);
         for j in ends {
             let p = self.pilot(&sub, j, a, b)?;
@@ -616,11 +681,17 @@ impl Differentiator {
         let mut bias = f.bound.map(|x| x * BIAS_SAFETY * m);
         let lead = f.lead.map(|x| x * at_row);
         if order > 3 {
-            // y⁽⁶⁾ is no bound where y'''' jumps (a motion that is only C3): the
-            // order-3 remainder with the order-3 pilot's y'''' bounds the same fit
-            // too, and the larger of the two bounds is kept.
+            // An order-5 fit reproduces cubics too, so the order-3 remainder with the
+            // order-3 pilot's y'''' bounds it as well. Each bound holds where its own
+            // derivative is bounded, so the smaller one is kept: on a smooth motion
+            // that is the y⁽⁶⁾ bound (orders of magnitude below the y'''' one on a wide
+            // window); where y'''' jumps (a motion that is only C3) the y⁽⁶⁾ pilot
+            // reads the jump as a y⁽⁶⁾ of order J/dt², and the y'''' bound is kept.
+            // (The larger of the two, kept before, flagged 2.8 % of the noise-free
+            // ripple's rows: the wide order-5 windows the ICI takes where y⁽⁶⁾
+            // crosses zero carry a large y'''' bound.)
             // The two narrowest order-3 pilot rungs (5/3 and 7/3).
-            let (a3, b3) = (LADDER.len(), LADDER.len() + 1);
+            let (a3, b3) = (self.ladder.len(), self.ladder.len() + 1);
             if self.rungs[b3].len() <= len {
                 let mut m4 = 0.0f64;
                 for j in ends {
@@ -628,7 +699,7 @@ impl Differentiator {
                     m4 = m4.max(if raw { p.raw } else { p.significant.abs() });
                 }
                 for d in 0..3 {
-                    bias[d] = bias[d].max(f.bound4[d] * BIAS_SAFETY * m4);
+                    bias[d] = bias[d].min(f.bound4[d] * BIAS_SAFETY * m4);
                 }
             }
         }
@@ -937,10 +1008,18 @@ mod tests {
     /// bound of the data-chosen rung stays at the pilot's noise floor: never 0, and at
     /// centred rows about ten times the rung's own noise 1σ (the widest rung, whose
     /// only pilot partner is the noisier 35-sample rung; the one-sided rows at the
-    /// log's ends reach about 110).
+    /// log's ends reach about 110). Order-3 ladder (`weigh`'s) with the limits it had
+    /// as the default; the order-5 ladder's worst centred row is higher (measured 54,
+    /// a middle order-5 rung whose pilot partner is the next one), held below 60.
     #[test]
     fn noise_alone_gives_no_bias_estimate_and_a_floor_bound() {
-        let mut d = Differentiator::new(None).unwrap();
+        for (ladder, max_hi) in [(Ladder::Cubic, 40.0), (Ladder::Quintic, 60.0)] {
+            noise_floor_bound(ladder, max_hi);
+        }
+    }
+
+    fn noise_floor_bound(ladder: Ladder, max_hi: f64) {
+        let mut d = Differentiator::with_ladder(None, ladder).unwrap();
         let dt = 0.01;
         let sigma = 1e-4;
         let n = 3000;
@@ -962,9 +1041,123 @@ mod tests {
         }
         centred.sort_by(f64::total_cmp);
         let (med, hi) = (centred[centred.len() / 2], centred[centred.len() - 1]);
-        eprintln!("bias bound / noise 1σ: min {lo:.2}; centred rows: median {med:.2}, max {hi:.2}");
+        eprintln!("{ladder:?}: bias bound / noise 1σ: min {lo:.2}; centred rows: median {med:.2}, max {hi:.2}");
         assert!(biased * 100 <= 2 * n, "{biased} of {n} rows carry a signed bias estimate");
-        assert!(lo > 0.0 && med < 15.0 && hi < 40.0, "bias bound / noise 1σ {lo}, {med}, {hi}");
+        assert!(lo > 0.0 && med < 15.0 && hi < max_hi, "bias bound / noise 1σ {lo}, {med}, {hi}");
+    }
+
+    /// The order-5 ladder's bias bound against analytic signals, noise-free (so the
+    /// whole error is bias, beside the coefficients' own rounding).
+    /// - Smooth signals (1–4 Hz sines over a slow sweep at 50–200 Hz, where the y⁽⁶⁾ remainder is the
+    ///   smaller bound): |ŷ^(d) − y^(d)| ≤ bias_d at every row, for the value, rate and
+    ///   acceleration, and the bound is useful (median within 20 times the median
+    ///   acceleration error; measured 5–8 times).
+    /// - A C3 step (35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, y'''' jumps at both ends): the bound
+    ///   fails on at most two row-derivatives per jump (two jumps). Measured: 3, 3 and
+    ///   2 at 50, 100 and 200 Hz, the rate at or next to a jump's row, error/bound up
+    ///   to 1.1, 2.0 and 3.8 (neither pilot reads the jump there: the y⁽⁶⁾ one
+    ///   under-reads it and is the smaller bound). Known and kept: a shortfall at the
+    ///   onset of a C3 step; the order-3 ladder fails there too (1, 1 and 0 rows,
+    ///   error/bound up to 1.95).
+    #[test]
+    fn order_5_bias_bound_holds_on_analytic_signals() {
+        use std::f64::consts::TAU;
+        let mut out = vec![0.0; 3 * MAX_WINDOW];
+        type Signal = Box<dyn Fn(f64) -> [f64; 3]>;
+        // A sine with a phase and a slow sweep, as a cylinder moves: a pure sine
+        // sampled at its own zeros is exactly odd about those samples, where every
+        // centred window's acceleration agrees to rounding, and the rule (which
+        // compares accelerations only) takes the widest window, with a rate error of
+        // 15 % of its amplitude and a bound its pilots (read at the same symmetric
+        // samples) put at 1e-14. No measured log is exactly symmetric.
+        let sine = |a: f64, f: f64| -> Signal {
+            Box::new(move |t: f64| {
+                let (w, ph) = (TAU * f, 0.3);
+                [
+                    0.1 * t * t + a * (w * t + ph).sin(),
+                    0.2 * t + a * w * (w * t + ph).cos(),
+                    0.2 - a * w * w * (w * t + ph).sin(),
+                ]
+            })
+        };
+        // A 0.6 s C3 step of 0.3 m starting at 0.5 s.
+        let step: Signal = Box::new(|t: f64| {
+            let (h, t0, dur) = (0.3, 0.5, 0.6);
+            let u = ((t - t0) / dur).clamp(0.0, 1.0);
+            let p = 35.0 * u.powi(4) - 84.0 * u.powi(5) + 70.0 * u.powi(6) - 20.0 * u.powi(7);
+            let dp = 140.0 * u.powi(3) - 420.0 * u.powi(4) + 420.0 * u.powi(5) - 140.0 * u.powi(6);
+            let ddp = 420.0 * u.powi(2) - 1680.0 * u.powi(3) + 2100.0 * u.powi(4) - 840.0 * u.powi(5);
+            [h * p, h * dp / dur, h * ddp / (dur * dur)]
+        });
+        let cases: Vec<(&str, Signal, bool)> = vec![
+            ("1 Hz", sine(0.02, 1.0), true),
+            ("2 Hz", sine(0.01, 2.0), true),
+            ("4 Hz", sine(0.005, 4.0), true),
+            ("C3 step", step, false),
+        ];
+        for (name, sig, smooth) in &cases {
+            for rate in [50.0, 100.0, 200.0] {
+                let dt = 1.0 / rate;
+                let n = (1.6 * rate) as usize;
+                let y = |j: usize| 1.2 + sig(j as f64 * dt)[0];
+                // Per ladder: row-derivatives where the bound fails, the worst
+                // error/bound; the order-5 accelerations' errors and bounds.
+                let mut fails = [0usize; 2];
+                let mut worst = [0.0f64; 2];
+                let (mut errs, mut bounds) = (Vec::new(), Vec::new());
+                for (li, ladder) in [Ladder::Quintic, Ladder::Cubic].into_iter().enumerate() {
+                    let mut d = Differentiator::with_ladder(None, ladder).unwrap();
+                    for k in 0..n {
+                        let f = d.fit(|j| j as f64 * dt, y, k, n, Some(dt), 0.0, true, &mut out).unwrap();
+                        let truth = sig(k as f64 * dt);
+                        for dd in 0..3 {
+                            let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
+                            let mut est: f64 = c.iter().enumerate().map(|(j, c)| c * y(f.start + j)).sum();
+                            if dd == 0 {
+                                est -= 1.2;
+                            }
+                            let err = (est - truth[dd]).abs();
+                            // The coefficients' own rounding, times the samples (y ≈ 1.2 m):
+                            // a one-sided order-5 fit solves a Gram matrix of condition ~1e8
+                            // in the monomial basis (measured: 2.4e-11 m on the value at a
+                            // log's first row, 200 Hz), far below any load's resolution.
+                            let round = 1e-10 * 1.2 * c.iter().map(|c| c.abs()).sum::<f64>();
+                            if err > f.bias[dd] + round {
+                                fails[li] += 1;
+                                worst[li] = worst[li].max(err / f.bias[dd]);
+                                assert!(
+                                    !smooth || li == 1,
+                                    "{name} at {rate} Hz, row {k}, d {dd} (window {}): error {err:.3e} > bound {:.3e}",
+                                    f.len,
+                                    f.bias[dd]
+                                );
+                            }
+                            if dd == 2 && li == 0 {
+                                errs.push(err);
+                                bounds.push(f.bias[dd]);
+                            }
+                        }
+                    }
+                }
+                errs.sort_by(f64::total_cmp);
+                bounds.sort_by(f64::total_cmp);
+                let (me, mb) = (errs[errs.len() / 2], bounds[bounds.len() / 2]);
+                eprintln!(
+                    "{name} at {rate} Hz: acceleration error median {me:.2e}, bound median {mb:.2e}; \
+                     bound fails on {} (order 5) and {} (order 3) of {} row-derivatives, worst error/bound {:.2} and {:.2}",
+                    fails[0],
+                    fails[1],
+                    3 * n,
+                    worst[0],
+                    worst[1]
+                );
+                if *smooth {
+                    assert!(mb <= 20.0 * me.max(1e-9), "{name} at {rate} Hz: bound {mb:.2e} vs error {me:.2e}");
+                } else {
+                    assert!(fails[0] <= 4, "{name} at {rate} Hz: {} of {} fail", fails[0], 3 * n);
+                }
+            }
+        }
     }
 
     #[test]
