@@ -32,6 +32,7 @@
 
 use nalgebra::SMatrix;
 
+use super::memo::Memo;
 use super::savgol::{fit_coefficients, UniformTable};
 
 mod smooth;
@@ -70,6 +71,9 @@ pub struct Rung {
     pub table: UniformTable,
     /// Per position: ‖c_2‖ (noise gain of the acceleration), unit spacing.
     norm2: Vec<f64>,
+    /// Per position: ‖c_0‖ (noise gain of the smoothed value), summed as a smoothed
+    /// value's gain is, so that either gives the same bits.
+    norm0: Vec<f64>,
     /// Per position: β = Σ_j c_2[j] τ_j^(p+1) / (p+1)! (signed leading bias of the acceleration).
     beta: Vec<f64>,
     /// Per position and derivative d: Σ_j c_d[j] τ_j^(p+1) / (p+1)!, the signed leading
@@ -91,11 +95,13 @@ impl Rung {
         let k = order as i32 + 1;
         let fact: f64 = (1..=k).map(f64::from).product();
         let (mut norm2, mut beta, mut bound, mut bound4) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut norm0 = Vec::new();
         let mut lead = Vec::new();
         for i in 0..n {
             let (c0, c1, c2) = table.rows(i);
             let tau = |j: usize| j as f64 - i as f64;
             norm2.push(c2.iter().map(|c| c * c).sum::<f64>().sqrt());
+            norm0.push(c0.iter().map(|c| c * c).sum::<f64>().sqrt());
             beta.push((0..n).map(|j| c2[j] * tau(j).powi(k)).sum::<f64>() / fact);
             let b = |c: &[f64]| (0..n).map(|j| c[j].abs() * tau(j).abs().powi(k)).sum::<f64>() / fact;
             bound.push([b(c0), b(c1), b(c2)]);
@@ -108,6 +114,7 @@ impl Rung {
             moments: central_moment_weights(n, order)?,
             table,
             norm2,
+            norm0,
             beta,
             lead,
             bound,
@@ -166,21 +173,35 @@ fn moments(y: &impl Fn(usize) -> f64, k: usize, h: usize) -> [f64; 6] {
     let y0 = y(k);
     let mut s = [0.0f64; 6];
     for i in 1..=h {
-        add_pair(&mut s, y(k + i) - y0, y(k - i) - y0, i as f64);
+        add_pair(&mut s, y(k + i) - y0, y(k - i) - y0, &POWERS[i]);
     }
     s
 }
 
-/// Adds the pair at ±j (differences a = y_{k+j} − y_k, b = y_{k−j} − y_k) to the moments.
+/// j^m for j = 0…MAX_WINDOW/2, m = 0…5: integers below 2^53, so exact, and the
+/// same values as the products j·j·… they replace.
+static POWERS: [[f64; 6]; MAX_WINDOW / 2 + 1] = {
+    let mut p = [[0.0; 6]; MAX_WINDOW / 2 + 1];
+    let mut j = 0;
+    while j < p.len() {
+        let x = j as f64;
+        p[j] = [1.0, x, x * x, x * x * x, x * x * x * x, x * x * x * x * x];
+        j += 1;
+    }
+    p
+};
+
+/// Adds the pair at ±j (differences a = y_{k+j} − y_k, b = y_{k−j} − y_k) to the
+/// moments, with `p` = [`POWERS`]\[j\]: S_m += j^m (a + b) for even m, j^m (a − b) for
+/// odd m. One multiply and one add per moment, lane-wise, so that the six sums
+/// vectorise; each sum still adds its terms in order of j.
 #[inline(always)]
-fn add_pair(s: &mut [f64; 6], a: f64, b: f64, j: f64) {
-    let (e, o, j2) = (a + b, a - b, j * j);
-    s[0] += e;
-    s[1] += j * o;
-    s[2] += j2 * e;
-    s[3] += j2 * j * o;
-    s[4] += j2 * j2 * e;
-    s[5] += j2 * j2 * j * o;
+fn add_pair(s: &mut [f64; 6], a: f64, b: f64, p: &[f64; 6]) {
+    let (e, o) = (a + b, a - b);
+    let v = [e, o, e, o, e, o];
+    for m in 0..6 {
+        s[m] += p[m] * v[m];
+    }
 }
 
 /// The window of `n` samples for row `k` of a segment of `seg` rows: centred,
@@ -224,7 +245,21 @@ pub struct Differentiator {
     scratch: Vec<f64>,
     /// The coefficients of a smoothed raw channel's window ([`Differentiator::smooth`]).
     value_out: Vec<f64>,
+    /// [`Self::difference_gain`] at uniform spacing, by (rung a, rung b, their
+    /// evaluation positions, b's window start less a's, the step's bits).
+    gains: Memo<GainKey, f64>,
+    /// The uniformly spaced candidates of the series being fitted, by (row, rung):
+    /// the ladder's rule and the pilot at the row itself evaluate the same ones.
+    /// Emptied whenever another series comes in ([`Self::fit`], [`Self::smooth`],
+    /// a pilot over a part of the series); at most [`CANDS`] kept.
+    cands: Vec<((usize, usize), Cand)>,
 }
+
+/// Candidates kept per series ([`Differentiator::cands`]).
+const CANDS: usize = 64;
+
+/// See [`Differentiator::gains`].
+type GainKey = (usize, usize, usize, usize, isize, u64);
 
 /// One pilot estimate of y^(p+1) at a row ([`Differentiator::pilot`]).
 #[derive(Clone, Copy, Default)]
@@ -279,7 +314,7 @@ struct Factors {
 
 /// Results per candidate: acceleration estimate, its noise σ, β, and where its
 /// coefficients lie (first sample of the window, evaluation position).
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 struct Cand {
     a: f64,
     s: f64,
@@ -322,6 +357,8 @@ impl Differentiator {
             tau: vec![0.0; nmax],
             scratch: vec![0.0; 3 * nmax * (count + 1)],
             value_out: vec![0.0; 3 * nmax],
+            gains: Memo::default(),
+            cands: Vec::with_capacity(CANDS),
         })
     }
 
@@ -354,7 +391,7 @@ impl Differentiator {
             let hm = r.len() / 2;
             while h < hm {
                 h += 1;
-                add_pair(&mut s, y(k + h) - y0, y(k - h) - y0, h as f64);
+                add_pair(&mut s, y(k + h) - y0, y(k - h) - y0, &POWERS[h]);
             }
             // A rung narrower than one before it (a ladder need not grow monotonically,
             // e.g. an order-5 7/5 before 5/3) sums its own moments afresh.
@@ -434,6 +471,7 @@ impl Differentiator {
     ) -> Option<ChannelFit> {
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
         let series = Series { t, y, seg, dt, sigma };
+        self.cands.clear();
         let chosen = match fixed_n {
             None => self.choose(&series, k)?,
             Some(_) => None,
@@ -593,6 +631,9 @@ impl Differentiator {
         };
         let raw = untested;
         let sub = s.from(base, len);
+        if base != 0 || len != s.seg {
+            self.cands.clear();
+        }
         // The largest estimate over the window's extent (y^(p+1) may jump inside it).
         // The untested value is taken where the pilot's windows are centred (nearest
         // to the window's ends and row): a one-sided pilot's noise, left in, would be
@@ -691,18 +732,20 @@ impl Differentiator {
     /// ŷ''_a − ŷ''_b. The two windows share samples, so their noise is correlated
     /// (for nested windows of one order var(ŷ''_a − ŷ''_b) = var ŷ''_a − var ŷ''_b,
     /// the wider fit being the best linear unbiased one), not √(s_a² + s_b²).
-    fn difference_gain(&self, a: usize, ca: &Cand, b: usize, cb: &Cand, dt: Option<f64>) -> f64 {
-        let (xa, sa) = self.c2_of(a, ca, dt);
-        let (xb, sb) = self.c2_of(b, cb, dt);
-        let coef = |x: &[f64], s: f64, start: usize, j: usize| {
-            j.checked_sub(start).and_then(|i| x.get(i)).map_or(0.0, |c| c * s)
+    /// At uniform spacing the gain depends only on the two rows, the windows' offset
+    /// and the step, so it is summed once per such key ([`Memo`]: the same bits).
+    fn difference_gain(&mut self, a: usize, ca: &Cand, b: usize, cb: &Cand, dt: Option<f64>) -> f64 {
+        let Some(step) = dt else {
+            let (xa, sa) = self.c2_of(a, ca, dt);
+            let (xb, sb) = self.c2_of(b, cb, dt);
+            return difference_norm((xa, sa, ca.start), (xb, sb, cb.start));
         };
-        let lo = ca.start.min(cb.start);
-        let hi = (ca.start + xa.len()).max(cb.start + xb.len());
-        (lo..hi)
-            .map(|j| (coef(xa, sa, ca.start, j) - coef(xb, sb, cb.start, j)).powi(2))
-            .sum::<f64>()
-            .sqrt()
+        let key = (a, b, ca.pos, cb.pos, cb.start as isize - ca.start as isize, step.to_bits());
+        let rungs = self.rungs;
+        let s = 1.0 / (step * step);
+        let row = |m: usize, c: &Cand| rungs[m].table.rows(c.pos).2;
+        let sum = || Some(difference_norm((row(a, ca), s, ca.start), (row(b, cb), s, cb.start)));
+        self.gains.get_or(key, sum).unwrap_or_default()
     }
 
     /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
@@ -716,16 +759,23 @@ impl Differentiator {
         let (start, i) = place(k, n, seg);
         match dt {
             Some(dt) => {
+                if let Some((_, c)) = self.cands.iter().find(|(key, _)| *key == (k, m)) {
+                    return Some(*c);
+                }
                 let (_, _, u2) = r.table.rows(i);
                 let s2 = 1.0 / (dt * dt);
                 let a: f64 = (0..n).map(|j| u2[j] * y(start + j)).sum::<f64>() * s2;
-                Some(Cand {
+                let c = Cand {
                     a,
                     s: sigma * r.norm2[i] * s2,
                     beta: r.beta[i] * dt.powi(order as i32 - 1),
                     start,
                     pos: i,
-                })
+                };
+                if self.cands.len() < CANDS {
+                    self.cands.push(((k, m), c));
+                }
+                Some(c)
             }
             None => {
                 let t0 = t(start + i);
@@ -755,6 +805,18 @@ impl Differentiator {
             }
         }
     }
+}
+
+/// ‖x_a s_a − x_b s_b‖ of two coefficient rows placed at their windows' first
+/// samples (a sample outside a window has coefficient 0), summed in sample order.
+fn difference_norm((xa, sa, start_a): (&[f64], f64, usize), (xb, sb, start_b): (&[f64], f64, usize)) -> f64 {
+    let coef = |x: &[f64], s: f64, start: usize, j: usize| j.checked_sub(start).and_then(|i| x.get(i)).map_or(0.0, |c| c * s);
+    let lo = start_a.min(start_b);
+    let hi = (start_a + xa.len()).max(start_b + xb.len());
+    (lo..hi)
+        .map(|j| (coef(xa, sa, start_a, j) - coef(xb, sb, start_b, j)).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// White-noise 1σ of a sampled channel from its sixth divided differences: for every

@@ -35,6 +35,7 @@ mod evaluator;
 pub mod input;
 pub mod lanes;
 pub(crate) mod lift_phase;
+mod memo;
 pub mod outcome;
 pub mod output;
 pub mod payload_column;

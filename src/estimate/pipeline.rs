@@ -12,10 +12,11 @@ use std::sync::mpsc::{Receiver, SyncSender};
 
 use crate::runtime::{DriveMotion, Variant};
 
-use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Differentiator, LADDER};
+use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Differentiator, ValueFit, LADDER};
 use super::eval::{Conditioning, Evaluation, InputCovariance, Status, Strokes};
 use super::evaluator::{Evaluator, Work, WorkBatch};
 use super::input::Row;
+use super::memo::Memo;
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
 
@@ -162,6 +163,8 @@ pub struct Engine<'v> {
     seg_t0: f64,
     pending: VecDeque<Pending>,
     coeffs: Vec<f64>,
+    /// C Cᵀ of uniformly spaced fits, by their window's shape and step ([`CctKey`]).
+    ccts: Memo<CctKey, [[f64; 3]; 3]>,
     last_v: Option<(f64, f64)>,
     s_int: f64,
     /// Noise 1σ of (s_v, l_lift, l_tilt, f_lift, f_tilt) once known.
@@ -171,6 +174,11 @@ pub struct Engine<'v> {
     work: WorkBatch,
     out: Out<'v>,
 }
+
+/// A uniformly spaced fit's coefficients, and so their C Cᵀ, depend only on the
+/// rung (None: the fixed window), the window's length, the evaluation position and
+/// the step's bits.
+type CctKey = (Option<usize>, usize, usize, u64);
 
 /// Where the engine hands its prepared rows.
 enum Out<'v> {
@@ -212,6 +220,7 @@ impl<'v> Engine<'v> {
             seg_t0: 0.0,
             pending: VecDeque::with_capacity(n + 2),
             coeffs,
+            ccts: Memo::default(),
             last_v: None,
             s_int: 0.0,
             sigma: None,
@@ -401,7 +410,8 @@ impl<'v> Engine<'v> {
                 acc.given(rows[kr], c, var);
                 true
             } else {
-                acc.filtered(&mut self.diff, &cfg, &at, c, sigma[c], &mut self.coeffs[3 * nmax * c..][..3 * nmax])
+                let out = &mut self.coeffs[3 * nmax * c..][..3 * nmax];
+                acc.filtered(&mut self.diff, &mut self.ccts, &cfg, &at, c, sigma[c], out)
             };
             if let Some(m) = acc.fits[c].rung.filter(|_| fitted && !cfg.given[c]) {
                 self.stats.window_counts[c][m] += 1;
@@ -419,11 +429,7 @@ impl<'v> Engine<'v> {
         let forces = (cfg.smooths_forces() && acc.fit_ok)
             .then(|| smooth_forces(&mut self.diff, |j| rows[j].t, |j| rows[j].f, kr, seg, dt, [sigma[3], sigma[4]], want_sd))
             .flatten();
-        let row = Row { f: forces.map_or(rows[kr].f, |v| v.map(|v| v.value)), ..rows[kr] };
-        let mut prepared = acc.into_prepared(row, k, first, &sigma, &cfg);
-        prepared.cov.force = std::array::from_fn(|i| (sigma[3 + i] * forces.map_or(1.0, |v| v[i].gain)).powi(2));
-        prepared.cov.force_bias = forces.map_or([0.0; 2], |v| v.map(|v| v.bias));
-        prepared
+        acc.into_prepared(rows[kr], forces, k, first, &sigma, &cfg)
     }
 
     /// Row k through its fits and on to the evaluation stage.
@@ -519,9 +525,11 @@ impl Fits {
 
     /// Channel `c` through the differentiator: from window moments at interior rows
     /// without σ, else from coefficients (left in `out`). False when no fit is possible.
+    #[allow(clippy::too_many_arguments)]
     fn filtered(
         &mut self,
         diff: &mut Differentiator,
+        ccts: &mut Memo<CctKey, [[f64; 3]; 3]>,
         cfg: &FilterConfig,
         at: &Position<'_>,
         c: usize,
@@ -552,7 +560,15 @@ impl Fits {
         // A filtered speed needs no c_2: q̇ = c_0·v, q̈ = c_1·v.
         let v = if vel { [dot(c0), dot(c1), 0.0] } else { [dot(c0), dot(c1), dot(c2)] };
         self.place(c, vel, rows[kr].s, v);
-        let cct = if want_sd { covariance(c0, c1, c2) } else { [[0.0; 3]; 3] };
+        let cct = match (want_sd, at.dt) {
+            (false, _) => [[0.0; 3]; 3],
+            // Uniform spacing: the table's rows scaled by the step (see `CctKey`).
+            (true, Some(dt)) if !fit.uneven => {
+                let key = (fit.rung, fit.len, kr - fit.start, dt.to_bits());
+                ccts.get_or(key, || Some(covariance(c0, c1, c2))).unwrap_or_default()
+            }
+            (true, _) => covariance(c0, c1, c2),
+        };
         self.noise(c, vel, sigma * sigma, &cct, &fit);
         true
     }
@@ -590,9 +606,21 @@ impl Fits {
         }
     }
 
-    /// The row's [`Prepared`] record: forces' and pitch's noise, the windows used.
-    fn into_prepared(mut self, row: Row, k: u64, first: u64, sigma: &[f64; 5], cfg: &FilterConfig) -> Prepared {
-        self.cov.force = [sigma[3].powi(2), sigma[4].powi(2)];
+    /// The row's [`Prepared`] record: the forces (raw, or `smoothed` with their noise
+    /// gain and bias bound: this is the one place their covariance is set), the
+    /// pitch's noise, the windows used.
+    fn into_prepared(
+        mut self,
+        raw: Row,
+        smoothed: Option<[ValueFit; 2]>,
+        k: u64,
+        first: u64,
+        sigma: &[f64; 5],
+        cfg: &FilterConfig,
+    ) -> Prepared {
+        let row = Row { f: smoothed.map_or(raw.f, |v| v.map(|v| v.value)), ..raw };
+        self.cov.force = std::array::from_fn(|i| (sigma[3 + i] * smoothed.map_or(1.0, |v| v[i].gain)).powi(2));
+        self.cov.force_bias = smoothed.map_or([0.0; 2], |v| v.map(|v| v.bias));
         let noise = cfg.noise.unwrap_or_default();
         self.cov.phi0 = noise.phi0 * noise.phi0;
         let ok = self.fit_ok;

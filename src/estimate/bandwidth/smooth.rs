@@ -59,6 +59,7 @@ impl Differentiator {
         want_bias: bool,
     ) -> Option<ValueFit> {
         let (seg, dt, sigma) = (series.seg, series.dt, series.sigma);
+        self.cands.clear();
         if self.fixed.is_some() || !(sigma > 0.0) {
             return Some(ValueFit::raw((series.y)(k)));
         }
@@ -151,21 +152,22 @@ impl Differentiator {
     /// Rung `m`'s fitted value at row `k` and its noise 1σ.
     fn value_candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
-        let (start, c0) = match s.dt {
+        let (start, c0, gain) = match s.dt {
             Some(_) => {
                 let (start, i) = place(k, n, s.seg);
-                (start, self.rungs[m].table.rows(i).0)
+                let r = &self.rungs[m];
+                (start, r.table.rows(i).0, r.norm0[i])
             }
             None => {
                 // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
                 let c = self.candidate(s, k, m)?;
                 let base = 3 * self.tau.len() * m;
-                (c.start, &self.scratch[base..base + n])
+                let c0 = &self.scratch[base..base + n];
+                (c.start, c0, c0.iter().map(|c| c * c).sum::<f64>().sqrt())
             }
         };
         let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
-        let sd = s.sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt();
-        Some((v, sd))
+        Some((v, s.sigma * gain))
     }
 }
 
