@@ -19,7 +19,9 @@ struct EstCli {
     a: EstimateArgs,
 }
 
-const ROWS: usize = 3000;
+/// Two segments of 1000 and 500 rows: enough for the widest window (51) and the
+/// despike test's context in each, few enough for a debug build.
+const ROWS: usize = 1500;
 
 /// A 100 Hz motion inside the strokes with every kind of trouble the engine handles.
 fn write_log(path: &Path, speed: bool) {
@@ -31,11 +33,11 @@ fn write_log(path: &Path, speed: bool) {
     let mut t: f64 = 0.0;
     for k in 0..ROWS {
         t += 0.01;
-        if k == 2000 {
+        if k == 1000 {
             t += 1.0; // a gap that splits the log
         }
         // An uneven stretch (±3 ms jitter), short: fits in actual times are slow in debug.
-        let tj = t + if (1000..1200).contains(&k) { rng.gen_range(-0.003..0.003) } else { 0.0 };
+        let tj = t + if (500..560).contains(&k) { rng.gen_range(-0.003..0.003) } else { 0.0 };
         let mut q: [f64; 3] = std::array::from_fn(|i| c[i] + a[i] * (wv[i] * tj).sin() + 1e-4 * rng.gen_range(-1.0..1.0));
         if speed {
             q[0] = a[0] * wv[0] * (wv[0] * tj).cos();
@@ -43,13 +45,13 @@ fn write_log(path: &Path, speed: bool) {
         let mut f = [2.0e5 + 5e4 * (std::f64::consts::PI * tj).sin(), 4.0e4 + 1e4 * (0.5 * tj).cos()];
         f.iter_mut().for_each(|x| *x += 2000.0 * rng.gen_range(-1.0..1.0));
         match k {
-            900 | 2600 => q[1] += 0.05, // spikes
-            1700 => f[0] = 0.0,         // a dropout (in an evenly sampled stretch)
-            2700..=2739 => q[1] = 2.6,  // out of stroke
+            300 | 1300 => q[1] += 0.05, // spikes
+            800 => f[0] = 0.0,          // a dropout (in an evenly sampled stretch)
+            1400..=1419 => q[1] = 2.6,  // out of stroke
             _ => {}
         }
         let cells = [format!("{tj:.4}"), format!("{:.6}", q[0]), format!("{:.6}", q[1]), format!("{:.6}", q[2])];
-        let l_tilt = if k == 2300 { "abc".to_string() } else { cells[3].clone() };
+        let l_tilt = if k == 1100 { "abc".to_string() } else { cells[3].clone() };
         writeln!(w, "{},{},{},{},{:.1},{:.1}", cells[0], cells[1], cells[2], l_tilt, f[0], f[1]).unwrap();
     }
 }

@@ -253,6 +253,9 @@ pub struct Differentiator {
     /// Emptied whenever another series comes in ([`Self::fit`], [`Self::smooth`],
     /// a pilot over a part of the series); at most [`CANDS`] kept.
     cands: Vec<((usize, usize), Cand)>,
+    /// The same for a smoothed channel's uniformly spaced values (value, noise 1σ),
+    /// emptied by [`Self::smooth`].
+    values: Vec<((usize, usize), (f64, f64))>,
 }
 
 /// Candidates kept per series ([`Differentiator::cands`]).
@@ -359,6 +362,7 @@ impl Differentiator {
             value_out: vec![0.0; 3 * nmax],
             gains: Memo::default(),
             cands: Vec::with_capacity(CANDS),
+            values: Vec::with_capacity(CANDS),
         })
     }
 

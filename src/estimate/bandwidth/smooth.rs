@@ -60,6 +60,7 @@ impl Differentiator {
     ) -> Option<ValueFit> {
         let (seg, dt, sigma) = (series.seg, series.dt, series.sigma);
         self.cands.clear();
+        self.values.clear();
         if self.fixed.is_some() || !(sigma > 0.0) {
             return Some(ValueFit::raw((series.y)(k)));
         }
@@ -72,7 +73,12 @@ impl Differentiator {
         let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
         let result = fitted.and_then(|factors| {
             let c0 = &out[..n];
-            let value: f64 = (0..n).map(|j| c0[j] * (series.y)(start + j)).sum();
+            // At uniform spacing c_0 is the table's row, so the ladder's candidate is
+            // this very sum (kept in `values`).
+            let value: f64 = match dt {
+                Some(_) => self.value_candidate(series, k, m)?.0,
+                None => (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+            };
             let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
             let bias = match self.value_bias(series, k, m)? {
                 Some(b) => b,
@@ -152,6 +158,11 @@ impl Differentiator {
     /// Rung `m`'s fitted value at row `k` and its noise 1σ.
     fn value_candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
+        if s.dt.is_some() {
+            if let Some((_, vs)) = self.values.iter().find(|(key, _)| *key == (k, m)) {
+                return Some(*vs);
+            }
+        }
         let (start, c0, gain) = match s.dt {
             Some(_) => {
                 let (start, i) = place(k, n, s.seg);
@@ -167,7 +178,11 @@ impl Differentiator {
             }
         };
         let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
-        Some((v, s.sigma * gain))
+        let vs = (v, s.sigma * gain);
+        if s.dt.is_some() && self.values.len() < super::CANDS {
+            self.values.push(((k, m), vs));
+        }
+        Some(vs)
     }
 }
 
