@@ -981,6 +981,8 @@ mod tests {
                     dt: step,
                     sigma: 1.0,
                 };
+                // A new series: its candidates are not the last one's (`fit` does this).
+                d.cands.clear();
                 let ca = d.candidate(&series, k, a).unwrap();
                 let cb = d.candidate(&series, k, b).unwrap();
                 gain = d.difference_gain(a, &ca, b, &cb, step);
