@@ -59,6 +59,8 @@ impl Differentiator {
         want_bias: bool,
     ) -> Option<ValueFit> {
         let (seg, dt, sigma) = (series.seg, series.dt, series.sigma);
+        self.cands.clear();
+        self.values.clear();
         if self.fixed.is_some() || !(sigma > 0.0) {
             return Some(ValueFit::raw((series.y)(k)));
         }
@@ -71,7 +73,12 @@ impl Differentiator {
         let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
         let result = fitted.and_then(|factors| {
             let c0 = &out[..n];
-            let value: f64 = (0..n).map(|j| c0[j] * (series.y)(start + j)).sum();
+            // At uniform spacing c_0 is the table's row, so the ladder's candidate is
+            // this very sum (kept in `values`).
+            let value: f64 = match dt {
+                Some(_) => self.value_candidate(series, k, m)?.0,
+                None => (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+            };
             let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
             let bias = match self.value_bias(series, k, m)? {
                 Some(b) => b,
@@ -151,21 +158,31 @@ impl Differentiator {
     /// Rung `m`'s fitted value at row `k` and its noise 1σ.
     fn value_candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
-        let (start, c0) = match s.dt {
+        if s.dt.is_some() {
+            if let Some((_, vs)) = self.values.iter().find(|(key, _)| *key == (k, m)) {
+                return Some(*vs);
+            }
+        }
+        let (start, c0, gain) = match s.dt {
             Some(_) => {
                 let (start, i) = place(k, n, s.seg);
-                (start, self.rungs[m].table.rows(i).0)
+                let r = &self.rungs[m];
+                (start, r.table.rows(i).0, r.norm0[i])
             }
             None => {
                 // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
                 let c = self.candidate(s, k, m)?;
                 let base = 3 * self.tau.len() * m;
-                (c.start, &self.scratch[base..base + n])
+                let c0 = &self.scratch[base..base + n];
+                (c.start, c0, c0.iter().map(|c| c * c).sum::<f64>().sqrt())
             }
         };
         let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
-        let sd = s.sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt();
-        Some((v, sd))
+        let vs = (v, s.sigma * gain);
+        if s.dt.is_some() && self.values.len() < super::CANDS {
+            self.values.push(((k, m), vs));
+        }
+        Some(vs)
     }
 }
 
