@@ -80,7 +80,7 @@ struct ValidateArgs {
     #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
     variants: Vec<String>,
 
-    /// Output folder (created if missing; files in it are overwritten).
+    /// Output folder (created if missing; linkgen's own earlier outputs in it are replaced, any other file at an output's name is refused unless --overwrite).
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
 

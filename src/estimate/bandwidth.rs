@@ -11,8 +11,10 @@
 //!   estimates ŷ''_m of the ladder's rungs are compared with their noise 1σ
 //!   s_m = σ ‖c_2,m‖. The chosen rung is the last m whose intervals
 //!   [ŷ''_i − Γ s_i, ŷ''_i + Γ s_i], i ≤ m, still share a point: a smoother rung is
-//!   taken only while its bias stays within the noise of the noisier ones. With no
-//!   noise the first rung wins (its bias is the smallest).
+//!   taken only while its bias stays within the noise of the noisier ones. The noise
+//!   is never taken below [`ICI_RESOLUTION`] of the sample value (the rounding of the
+//!   fits), so on a noise-free log the smoothest rung whose estimate agrees with the
+//!   narrower ones to that resolution wins.
 //! - **Bias bound** (the remainder of the fit, see [`super::savgol::error_bound_factor`]):
 //!   |ŷ^(d) − y^(d)| ≤ max|y^(p+1)| Σ_j |c_d[j]| |τ_j|^(p+1) / (p+1)!. The derivative
 //!   y^(p+1) is estimated from two rungs of the same order at the same row: to leading
