@@ -497,13 +497,7 @@ fn stream_noisy(motion: Motion, smooth: bool) -> Vec<(usize, f64, [bool; 3])> {
     let log = simulate(linkage, motion, 100.0);
     let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
     let areas = Areas::from_spec(&spec).unwrap();
-    let variant = linkgen::generated::linkage(linkage)
-        .unwrap()
-        .variants()
-        .iter()
-        .copied()
-        .find(|v| v.name() == "model_f")
-        .unwrap();
+    let variant = common::variant(linkage, "model_f");
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("log.csv");
     write_log(&path, &log.rows, &areas, NOISE, 2023, |_, _| {});

@@ -189,13 +189,7 @@ fn stream_log(log: &[Truth], noise: Noise, glitches: bool) -> Vec<Option<Output>
     use linkgen::runtime::Variant as _;
     let spec = linkgen::spec::Spec::from_path(&spec_path("reverse_six_bar")).unwrap();
     let areas = Areas::from_spec(&spec).unwrap();
-    let variant = linkgen::generated::linkage("reverse_six_bar")
-        .unwrap()
-        .variants()
-        .iter()
-        .copied()
-        .find(|v| v.name() == "model_f")
-        .unwrap();
+    let variant = common::variant("reverse_six_bar", "model_f");
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("log.csv");
     write_log(&path, log, &areas, noise, glitches);

@@ -30,6 +30,17 @@ pub fn spec_path() -> PathBuf {
     model_spec_path("reverse_six_bar")
 }
 
+/// The compiled `variant` (e.g. `model_f`) of the compiled `linkage`.
+pub fn variant(linkage: &str, variant: &str) -> &'static dyn linkgen::runtime::Variant {
+    linkgen::generated::linkage(linkage)
+        .unwrap_or_else(|| panic!("{linkage} is compiled in"))
+        .variants()
+        .iter()
+        .copied()
+        .find(|v| v.name() == variant)
+        .unwrap_or_else(|| panic!("{linkage} has {variant}"))
+}
+
 /// The default linkage's spec, read from `model/`.
 pub fn spec() -> Spec {
     Spec::from_path(&spec_path()).expect("spec parses")
