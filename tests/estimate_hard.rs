@@ -490,7 +490,7 @@ fn noise_terms_of_the_noisy_ripple() {
 /// limit), with the forces smoothed or raw: (|F_buck error| per output row, whether
 /// within 2σ per component), for the rows it calls ok.
 fn stream_noisy(motion: Motion, smooth: bool) -> Vec<(usize, f64, [bool; 3])> {
-    use linkgen::estimate::{Conditioning, NoiseSd, Sample, StreamingConfig, StreamingEstimator, Strokes};
+    use linkgen::estimate::{Conditioning, NoiseSd, StreamingConfig, StreamingEstimator, Strokes};
     #[allow(unused_imports)]
     use linkgen::runtime::Variant as _;
     let linkage = "reverse_six_bar";
@@ -526,16 +526,7 @@ fn stream_noisy(motion: Motion, smooth: bool) -> Vec<(usize, f64, [bool; 3])> {
     let mut out = Vec::new();
     for (k, rec) in r.records().enumerate() {
         let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
-        let o = est.push(&Sample {
-            t: c[0],
-            s_v: c[1],
-            l_lift: c[2],
-            l_tilt: c[3],
-            f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
-            f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
-            phi0: 0.0,
-            phi_r: log.phi_r,
-        });
+        let o = est.push(&reference_log::sample_of_row(&c, &areas, log.phi_r));
         let Some(o) = o.filter(|o| o.status == linkgen::estimate::Status::Ok) else {
             continue;
         };

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use clap::Parser;
-use linkgen::estimate::{run_estimate, Areas, NoiseSd, Output, Sample, Status, StreamingConfig, StreamingEstimator, Strokes};
+use linkgen::estimate::{run_estimate, Areas, NoiseSd, Output, Status, StreamingConfig, StreamingEstimator, Strokes};
 use linkgen::reference::DriveSample;
 
 mod common;
@@ -215,16 +215,7 @@ fn stream_log(log: &[Truth], noise: Noise, glitches: bool) -> Vec<Option<Output>
     r.records()
         .map(|rec| {
             let c: Vec<f64> = rec.unwrap().iter().map(|x| x.parse().unwrap()).collect();
-            est.push(&Sample {
-                t: c[0],
-                s_v: c[1],
-                l_lift: c[2],
-                l_tilt: c[3],
-                f_lift: areas.force(0, c[4] * 1e5, c[5] * 1e5),
-                f_tilt: areas.force(1, c[6] * 1e5, c[7] * 1e5),
-                phi0: 0.0,
-                phi_r: PHI_R,
-            })
+            est.push(&reference_log::sample_of_row(&c, &areas, PHI_R))
         })
         .collect()
 }

@@ -103,3 +103,18 @@ pub fn write_log(
     }
     std::fs::write(path, s).unwrap();
 }
+
+/// A row of a log written by [`write_log`] (t, s_v, lengths, pressures in bar) as
+/// the real-time estimator's sample, at load direction `phi_r` and φ0 = 0.
+pub fn sample_of_row(cells: &[f64], areas: &Areas, phi_r: f64) -> linkgen::estimate::Sample {
+    linkgen::estimate::Sample {
+        t: cells[0],
+        s_v: cells[1],
+        l_lift: cells[2],
+        l_tilt: cells[3],
+        f_lift: areas.force(0, cells[4] * 1e5, cells[5] * 1e5),
+        f_tilt: areas.force(1, cells[6] * 1e5, cells[7] * 1e5),
+        phi0: 0.0,
+        phi_r,
+    }
+}
