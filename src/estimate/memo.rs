@@ -39,42 +39,14 @@ impl<K: Copy + PartialEq + std::hash::Hash, V: Copy> Memo<K, V> {
     }
 }
 
-/// The slot of a key: FxHash-style mixing of its `Hash` output (deterministic, no
-/// random state, no allocation).
+/// The slot of a key, from std's hasher with its fixed keys (`DefaultHasher::new`:
+/// no random state, no allocation). The slot only places a key; a hit still compares
+/// the whole key, so the hash's choice never changes a result.
 fn slot_of<K: std::hash::Hash>(key: &K) -> usize {
     use std::hash::Hasher;
-    let mut h = Mix(0);
+    let mut h = std::collections::hash_map::DefaultHasher::new();
     key.hash(&mut h);
-    (h.finish() >> 58) as usize & (SLOTS - 1)
-}
-
-/// Multiply-rotate mixing of the hashed words.
-struct Mix(u64);
-
-impl std::hash::Hasher for Mix {
-    fn finish(&self) -> u64 {
-        self.0.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.write_u64(u64::from(*b));
-        }
-    }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7CC1_B727_220A);
-    }
-    fn write_usize(&mut self, x: usize) {
-        self.write_u64(x as u64);
-    }
-    fn write_u8(&mut self, x: u8) {
-        self.write_u64(u64::from(x));
-    }
-    fn write_i64(&mut self, x: i64) {
-        self.write_u64(x as u64);
-    }
-    fn write_isize(&mut self, x: isize) {
-        self.write_u64(x as u64);
-    }
+    h.finish() as usize & (SLOTS - 1)
 }
 
 #[cfg(test)]
