@@ -1,11 +1,13 @@
 //! The shared kinematics pass: the generated `drive_kinematics` (one pass of
 //! Phi_k2 per sample, `DriveKinematics`) and every variant's `phi_d1_kin` /
-//! `phi_d2_kin` on it, through the runtime traits (`with_drive_kinematics`,
-//! `phi_d1_shared`, `phi_d2_shared`).
+//! `phi_d2_kin` / `phi_d2_jacobian_kin` on it, through the runtime traits
+//! (`with_drive_kinematics`, `phi_d1_shared`, `phi_d2_shared`,
+//! `phi_d2_jacobian_shared`).
 //!
 //! - the shared path against each variant's own single call, on every sample
 //!   of the validation run and on a grid beyond the strokes (with non-finite
-//!   inputs), for every variant of every linkage;
+//!   inputs), for every variant of every linkage, and the shared Jacobian
+//!   against Richardson-corrected central differences of `phi_d2`;
 //! - the pass's poses and point accelerations against the numeric reference
 //!   simulator (`linkgen::reference`), which solves the loop equations by
 //!   Newton's method and shares no code with the generator;
@@ -29,7 +31,7 @@ mod batch_check;
 use batch_check::{states, State};
 #[path = "common/shared_pass_check.rs"]
 mod shared_pass_check;
-use shared_pass_check::shared_against_single;
+use shared_pass_check::{shared_against_single, shared_jacobian_against_differences, shared_jacobian_against_single};
 
 #[test]
 fn shared_pass_equals_single_calls_on_the_validation_run() {
@@ -47,6 +49,14 @@ fn shared_pass_equals_single_calls_on_the_validation_run() {
         let (ok, failed, worst) = shared_against_single(s.linkage, &variants, &st);
         eprintln!("validation phi_r {:.3}: {ok} ok, {failed} failed, worst rel {worst:.2e}", run.phi_r);
         assert_eq!((ok, failed), (st.len() * variants.len(), 0));
+        let (ok, failed, worst) = shared_jacobian_against_single(s.linkage, &variants, &st);
+        eprintln!("validation phi_r {:.3}: Jacobian {ok} ok, {failed} failed, worst rel {worst:.2e}", run.phi_r);
+        assert_eq!((ok, failed), (st.len() * variants.len(), 0));
+        // Differences cost 96 Phi_d2 calls per state and variant: every 16th state.
+        let sparse: Vec<State> = st.iter().step_by(16).copied().collect();
+        let (checked, worst) = shared_jacobian_against_differences(s.linkage, &variants, &sparse);
+        eprintln!("validation phi_r {:.3}: Jacobian vs differences, {checked} checked, worst rel {worst:.2e}", run.phi_r);
+        assert_eq!(checked, sparse.len() * variants.len());
     }
 }
 
@@ -60,6 +70,13 @@ fn shared_pass_equals_single_calls_beyond_the_strokes() {
         // Both kinds of sample, or the comparison proved little.
         let n = st.len() * l.variants().len();
         assert!(ok > n / 4 && failed > n / 10, "{ok} ok, {failed} failed of {n}");
+        let (ok, failed, worst) = shared_jacobian_against_single(l, l.variants(), &st);
+        eprintln!("{}: Jacobian {ok} ok, {failed} failed, worst rel {worst:.2e}", l.name());
+        assert!(ok > n / 4 && failed > n / 10, "Jacobian: {ok} ok, {failed} failed of {n}");
+        let sparse: Vec<State> = st.iter().step_by(5).copied().collect();
+        let (checked, worst) = shared_jacobian_against_differences(l, l.variants(), &sparse);
+        eprintln!("{}: Jacobian vs differences, {checked} checked, worst rel {worst:.2e}", l.name());
+        assert!(checked > sparse.len() * l.variants().len() / 5, "{checked} checked");
     }
 }
 
@@ -74,6 +91,7 @@ fn an_unassemblable_motion_is_the_triangle_error() {
     assert!(matches!(e, EvalError::NoAssembly { .. }), "{e:?}");
     for v in r6::VARIANTS {
         assert_eq!(v.phi_d2(&m, &Vector2::new(1e5, 1e4), 4.0, 0.0).unwrap_err(), e, "{}", v.name());
+        assert_eq!(v.phi_d2_jacobian(&m, &Vector2::new(1e5, 1e4), 4.0, 0.0).unwrap_err(), e, "{}", v.name());
     }
     let mut seen = None;
     r6::LINKAGE_IMPL.with_drive_kinematics(&m, &mut |k| seen = Some(k.err()));

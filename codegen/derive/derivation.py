@@ -242,8 +242,23 @@ class Derivation:
                     seed[self.qd[k + 1]] = t.d(w, base)
                     seed[self.qdd[k + 1]] = t.d(self.d(w), base)
             dirs.append(Direction(f"j_{x.name}", seed))
+            if x in drive_side:
+                self.seed_composition(dirs[-1])
         self._dirs = dirs
         return dirs
+
+    def seed_composition(self, direction):
+        """On the drive path every staged joint-plan pose part, point and
+        length (and their rates and accelerations) stands for its drive-plan
+        value (`composition_pairs`), so its derivative along a drive input is
+        the drive-plan value's: memoised as such, the chain rule does not run a
+        second time through the joint plan's triangles."""
+        t = self.tape
+        for x, y in self.composition_pairs():
+            key = (x, direction.key)
+            if key not in t._memo:
+                dy = t.d(y, direction)
+                t._memo[key] = t.let(f"{direction.key}_{x.name}", dy) if dy != 0 else sp.Integer(0)
 
     def body_state(self, kin, body):
         c, s = kin.body_rotation(body)

@@ -159,6 +159,7 @@ class Function:
         self.aliases = []  # (Symbol, expr)
         self.value = None
         self._resolved = {}  # extra roots -> `resolved()`; shared with a `_kin` twin
+        self._built = {}  # use_cse -> (IR, substitution, CSE moves), for `KinCut`
 
     def bind(self, sym, *path):
         self.binds.append((sym, list(path)))
@@ -265,7 +266,7 @@ class Function:
             if s in used and s in tape.checks:
                 stmts.insert(0, check(s, tape))
         binds += [{"var": s.name, "path": p} for s, p in kin_binds if s in used]
-        return {
+        built = {
             "name": self.name,
             "doc": self.doc,
             "args": self.args,
@@ -276,6 +277,20 @@ class Function:
             "body": stmts,
             "value": value_ir(self.value, lambda e: final_output(e, sub, out_map, moved)),
         }
+        self._built[use_cse] = (built, sub, moved)
+        return built
+
+    def built(self, use_cse=True):
+        """`build`'s IR with its alias substitution and CSE moves, built once."""
+        if use_cse not in self._built:
+            self.build(use_cse)
+        return self._built[use_cse]
+
+    def on_kinematics_built(self, name, doc, kin, kin_checks):
+        """This function on the shared pass `kin` (tape symbols, the fields of
+        `DriveKinematics`) with the motion kept as an argument, cut from this
+        function's own built body instead of a second CSE (`KinCut`)."""
+        return KinCut(self, name, doc, list(kin), set(kin_checks))
 
 
     def cut_at_kinematics(self, outs, body, sub):
@@ -312,6 +327,77 @@ class Function:
         body = {s: e for s, e in body.items() if s in need}
         kin_binds = [(s, ["kin", provided[s].name]) for s in sorted(reads, key=lambda x: x.name)]
         return body, kin_binds
+
+
+class KinCut:
+    """A function's `_kin` twin cut from its built IR: every assignment of a
+    value the shared pass holds becomes a bind of its `kin` field, a
+    motion-only check the pass runs is dropped, and what no output reads any
+    more is removed; the rest, motion-only values the pass does not hold
+    included, stays as built (so its CSE is the function's own, and the
+    derivation runs no second CSE over a large body)."""
+
+    def __init__(self, parent, name, doc, kin, kin_checks):
+        self.parent, self.name, self.doc = parent, name, doc
+        self.kin, self.kin_checks = kin, kin_checks
+
+    def build(self, use_cse=True):
+        f = self.parent
+        built, sub, moved = f.built(use_cse)
+        inputs = {s.name for s, p in f.binds if p and p[0] == "motion"}
+        field_of = {}  # the built body's name of a pass value -> its field
+        for k in self.kin:
+            e = sub.get(k, k)
+            e = moved.get(e, e)
+            if e.is_Symbol and e.name not in inputs:
+                field_of.setdefault(e.name, k.name)
+        done = {sub.get(c, c).name for c in self.kin_checks}
+        need = set()
+        collect_vars(built["value"], need)
+        kept, reads = [], set()
+        for st in reversed(built["body"]):
+            if "check" in st:
+                v = st["check"]["var"]
+                if v in field_of or v in done:
+                    continue  # `drive_kinematics` ran it
+                need.add(v)
+                kept.append(st)
+            elif "let" in st:
+                v, e = st["let"]
+                if v not in need:
+                    continue
+                if v in field_of:
+                    reads.add(v)
+                    continue
+                collect_vars(e, need)
+                kept.append(st)
+            else:
+                sn, cn, e = st["sin_cos"]
+                if sn in need or cn in need:
+                    collect_vars(e, need)
+                    kept.append(st)
+        kept.reverse()
+        args = []
+        for a in built["args"]:
+            if a[0] == "motion":
+                args.append(["kin", ref(named("DriveKinematics"))])
+            args.append(a)
+        binds = [b for b in built["binds"] if b["var"] in need]
+        binds += [{"var": v, "path": ["kin", field_of[v]]} for v in sorted(reads)]
+        return dict(built, name=self.name, doc=self.doc, args=args, implements=[], binds=binds, body=kept)
+
+
+def collect_vars(node, acc):
+    """Every `var` an IR expression or value reads."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if k == "var":
+                acc.add(v)
+            else:
+                collect_vars(v, acc)
+    elif isinstance(node, list):
+        for x in node:
+            collect_vars(x, acc)
 
 
 def motion_only(binds, body):

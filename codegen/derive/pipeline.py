@@ -80,6 +80,14 @@ def derive(spec, spec_hash, use_cse=True):
 
 # Every variant's drive-space estimators that get a `_kin` form on the shared pass.
 ON_KINEMATICS = ("phi_d1", "phi_d2")
+# Functions that get a `_kin` form reading the pass for what it holds and
+# keeping the motion as an argument for the rest, without growing the pass.
+# The Jacobian's own motion-only values (the drive-position partials of the
+# kinematics up to third order) would take `DriveKinematics` from 77 fields
+# and 773 operations to 278 fields and 3081 operations for the default
+# loader, which every `phi_d2_kin` caller would pay; pass + Model F's Jacobian
+# on it would still be 4287 operations against 3898 for the fused body.
+ON_KINEMATICS_WITH_MOTION = ("phi_d2_jacobian",)
 
 
 def shared_kinematics(d, variants):
@@ -88,7 +96,8 @@ def shared_kinematics(d, variants):
     the variants' Phi_d1 and Phi_d2, of the motion-only values their dynamics
     read (poses as (c, s), points, Phi_k2's rates and accelerations, the
     kinematic Jacobians and their rates), in tape order. Each of those
-    functions gets a `_kin` twin reading them from the struct. Returns the
+    functions gets a `_kin` twin reading them from the struct, and so does
+    Phi_d2's Jacobian, which also keeps the motion (ON_KINEMATICS_WITH_MOTION). Returns the
     struct's IR and `drive_kinematics`."""
     fields, checks = set(), set()
     for v in variants:
@@ -107,6 +116,13 @@ def shared_kinematics(d, variants):
                 doc = (f"{f.name} on the shared kinematics pass: the same value as `{f.name}` (to rounding), with "
                        "the drive chain's values (Eqs. 2-14, Phi_k2) read from `kin` = `drive_kinematics(motion)`.")
                 extra.append(f.on_kinematics(f"{f.name}_kin", doc, fields, checks))
+            elif f.name in ON_KINEMATICS_WITH_MOTION:
+                doc = (f"{f.name} on the shared kinematics pass: the same value as `{f.name}` (to rounding), with "
+                       "the drive chain's values (Eqs. 2-14, Phi_k2) that the pass holds read from `kin` = "
+                       "`drive_kinematics(motion)`, and the Jacobian's own kinematic partials (the drive-position "
+                       "derivatives of the poses, points and their rates and accelerations, through Eqs. 33-42) "
+                       "from `motion`, which must be the pass's motion.")
+                extra.append(f.on_kinematics_built(f"{f.name}_kin", doc, fields, checks))
         v["functions"] += extra
     struct = {"name": "DriveKinematics",
               "doc": "One kinematics pass over the drive motion, shared by every variant's `phi_d1_kin` and "

@@ -657,7 +657,7 @@ fn variant_modules(ir: &Ir, all_ops: &mut Vec<(String, OpCounts)>) -> Result<Tok
 }
 
 /// The `Variant` methods on the shared kinematics pass (`phi_d1_shared`,
-/// `phi_d2_shared`) for a variant whose catalogue has the `_kin` functions:
+/// `phi_d2_shared`, `phi_d2_jacobian_shared`) for a variant whose catalogue has the `_kin` functions:
 /// `kin` is the linkage's `DriveKinematics` for the same motion, or the
 /// single-call function runs on the motion (a `kin` of another linkage).
 fn shared_pass_methods(functions: &[Function]) -> Vec<TokenStream> {
@@ -669,6 +669,16 @@ fn shared_pass_methods(functions: &[Function]) -> Vec<TokenStream> {
                 match kin.downcast_ref::<DriveKinematics>() {
                     Some(k) => phi_d1_kin(&self.params, k, phi0),
                     None => phi_d1(&self.params, m, phi0),
+                }
+            }
+        });
+    }
+    if has("phi_d2_jacobian_kin") && has("phi_d2_jacobian") {
+        out.push(quote! {
+            fn phi_d2_jacobian_shared(&self, kin: &dyn core::any::Any, m: &DriveMotion, f: &Vector2<f64>, phi_r: f64, phi0: f64) -> Result<EstimateJacobian, EvalError> {
+                match kin.downcast_ref::<DriveKinematics>() {
+                    Some(k) => phi_d2_jacobian_kin(&self.params, k, m, f, phi_r, phi0),
+                    None => phi_d2_jacobian(&self.params, m, f, phi_r, phi0),
                 }
             }
         });

@@ -184,6 +184,22 @@ pub trait Variant: Sync {
         let _ = kin;
         self.phi_d2(m, f, phi_r, phi0)
     }
+    /// Phi_d2 (Eq. 42) and its Jacobian on the shared kinematics pass `kin`
+    /// for the motion `m` (see [`Variant::phi_d1_shared`]): the drive chain's
+    /// values come from the pass, the Jacobian's own partials of the
+    /// kinematics from `m`, which must be the pass's motion. The same value as
+    /// [`Variant::phi_d2_jacobian`] to rounding; the default is that call.
+    fn phi_d2_jacobian_shared(
+        &self,
+        kin: &dyn core::any::Any,
+        m: &DriveMotion,
+        f: &Vector2<f64>,
+        phi_r: f64,
+        phi0: f64,
+    ) -> Result<EstimateJacobian, EvalError> {
+        let _ = kin;
+        self.phi_d2_jacobian(m, f, phi_r, phi0)
+    }
     /// The variant's energies (Eqs. 23-24).
     fn energy(&self, j: &JointMotion, phi0: f64) -> Result<Energy, EvalError>;
     /// 1D of Eq. 28 at joint position q.

@@ -64,3 +64,117 @@ pub fn shared_against_single(l: &dyn Linkage, variants: &[&dyn Variant], st: &[S
     (ok, failed, worst)
 }
 
+
+/// Every variant's `phi_d2_jacobian_shared` on one pass per state against its
+/// own `phi_d2_jacobian`: the estimate relative to the sample's largest load,
+/// each Jacobian row relative to its own largest entry; the same error when
+/// either fails. Returns (ok samples, failed samples, worst rel).
+pub fn shared_jacobian_against_single(l: &dyn Linkage, variants: &[&dyn Variant], st: &[State]) -> (usize, usize, f64) {
+    let (mut ok, mut failed, mut worst) = (0, 0, 0.0f64);
+    for (i, (m, f, phi_r, phi0)) in st.iter().enumerate() {
+        let f = Vector2::new(f[0], f[1]);
+        l.with_drive_kinematics(m, &mut |kin| {
+            for v in variants {
+                let single = v.phi_d2_jacobian(m, &f, *phi_r, *phi0);
+                let shared = match kin {
+                    Ok(k) => v.phi_d2_jacobian_shared(k, m, &f, *phi_r, *phi0),
+                    Err(e) => {
+                        assert!(single.is_err() || !matches!(e, EvalError::NoAssembly { .. }), "{i}: {e:?}");
+                        continue;
+                    }
+                };
+                match (single, shared) {
+                    (Ok(x), Ok(y)) => {
+                        ok += 1;
+                        let a = [y.estimate.f_vehicle, y.estimate.f_buck_x0, y.estimate.f_buck_y0, y.estimate.m_buck3];
+                        let b = [x.estimate.f_vehicle, x.estimate.f_buck_x0, x.estimate.f_buck_y0, x.estimate.m_buck3];
+                        let mut r = rel(&a, &b);
+                        for row in 0..4 {
+                            let p: Vec<f64> = y.jacobian.row(row).iter().copied().collect();
+                            let q: Vec<f64> = x.jacobian.row(row).iter().copied().collect();
+                            r = r.max(rel(&p, &q));
+                        }
+                        // CSE groups the pass and the rest apart (see above).
+                        assert!(r <= 1e-13, "{}/{} state {i}: shared Jacobian off by {r:.2e}", l.name(), v.name());
+                        worst = worst.max(r);
+                    }
+                    (Err(x), Err(y)) => {
+                        failed += 1;
+                        assert_eq!(x, y, "{}/{} state {i}: errors differ", l.name(), v.name());
+                    }
+                    (x, y) => panic!("{}/{} state {i}: single {:?}, shared {:?}", l.name(), v.name(), x.err(), y.err()),
+                }
+            }
+        });
+    }
+    (ok, failed, worst)
+}
+
+/// Input k of the Jacobian's column order (q, qd, qdd, F_lift, F_tilt, phi0) moved by h.
+fn perturb(s: &State, k: usize, h: f64) -> State {
+    let (mut m, mut f, phi_r, mut phi0) = *s;
+    match k {
+        0..=2 => m.q[k] += h,
+        3..=5 => m.qd[k - 3] += h,
+        6..=8 => m.qdd[k - 6] += h,
+        9 | 10 => f[k - 9] += h,
+        _ => phi0 += h,
+    }
+    (m, f, phi_r, phi0)
+}
+
+/// Column k of Phi_d2's Jacobian by Richardson-corrected central differences,
+/// (4 D(h/2) − D(h)) / 3 with D the central quotient: truncation O(h⁴).
+/// None when a perturbed state does not assemble.
+fn richardson_column(v: &dyn Variant, s: &State, k: usize, h: f64) -> Option<[f64; 4]> {
+    let eval = |d: f64| -> Option<[f64; 4]> {
+        let (m, f, phi_r, phi0) = perturb(s, k, d);
+        let e = v.phi_d2(&m, &Vector2::new(f[0], f[1]), phi_r, phi0).ok()?;
+        Some([e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3])
+    };
+    let central = |d: f64| -> Option<[f64; 4]> {
+        let (p, m) = (eval(d)?, eval(-d)?);
+        Some(core::array::from_fn(|r| (p[r] - m[r]) / (2.0 * d)))
+    };
+    let (coarse, fine) = (central(h)?, central(h / 2.0)?);
+    Some(core::array::from_fn(|r| (4.0 * fine[r] - coarse[r]) / 3.0))
+}
+
+/// Every variant's `phi_d2_jacobian_shared` against Richardson-corrected
+/// central differences of its `phi_d2`, per row relative to the row's largest
+/// entry (at least 1); states whose shared call fails are skipped. Returns
+/// (states checked, worst rel).
+pub fn shared_jacobian_against_differences(l: &dyn Linkage, variants: &[&dyn Variant], st: &[State]) -> (usize, f64) {
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for s in st {
+        let (m, f, phi_r, phi0) = s;
+        l.with_drive_kinematics(m, &mut |kin| {
+            let Ok(k) = kin else { return };
+            for v in variants {
+                let Ok(jac) = v.phi_d2_jacobian_shared(k, m, &Vector2::new(f[0], f[1]), *phi_r, *phi0) else {
+                    continue;
+                };
+                let mut done = true;
+                for col in 0..12 {
+                    // Steps scaled to each input: m, m/s, m/s², N, rad.
+                    let h = if col == 9 || col == 10 { 10.0 } else { 1e-4 };
+                    let Some(fd) = richardson_column(*v, s, col, h) else {
+                        done = false;
+                        continue;
+                    };
+                    for (row, d) in fd.iter().enumerate() {
+                        let scale = jac.jacobian.row(row).amax().max(1.0);
+                        let r = (jac.jacobian[(row, col)] - d).abs() / scale;
+                        assert!(r <= 1e-8, "{}/{}: d out{row}/d in{col}: {} vs differences {d} ({r:.2e})",
+                            l.name(), v.name(), jac.jacobian[(row, col)]);
+                        worst = worst.max(r);
+                    }
+                }
+                if done {
+                    checked += 1;
+                }
+            }
+        });
+    }
+    (checked, worst)
+}
