@@ -3,7 +3,8 @@
 //!
 //! Run with `cargo bench --bench estimators`; the per-function operation
 //! counts are in each generated file's header. `drive_kinematics`,
-//! `*/phi_d2_kin` and `all_variants/*` time the shared kinematics pass.
+//! `*/phi_d2_kin`, `*/phi_d2_jacobian_kin`, `drive_kinematics+*` and
+//! `all_variants/*` time the shared kinematics pass, beside the single calls.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use linkgen::generated::LINKAGES;
@@ -103,6 +104,33 @@ fn bench(c: &mut Criterion) {
             });
             c.bench_function(&format!("{}/{}/phi_d2_jacobian", l.name(), v.name()), |b| {
                 b.iter(|| v.phi_d2_jacobian(black_box(&m), black_box(&f), black_box(phi_r), black_box(0.0)))
+            });
+            // The Jacobian on the pass (pass + `_kin`, and `_kin` alone), and Phi_d1
+            // both ways: the single calls against the calls built on the pass.
+            c.bench_function(&format!("{}/{}/drive_kinematics+phi_d2_jacobian_kin", l.name(), v.name()), |b| {
+                b.iter(|| {
+                    l.with_drive_kinematics(black_box(&m), &mut |k| {
+                        let k = k.expect("the sample assembles");
+                        let _ = black_box(v.phi_d2_jacobian_shared(k, &m, black_box(&f), black_box(phi_r), black_box(0.0)));
+                    })
+                })
+            });
+            l.with_drive_kinematics(&m, &mut |k| {
+                let k = k.expect("the sample assembles");
+                c.bench_function(&format!("{}/{}/phi_d2_jacobian_kin", l.name(), v.name()), |b| {
+                    b.iter(|| v.phi_d2_jacobian_shared(black_box(k), &m, black_box(&f), black_box(phi_r), black_box(0.0)))
+                });
+            });
+            c.bench_function(&format!("{}/{}/phi_d1", l.name(), v.name()), |b| {
+                b.iter(|| v.phi_d1(black_box(&m), black_box(0.0)))
+            });
+            c.bench_function(&format!("{}/{}/drive_kinematics+phi_d1_kin", l.name(), v.name()), |b| {
+                b.iter(|| {
+                    l.with_drive_kinematics(black_box(&m), &mut |k| {
+                        let k = k.expect("the sample assembles");
+                        let _ = black_box(v.phi_d1_shared(k, &m, black_box(0.0)));
+                    })
+                })
             });
         }
     }
