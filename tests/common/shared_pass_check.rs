@@ -78,8 +78,11 @@ pub fn shared_jacobian_against_single(l: &dyn Linkage, variants: &[&dyn Variant]
                 let single = v.phi_d2_jacobian(m, &f, *phi_r, *phi0);
                 let shared = match kin {
                     Ok(k) => v.phi_d2_jacobian_shared(k, m, &f, *phi_r, *phi0),
+                    // The pass failed: a variant's own call fails too when the
+                    // motion cannot assemble (checked as above); nothing to compare.
                     Err(e) => {
                         assert!(single.is_err() || !matches!(e, EvalError::NoAssembly { .. }), "{i}: {e:?}");
+                        failed += usize::from(single.is_err());
                         continue;
                     }
                 };
@@ -157,7 +160,7 @@ pub fn shared_jacobian_against_differences(l: &dyn Linkage, variants: &[&dyn Var
                 let mut done = true;
                 for col in 0..12 {
                     // Steps scaled to each input: m, m/s, m/s², N, rad.
-                    let h = if col == 9 || col == 10 { 10.0 } else { 1e-4 };
+                    let h = if col == 9 || col == 10 { 10.0 } else { 1e-5 };
                     let Some(fd) = richardson_column(*v, s, col, h) else {
                         done = false;
                         continue;
