@@ -54,9 +54,14 @@ fn shared_pass_equals_single_calls_on_the_validation_run() {
         assert_eq!((ok, failed), (st.len() * variants.len(), 0));
         // Differences cost 96 Phi_d2 calls per state and variant: every 16th state.
         let sparse: Vec<State> = st.iter().step_by(16).copied().collect();
-        let (checked, worst) = shared_jacobian_against_differences(s.linkage, &variants, &sparse);
-        eprintln!("validation phi_r {:.3}: Jacobian vs differences, {checked} checked, worst rel {worst:.2e}", run.phi_r);
-        assert_eq!(checked, sparse.len() * variants.len());
+        let (checked, unconverged, worst) = shared_jacobian_against_differences(s.linkage, &variants, &sparse);
+        eprintln!(
+            "validation phi_r {:.3}: Jacobian vs differences, {checked} columns, {unconverged} not converged, worst rel {worst:.2e}",
+            run.phi_r
+        );
+        // Every column is either compared or shown unconverged, nearly all compared.
+        assert_eq!(checked + unconverged, sparse.len() * variants.len() * 12);
+        assert!(checked > 10 * unconverged, "{checked} compared, {unconverged} not converged");
     }
 }
 
@@ -74,9 +79,9 @@ fn shared_pass_equals_single_calls_beyond_the_strokes() {
         eprintln!("{}: Jacobian {ok} ok, {failed} failed, worst rel {worst:.2e}", l.name());
         assert!(ok > n / 4 && failed > n / 10, "Jacobian: {ok} ok, {failed} failed of {n}");
         let sparse: Vec<State> = st.iter().step_by(5).copied().collect();
-        let (checked, worst) = shared_jacobian_against_differences(l, l.variants(), &sparse);
-        eprintln!("{}: Jacobian vs differences, {checked} checked, worst rel {worst:.2e}", l.name());
-        assert!(checked > sparse.len() * l.variants().len() / 5, "{checked} checked");
+        let (checked, unconverged, worst) = shared_jacobian_against_differences(l, l.variants(), &sparse);
+        eprintln!("{}: Jacobian vs differences, {checked} columns, {unconverged} not converged, worst rel {worst:.2e}", l.name());
+        assert!(checked > 10 * unconverged && checked > sparse.len() * l.variants().len(), "{checked} checked");
     }
 }
 

@@ -127,9 +127,10 @@ fn perturb(s: &State, k: usize, h: f64) -> State {
 }
 
 /// Column k of Phi_d2's Jacobian by Richardson-corrected central differences,
-/// (4 D(h/2) − D(h)) / 3 with D the central quotient: truncation O(h⁴).
-/// None when a perturbed state does not assemble.
-fn richardson_column(v: &dyn Variant, s: &State, k: usize, h: f64) -> Option<[f64; 4]> {
+/// (4 D(h/2) − D(h)) / 3 with D the central quotient (truncation O(h⁴)), at h
+/// and at h/2: where the two agree, the differences have converged. None
+/// when a perturbed state does not assemble.
+fn richardson_column(v: &dyn Variant, s: &State, k: usize, h: f64) -> Option<([f64; 4], [f64; 4])> {
     let eval = |d: f64| -> Option<[f64; 4]> {
         let (m, f, phi_r, phi0) = perturb(s, k, d);
         let e = v.phi_d2(&m, &Vector2::new(f[0], f[1]), phi_r, phi0).ok()?;
@@ -139,16 +140,21 @@ fn richardson_column(v: &dyn Variant, s: &State, k: usize, h: f64) -> Option<[f6
         let (p, m) = (eval(d)?, eval(-d)?);
         Some(core::array::from_fn(|r| (p[r] - m[r]) / (2.0 * d)))
     };
-    let (coarse, fine) = (central(h)?, central(h / 2.0)?);
-    Some(core::array::from_fn(|r| (4.0 * fine[r] - coarse[r]) / 3.0))
+    let (d1, d2, d4) = (central(h)?, central(h / 2.0)?, central(h / 4.0)?);
+    let coarse = core::array::from_fn(|r| (4.0 * d2[r] - d1[r]) / 3.0);
+    let fine = core::array::from_fn(|r| (4.0 * d4[r] - d2[r]) / 3.0);
+    Some((coarse, fine))
 }
 
 /// Every variant's `phi_d2_jacobian_shared` against Richardson-corrected
 /// central differences of its `phi_d2`, per row relative to the row's largest
-/// entry (at least 1); states whose shared call fails are skipped. Returns
-/// (states checked, worst rel).
-pub fn shared_jacobian_against_differences(l: &dyn Linkage, variants: &[&dyn Variant], st: &[State]) -> (usize, f64) {
-    let (mut checked, mut worst) = (0, 0.0f64);
+/// entry (at least 1). A column is compared where the differences have
+/// converged (their two step sizes agree to 1e-9 of the row's scale: near a
+/// triangle that barely closes the higher derivatives explode and no step
+/// size converges); states whose shared call fails are skipped. Returns
+/// (columns compared, columns not converged, worst rel).
+pub fn shared_jacobian_against_differences(l: &dyn Linkage, variants: &[&dyn Variant], st: &[State]) -> (usize, usize, f64) {
+    let (mut checked, mut unconverged, mut worst) = (0, 0, 0.0f64);
     for s in st {
         let (m, f, phi_r, phi0) = s;
         l.with_drive_kinematics(m, &mut |kin| {
@@ -157,27 +163,25 @@ pub fn shared_jacobian_against_differences(l: &dyn Linkage, variants: &[&dyn Var
                 let Ok(jac) = v.phi_d2_jacobian_shared(k, m, &Vector2::new(f[0], f[1]), *phi_r, *phi0) else {
                     continue;
                 };
-                let mut done = true;
                 for col in 0..12 {
                     // Steps scaled to each input: m, m/s, m/s², N, rad.
                     let h = if col == 9 || col == 10 { 10.0 } else { 1e-5 };
-                    let Some(fd) = richardson_column(*v, s, col, h) else {
-                        done = false;
+                    let Some((coarse, fine)) = richardson_column(*v, s, col, h) else { continue };
+                    let scale = |row: usize| jac.jacobian.row(row).amax().max(1.0);
+                    if (0..4).any(|row| (coarse[row] - fine[row]).abs() > 1e-9 * scale(row)) {
+                        unconverged += 1;
                         continue;
-                    };
-                    for (row, d) in fd.iter().enumerate() {
-                        let scale = jac.jacobian.row(row).amax().max(1.0);
-                        let r = (jac.jacobian[(row, col)] - d).abs() / scale;
+                    }
+                    checked += 1;
+                    for (row, d) in fine.iter().enumerate() {
+                        let r = (jac.jacobian[(row, col)] - d).abs() / scale(row);
                         assert!(r <= 1e-8, "{}/{}: d out{row}/d in{col}: {} vs differences {d} ({r:.2e})",
                             l.name(), v.name(), jac.jacobian[(row, col)]);
                         worst = worst.max(r);
                     }
                 }
-                if done {
-                    checked += 1;
-                }
             }
         });
     }
-    (checked, worst)
+    (checked, unconverged, worst)
 }
