@@ -1,8 +1,9 @@
 //! `estimate --threads 1` against `--threads 2` (the filter on a thread of its own):
 //! the same output byte for byte, the same rejects and the same summary, on a log
 //! with a gap, uneven stretches, noise, spikes, a dropout, rows out of stroke and a
-//! bad cell, with and without σ, with the data-chosen and a fixed window, and with
-//! the travel logged as a speed.
+//! bad cell, with and without σ, with the data-chosen and a fixed window, with
+//! the travel logged as a speed, and with `--compare all` (whose cells are empty
+//! exactly on the rows without values).
 
 mod common;
 
@@ -64,7 +65,9 @@ fn run(dir: &Path, log: &Path, name: &str, flags: &[&str]) -> (Vec<u8>, Vec<u8>,
     (std::fs::read(&out).unwrap(), rejects, sum)
 }
 
-fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) {
+/// Runs the log with 1 and 2 threads, checks that everything is the same, and
+/// returns the output.
+fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) -> String {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("log.csv");
     write_log(&log, speed);
@@ -82,6 +85,8 @@ fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) {
     assert!(one == two, "the outputs differ ({flags:?}, speed {speed})");
     assert!(!rej1.is_empty() && rej1 == rej2, "the rejects differ");
     assert_eq!((s1.rows_written, &s1.status, &s1.read), (s2.rows_written, &s2.status, &s2.read));
+    assert_eq!(s1.compared, s2.compared);
+    text
 }
 
 #[test]
@@ -94,4 +99,31 @@ fn default_window_without_and_with_sigma() {
 fn fixed_window_with_sigma_and_travel_as_speed() {
     same_with_one_and_two_threads(false, &["--window", "21", "--order", "3", "--sd"]);
     same_with_one_and_two_threads(true, &["--sd"]);
+}
+
+#[test]
+fn compare_all_with_one_and_two_threads() {
+    let text = same_with_one_and_two_threads(false, &["--compare", "all"]);
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (status, cond) = (5, 6);
+    assert_eq!((head[status], head[cond]), ("status", "cond"));
+    // Four variants besides the primary, four columns each, after `cond`.
+    assert_eq!(head.len(), cond + 1 + 16);
+    assert_eq!(head[cond + 1], "f_vehicle_model_1");
+    let (mut with, mut without) = (0, 0);
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let compared = &cells[cond + 1..];
+        assert!(!line.contains("NaN"), "{line}");
+        if cells[1].is_empty() {
+            // No primary value (spikes, out of stroke, a bad cell): no comparison either.
+            assert!(compared.iter().all(|c| c.is_empty()), "{line}");
+            without += 1;
+        } else {
+            assert!(compared.iter().all(|c| !c.is_empty()), "{line}");
+            with += 1;
+        }
+    }
+    assert!(with > 1000 && without >= 20, "{with} rows with values, {without} without");
 }

@@ -80,6 +80,11 @@ pub struct LogArgs {
     #[arg(skip)]
     pub phi_r: Option<f64>,
 
+    /// The variants `estimate` compares with the primary one (its `--compare` flag);
+    /// `weigh` and `identify` compare none.
+    #[arg(skip)]
+    pub compare: Vec<String>,
+
     /// A fixed Savitzky–Golay window, samples (odd; ≥ 3 for order 2, ≥ 5 for order 3),
     /// instead of the window chosen per channel and row from the data. With --order
     /// alone: 21.
@@ -184,16 +189,9 @@ fn parse_max_pressure(s: &str) -> Result<f64, String> {
 
 /// `--variant`'s help: the variants of every compiled linkage.
 fn variant_help() -> String {
-    let per_linkage: Vec<String> = crate::generated::LINKAGES
-        .iter()
-        .map(|l| {
-            let v: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
-            format!("  {}: {}", l.name(), v.join(", "))
-        })
-        .collect();
     format!(
         "Model variant whose Phi_d2 is evaluated: one of the spec's [[variant]] names. Compiled:\n{}",
-        per_linkage.join("\n")
+        compiled_variants()
     )
 }
 
@@ -213,6 +211,37 @@ pub struct EstimateArgs {
     /// Default: the spec's [load].phi_r.
     #[arg(long = "phi-r", value_name = "RAD", value_parser = parse_angle, allow_hyphen_values = true)]
     pub phi_r: Option<f64>,
+
+    /// Also evaluate these variants on every row (comma-separated names, or `all`: every
+    /// variant but the primary), from one kinematics pass per row: four columns each
+    /// (f_vehicle_<name>, f_buck_x0_<name>, f_buck_y0_<name>, m_buck3_<name>) after
+    /// `cond`, and in the summary each one's RMS and max difference from the primary.
+    #[arg(long, value_name = "NAMES", value_delimiter = ',', long_help = compare_help())]
+    pub compare: Vec<String>,
+}
+
+/// `--compare`'s help: the variants of every compiled linkage.
+fn compare_help() -> String {
+    format!(
+        "Also evaluate these variants on every row, from one kinematics pass per row: comma-separated \
+         [[variant]] names, or `all` (every variant but the primary). Each adds four columns after `cond` \
+         (f_vehicle_<name>, f_buck_x0_<name>, f_buck_y0_<name>, m_buck3_<name>; empty where the row has no \
+         primary value or the variant none), and the summary gives each one's RMS and max difference from \
+         the primary over the ok rows, as shares of the primary's peak. Compiled:\n{}",
+        compiled_variants()
+    )
+}
+
+/// One line per compiled linkage: its variants.
+fn compiled_variants() -> String {
+    crate::generated::LINKAGES
+        .iter()
+        .map(|l| {
+            let v: Vec<&str> = l.variants().iter().map(|v| v.name()).collect();
+            format!("  {}: {}", l.name(), v.join(", "))
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// `linkgen estimate`'s flags as the command line gives them.
@@ -224,6 +253,21 @@ struct EstimateFlags {
 }
 
 impl EstimateArgs {
+    /// The log flags with `estimate`'s own that the reader and the writer take from
+    /// them (`--phi-r`, `--compare`) filled in.
+    pub fn log_args(&self) -> LogArgs {
+        let mut log = self.log.clone();
+        log.phi_r = self.phi_r;
+        log.compare = self.compare.clone();
+        log
+    }
+
+    /// These flags with [`EstimateArgs::log_args`] as the log flags.
+    fn with_log_fields(mut self) -> Self {
+        self.log = self.log_args();
+        self
+    }
+
     /// The flags from command-line words (e.g. `["--sigma-length", "1e-4"]`),
     /// checked by the CLI's own parsers, so another front end (Python) takes the
     /// same values and gives the same messages. `--input` names the log in
@@ -232,7 +276,7 @@ impl EstimateArgs {
         let mut argv: Vec<String> = vec!["--input".into(), input.into(), "--output".into(), "-".into()];
         argv.extend(words.iter().cloned());
         <EstimateFlags as clap::Parser>::try_parse_from(argv)
-            .map(|f| f.args)
+            .map(|f| f.args.with_log_fields())
             .map_err(|e| {
                 let text = e.render().to_string();
                 text.lines().next().unwrap_or("").trim_start_matches("error: ").to_string()

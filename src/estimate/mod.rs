@@ -17,6 +17,7 @@
 //!   Python arrays) and Parquet outputs; [`estimate_table`] runs `estimate` on a [`columns::Table`].
 //! - [`despike`]: one-sample spikes in the logged channels, marked and left out of the fits.
 //! - [`bandwidth`]: the window chosen per channel and row from the data, its bias bound, the noise estimate.
+//! - [`compare`]: `estimate --compare`, other variants on the same rows from one kinematics pass per row.
 
 // Numeric kernels index several arrays by one loop variable, and `!(x > y)`
 // comparisons are deliberate: they are true for NaN.
@@ -29,6 +30,7 @@
 mod args;
 pub mod bandwidth;
 pub mod columns;
+pub mod compare;
 pub mod despike;
 pub mod eval;
 mod evaluator;

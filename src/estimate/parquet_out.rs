@@ -15,7 +15,8 @@ use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
 
 use super::eval::Status;
-use super::writer::{column_names, OutRec, RowWriter};
+use super::compare::Loads;
+use super::writer::{output_columns, OutRec, RowWriter};
 use super::EstimateError;
 
 /// Rows per row group: large enough for good compression, small enough to hold in memory.
@@ -107,8 +108,13 @@ pub(crate) struct ParquetRows {
 }
 
 impl ParquetRows {
-    pub(crate) fn new(f: Box<dyn Write + Send>, with_sd: bool, path: &Path) -> Result<Self, EstimateError> {
-        let columns: Vec<(&str, Kind, Repetition)> = column_names(with_sd)
+    pub(crate) fn new(
+        f: Box<dyn Write + Send>,
+        with_sd: bool,
+        compared: &[&'static str],
+        path: &Path,
+    ) -> Result<Self, EstimateError> {
+        let columns: Vec<(&str, Kind, Repetition)> = output_columns(with_sd, compared)
             .into_iter()
             .map(|n| match n {
                 "t" => (n, Kind::F64, Repetition::REQUIRED),
@@ -153,7 +159,7 @@ fn push_opt(b: &mut Buffered, x: Option<f64>) {
 }
 
 impl RowWriter for ParquetRows {
-    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
+    fn write(&mut self, r: &OutRec, compared: &[Option<Loads>]) -> Result<(), EstimateError> {
         let status = self.status_bytes(r.status);
         let c = &mut self.cols;
         c[0].f64s.push(r.t);
@@ -169,6 +175,14 @@ impl RowWriter for ParquetRows {
             next += 4;
         }
         push_opt(&mut c[next], (!r.cond.is_nan()).then_some(r.cond));
+        next += 1;
+        // The compared variants' columns (`--compare`), null where the CSV cell is empty.
+        for v in compared {
+            for k in 0..4 {
+                push_opt(&mut c[next + k], v.map(|e| e[k]));
+            }
+            next += 4;
+        }
         self.rows += 1;
         if self.rows % ROW_GROUP == 0 {
             write_group(&mut self.w, &self.kinds, &mut self.cols).map_err(|e| write_error(&self.path, e))?;

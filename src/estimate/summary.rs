@@ -4,6 +4,7 @@
 use std::fmt;
 use std::path::PathBuf;
 
+use super::compare::{self, Difference};
 use super::eval::Status;
 use super::outcome::{self, FailureTally, Shortfall};
 use super::pipeline::Bandwidth;
@@ -162,6 +163,8 @@ pub struct Summary {
     /// Rows without an estimate, by reason.
     pub failures: FailureTally,
     pub max_failed_share: f64,
+    /// Per `--compare` variant, its difference from the primary over the `ok` rows.
+    pub compared: Vec<Difference>,
 }
 
 impl Summary {
@@ -202,6 +205,7 @@ impl fmt::Display for Summary {
                 s.ill_conditioned, self.ill_conditioned
             )?;
         }
+        compare::describe(f, &self.variant, &self.compared)?;
         describe_filter(f, &self.read, &self.bandwidth)?;
         if let Some(r) = &self.rejects {
             writeln!(

@@ -1,9 +1,12 @@
 //! The `estimate` output: rows batched from the engine to a writer thread,
-//! which formats each as CSV (shortest round-trip decimals) and flushes it.
+//! which formats each as CSV (shortest round-trip decimals) and flushes it. With
+//! `--compare`, the sink evaluates the compared variants on each row (one
+//! kinematics pass) and the writer sums their differences from the primary.
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::compare::{Comparison, Difference, Loads};
 use super::eval::Status;
 use super::output::Dest;
 use super::pipeline::{Item, Sink};
@@ -22,9 +25,17 @@ pub(crate) fn column_names(with_sd: bool) -> Vec<&'static str> {
     h
 }
 
+/// The output's column names with the compared variants' columns after `cond`.
+pub(crate) fn output_columns(with_sd: bool, compared: &[&'static str]) -> Vec<&'static str> {
+    let mut h = column_names(with_sd);
+    h.extend_from_slice(compared);
+    h
+}
+
 /// Where the writer thread puts the rows: CSV, Parquet, or columns in memory.
 pub(crate) trait RowWriter: Send {
-    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError>;
+    /// One row; `compared` holds one slot per compared variant (empty without `--compare`).
+    fn write(&mut self, r: &OutRec, compared: &[Option<Loads>]) -> Result<(), EstimateError>;
     /// Flushes everything (a file is synced by the commit, not here).
     fn finish(self: Box<Self>) -> Result<(), EstimateError>;
 }
@@ -44,7 +55,7 @@ struct CsvRows<W: Write> {
 }
 
 impl<W: Write + Send> CsvRows<W> {
-    fn new(w: W, with_sd: bool, path: &Path) -> Result<Self, EstimateError> {
+    fn new(w: W, with_sd: bool, compared: &[&'static str], path: &Path) -> Result<Self, EstimateError> {
         let mut rows = CsvRows {
             out: w,
             path: path.into(),
@@ -53,7 +64,7 @@ impl<W: Write + Send> CsvRows<W> {
             with_sd,
             status_buf: String::new(),
         };
-        rows.line.extend_from_slice(column_names(with_sd).join(",").as_bytes());
+        rows.line.extend_from_slice(output_columns(with_sd, compared).join(",").as_bytes());
         rows.line.push(b'\n');
         rows.flush_line()?;
         Ok(rows)
@@ -101,7 +112,7 @@ impl<W: Write + Send> CsvRows<W> {
 }
 
 impl<W: Write + Send> RowWriter for CsvRows<W> {
-    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
+    fn write(&mut self, r: &OutRec, compared: &[Option<Loads>]) -> Result<(), EstimateError> {
         self.number(r.t);
         self.four(r.est);
         self.status(&r.status);
@@ -114,6 +125,9 @@ impl<W: Write + Send> RowWriter for CsvRows<W> {
             self.line.extend_from_slice(b"inf,");
         } else {
             self.line.push(b',');
+        }
+        for c in compared {
+            self.four(*c);
         }
         // The last cell's separator becomes the line's end.
         if let Some(last) = self.line.last_mut() {
@@ -140,15 +154,43 @@ pub(crate) struct OutRec {
     pub cond: f64,
 }
 
-/// The engine's sink for `estimate`: batches rows for the writer thread.
+/// Rows on their way to the writer thread: per row its record and, after one
+/// another, the compared variants' slots (`compared.len()` = rows × variants).
+#[derive(Debug)]
+pub(crate) struct OutBatch {
+    pub rows: Vec<OutRec>,
+    pub compared: Vec<Option<Loads>>,
+}
+
+impl OutBatch {
+    /// An empty batch with room for [`BATCH`] rows of `variants` compared variants.
+    pub(crate) fn new(variants: usize) -> Self {
+        OutBatch {
+            rows: Vec::with_capacity(BATCH),
+            compared: Vec::with_capacity(BATCH * variants),
+        }
+    }
+}
+
+/// The engine's sink for `estimate`: evaluates the compared variants on each row
+/// with a primary value, and batches the rows for the writer thread.
 pub(crate) struct ChannelSink {
-    pub(crate) batch: Vec<OutRec>,
-    pub(crate) tx: std::sync::mpsc::SyncSender<Vec<OutRec>>,
+    pub(crate) batch: OutBatch,
+    pub(crate) tx: std::sync::mpsc::SyncSender<OutBatch>,
+    pub(crate) compare: Comparison,
 }
 
 impl ChannelSink {
+    pub(crate) fn new(tx: std::sync::mpsc::SyncSender<OutBatch>, compare: Comparison) -> Self {
+        ChannelSink {
+            batch: OutBatch::new(compare.len()),
+            tx,
+            compare,
+        }
+    }
+
     pub(crate) fn send(&mut self) -> Result<(), EstimateError> {
-        let b = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let b = std::mem::replace(&mut self.batch, OutBatch::new(self.compare.len()));
         // A closed channel means the writer failed; its error is reported instead.
         self.tx
             .send(b)
@@ -158,6 +200,19 @@ impl ChannelSink {
 
 impl Sink for ChannelSink {
     fn item(&mut self, item: Item<'_>) -> Result<(), EstimateError> {
+        let k = self.compare.len();
+        let at = self.batch.compared.len();
+        // Within the capacity reserved for the batch: no allocation per row.
+        self.batch.compared.resize(at + k, None);
+        if let Item::Good(e) = &item {
+            // Only a row with a primary value is compared; a row that cannot assemble has
+            // none (its status names the triangle), so its compared cells stay empty.
+            if k > 0 && e.eval.estimate.is_some() {
+                let r = e.row;
+                // An error leaves every slot empty; the primary's status already says why.
+                let _ = self.compare.evaluate(&e.motion, r.f, r.phi_r, r.phi0, &mut self.batch.compared[at..]);
+            }
+        }
         let r = match item {
             Item::Good(e) => OutRec {
                 t: e.row.t,
@@ -177,8 +232,8 @@ impl Sink for ChannelSink {
                 cond: f64::NAN,
             },
         };
-        self.batch.push(r);
-        if self.batch.len() == BATCH {
+        self.batch.rows.push(r);
+        if self.batch.rows.len() == BATCH {
             self.send()?;
         }
         Ok(())
@@ -186,16 +241,20 @@ impl Sink for ChannelSink {
 }
 
 /// The file writer for `dest`: Parquet for a `.parquet` output, else CSV.
-pub(crate) fn open_writer(dest: &Dest, with_sd: bool) -> Result<Box<dyn RowWriter>, EstimateError> {
+pub(crate) fn open_writer(
+    dest: &Dest,
+    with_sd: bool,
+    compared: &[&'static str],
+) -> Result<Box<dyn RowWriter>, EstimateError> {
     let path = dest.label();
     let f = dest.open_raw()?;
     if dest.is_parquet() {
         #[cfg(feature = "parquet")]
-        return Ok(Box::new(super::parquet_out::ParquetRows::new(f, with_sd, path)?));
+        return Ok(Box::new(super::parquet_out::ParquetRows::new(f, with_sd, compared, path)?));
         #[cfg(not(feature = "parquet"))]
         return Err(no_parquet_output());
     }
-    Ok(Box::new(CsvRows::new(BufWriter::with_capacity(1 << 16, f), with_sd, path)?))
+    Ok(Box::new(CsvRows::new(BufWriter::with_capacity(1 << 16, f), with_sd, compared, path)?))
 }
 
 /// The error for a `.parquet` output in a build without Parquet.
@@ -204,25 +263,37 @@ pub(crate) fn no_parquet_output() -> EstimateError {
     EstimateError::Args("this build of linkgen writes no Parquet (built without the `parquet` feature)".into())
 }
 
+/// What the writer thread counted: rows, statuses, ill-conditioned spans, and
+/// per compared variant its difference from the primary.
+pub(crate) type WriterTally = (u64, StatusCounts, Spans, Vec<Difference>);
+
 /// The writer thread: writes every row (counting statuses and ill-conditioned
-/// spans), then flushes.
+/// spans, and summing the compared variants' differences from the primary over the
+/// `ok` rows), then flushes. `compared` names the compared variants.
 pub(crate) fn write_output(
     mut out: Box<dyn RowWriter>,
-    rx: std::sync::mpsc::Receiver<Vec<OutRec>>,
-) -> Result<(u64, StatusCounts, Spans), EstimateError> {
+    rx: std::sync::mpsc::Receiver<OutBatch>,
+    compared: &[&'static str],
+) -> Result<WriterTally, EstimateError> {
     let mut counts = StatusCounts::default();
     let mut spans = Spans::default();
+    let mut diffs: Vec<Difference> = compared.iter().map(|v| Difference::new(v)).collect();
+    let k = compared.len();
     let mut rows = 0;
     for batch in rx {
-        for r in batch {
+        for (i, r) in batch.rows.iter().enumerate() {
+            let slots = &batch.compared[i * k..(i + 1) * k];
             counts.add(&r.status);
             spans.add(r.t, r.status == Status::IllConditioned);
+            if let (Status::Ok, Some(p)) = (r.status, &r.est) {
+                diffs.iter_mut().zip(slots).for_each(|(d, c)| d.add(p, c.as_ref()));
+            }
             rows += 1;
-            out.write(&r)?;
+            out.write(r, slots)?;
         }
     }
     out.finish()?;
-    Ok((rows, counts, spans))
+    Ok((rows, counts, spans, diffs))
 }
 
 /// `estimate`'s output as columns in memory (the Python binding's result): the
@@ -244,11 +315,16 @@ pub(crate) struct ColumnRows {
     statuses: Vec<(Status, u32)>,
     names: Vec<String>,
     with_sd: bool,
+    compared: Vec<&'static str>,
 }
 
 impl ColumnRows {
-    pub(crate) fn new(with_sd: bool, out: std::sync::Arc<std::sync::Mutex<EstimateColumns>>) -> Self {
-        let n = column_names(with_sd).len() - 1;
+    pub(crate) fn new(
+        with_sd: bool,
+        compared: &[&'static str],
+        out: std::sync::Arc<std::sync::Mutex<EstimateColumns>>,
+    ) -> Self {
+        let n = output_columns(with_sd, compared).len() - 1;
         ColumnRows {
             out,
             cols: vec![Vec::new(); n],
@@ -256,12 +332,13 @@ impl ColumnRows {
             statuses: vec![(Status::Ok, 0)],
             names: vec!["ok".into()],
             with_sd,
+            compared: compared.to_vec(),
         }
     }
 }
 
 impl RowWriter for ColumnRows {
-    fn write(&mut self, r: &OutRec) -> Result<(), EstimateError> {
+    fn write(&mut self, r: &OutRec, compared: &[Option<Loads>]) -> Result<(), EstimateError> {
         let nan4 = [f64::NAN; 4];
         let mut k = 0;
         let mut push = |x: f64| {
@@ -274,6 +351,7 @@ impl RowWriter for ColumnRows {
             r.sd.unwrap_or(nan4).into_iter().for_each(&mut push);
         }
         push(r.cond);
+        compared.iter().for_each(|c| c.unwrap_or(nan4).into_iter().for_each(&mut push));
         let code = match self.statuses.iter().find(|(s, _)| *s == r.status) {
             Some((_, c)) => *c,
             None => {
@@ -288,7 +366,10 @@ impl RowWriter for ColumnRows {
     }
 
     fn finish(self: Box<Self>) -> Result<(), EstimateError> {
-        let names: Vec<&'static str> = column_names(self.with_sd).into_iter().filter(|n| *n != "status").collect();
+        let names: Vec<&'static str> = output_columns(self.with_sd, &self.compared)
+            .into_iter()
+            .filter(|n| *n != "status")
+            .collect();
         let mut out = self.out.lock().map_err(|_| EstimateError::Args("the output was poisoned".into()))?;
         *out = EstimateColumns {
             columns: names.into_iter().zip(self.cols).collect(),

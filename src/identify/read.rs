@@ -32,6 +32,7 @@ pub fn log_args(args: &IdentifyArgs, input: &Path, variant: Option<&str>) -> Log
         bar: args.bar,
         phi0: args.phi0,
         phi_r: None,
+        compare: Vec::new(),
         // identify keeps its own fixed window (wider than estimate's choice: the
         // fit averages over many rows, so acceleration noise matters more than bias).
         window: Some(args.window),
