@@ -202,7 +202,7 @@ pub struct EstimateArgs {
     pub log: LogArgs,
 
     /// Output CSV, or Parquet when it ends in `.parquet`: t, f_vehicle, f_buck_x0,
-    /// f_buck_y0, m_buck3, status [, sd_*], cond; `-` streams CSV to stdout (the
+    /// f_buck_y0, m_buck3, status [, sd_*], cond [, the --compare columns]; `-` streams CSV to stdout (the
     /// summary then goes to stderr).
     #[arg(long, value_name = "LOADS.csv")]
     pub output: PathBuf,
