@@ -20,7 +20,7 @@ use linkgen::reference::DriveSample;
 use linkgen::runtime::{DriveMotion, EvalError, Linkage};
 use nalgebra::{Vector2, Vector3};
 
-use common::reference_log::{sine, simulate};
+use common::reference_log::{simulate, sine};
 use common::{io_argv, read_csv_cells, EstCli, WeighCli};
 
 // Counts allocations per thread, to show that a comparison allocates nothing per row.
@@ -65,11 +65,14 @@ fn drive(t: f64) -> DriveSample {
 /// command uses every input as logged (no filter, raw forces): 240 rows at 40 Hz.
 fn exact_log(path: &Path) {
     let rows = simulate("reverse_six_bar", 240, 40.0, PHI_R, drive);
-    let mut s = String::from("t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n");
+    let mut s = String::from(
+        "t,s_v,l_lift,l_tilt,s_v_dot,s_v_ddot,l_lift_dot,l_lift_ddot,l_tilt_dot,l_tilt_ddot,f_lift,f_tilt\n",
+    );
     for x in &rows {
         let d = drive(x.t);
         let cells = [
-            x.t, d.q[0], d.q[1], d.q[2], d.qd[0], d.qdd[0], d.qd[1], d.qdd[1], d.qd[2], d.qdd[2], x.f_cyl[0], x.f_cyl[1],
+            x.t, d.q[0], d.q[1], d.q[2], d.qd[0], d.qdd[0], d.qd[1], d.qdd[1], d.qd[2], d.qdd[2], x.f_cyl[0],
+            x.f_cyl[1],
         ];
         // Shortest round-trip decimals: the command parses back these very doubles.
         let line: Vec<String> = cells.iter().map(|v| v.to_string()).collect();
@@ -91,13 +94,19 @@ impl Table {
     }
 
     fn col(&self, name: &str) -> usize {
-        self.head.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {:?}", self.head))
+        self.head
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.head))
     }
 
     /// Column `name` as numbers (None for an empty cell).
     fn values(&self, name: &str) -> Vec<Option<f64>> {
         let j = self.col(name);
-        self.rows.iter().map(|r| (!r[j].is_empty()).then(|| r[j].parse().unwrap())).collect()
+        self.rows
+            .iter()
+            .map(|r| (!r[j].is_empty()).then(|| r[j].parse().unwrap()))
+            .collect()
     }
 
     /// The four load columns of the primary (`suffix` "") or of a compared variant.
@@ -135,15 +144,26 @@ fn compared_columns_match_the_primary_and_the_single_call() {
     exact_log(&log);
     let phi_r = ["--phi-r", "4pi/3"];
     // Model F primary, every other variant and Model F itself compared.
-    let (f, sum_f) = run(dir.path(), &log, "f", &[&phi_r[..], &["--compare", "all,model_f"]].concat());
+    let (f, sum_f) = run(
+        dir.path(),
+        &log,
+        "f",
+        &[&phi_r[..], &["--compare", "all,model_f"]].concat(),
+    );
     eprintln!("{sum_f}");
     let names: Vec<&str> = sum_f.compared.iter().map(|d| d.variant).collect();
     assert_eq!(names, ["model_1", "model_2", "model_3", "model_n", "model_f"]);
     let mut head = vec!["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"];
-    let compared_cols: Vec<String> = names.iter().flat_map(|v| LOAD_COLUMNS.map(|c| format!("{c}_{v}"))).collect();
+    let compared_cols: Vec<String> = names
+        .iter()
+        .flat_map(|v| LOAD_COLUMNS.map(|c| format!("{c}_{v}")))
+        .collect();
     head.extend(compared_cols.iter().map(String::as_str));
     assert_eq!(f.head, head);
-    assert!(f.rows.iter().all(|r| r[5] == "ok" || r[5] == "ill_conditioned"), "every row has values");
+    assert!(
+        f.rows.iter().all(|r| r[5] == "ok" || r[5] == "ill_conditioned"),
+        "every row has values"
+    );
     assert!(f.rows.iter().filter(|r| r[5] == "ok").count() > 200);
 
     // The compared Model F (shared pass) against the primary Model F (batch path).
@@ -156,7 +176,11 @@ fn compared_columns_match_the_primary_and_the_single_call() {
     }
 
     // Models 1/2/3/N against their single-call Phi_d2 on the rows as logged.
-    let cells: Vec<Vec<f64>> = read_csv_cells(&log).1.iter().map(|r| r.iter().map(|c| c.parse().unwrap()).collect()).collect();
+    let cells: Vec<Vec<f64>> = read_csv_cells(&log)
+        .1
+        .iter()
+        .map(|r| r.iter().map(|c| c.parse().unwrap()).collect())
+        .collect();
     for v in OTHERS {
         let variant = common::variant("reverse_six_bar", v);
         let single: Vec<[f64; 4]> = cells
@@ -180,14 +204,27 @@ fn compared_columns_match_the_primary_and_the_single_call() {
     }
 
     // Another primary: Model N, with Model F compared. Each side's columns match the other run's.
-    let (n, sum_n) = run(dir.path(), &log, "n", &[&phi_r[..], &["--variant", "model_n", "--compare", "model_f"]].concat());
+    let (n, sum_n) = run(
+        dir.path(),
+        &log,
+        "n",
+        &[&phi_r[..], &["--variant", "model_n", "--compare", "model_f"]].concat(),
+    );
     assert_eq!(sum_n.variant, "model_n");
     let compared_f = n.loads("_model_f");
     let primary_n = n.loads("");
     let shared_n = f.loads("_model_n");
     for i in 0..4 {
-        assert!(worst_relative(&compared_f[i], &primary[i]) <= 1e-12, "model_f as compared, {}", LOAD_COLUMNS[i]);
-        assert!(worst_relative(&primary_n[i], &shared_n[i]) <= 1e-12, "model_n as primary, {}", LOAD_COLUMNS[i]);
+        assert!(
+            worst_relative(&compared_f[i], &primary[i]) <= 1e-12,
+            "model_f as compared, {}",
+            LOAD_COLUMNS[i]
+        );
+        assert!(
+            worst_relative(&primary_n[i], &shared_n[i]) <= 1e-12,
+            "model_n as primary, {}",
+            LOAD_COLUMNS[i]
+        );
     }
 
     // The summary's differences, recomputed from the columns over the ok rows.
@@ -214,7 +251,12 @@ fn compared_columns_match_the_primary_and_the_single_call() {
             assert_eq!(d.peak[i], peak[i], "{} peak {i}", d.variant);
             assert_eq!(d.max[i], max[i], "{} max {i}", d.variant);
             let want = (sum_sq[i] / rows as f64).sqrt();
-            assert!((rms[i] - want).abs() <= 1e-12 * want.max(1e-300), "{} rms {i}: {} vs {want}", d.variant, rms[i]);
+            assert!(
+                (rms[i] - want).abs() <= 1e-12 * want.max(1e-300),
+                "{} rms {i}: {} vs {want}",
+                d.variant,
+                rms[i]
+            );
         }
     }
     let self_diff = sum_f.compared.iter().find(|d| d.variant == "model_f").unwrap();
@@ -233,7 +275,10 @@ fn no_compare_flag_changes_nothing_and_bad_names_are_errors() {
     let log = dir.path().join("log.csv");
     exact_log(&log);
     let (plain, sum) = run(dir.path(), &log, "plain", &[]);
-    assert_eq!(plain.head, ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]);
+    assert_eq!(
+        plain.head,
+        ["t", "f_vehicle", "f_buck_x0", "f_buck_y0", "m_buck3", "status", "cond"]
+    );
     assert!(sum.compared.is_empty());
     assert!(!sum.to_string().contains("compared"));
     // The primary's columns are the same bytes with and without --compare.
@@ -244,7 +289,10 @@ fn no_compare_flag_changes_nothing_and_bad_names_are_errors() {
     let out = dir.path().join("bad.csv");
     let list = "model_1, model_2, model_3, model_n, model_f, or `all`";
     for (flag, what) in [
-        ("model_x", "--compare: linkage `reverse_six_bar` has no variant `model_x`"),
+        (
+            "model_x",
+            "--compare: linkage `reverse_six_bar` has no variant `model_x`",
+        ),
         ("model_1,,model_2", "--compare: an empty variant name"),
         ("model_1,model_1", "--compare: variant `model_1` is named twice"),
         ("all,model_2", "--compare: variant `model_2` is named twice"),
@@ -268,7 +316,15 @@ fn a_pass_that_cannot_assemble_leaves_every_slot_empty_and_nothing_is_allocated(
     let l = linkage();
     let others: Vec<_> = OTHERS.iter().map(|v| common::variant("reverse_six_bar", v)).collect();
     let cmp = Comparison::new(l, others.clone());
-    assert_eq!(cmp.column_names()[..4], ["f_vehicle_model_1", "f_buck_x0_model_1", "f_buck_y0_model_1", "m_buck3_model_1"]);
+    assert_eq!(
+        cmp.column_names()[..4],
+        [
+            "f_vehicle_model_1",
+            "f_buck_x0_model_1",
+            "f_buck_y0_model_1",
+            "m_buck3_model_1"
+        ]
+    );
     let mut out = [Some([1.0; 4]); 4];
     // A lift cylinder far longer than the linkage can reach.
     let far = DriveMotion {
@@ -276,7 +332,10 @@ fn a_pass_that_cannot_assemble_leaves_every_slot_empty_and_nothing_is_allocated(
         ..DriveMotion::default()
     };
     let err = cmp.evaluate(&far, [1e5, 1e4], PHI_R, PHI0, &mut out).unwrap_err();
-    assert!(matches!(err, EvalError::NoAssembly { triangle } if l.triangles().contains(&triangle)), "{err:?}");
+    assert!(
+        matches!(err, EvalError::NoAssembly { triangle } if l.triangles().contains(&triangle)),
+        "{err:?}"
+    );
     assert_eq!(out, [None; 4]);
     // A motion that assembles: every slot is the variant's single call, and none allocates.
     let mut motions = Vec::with_capacity(200);
@@ -313,7 +372,9 @@ fn the_table_api_and_parquet_carry_the_compared_columns() {
     let (csv, _) = run(dir.path(), &log, "csv", &flags);
     // The in-memory table (the Python binding's path), with the flags as the CLI parses them.
     let (head, rows) = read_csv_cells(&log);
-    let values: Vec<Vec<f64>> = (0..head.len()).map(|j| rows.iter().map(|r| r[j].parse().unwrap()).collect()).collect();
+    let values: Vec<Vec<f64>> = (0..head.len())
+        .map(|j| rows.iter().map(|r| r[j].parse().unwrap()).collect())
+        .collect();
     let cols = head
         .iter()
         .zip(&values)
@@ -323,13 +384,17 @@ fn the_table_api_and_parquet_carry_the_compared_columns() {
     let words: Vec<String> = flags.iter().map(|s| s.to_string()).collect();
     let args = EstimateArgs::from_flags("log", &words).unwrap();
     let spec = common::spec();
-    let (mem, _) = linkgen::estimate::estimate_table(&args.log, &mut table, Some((&spec, &common::spec_path()))).unwrap();
+    let (mem, _) =
+        linkgen::estimate::estimate_table(&args.log, &mut table, Some((&spec, &common::spec_path()))).unwrap();
     let names: Vec<&str> = mem.columns.iter().map(|c| c.0).collect();
     let csv_names: Vec<&str> = csv.head.iter().map(String::as_str).filter(|h| *h != "status").collect();
     assert_eq!(names, csv_names);
     for (name, v) in &mem.columns {
         let want = csv.values(name);
-        assert!(v.iter().zip(&want).all(|(a, b)| b.map_or(a.is_nan(), |b| *a == b)), "column {name}");
+        assert!(
+            v.iter().zip(&want).all(|(a, b)| b.map_or(a.is_nan(), |b| *a == b)),
+            "column {name}"
+        );
     }
     #[cfg(feature = "parquet")]
     parquet_output_holds_the_csv_doubles(dir.path(), &log, &flags);
@@ -344,7 +409,14 @@ fn parquet_output_holds_the_csv_doubles(dir: &Path, log: &Path, flags: &[&str]) 
     run_estimate(&est_args(log, &pq, flags)).unwrap();
     let csv = Table::read(&dir.join("csv.csv"));
     let r = SerializedFileReader::new(std::fs::File::open(&pq).unwrap()).unwrap();
-    let names: Vec<String> = r.metadata().file_metadata().schema_descr().columns().iter().map(|c| c.name().to_string()).collect();
+    let names: Vec<String> = r
+        .metadata()
+        .file_metadata()
+        .schema_descr()
+        .columns()
+        .iter()
+        .map(|c| c.name().to_string())
+        .collect();
     assert_eq!(names, csv.head);
     for (row, want) in r.get_row_iter(None).unwrap().zip(&csv.rows) {
         let cells: Vec<String> = row

@@ -165,9 +165,8 @@ pub fn resolve(linkage: &dyn Linkage, names: &[String], primary: &str) -> Result
 /// (so the names are `&'static str` and a run allocates none).
 fn columns_of(variant: &str) -> [&'static str; 4] {
     static TABLE: OnceLock<Vec<(&'static str, [&'static str; 4])>> = OnceLock::new();
-    let leak = |v: &str| -> [&'static str; 4] {
-        LOAD_COLUMNS.map(|c| &*Box::leak(format!("{c}_{v}").into_boxed_str()))
-    };
+    let leak =
+        |v: &str| -> [&'static str; 4] { LOAD_COLUMNS.map(|c| &*Box::leak(format!("{c}_{v}").into_boxed_str())) };
     let table = TABLE.get_or_init(|| {
         crate::generated::LINKAGES
             .iter()
@@ -176,7 +175,10 @@ fn columns_of(variant: &str) -> [&'static str; 4] {
             .collect()
     });
     // Every variant is a compiled one, so the fallback never runs.
-    table.iter().find(|(v, _)| *v == variant).map_or_else(|| leak(variant), |(_, c)| *c)
+    table
+        .iter()
+        .find(|(v, _)| *v == variant)
+        .map_or_else(|| leak(variant), |(_, c)| *c)
 }
 
 /// One compared variant against the primary over the rows whose status is `ok`:
