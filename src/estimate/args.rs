@@ -95,6 +95,12 @@ pub struct LogArgs {
     #[arg(long = "raw-forces")]
     pub raw_forces: bool,
 
+    /// The data-chosen differentiator: `auto` (the Savitzky–Golay ladder, or the
+    /// Rauch–Tung–Striebel smoother when a length's noise σ, stated or estimated, is
+    /// ≥ 10 µm), `savgol` or `rts`. `estimate` only; --window/--order fix a window instead.
+    #[arg(long, value_name = "METHOD", value_enum, default_value_t = super::kalman::Choice::Auto)]
+    pub differentiator: super::kalman::Choice,
+
     /// Write the 1σ columns even without --sigma-* flags (the noise of every channel
     /// without a flag is then estimated from the log's high-frequency residual).
     #[arg(long)]

@@ -33,6 +33,7 @@ pub mod despike;
 pub mod eval;
 mod evaluator;
 pub mod input;
+pub mod kalman;
 pub mod lanes;
 pub(crate) mod lift_phase;
 mod memo;

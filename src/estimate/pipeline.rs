@@ -16,6 +16,7 @@ use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Di
 use super::eval::{Conditioning, Evaluation, InputCovariance, Status, Strokes};
 use super::evaluator::{Evaluator, Work, WorkBatch};
 use super::input::Row;
+use super::kalman::{self, Choice, FixedLag};
 use super::memo::Memo;
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
@@ -72,6 +73,9 @@ pub struct FilterConfig {
     /// Smooth the cylinder forces with the data-chosen window (`bandwidth::smooth`;
     /// only with [`Bandwidth::Auto`] and a filter); false: the raw forces.
     pub smooth_forces: bool,
+    /// Which data-chosen differentiator ([`Bandwidth::Auto`] only): the Savitzky–Golay
+    /// ladder, the RTS smoother ([`kalman`]), or by the noise (`auto`).
+    pub differentiator: Choice,
 }
 
 impl FilterConfig {
@@ -86,6 +90,10 @@ impl FilterConfig {
         (ladder && filtered_unstated)
             || (self.noise.is_some() && (filtered_unstated || force_unstated))
             || (self.smooths_forces() && force_unstated)
+    }
+    /// Whether the RTS smoother may be used (it is, for `auto`, once the noise is known).
+    fn may_use_rts(&self) -> bool {
+        self.needs_filter() && self.bandwidth == Bandwidth::Auto && self.differentiator != Choice::Savgol
     }
     /// Whether the forces go through the data-chosen smoother.
     pub fn smooths_forces(&self) -> bool {
@@ -153,6 +161,10 @@ pub struct FilterStats {
     pub ladder: Ladder,
     /// Rows whose cylinder forces (either one) were smoothed rather than used raw.
     pub smoothed_forces: u64,
+    /// Rows differentiated by the RTS smoother, and its fitted spectral density q per
+    /// (s_v, l_lift, l_tilt, f_lift, f_tilt) in the last segment (0: not fitted).
+    pub rts_rows: u64,
+    pub rts_q: [f64; 5],
     /// The noise 1σ used per (s_v, l_lift, l_tilt, f_lift, f_tilt), and whether each was estimated.
     pub noise: Option<[f64; 5]>,
     pub estimated: [bool; 5],
@@ -180,6 +192,19 @@ pub struct Engine<'v> {
     /// The prepared rows not yet handed on, and where they go.
     work: WorkBatch,
     out: Out<'v>,
+    rts: Rts,
+}
+
+/// The RTS smoothers of (s_v, l_lift, l_tilt, f_lift, f_tilt), and how far they are.
+#[derive(Default)]
+struct Rts {
+    /// Whether the rows go through them (decided once the noise is known).
+    on: Option<bool>,
+    lanes: [FixedLag; 5],
+    /// The segment (its first good-row index) whose q has been fitted.
+    fitted: Option<u64>,
+    /// Next good-row index to filter.
+    next: u64,
 }
 
 /// A uniformly spaced fit's coefficients, and so their C Cᵀ, depend only on the
@@ -238,6 +263,7 @@ impl<'v> Engine<'v> {
             },
             work,
             out,
+            rts: Rts::default(),
         };
         if let Some(s) = sigma {
             e.set_sigma(s, [false; 5]);
@@ -249,9 +275,12 @@ impl<'v> Engine<'v> {
         &self.cfg
     }
 
-    /// The widest window a row can use (1 without a filter).
+    /// The widest window a row can use (1 without a filter); with the RTS smoother
+    /// possible, twice its lag plus one (the outputs of the ladder do not depend on it).
     fn span(&self) -> u64 {
-        if self.cfg.needs_filter() {
+        if self.cfg.may_use_rts() {
+            (self.diff.max_window() as u64).max(2 * kalman::LAG as u64 + 1)
+        } else if self.cfg.needs_filter() {
             self.diff.max_window() as u64
         } else {
             1
@@ -362,6 +391,11 @@ impl<'v> Engine<'v> {
                         }
                         self.estimate_noise();
                     }
+                    // The RTS smoothers fit q on the segment's first rows before its first row.
+                    let held = (self.received - self.seg_base) as usize;
+                    if !seg_closed && held < kalman::FIT_ROWS && self.rts_on() && self.rts.fitted != Some(self.seg_base) {
+                        break;
+                    }
                     self.pending.pop_front();
                     self.evaluate(k, sink)?;
                     self.trim(k + 1);
@@ -381,6 +415,10 @@ impl<'v> Engine<'v> {
         if self.sigma.is_none() {
             return;
         }
+        // Until the RTS smoothers' q is fitted, the segment's rows are kept for the fit.
+        if self.rts.on == Some(true) && self.rts.fitted != Some(self.seg_base) {
+            return;
+        }
         while self.base < keep_from && !self.window.is_empty() {
             self.window.pop_front();
             self.base += 1;
@@ -389,6 +427,116 @@ impl<'v> Engine<'v> {
 
     /// Row k's motion from its fits (coefficients in `self.coeffs`), before Phi_d2.
     fn prepare(&mut self, k: u64) -> Prepared {
+        if self.rts_on() {
+            if let Some(p) = self.prepare_rts(k) {
+                self.stats.rts_rows += 1;
+                return p;
+            }
+        }
+        self.prepare_savgol(k)
+    }
+
+    /// Whether rows go through the RTS smoothers: `rts`, or `auto` with a length
+    /// channel's noise at or above [`kalman::AUTO_RTS_SIGMA`] (decided once).
+    fn rts_on(&mut self) -> bool {
+        if let Some(on) = self.rts.on {
+            return on;
+        }
+        let on = self.cfg.may_use_rts()
+            && match self.cfg.differentiator {
+                Choice::Rts => true,
+                Choice::Savgol => false,
+                Choice::Auto => {
+                    let s = self.sigma.unwrap_or_default();
+                    (1..3).any(|c| !self.cfg.given[c] && s[c] >= kalman::AUTO_RTS_SIGMA)
+                }
+            };
+        self.rts.on = Some(on);
+        on
+    }
+
+    /// The segment's rows held (from the first still needed), and row k's position.
+    fn segment_rows(&mut self, k: u64) -> (usize, usize, usize) {
+        let first = self.base.max(self.seg_base);
+        let seg = (self.received - first) as usize;
+        self.window.make_contiguous();
+        ((first - self.base) as usize, seg, (k - first) as usize)
+    }
+
+    /// Row k through the RTS smoothers (None: the segment is too short for them, and
+    /// the ladder takes the row). The first row of a segment fits each channel's q on
+    /// the segment's first [`kalman::FIT_ROWS`] rows and restarts the smoothers; each
+    /// row then filters up to [`kalman::LAG`] rows ahead and smooths back to itself.
+    fn prepare_rts(&mut self, k: u64) -> Option<Prepared> {
+        let cfg = self.cfg;
+        let sigma = self.sigma.unwrap_or_default();
+        let (off, seg, kr) = self.segment_rows(k);
+        let first = k - kr as u64;
+        let rows = &self.window.as_slices().0[off..off + seg];
+        let value = |r: &Row, c: usize| if c < 3 { r.y[c] } else { r.f[c - 3] };
+        let lanes = if cfg.smooths_forces() { 5 } else { 3 };
+        if self.rts.fitted != Some(self.seg_base) {
+            if self.seg_base < first || seg < 6 {
+                return None;
+            }
+            let n = seg.min(kalman::FIT_ROWS);
+            for c in 0..lanes {
+                if c < 3 && cfg.given[c] {
+                    continue;
+                }
+                let scale = rows[0..n].iter().map(|r| value(r, c).abs()).fold(0.0, f64::max);
+                let r = kalman::variance(sigma[c], scale);
+                let q = kalman::fit_q(&|j| rows[j].t, &|j| value(&rows[j], c), n, r);
+                self.stats.rts_q[c] = q;
+                self.rts.lanes[c].reset(q, r);
+            }
+            self.rts.fitted = Some(self.seg_base);
+            self.rts.next = self.seg_base;
+        }
+        let upto = self.received.min(k + kalman::LAG as u64 + 1);
+        while self.rts.next < upto {
+            let row = &rows[(self.rts.next - first) as usize];
+            for c in 0..lanes {
+                if c >= 3 || !cfg.given[c] {
+                    self.rts.lanes[c].push(row.t, value(row, c));
+                }
+            }
+            self.rts.next += 1;
+        }
+        let back = (self.rts.next - 1 - k) as usize;
+        let want_sd = cfg.noise.is_some();
+        let mut acc = Fits {
+            fit_ok: true,
+            ..Fits::default()
+        };
+        for c in 0..3 {
+            if cfg.given[c] {
+                acc.given(rows[kr], c, sigma[c] * sigma[c]);
+                continue;
+            }
+            let (x, p) = self.rts.lanes[c].smoothed(back, want_sd)?;
+            let vel = c == 0 && cfg.travel_velocity;
+            acc.place(c, vel, rows[kr].s, [x[0], x[1], x[2]]);
+            let cov: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| p[(a, b)]));
+            acc.noise(c, vel, 1.0, &cov, &ChannelFit::default());
+        }
+        let mut forces = None;
+        if lanes == 5 {
+            let mut v = [ValueFit::default(); 2];
+            for (i, f) in v.iter_mut().enumerate() {
+                let (x, p) = self.rts.lanes[3 + i].smoothed(back, true)?;
+                let gain = if sigma[3 + i] > 0.0 { p[(0, 0)].max(0.0).sqrt() / sigma[3 + i] } else { 0.0 };
+                *f = ValueFit { value: x[0], gain, bias: 0.0, rung: None };
+            }
+            forces = Some(v);
+        }
+        let mut p = acc.into_prepared(rows[kr], forces, k, first, &sigma, &cfg);
+        p.windows = [(k, 0); 3];
+        Some(p)
+    }
+
+    /// Row k through the Savitzky–Golay ladder (or the fixed window).
+    fn prepare_savgol(&mut self, k: u64) -> Prepared {
         let cfg = self.cfg;
         let sigma = self.sigma.unwrap_or_default();
         // Rows before `first` are either in an earlier segment or trimmed (no window

@@ -11,6 +11,7 @@ use csv::ByteRecord;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::bandwidth::Ladder;
+use super::kalman::Choice;
 use super::eval::{self, Status};
 use super::columns::Table;
 use super::despike::Despiker;
@@ -341,6 +342,8 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
         load_sd: true,
         // `estimate` smooths the forces; `weigh` averages raw rows (its σ takes them as independent).
         smooth_forces: !weigh_mode && !args.raw_forces,
+        // `weigh` and `identify` keep the ladder (their σ sums the windows' coefficients).
+        differentiator: if weigh_mode { Choice::Savgol } else { args.differentiator },
     }
 }
 

@@ -109,6 +109,7 @@ pub(crate) fn describe_filter(f: &mut fmt::Formatter<'_>, read: &ReadStats, band
             }
         }
     }
+    super::kalman::describe(f, st)?;
     if st.smoothed_forces > 0 {
         writeln!(
             f,

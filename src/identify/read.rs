@@ -38,6 +38,8 @@ pub fn log_args(args: &IdentifyArgs, input: &Path, variant: Option<&str>) -> Log
         order: Some(args.order),
         // identify fits the raw forces (its regression weighs rows as independent).
         raw_forces: true,
+        // Its fixed window is a Savitzky–Golay fit; the choice would not apply.
+        differentiator: crate::estimate::kalman::Choice::Savgol,
         sd: false,
         // The bucket-force conditioning does not concern the fit.
         max_cond: f64::INFINITY,

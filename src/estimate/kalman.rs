@@ -1,0 +1,433 @@
+//! The Rauch–Tung–Striebel smoother, one per channel: the alternative to the
+//! Savitzky–Golay ladder for noisy logs (`--differentiator rts`).
+//!
+//! - **Model.** Constant jerk: the state x = (y, y', y'', y''') is driven by white snap
+//!   of spectral density q. Over a step dt (each step its own: uneven sampling needs
+//!   nothing more) the transition is F_ij = dt^(j−i)/(j−i)! and the process noise, in
+//!   closed form, Q_ij = q dt^(7−i−j) / ((3−i)! (3−j)! (7−i−j)). A sample measures y
+//!   with white noise of variance r: the stated σ², or the residual estimate.
+//! - **The process noise by maximum likelihood.** q is the one free figure: per channel
+//!   and segment, the innovations' Gaussian log-likelihood over the segment's first
+//!   [`FIT_ROWS`] samples is maximised over log q (a coarse grid over 20 decades of the
+//!   dimensionless λ = q dt⁷ / r, then a golden-section search around the best point).
+//!   It runs once per segment, not per row.
+//! - **Start.** The first four samples of a segment are interpolated exactly by a cubic
+//!   (the state at the fourth, with covariance r A Aᵀ): no prior to choose, and the
+//!   likelihood counts the innovations after it. The first three samples' states are
+//!   the fourth's, carried back by F(−dt).
+//! - **Fixed lag.** [`FixedLag`] keeps the last [`RING`] samples' filtered states and
+//!   smoother gains in fixed arrays (nalgebra's stack matrices): a sample is smoothed
+//!   by the backward pass from the newest sample, at most [`LAG`] samples later (at a
+//!   segment's end, fewer: there it is the full RTS smoother). Nothing is allocated
+//!   per sample; the memory is `RING` × 57 f64 per channel (about 58 kB for five).
+//! - **σ.** The smoothed covariance's (y, y', y'') block is the derivative covariance
+//!   that the Jacobian propagates (the role of σ² C Cᵀ for a Savitzky–Golay window).
+//!   It is a posterior under the fitted model, so it carries the model's own bias
+//!   (the process noise) and no separate bias bound is added.
+
+use nalgebra::{SMatrix, SVector};
+
+/// The smoother's state: value, rate, acceleration, jerk.
+pub type State = SVector<f64, 4>;
+/// A 4×4 matrix of the state space.
+pub type Mat = SMatrix<f64, 4, 4>;
+
+/// How many samples past a row its smoothing looks (the offline engine waits for them).
+pub const LAG: usize = 64;
+/// Samples kept by a [`FixedLag`] smoother: the lag and the row itself, plus one.
+pub const RING: usize = LAG + 2;
+/// Samples of a segment's start over which q is fitted.
+pub const FIT_ROWS: usize = 1000;
+/// The least measurement variance, relative to the squared sample magnitude: the
+/// filter needs r > 0, and a noise-free log's residual estimate can be 0.
+const R_FLOOR: f64 = 1e-20;
+/// The bracket of log10 λ, λ = q dt⁷ / r, and its coarse grid step.
+const LOG_LAMBDA: (f64, f64, f64) = (-18.0, 2.0, 2.0);
+/// Golden-section iterations within ± one grid step of the best grid point.
+const GOLDEN_STEPS: usize = 24;
+
+const FACT: [f64; 8] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0];
+
+/// Which differentiator the engine uses for data-chosen bandwidths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Choice {
+    /// The Savitzky–Golay ladder on noise-free logs, the RTS smoother on noisy ones
+    /// (a length channel's σ at or above [`AUTO_RTS_SIGMA`]).
+    #[default]
+    Auto,
+    /// Always the Savitzky–Golay ladder.
+    Savgol,
+    /// Always the Rauch–Tung–Striebel smoother.
+    Rts,
+}
+
+/// The length noise 1σ (m, stated or estimated) from which `auto` takes the RTS smoother.
+pub const AUTO_RTS_SIGMA: f64 = 1e-5;
+
+/// Transition of the constant-jerk model over a step dt.
+pub fn transition(dt: f64) -> Mat {
+    Mat::from_fn(|i, j| if j >= i { dt.powi((j - i) as i32) / FACT[j - i] } else { 0.0 })
+}
+
+/// Process noise of the constant-jerk model over a step dt, white snap of density q.
+pub fn process_noise(dt: f64, q: f64) -> Mat {
+    Mat::from_fn(|i, j| {
+        let e = 7 - i - j;
+        q * dt.powi(e as i32) / (FACT[3 - i] * FACT[3 - j] * e as f64)
+    })
+}
+
+/// The state at t[3] of the cubic through four samples, and the gain A with state = A y.
+fn interpolate(t: [f64; 4], y: [f64; 4]) -> Option<(State, Mat)> {
+    let v = Mat::from_fn(|j, m| (t[j] - t[3]).powi(m as i32));
+    let inv = v.try_inverse()?;
+    // Coefficients a = V⁻¹ y; the state's d-th entry is d! a_d.
+    let a = Mat::from_fn(|d, j| FACT[d] * inv[(d, j)]);
+    let x = a * State::from(y);
+    x.iter().all(|v| v.is_finite()).then_some((x, a))
+}
+
+fn symmetric(m: Mat) -> Mat {
+    (m + m.transpose()) * 0.5
+}
+
+/// One measurement update of the prediction (xp, pp) with sample y of variance r:
+/// the filtered state, its covariance (Joseph form) and the innovation's (v, S).
+fn update(xp: &State, pp: &Mat, y: f64, r: f64) -> (State, Mat, f64, f64) {
+    let s = pp[(0, 0)] + r;
+    let k: State = pp.column(0) / s;
+    let v = y - xp[0];
+    let x = xp + k * v;
+    let mut ikh = Mat::identity();
+    for i in 0..4 {
+        ikh[(i, 0)] -= k[i];
+    }
+    let p = symmetric(ikh * pp * ikh.transpose() + k * k.transpose() * r);
+    (x, p, v, s)
+}
+
+/// The smoother gain G = P Fᵀ Pp⁻¹ of a step (P the earlier sample's filtered
+/// covariance, Pp the next one's prediction): Gᵀ = Pp⁻¹ F P, by Cholesky.
+fn gain(p: &Mat, f: &Mat, pp: &Mat) -> Mat {
+    let fp = f * p;
+    match pp.cholesky() {
+        Some(c) => c.solve(&fp).transpose(),
+        None => pp.try_inverse().map_or(Mat::zeros(), |inv| (inv * fp).transpose()),
+    }
+}
+
+/// The measurement variance actually used for σ² on samples of magnitude `scale`.
+pub fn variance(sigma: f64, scale: f64) -> f64 {
+    (sigma * sigma).max(R_FLOOR * scale * scale).max(f64::MIN_POSITIVE)
+}
+
+/// The innovations' log-likelihood (less its constant) of samples `0..n` under
+/// spectral density q and measurement variance r; −∞ when the filter cannot start.
+pub fn log_likelihood(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: usize, q: f64, r: f64) -> f64 {
+    if n < 5 {
+        return f64::NEG_INFINITY;
+    }
+    let Some((mut x, a)) = interpolate([t(0), t(1), t(2), t(3)], [y(0), y(1), y(2), y(3)]) else {
+        return f64::NEG_INFINITY;
+    };
+    let mut p = symmetric(a * a.transpose() * r);
+    let mut ll = 0.0;
+    for i in 4..n {
+        let dt = t(i) - t(i - 1);
+        let f = transition(dt);
+        let xp = f * x;
+        let pp = symmetric(f * p * f.transpose() + process_noise(dt, q));
+        let (xn, pn, v, s) = update(&xp, &pp, y(i), r);
+        if !(s > 0.0) || !s.is_finite() {
+            return f64::NEG_INFINITY;
+        }
+        ll -= 0.5 * (s.ln() + v * v / s);
+        (x, p) = (xn, pn);
+    }
+    ll
+}
+
+/// The maximum-likelihood spectral density q of samples `0..n` (measurement variance
+/// r): a grid over log10 λ, λ = q dt⁷ / r with dt the mean step, then golden section.
+pub fn fit_q(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: usize, r: f64) -> f64 {
+    if n < 6 {
+        return 0.0;
+    }
+    let dt = (t(n - 1) - t(0)) / (n - 1) as f64;
+    let q_of = |l: f64| 10f64.powf(l) * r / dt.powi(7);
+    let ll = |l: f64| log_likelihood(t, y, n, q_of(l), r);
+    let (lo, hi, step) = LOG_LAMBDA;
+    let (mut best, mut best_ll) = (lo, f64::NEG_INFINITY);
+    let mut l = lo;
+    while l <= hi + 1e-9 {
+        let v = ll(l);
+        if v > best_ll {
+            (best, best_ll) = (l, v);
+        }
+        l += step;
+    }
+    // Golden section on [best − step, best + step], clamped to the bracket.
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = ((best - step).max(lo), (best + step).min(hi));
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (ll(c), ll(d));
+    for _ in 0..GOLDEN_STEPS {
+        if fc > fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - g * (b - a);
+            fc = ll(c);
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + g * (b - a);
+            fd = ll(d);
+        }
+    }
+    let l = if fc.max(fd) >= best_ll { if fc > fd { c } else { d } } else { best };
+    q_of(l)
+}
+
+/// One sample's record in the ring.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    t: f64,
+    /// Filtered state and covariance (zero for the three samples before the start).
+    x: State,
+    p: Mat,
+    /// The prediction into this sample (zero at and before the start).
+    xp: State,
+    pp: Mat,
+    /// Smoother gain from the next sample back to this one (set when it arrives).
+    g: Mat,
+}
+
+impl Default for Slot {
+    fn default() -> Self {
+        Slot {
+            t: 0.0,
+            x: State::zeros(),
+            p: Mat::zeros(),
+            xp: State::zeros(),
+            pp: Mat::zeros(),
+            g: Mat::zeros(),
+        }
+    }
+}
+
+/// A forward Kalman filter with the last [`RING`] samples kept for the RTS backward
+/// pass: smoothed estimates at a fixed lag, in fixed arrays.
+#[derive(Debug, Clone)]
+pub struct FixedLag {
+    ring: [Slot; RING],
+    /// Samples filtered since the last reset.
+    count: usize,
+    q: f64,
+    r: f64,
+    /// The first four samples, until the filter starts.
+    head: [(f64, f64); 4],
+}
+
+impl Default for FixedLag {
+    fn default() -> Self {
+        FixedLag {
+            ring: [Slot::default(); RING],
+            count: 0,
+            q: 0.0,
+            r: 1.0,
+            head: [(0.0, 0.0); 4],
+        }
+    }
+}
+
+impl FixedLag {
+    /// Starts a new segment with spectral density q and measurement variance r.
+    pub fn reset(&mut self, q: f64, r: f64) {
+        self.count = 0;
+        self.q = q;
+        self.r = r;
+    }
+
+    /// Samples taken since the reset.
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Whether the filter has started (four samples in), so that [`Self::smoothed`] works.
+    pub fn started(&self) -> bool {
+        self.count >= 4
+    }
+
+    fn slot(&mut self, i: usize) -> &mut Slot {
+        &mut self.ring[i % RING]
+    }
+
+    /// Takes sample (t, y), the next in time. False if the filter could not start on
+    /// it (four samples at coincident times) or its update is not finite; the
+    /// smoother is then reset and starts again at the next sample.
+    pub fn push(&mut self, t: f64, y: f64) -> bool {
+        let i = self.count;
+        if i < 4 {
+            self.head[i] = (t, y);
+            *self.slot(i) = Slot { t, ..Slot::default() };
+            self.count += 1;
+            if i < 3 {
+                return true;
+            }
+            let Some((x, a)) = interpolate(self.head.map(|h| h.0), self.head.map(|h| h.1)) else {
+                self.count = 0;
+                return false;
+            };
+            let p = symmetric(a * a.transpose() * self.r);
+            // The first three samples are the start's state carried back exactly.
+            for j in 0..3 {
+                let back = transition(self.head[j].0 - self.head[j + 1].0);
+                self.slot(j).g = back;
+            }
+            let s = self.slot(3);
+            (s.x, s.p) = (x, p);
+            return true;
+        }
+        let prev = self.ring[(i - 1) % RING];
+        let dt = t - prev.t;
+        let f = transition(dt);
+        let xp = f * prev.x;
+        let pp = symmetric(f * prev.p * f.transpose() + process_noise(dt, self.q));
+        let (x, p, _, s) = update(&xp, &pp, y, self.r);
+        if !(s > 0.0) || !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+            self.count = 0;
+            return false;
+        }
+        self.slot(i - 1).g = gain(&prev.p, &f, &pp);
+        *self.slot(i) = Slot {
+            t,
+            x,
+            p,
+            xp,
+            pp,
+            g: Mat::zeros(),
+        };
+        self.count += 1;
+        true
+    }
+
+    /// The smoothed state of the sample `back` samples before the newest (0: the
+    /// newest, the filtered state), and its covariance when `with_cov`. None before
+    /// the filter has started, or past what the ring holds.
+    pub fn smoothed(&self, back: usize, with_cov: bool) -> Option<(State, Mat)> {
+        if !self.started() || back >= RING.min(self.count) {
+            return None;
+        }
+        let newest = self.count - 1;
+        let s = &self.ring[newest % RING];
+        let (mut x, mut p) = (s.x, if with_cov { s.p } else { Mat::zeros() });
+        for i in (newest - back..newest).rev() {
+            let (cur, next) = (&self.ring[i % RING], &self.ring[(i + 1) % RING]);
+            x = cur.x + cur.g * (x - next.xp);
+            if with_cov {
+                p = symmetric(cur.p + cur.g * (p - next.pp) * cur.g.transpose());
+            }
+        }
+        Some((x, p))
+    }
+}
+
+/// The summary's line on the RTS smoother (nothing when no row used it).
+pub(crate) fn describe(f: &mut std::fmt::Formatter<'_>, st: &super::pipeline::FilterStats) -> std::fmt::Result {
+    if st.rts_rows == 0 {
+        return Ok(());
+    }
+    let q: Vec<String> = ["s_v", "l_lift", "l_tilt", "f_lift", "f_tilt"]
+        .iter()
+        .zip(st.rts_q)
+        .filter(|(_, q)| *q > 0.0)
+        .map(|(n, q)| format!("{n} {q:.3e}"))
+        .collect();
+    writeln!(
+        f,
+        "  Rauch–Tung–Striebel smoother (constant jerk, lag {LAG}) in {} rows instead of the window above; q by maximum likelihood: {}",
+        st.rts_rows,
+        q.join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Q must be the integral of F(s) e₃ e₃ᵀ F(s)ᵀ q ds: checked by the midpoint rule.
+    #[test]
+    fn process_noise_is_the_integral_of_the_snap() {
+        let (dt, q) = (0.013, 2.5);
+        let n = 20_000;
+        let mut sum = Mat::zeros();
+        for k in 0..n {
+            let s = (k as f64 + 0.5) * dt / n as f64;
+            let g = State::new(s.powi(3) / 6.0, s * s / 2.0, s, 1.0);
+            sum += g * g.transpose() * (q * dt / n as f64);
+        }
+        let qm = process_noise(dt, q);
+        for (a, b) in qm.iter().zip(sum.iter()) {
+            assert!((a - b).abs() <= 1e-7 * b.abs().max(1e-30), "{a} vs {b}");
+        }
+    }
+
+    /// On a cubic without noise the smoother is exact, whatever q (the model holds).
+    #[test]
+    fn a_cubic_is_reproduced() {
+        let y = |t: f64| 0.3 + 0.2 * t - 0.7 * t * t + 0.05 * t.powi(3);
+        let mut s = FixedLag::default();
+        s.reset(1e-3, 1e-12);
+        let times: Vec<f64> = (0..40).map(|k| k as f64 * 0.01 + if k % 3 == 1 { 0.003 } else { 0.0 }).collect();
+        for &t in &times {
+            assert!(s.push(t, y(t)));
+        }
+        for back in 0..times.len() {
+            let (x, _) = s.smoothed(back, false).unwrap();
+            let t = times[times.len() - 1 - back];
+            assert!((x[0] - y(t)).abs() < 1e-9, "back {back}: {} vs {}", x[0], y(t));
+            assert!((x[2] - (-1.4 + 0.3 * t)).abs() < 1e-5, "back {back}: acc {}", x[2]);
+        }
+    }
+
+    /// On a noisy sine the smoothed acceleration's error is within its 2σ on ≥ 90 %
+    /// of samples, and the ML q is finite and positive.
+    #[test]
+    fn noisy_sine_is_covered_by_the_posterior() {
+        let (dt, sigma) = (0.01, 1e-4);
+        let n = 600;
+        let mut state = 12345u64;
+        let mut noise = || {
+            // Box–Muller on a small LCG: deterministic, no dependency.
+            let mut u = || {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let w = std::f64::consts::TAU;
+        let truth = |t: f64| [0.02 * (w * t).sin(), 0.02 * w * (w * t).cos(), -0.02 * w * w * (w * t).sin()];
+        let ys: Vec<f64> = (0..n).map(|k| truth(k as f64 * dt)[0] + sigma * noise()).collect();
+        let r = variance(sigma, 1.0);
+        let q = fit_q(&|k| k as f64 * dt, &|k| ys[k], n, r);
+        assert!(q.is_finite() && q > 0.0, "q = {q}");
+        let mut s = FixedLag::default();
+        s.reset(q, r);
+        let (mut inside, mut total) = (0, 0);
+        for k in 0..n {
+            s.push(k as f64 * dt, ys[k]);
+            if k >= LAG {
+                let (x, p) = s.smoothed(LAG, true).unwrap();
+                let tr = truth((k - LAG) as f64 * dt);
+                total += 1;
+                if (x[2] - tr[2]).abs() <= 2.0 * p[(2, 2)].sqrt() {
+                    inside += 1;
+                }
+            }
+        }
+        assert!(inside as f64 >= 0.9 * total as f64, "{inside} of {total}");
+    }
+}
