@@ -653,3 +653,100 @@ fn summary_counts_smoothed_force_rows() {
     assert_eq!(clean.read.filter.smoothed_forces, 0);
     assert!(!clean.to_string().contains("forces smoothed"));
 }
+
+/// `--differentiator rts`: the RTS smoother's σ is calibrated on noisy logs, against
+/// the reference simulator's truth: the default loader's 1 Hz ripple and vehicle
+/// reversal at 100 Hz, 0.1 mm / 0.5 bar (stated), over every row the κ limit leaves
+/// ok (no σ share limit) and over the default's ok rows. Per log, at least 95 % of
+/// ok rows within 2σ for each component, the rms of error/σ at most 1.25, and with
+/// the share limit no ok row off by more than 5 % of peak.
+#[test]
+fn rts_sigma_is_calibrated_on_noisy_logs() {
+    for motion in [Motion::Ripple1Hz, Motion::VehicleReversal] {
+        let log = simulate("reverse_six_bar", motion, 100.0);
+        let rts = ["--differentiator", "rts"];
+        let all_args: Vec<&str> = rts.iter().chain(&NO_SHARE_LIMIT).copied().collect();
+        let (all, sum) = run("reverse_six_bar", &log, true, &all_args);
+        let (def, _) = run("reverse_six_bar", &log, true, &rts);
+        eprintln!("{sum}");
+        eprintln!("{}\n{}", header(), line("reverse_six_bar", motion, 100.0, true, &all));
+        eprintln!("{}", line("reverse_six_bar", motion, 100.0, true, &def));
+        eprintln!("rms z {:?}, inside {:?} of {}", all.z_rms, all.inside, all.ok);
+        assert!(sum.read.filter.rts_rows == log.rows.len() as u64, "every row through the smoother");
+        assert!(all.ok >= log.rows.len() / 2, "{motion:?}: {} ok rows", all.ok);
+        assert!(all.coverage >= 0.95, "{motion:?}: coverage {:.3}", all.coverage);
+        assert!(all.z_rms.iter().all(|z| *z <= 1.25), "{motion:?}: z rms {:?}", all.z_rms);
+        if def.ok >= 100 {
+            assert!(def.coverage >= 0.95, "{motion:?}: coverage {:.3} with the share limit", def.coverage);
+        }
+        assert_eq!(def.over_5pct, 0, "{motion:?}: an ok row off by more than 5 %");
+    }
+}
+
+/// The RTS smoother against the Savitzky–Golay ladder on the hard-motion logs: both
+/// linkages, every motion, 50/100/200 Hz, noise-free and 0.1 mm / 0.5 bar, each with
+/// `--differentiator savgol` and `rts`, with the σ share limit (the default) and
+/// without it. Prints the table; asserts only that no ok row of the RTS runs with the
+/// share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps only
+/// the noisy logs, `=100` only 100 Hz.
+#[test]
+#[ignore]
+fn rts_against_the_ladder_table() {
+    let only = std::env::var("LINKGEN_RTS_TABLE").unwrap_or_default();
+    let cols = "| linkage | motion | Hz | noise | differentiator | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage | ok rows > 5 % | no share limit: F_buck max, p95, coverage, ok > 5 % |\n\
+                |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|";
+    let mut table = vec![cols.to_string()];
+    let mut over = 0;
+    for linkage in ["reverse_six_bar", "tp_linkage"] {
+        for motion in MOTIONS {
+            for rate in [50.0, 100.0, 200.0] {
+                if only.contains("100") && rate != 100.0 {
+                    continue;
+                }
+                let log = simulate(linkage, motion, rate);
+                for noisy in [false, true] {
+                    if only.contains("noisy") && !noisy {
+                        continue;
+                    }
+                    for method in ["savgol", "rts"] {
+                        let d = ["--differentiator", method];
+                        let (f, _) = run(linkage, &log, noisy, &d);
+                        let nl: Vec<&str> = d.iter().chain(&NO_SHARE_LIMIT).copied().collect();
+                        let (a, _) = run(linkage, &log, noisy, &nl);
+                        if method == "rts" {
+                            over += f.over_5pct;
+                        }
+                        let figs = |f: &Figures| {
+                            if f.ok == 0 {
+                                format!("– | – | – | – | {:.1} % | – | 0", 100.0 * f.flagged as f64 / f.rows as f64)
+                            } else {
+                                format!(
+                                    "{:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % | {}",
+                                    f.buck_max,
+                                    f.buck_p95,
+                                    f.veh_max,
+                                    f.veh_p95,
+                                    100.0 * f.flagged as f64 / f.rows as f64,
+                                    100.0 * f.coverage,
+                                    f.over_5pct
+                                )
+                            }
+                        };
+                        table.push(format!(
+                            "| {linkage} | {motion:?} | {rate} | {} | {method} | {} | {:.1e}, {:.1e}, {:.1} %, {} |",
+                            if noisy { "0.1 mm, 0.5 bar" } else { "none" },
+                            figs(&f),
+                            a.buck_max,
+                            a.buck_p95,
+                            100.0 * a.coverage,
+                            a.over_5pct
+                        ));
+                        eprintln!("{}", table.last().unwrap());
+                    }
+                }
+            }
+        }
+    }
+    println!("{}", table.join("\n"));
+    assert_eq!(over, 0, "RTS: ok rows off by more than 5 % of peak");
+}

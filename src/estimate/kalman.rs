@@ -19,7 +19,8 @@
 //!   smoother gains in fixed arrays (nalgebra's stack matrices): a sample is smoothed
 //!   by the backward pass from the newest sample, at most [`LAG`] samples later (at a
 //!   segment's end, fewer: there it is the full RTS smoother). Nothing is allocated
-//!   per sample; the memory is `RING` × 57 f64 per channel (about 58 kB for five).
+//!   per sample; the memory is `RING` × 57 f64 per channel (44 kB; 0.22 MB for five channels),
+//!   plus the smoothed block (`BLOCK` × 20 f64 per channel).
 //! - **σ.** The smoothed covariance's (y, y', y'') block is the derivative covariance
 //!   that the Jacobian propagates (the role of σ² C Cᵀ for a Savitzky–Golay window).
 //!   It is a posterior under the fitted model, so it carries the model's own bias
@@ -32,10 +33,16 @@ pub type State = SVector<f64, 4>;
 /// A 4×4 matrix of the state space.
 pub type Mat = SMatrix<f64, 4, 4>;
 
-/// How many samples past a row its smoothing looks (the offline engine waits for them).
+/// How many samples past a row its smoothing looks, at least (the offline engine
+/// waits for them).
 pub const LAG: usize = 64;
-/// Samples kept by a [`FixedLag`] smoother: the lag and the row itself, plus one.
-pub const RING: usize = LAG + 2;
+/// Rows smoothed by one backward pass ([`FixedLag::sweep`]): the pass from the newest
+/// sample runs down through a block of this many rows, so a row costs
+/// (LAG + BLOCK)/BLOCK backward steps instead of LAG, and each row of the block is
+/// smoothed with a lag of LAG to LAG + BLOCK − 1 samples.
+pub const BLOCK: usize = 32;
+/// Samples kept by a [`FixedLag`] smoother: a block, its lag, and one more.
+pub const RING: usize = LAG + BLOCK + 1;
 /// Samples of a segment's start over which q is fitted.
 pub const FIT_ROWS: usize = 1000;
 /// The least measurement variance, relative to the squared sample magnitude: the
@@ -44,7 +51,7 @@ const R_FLOOR: f64 = 1e-20;
 /// The bracket of log10 λ, λ = q dt⁷ / r, and its coarse grid step.
 const LOG_LAMBDA: (f64, f64, f64) = (-18.0, 2.0, 2.0);
 /// Golden-section iterations within ± one grid step of the best grid point.
-const GOLDEN_STEPS: usize = 24;
+const GOLDEN_STEPS: usize = 14;
 
 const FACT: [f64; 8] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0];
 
@@ -92,18 +99,46 @@ fn symmetric(m: Mat) -> Mat {
 }
 
 /// One measurement update of the prediction (xp, pp) with sample y of variance r:
-/// the filtered state, its covariance (Joseph form) and the innovation's (v, S).
+/// the filtered state, its covariance and the innovation's (v, S). With gain
+/// k = p₀/S (p₀ = Pp's first column) the Joseph form (I − k e₀ᵀ) Pp (I − k e₀ᵀ)ᵀ +
+/// r k kᵀ equals Pp − p₀ p₀ᵀ/S exactly; that form is symmetric by construction.
 fn update(xp: &State, pp: &Mat, y: f64, r: f64) -> (State, Mat, f64, f64) {
     let s = pp[(0, 0)] + r;
-    let k: State = pp.column(0) / s;
+    let p0: State = pp.column(0).into();
     let v = y - xp[0];
-    let x = xp + k * v;
-    let mut ikh = Mat::identity();
-    for i in 0..4 {
-        ikh[(i, 0)] -= k[i];
-    }
-    let p = symmetric(ikh * pp * ikh.transpose() + k * k.transpose() * r);
+    let x = xp + p0 * (v / s);
+    let p = pp - p0 * p0.transpose() / s;
     (x, p, v, s)
+}
+
+/// The step's transition and process noise, reused while the step's bits repeat
+/// (uniform sampling): (dt bits, F, Q).
+#[derive(Debug, Clone, Copy)]
+struct StepCache {
+    bits: u64,
+    f: Mat,
+    q: Mat,
+}
+
+impl StepCache {
+    fn new() -> Self {
+        StepCache {
+            bits: u64::MAX,
+            f: Mat::zeros(),
+            q: Mat::zeros(),
+        }
+    }
+
+    fn get(&mut self, dt: f64, q: f64) -> (Mat, Mat) {
+        if dt.to_bits() != self.bits {
+            *self = StepCache {
+                bits: dt.to_bits(),
+                f: transition(dt),
+                q: process_noise(dt, q),
+            };
+        }
+        (self.f, self.q)
+    }
 }
 
 /// The smoother gain G = P Fᵀ Pp⁻¹ of a step (P the earlier sample's filtered
@@ -132,11 +167,11 @@ pub fn log_likelihood(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: u
     };
     let mut p = symmetric(a * a.transpose() * r);
     let mut ll = 0.0;
+    let mut cache = StepCache::new();
     for i in 4..n {
-        let dt = t(i) - t(i - 1);
-        let f = transition(dt);
+        let (f, qm) = cache.get(t(i) - t(i - 1), q);
         let xp = f * x;
-        let pp = symmetric(f * p * f.transpose() + process_noise(dt, q));
+        let pp = symmetric(f * p * f.transpose() + qm);
         let (xn, pn, v, s) = update(&xp, &pp, y(i), r);
         if !(s > 0.0) || !s.is_finite() {
             return f64::NEG_INFINITY;
@@ -224,6 +259,7 @@ pub struct FixedLag {
     r: f64,
     /// The first four samples, until the filter starts.
     head: [(f64, f64); 4],
+    cache: StepCache,
 }
 
 impl Default for FixedLag {
@@ -234,6 +270,7 @@ impl Default for FixedLag {
             q: 0.0,
             r: 1.0,
             head: [(0.0, 0.0); 4],
+            cache: StepCache::new(),
         }
     }
 }
@@ -244,6 +281,7 @@ impl FixedLag {
         self.count = 0;
         self.q = q;
         self.r = r;
+        self.cache = StepCache::new();
     }
 
     /// Samples taken since the reset.
@@ -291,10 +329,9 @@ impl FixedLag {
             return true;
         }
         let prev = self.ring[(i - 1) % RING];
-        let dt = t - prev.t;
-        let f = transition(dt);
+        let (f, qm) = self.cache.get(t - prev.t, self.q);
         let xp = f * prev.x;
-        let pp = symmetric(f * prev.p * f.transpose() + process_noise(dt, self.q));
+        let pp = symmetric(f * prev.p * f.transpose() + qm);
         let (x, p, _, s) = update(&xp, &pp, y, self.r);
         if !(s > 0.0) || !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
             self.count = 0;
@@ -317,20 +354,36 @@ impl FixedLag {
     /// newest, the filtered state), and its covariance when `with_cov`. None before
     /// the filter has started, or past what the ring holds.
     pub fn smoothed(&self, back: usize, with_cov: bool) -> Option<(State, Mat)> {
+        let mut out = [(State::zeros(), Mat::zeros())];
+        self.sweep(back, with_cov, &mut out).then_some(out[0])
+    }
+
+    /// One backward pass from the newest sample: `out[j]` gets the smoothed state (and
+    /// covariance when `with_cov`, else zero) of the sample `back − j` samples before
+    /// the newest, for j < out.len() (and j ≤ back). False before the filter has
+    /// started, or past what the ring holds.
+    pub fn sweep(&self, back: usize, with_cov: bool, out: &mut [(State, Mat)]) -> bool {
         if !self.started() || back >= RING.min(self.count) {
-            return None;
+            return false;
         }
         let newest = self.count - 1;
         let s = &self.ring[newest % RING];
         let (mut x, mut p) = (s.x, if with_cov { s.p } else { Mat::zeros() });
+        let put = |out: &mut [(State, Mat)], b: usize, x: State, p: Mat| {
+            if b <= back && back - b < out.len() {
+                out[back - b] = (x, p);
+            }
+        };
+        put(out, 0, x, p);
         for i in (newest - back..newest).rev() {
             let (cur, next) = (&self.ring[i % RING], &self.ring[(i + 1) % RING]);
             x = cur.x + cur.g * (x - next.xp);
             if with_cov {
                 p = symmetric(cur.p + cur.g * (p - next.pp) * cur.g.transpose());
             }
+            put(out, newest - i, x, p);
         }
-        Some((x, p))
+        true
     }
 }
 

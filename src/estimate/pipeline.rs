@@ -16,7 +16,7 @@ use super::bandwidth::{noise_from_residual, place, smooth_forces, ChannelFit, Di
 use super::eval::{Conditioning, Evaluation, InputCovariance, Status, Strokes};
 use super::evaluator::{Evaluator, Work, WorkBatch};
 use super::input::Row;
-use super::kalman::{self, Choice, FixedLag};
+use super::kalman::{self, Choice, FixedLag, Mat, State};
 use super::memo::Memo;
 use super::savgol::{covariance, uniform_step};
 use super::EstimateError;
@@ -192,11 +192,11 @@ pub struct Engine<'v> {
     /// The prepared rows not yet handed on, and where they go.
     work: WorkBatch,
     out: Out<'v>,
-    rts: Rts,
+    /// Boxed: its rings and block are about 0.25 MB, allocated once.
+    rts: Box<Rts>,
 }
 
 /// The RTS smoothers of (s_v, l_lift, l_tilt, f_lift, f_tilt), and how far they are.
-#[derive(Default)]
 struct Rts {
     /// Whether the rows go through them (decided once the noise is known).
     on: Option<bool>,
@@ -205,6 +205,25 @@ struct Rts {
     fitted: Option<u64>,
     /// Next good-row index to filter.
     next: u64,
+    /// The smoothed (state, covariance) of rows `block_first..` per lane, from one
+    /// backward pass ([`FixedLag::sweep`]), and how many.
+    block: [[(State, Mat); kalman::BLOCK]; 5],
+    block_first: u64,
+    block_len: usize,
+}
+
+impl Default for Rts {
+    fn default() -> Self {
+        Rts {
+            on: None,
+            lanes: Default::default(),
+            fitted: None,
+            next: 0,
+            block: [[(State::zeros(), Mat::zeros()); kalman::BLOCK]; 5],
+            block_first: 0,
+            block_len: 0,
+        }
+    }
 }
 
 /// A uniformly spaced fit's coefficients, and so their C Cᵀ, depend only on the
@@ -263,7 +282,7 @@ impl<'v> Engine<'v> {
             },
             work,
             out,
-            rts: Rts::default(),
+            rts: Box::default(),
         };
         if let Some(s) = sigma {
             e.set_sigma(s, [false; 5]);
@@ -279,7 +298,7 @@ impl<'v> Engine<'v> {
     /// possible, twice its lag plus one (the outputs of the ladder do not depend on it).
     fn span(&self) -> u64 {
         if self.cfg.may_use_rts() {
-            (self.diff.max_window() as u64).max(2 * kalman::LAG as u64 + 1)
+            (self.diff.max_window() as u64).max(2 * (kalman::LAG + kalman::BLOCK) as u64 + 1)
         } else if self.cfg.needs_filter() {
             self.diff.max_window() as u64
         } else {
@@ -492,19 +511,37 @@ impl<'v> Engine<'v> {
             }
             self.rts.fitted = Some(self.seg_base);
             self.rts.next = self.seg_base;
+            self.rts.block_len = 0;
         }
-        let upto = self.received.min(k + kalman::LAG as u64 + 1);
-        while self.rts.next < upto {
-            let row = &rows[(self.rts.next - first) as usize];
+        let want_sd = cfg.noise.is_some();
+        let rts = &mut *self.rts;
+        if !(rts.block_first..rts.block_first + rts.block_len as u64).contains(&k) {
+            // Filter on to LAG rows past the block's last row, then one backward pass.
+            let upto = self.received.min(k + (kalman::LAG + kalman::BLOCK) as u64);
+            while rts.next < upto {
+                let row = &rows[(rts.next - first) as usize];
+                for c in 0..lanes {
+                    if c >= 3 || !cfg.given[c] {
+                        rts.lanes[c].push(row.t, value(row, c));
+                    }
+                }
+                rts.next += 1;
+            }
+            let back = (rts.next - 1 - k) as usize;
+            rts.block_first = k;
+            rts.block_len = (back + 1).min(kalman::BLOCK);
             for c in 0..lanes {
                 if c >= 3 || !cfg.given[c] {
-                    self.rts.lanes[c].push(row.t, value(row, c));
+                    // Forces always carry their variance: it sets the smoothed value's σ.
+                    let cov = want_sd || c >= 3;
+                    if !rts.lanes[c].sweep(back, cov, &mut rts.block[c]) {
+                        rts.block_len = 0;
+                        return None;
+                    }
                 }
             }
-            self.rts.next += 1;
         }
-        let back = (self.rts.next - 1 - k) as usize;
-        let want_sd = cfg.noise.is_some();
+        let j = (k - rts.block_first) as usize;
         let mut acc = Fits {
             fit_ok: true,
             ..Fits::default()
@@ -514,7 +551,7 @@ impl<'v> Engine<'v> {
                 acc.given(rows[kr], c, sigma[c] * sigma[c]);
                 continue;
             }
-            let (x, p) = self.rts.lanes[c].smoothed(back, want_sd)?;
+            let (x, p) = rts.block[c][j];
             let vel = c == 0 && cfg.travel_velocity;
             acc.place(c, vel, rows[kr].s, [x[0], x[1], x[2]]);
             let cov: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| p[(a, b)]));
@@ -524,7 +561,7 @@ impl<'v> Engine<'v> {
         if lanes == 5 {
             let mut v = [ValueFit::default(); 2];
             for (i, f) in v.iter_mut().enumerate() {
-                let (x, p) = self.rts.lanes[3 + i].smoothed(back, true)?;
+                let (x, p) = rts.block[3 + i][j];
                 let gain = if sigma[3 + i] > 0.0 { p[(0, 0)].max(0.0).sqrt() / sigma[3 + i] } else { 0.0 };
                 *f = ValueFit { value: x[0], gain, bias: 0.0, rung: None };
             }
