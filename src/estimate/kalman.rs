@@ -51,7 +51,7 @@ const R_FLOOR: f64 = 1e-20;
 /// The bracket of log10 λ, λ = q dt⁷ / r, and its coarse grid step.
 const LOG_LAMBDA: (f64, f64, f64) = (-18.0, 2.0, 2.0);
 /// Golden-section iterations within ± one grid step of the best grid point.
-const GOLDEN_STEPS: usize = 14;
+const GOLDEN_STEPS: usize = 12;
 
 const FACT: [f64; 8] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0];
 
@@ -168,19 +168,39 @@ pub fn log_likelihood(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: u
     let mut p = symmetric(a * a.transpose() * r);
     let mut ll = 0.0;
     let mut cache = StepCache::new();
+    // Once the filtered covariance stops changing under a repeated step (uniform
+    // sampling), the gain and S are constant: (step bits, gain, S, ln S).
+    let mut steady: Option<(u64, State, f64, f64)> = None;
     for i in 4..n {
-        let (f, qm) = cache.get(t(i) - t(i - 1), q);
+        let dt = t(i) - t(i - 1);
+        let (f, qm) = cache.get(dt, q);
         let xp = f * x;
+        if let Some((bits, k, s, ln_s)) = steady.filter(|s| s.0 == dt.to_bits()) {
+            let v = y(i) - xp[0];
+            x = xp + k * v;
+            ll -= 0.5 * (ln_s + v * v / s);
+            steady = Some((bits, k, s, ln_s));
+            continue;
+        }
+        steady = None;
         let pp = symmetric(f * p * f.transpose() + qm);
         let (xn, pn, v, s) = update(&xp, &pp, y(i), r);
         if !(s > 0.0) || !s.is_finite() {
             return f64::NEG_INFINITY;
         }
         ll -= 0.5 * (s.ln() + v * v / s);
+        let settled = (pn - p).iter().zip(pn.iter()).all(|(d, v)| d.abs() <= STEADY_TOL * v.abs());
+        if settled {
+            steady = Some((dt.to_bits(), pp.column(0) / s, s, s.ln()));
+        }
         (x, p) = (xn, pn);
     }
     ll
 }
+
+/// Relative change of every filtered covariance entry under which the likelihood's
+/// filter counts as settled (steady-state gain).
+const STEADY_TOL: f64 = 1e-12;
 
 /// The maximum-likelihood spectral density q of samples `0..n` (measurement variance
 /// r): a grid over log10 λ, λ = q dt⁷ / r with dt the mean step, then golden section.
