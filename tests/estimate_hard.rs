@@ -685,14 +685,16 @@ fn rts_sigma_is_calibrated_on_noisy_logs() {
 
 /// The RTS smoother against the Savitzky–Golay ladder on the hard-motion logs: both
 /// linkages, every motion, 50/100/200 Hz, noise-free and 0.1 mm / 0.5 bar, each with
-/// `--differentiator savgol` and `rts`, with the σ share limit (the default) and
-/// without it. Prints the table; asserts only that no ok row of the RTS runs with the
-/// share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps only
-/// the noisy logs, `=100` only 100 Hz.
+/// `--differentiator savgol`, `rts` and `auto`, with the σ share limit (the default)
+/// and without it. Prints the table; asserts only that no ok row of the RTS runs with
+/// the share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps
+/// only the noisy logs, `=100` only 100 Hz; `LINKGEN_RTS_METHODS=rts,auto` picks the
+/// differentiators.
 #[test]
 #[ignore]
 fn rts_against_the_ladder_table() {
     let only = std::env::var("LINKGEN_RTS_TABLE").unwrap_or_default();
+    let methods = std::env::var("LINKGEN_RTS_METHODS").unwrap_or_else(|_| "savgol,rts,auto".into());
     let cols = "| linkage | motion | Hz | noise | differentiator | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage | ok rows > 5 % | no share limit: F_buck max, p95, coverage, ok > 5 % |\n\
                 |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|";
     let mut table = vec![cols.to_string()];
@@ -708,12 +710,12 @@ fn rts_against_the_ladder_table() {
                     if only.contains("noisy") && !noisy {
                         continue;
                     }
-                    for method in ["savgol", "rts"] {
+                    for method in methods.split(',') {
                         let d = ["--differentiator", method];
                         let (f, _) = run(linkage, &log, noisy, &d);
                         let nl: Vec<&str> = d.iter().chain(&NO_SHARE_LIMIT).copied().collect();
                         let (a, _) = run(linkage, &log, noisy, &nl);
-                        if method == "rts" {
+                        if method != "savgol" {
                             over += f.over_5pct;
                         }
                         let figs = |f: &Figures| {

@@ -420,10 +420,19 @@ pub(crate) fn describe(f: &mut std::fmt::Formatter<'_>, st: &super::pipeline::Fi
         .collect();
     writeln!(
         f,
-        "  Rauch–Tung–Striebel smoother (constant jerk, lag {LAG}) in {} rows instead of the window above; q by maximum likelihood: {}",
+        "  Rauch–Tung–Striebel smoother (constant jerk, lag {LAG}) in {} rows; q by maximum likelihood: {}",
         st.rts_rows,
         q.join(", ")
-    )
+    )?;
+    if st.rts_won.iter().any(|n| *n > 0) {
+        let won: Vec<String> = ["s_v", "l_lift", "l_tilt", "f_lift", "f_tilt"]
+            .iter()
+            .zip(st.rts_won)
+            .map(|(n, k)| format!("{n} {:.1} %", 100.0 * k as f64 / st.rts_rows.max(1) as f64))
+            .collect();
+        writeln!(f, "    rows where its error bar was the smaller (used): {}", won.join(", "))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

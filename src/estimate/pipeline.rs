@@ -165,6 +165,9 @@ pub struct FilterStats {
     /// (s_v, l_lift, l_tilt, f_lift, f_tilt) in the last segment (0: not fitted).
     pub rts_rows: u64,
     pub rts_q: [f64; 5],
+    /// With `auto`: per (s_v, l_lift, l_tilt, f_lift, f_tilt), the rows where the RTS
+    /// estimate had the smaller error bar and was used.
+    pub rts_won: [u64; 5],
     /// The noise 1σ used per (s_v, l_lift, l_tilt, f_lift, f_tilt), and whether each was estimated.
     pub noise: Option<[f64; 5]>,
     pub estimated: [bool; 5],
@@ -449,10 +452,55 @@ impl<'v> Engine<'v> {
         if self.rts_on() {
             if let Some(p) = self.prepare_rts(k) {
                 self.stats.rts_rows += 1;
-                return p;
+                if self.cfg.differentiator != Choice::Auto {
+                    return p;
+                }
+                let s = self.prepare_savgol(k, true);
+                return self.merge(p, s);
             }
         }
-        self.prepare_savgol(k)
+        self.prepare_savgol(k, false)
+    }
+
+    /// `auto` on a noisy log: per channel, the RTS estimate `r` or the ladder's `s`,
+    /// whichever has the smaller error bar (noise and bias bound) on the acceleration
+    /// (on the value, for a force). Both bars are computed with or without σ asked
+    /// for, so the values do not depend on `--sd`.
+    fn merge(&mut self, mut r: Prepared, s: Prepared) -> Prepared {
+        for c in 0..3 {
+            if self.cfg.given[c] {
+                continue;
+            }
+            let bar_s = s.cov.channel[c][2][2] + s.cov.bias[c][2].powi(2);
+            if r.cov.channel[c][2][2] <= bar_s {
+                self.stats.rts_won[c] += 1;
+                continue;
+            }
+            let vel = c == 0 && self.cfg.travel_velocity;
+            if !vel {
+                r.motion.q[c] = s.motion.q[c];
+            }
+            r.motion.qd[c] = s.motion.qd[c];
+            r.motion.qdd[c] = s.motion.qdd[c];
+            r.cov.channel[c] = s.cov.channel[c];
+            r.cov.bias[c] = s.cov.bias[c];
+            r.lead[c] = s.lead[c];
+            r.windows[c] = s.windows[c];
+            r.lens[c] = s.lens[c];
+        }
+        if self.cfg.smooths_forces() {
+            for i in 0..2 {
+                if r.cov.force[i] <= s.cov.force[i] + s.cov.force_bias[i].powi(2) {
+                    self.stats.rts_won[3 + i] += 1;
+                } else {
+                    r.row.f[i] = s.row.f[i];
+                    r.cov.force[i] = s.cov.force[i];
+                    r.cov.force_bias[i] = s.cov.force_bias[i];
+                }
+            }
+        }
+        r.fit_ok = r.fit_ok && s.fit_ok;
+        r
     }
 
     /// Whether rows go through the RTS smoothers: `rts`, or `auto` with a length
@@ -572,10 +620,18 @@ impl<'v> Engine<'v> {
         Some(p)
     }
 
-    /// Row k through the Savitzky–Golay ladder (or the fixed window).
-    fn prepare_savgol(&mut self, k: u64) -> Prepared {
-        let cfg = self.cfg;
+    /// Row k through the Savitzky–Golay ladder (or the fixed window); with `bars`, its
+    /// noise and bias bounds even when no σ is asked for (for [`Self::merge`]).
+    fn prepare_savgol(&mut self, k: u64, bars: bool) -> Prepared {
+        let mut cfg = self.cfg;
         let sigma = self.sigma.unwrap_or_default();
+        if bars && cfg.noise.is_none() {
+            cfg.noise = Some(NoiseSd {
+                channel: [sigma[0], sigma[1], sigma[2]],
+                force: [sigma[3], sigma[4]],
+                ..NoiseSd::default()
+            });
+        }
         // Rows before `first` are either in an earlier segment or trimmed (no window
         // of a row still to come reaches them), so positions are counted from it.
         let first = self.base.max(self.seg_base);
