@@ -455,8 +455,14 @@ impl<'v> Engine<'v> {
                 if self.cfg.differentiator != Choice::Auto {
                     return p;
                 }
+                let smoothed = self.stats.smoothed_forces;
                 let s = self.prepare_savgol(k, true);
-                return self.merge(p, s);
+                let (merged, ladder_forces) = self.merge(p, s);
+                // The ladder's smoothed forces count only where they were used.
+                if !ladder_forces {
+                    self.stats.smoothed_forces = smoothed;
+                }
+                return merged;
             }
         }
         self.prepare_savgol(k, false)
@@ -466,7 +472,12 @@ impl<'v> Engine<'v> {
     /// whichever has the smaller error bar (noise and bias bound) on the acceleration
     /// (on the value, for a force). Both bars are computed with or without σ asked
     /// for, so the values do not depend on `--sd`.
-    fn merge(&mut self, mut r: Prepared, s: Prepared) -> Prepared {
+    /// Also says whether a force of the ladder's was used.
+    fn merge(&mut self, mut r: Prepared, s: Prepared) -> (Prepared, bool) {
+        let mut ladder_forces = false;
+        if !s.fit_ok {
+            return (r, false);
+        }
         for c in 0..3 {
             if self.cfg.given[c] {
                 continue;
@@ -493,14 +504,14 @@ impl<'v> Engine<'v> {
                 if r.cov.force[i] <= s.cov.force[i] + s.cov.force_bias[i].powi(2) {
                     self.stats.rts_won[3 + i] += 1;
                 } else {
+                    ladder_forces = true;
                     r.row.f[i] = s.row.f[i];
                     r.cov.force[i] = s.cov.force[i];
                     r.cov.force_bias[i] = s.cov.force_bias[i];
                 }
             }
         }
-        r.fit_ok = r.fit_ok && s.fit_ok;
-        r
+        (r, ladder_forces)
     }
 
     /// Whether rows go through the RTS smoothers: `rts`, or `auto` with a length
