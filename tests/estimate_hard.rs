@@ -752,3 +752,32 @@ fn rts_against_the_ladder_table() {
     println!("{}", table.join("\n"));
     assert_eq!(over, 0, "RTS: ok rows off by more than 5 % of peak");
 }
+
+/// The forces through the RTS smoother or not: the default loader's 1 Hz ripple and
+/// vehicle reversal at 100 Hz, with the pressure noise alone (0.5 bar) and with both
+/// noises, through `savgol` (the ladder's force smoothing), `rts` (forces smoothed by
+/// the RTS smoother), `rts --raw-forces` and `auto`, without the σ share limit.
+/// Prints F_buck max and p95 / peak and the σ coverage; asserts nothing more.
+#[test]
+#[ignore]
+fn rts_forces_table() {
+    println!("| motion | noise | differentiator | F_buck max | F_buck p95 | σ coverage |\n|---|---|---|---:|---:|---:|");
+    for motion in [Motion::Ripple1Hz, Motion::VehicleReversal] {
+        let log = simulate("reverse_six_bar", motion, 100.0);
+        for (noise, label) in [((0.0, 0.5), "0.5 bar only"), (NOISE, "0.1 mm, 0.5 bar")] {
+            for extra in [&["savgol"][..], &["rts"][..], &["rts", "--raw-forces"][..], &["auto"][..]] {
+                let mut a: Vec<&str> = vec!["--differentiator"];
+                a.extend_from_slice(extra);
+                a.extend_from_slice(&NO_SHARE_LIMIT);
+                let (f, _) = run_with("reverse_six_bar", &log, noise, &a);
+                println!(
+                    "| {motion:?} | {label} | {} | {:.1e} | {:.1e} | {:.1} % |",
+                    extra.join(" "),
+                    f.buck_max,
+                    f.buck_p95,
+                    100.0 * f.coverage
+                );
+            }
+        }
+    }
+}
