@@ -167,11 +167,15 @@ fn glitches_are_marked_and_no_ok_row_is_off_by_more_than_5_percent() {
 /// but without σ only κ is checked, so `ok` does not bound the error: 0.5 bar on the
 /// pressures alone puts single rows beyond 5 % of peak, glitches or not (the same
 /// count of such rows with and without them, give or take the rows they replace).
+/// Shown with the Savitzky–Golay ladder (`--differentiator savgol`): `auto` on this
+/// noisy log also runs the RTS smoother, whose smaller errors leave no such row here,
+/// which says nothing about `ok` bounding the error without σ.
 #[test]
 fn without_sigma_a_noisy_log_is_marked_but_not_bounded() {
     let log = simulate();
-    let with = check(&log, NOISY, true, &[]);
-    let without = check(&log, NOISY, false, &[]);
+    let ladder = ["--differentiator", "savgol"];
+    let with = check(&log, NOISY, true, &ladder);
+    let without = check(&log, NOISY, false, &ladder);
     assert!(with.extra <= 1 && without.extra <= 1, "rows without a glitch marked as spikes");
     assert!(without.over > 0, "the noise alone puts ok rows beyond 5 %");
     assert!(

@@ -96,8 +96,9 @@ pub struct LogArgs {
     pub raw_forces: bool,
 
     /// The data-chosen differentiator: `auto` (the Savitzky–Golay ladder, or the
-    /// Rauch–Tung–Striebel smoother when a length's noise σ, stated or estimated, is
-    /// ≥ 10 µm), `savgol` or `rts`. `estimate` only; --window/--order fix a window instead.
+    /// Rauch–Tung–Striebel smoother too, per channel and row the smaller error bar, when a
+    /// length's noise σ, stated or estimated, is ≥ 10 µm or a force's ≥ 1 N), `savgol` or
+    /// `rts`. `estimate` only; --window/--order fix a window instead.
     #[arg(long, value_name = "METHOD", value_enum, default_value_t = super::kalman::Choice::Auto)]
     pub differentiator: super::kalman::Choice,
 

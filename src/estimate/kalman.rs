@@ -58,8 +58,10 @@ const FACT: [f64; 8] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0];
 /// Which differentiator the engine uses for data-chosen bandwidths.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Choice {
-    /// The Savitzky–Golay ladder on noise-free logs, the RTS smoother on noisy ones
-    /// (a length channel's σ at or above [`AUTO_RTS_SIGMA`]).
+    /// The Savitzky–Golay ladder on noise-free logs; on noisy ones (a length's σ at or
+    /// above [`AUTO_RTS_SIGMA`], or a smoothed force's at or above
+    /// [`AUTO_RTS_FORCE_SIGMA`]) per channel and row the ladder or the RTS smoother,
+    /// whichever has the smaller error bar.
     #[default]
     Auto,
     /// Always the Savitzky–Golay ladder.
@@ -70,6 +72,10 @@ pub enum Choice {
 
 /// The length noise 1σ (m, stated or estimated) from which `auto` takes the RTS smoother.
 pub const AUTO_RTS_SIGMA: f64 = 1e-5;
+/// The same for a cylinder force's noise 1σ (N): 0.05 bar on both chambers of the
+/// default loader's lift cylinder is about 240 N; a noise-free log's residual estimate
+/// is far below 1 N.
+pub const AUTO_RTS_FORCE_SIGMA: f64 = 1.0;
 
 /// Transition of the constant-jerk model over a step dt.
 pub fn transition(dt: f64) -> Mat {

@@ -297,10 +297,12 @@ impl<'v> Engine<'v> {
         &self.cfg
     }
 
-    /// The widest window a row can use (1 without a filter); with the RTS smoother
-    /// possible, twice its lag plus one (the outputs of the ladder do not depend on it).
+    /// The widest window a row can use (1 without a filter); with the RTS smoother on,
+    /// twice its lag and block plus one. Only then: the ladder's bias bounds read
+    /// pilots up to a window beyond the row, placed within the rows held, so a longer
+    /// look-ahead changes them.
     fn span(&self) -> u64 {
-        if self.cfg.may_use_rts() {
+        if self.rts.on == Some(true) {
             (self.diff.max_window() as u64).max(2 * (kalman::LAG + kalman::BLOCK) as u64 + 1)
         } else if self.cfg.needs_filter() {
             self.diff.max_window() as u64
@@ -311,6 +313,8 @@ impl<'v> Engine<'v> {
 
     fn set_sigma(&mut self, s: [f64; 5], estimated: [bool; 5]) {
         self.sigma = Some(s);
+        self.rts.on = None;
+        self.rts_on();
         self.stats.noise = Some(s);
         self.stats.estimated = estimated;
         if let Some(n) = self.cfg.noise.as_mut() {
@@ -515,10 +519,14 @@ impl<'v> Engine<'v> {
     }
 
     /// Whether rows go through the RTS smoothers: `rts`, or `auto` with a length
-    /// channel's noise at or above [`kalman::AUTO_RTS_SIGMA`] (decided once).
+    /// channel's noise at or above [`kalman::AUTO_RTS_SIGMA`], or a smoothed force's
+    /// at or above [`kalman::AUTO_RTS_FORCE_SIGMA`] (decided once the noise is known).
     fn rts_on(&mut self) -> bool {
         if let Some(on) = self.rts.on {
             return on;
+        }
+        if self.sigma.is_none() {
+            return false;
         }
         let on = self.cfg.may_use_rts()
             && match self.cfg.differentiator {
@@ -527,6 +535,7 @@ impl<'v> Engine<'v> {
                 Choice::Auto => {
                     let s = self.sigma.unwrap_or_default();
                     (1..3).any(|c| !self.cfg.given[c] && s[c] >= kalman::AUTO_RTS_SIGMA)
+                        || (self.cfg.smooths_forces() && s[3].max(s[4]) >= kalman::AUTO_RTS_FORCE_SIGMA)
                 }
             };
         self.rts.on = Some(on);
