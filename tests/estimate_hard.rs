@@ -637,14 +637,22 @@ fn oracle_window_floor() {
     println!("{}", table.join("\n"));
 }
 
-/// The run summary counts the rows whose forces were smoothed: some but not all rows
-/// of a noisy log by default, none with `--raw-forces` or without noise, and says so.
+/// The run summary counts the rows whose forces were smoothed by the ladder: some but
+/// not all rows of a noisy log (`--differentiator savgol`), none with `--raw-forces`
+/// or without noise, and says so. With `auto` on this noisy log the RTS smoother's
+/// forces have the smaller error bar on some rows, and the summary says where.
 #[test]
 fn summary_counts_smoothed_force_rows() {
     let log = simulate("reverse_six_bar", Motion::VehicleReversal, 100.0);
-    let (_, noisy) = run("reverse_six_bar", &log, true, &[]);
-    let (_, raw) = run("reverse_six_bar", &log, true, &["--raw-forces"]);
+    let (_, noisy) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol"]);
+    let (_, raw) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol", "--raw-forces"]);
     let (_, clean) = run("reverse_six_bar", &log, false, &[]);
+    let (_, auto) = run("reverse_six_bar", &log, true, &[]);
+    let won = auto.read.filter.rts_won;
+    eprintln!("auto: RTS won {won:?} of {} rows\n{auto}", auto.read.filter.rts_rows);
+    assert_eq!(auto.read.filter.rts_rows, log.rows.len() as u64);
+    assert!(won[3] > 0 && auto.to_string().contains("Rauch–Tung–Striebel smoother"));
+    assert_eq!(clean.read.filter.rts_rows, 0);
     let n = noisy.read.filter.smoothed_forces;
     eprintln!("smoothed force rows: {n} of {}", log.rows.len());
     assert!(n > 0 && n < log.rows.len() as u64, "{n}");
