@@ -696,7 +696,7 @@ fn rts_sigma_is_calibrated_on_noisy_logs() {
 /// `--differentiator savgol`, `rts` and `auto`, with the σ share limit (the default)
 /// and without it. Prints the table; asserts only that no ok row of the RTS runs with
 /// the share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps
-/// only the noisy logs, `=100` only 100 Hz; `LINKGEN_RTS_METHODS=rts,auto` picks the
+/// only the noisy logs, `=100` only 100 Hz, `=no100` 50 and 200 Hz; `LINKGEN_RTS_METHODS=rts,auto` picks the
 /// differentiators.
 #[test]
 #[ignore]
@@ -710,7 +710,8 @@ fn rts_against_the_ladder_table() {
     for linkage in ["reverse_six_bar", "tp_linkage"] {
         for motion in MOTIONS {
             for rate in [50.0, 100.0, 200.0] {
-                if only.contains("100") && rate != 100.0 {
+                let skip = if only.contains("no100") { rate == 100.0 } else { only.contains("100") && rate != 100.0 };
+                if skip {
                     continue;
                 }
                 let log = simulate(linkage, motion, rate);
