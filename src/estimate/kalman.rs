@@ -79,7 +79,13 @@ pub const AUTO_RTS_FORCE_SIGMA: f64 = 1.0;
 
 /// Transition of the constant-jerk model over a step dt.
 pub fn transition(dt: f64) -> Mat {
-    Mat::from_fn(|i, j| if j >= i { dt.powi((j - i) as i32) / FACT[j - i] } else { 0.0 })
+    Mat::from_fn(|i, j| {
+        if j >= i {
+            dt.powi((j - i) as i32) / FACT[j - i]
+        } else {
+            0.0
+        }
+    })
 }
 
 /// Process noise of the constant-jerk model over a step dt, white snap of density q.
@@ -195,7 +201,10 @@ pub fn log_likelihood(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: u
             return f64::NEG_INFINITY;
         }
         ll -= 0.5 * (s.ln() + v * v / s);
-        let settled = (pn - p).iter().zip(pn.iter()).all(|(d, v)| d.abs() <= STEADY_TOL * v.abs());
+        let settled = (pn - p)
+            .iter()
+            .zip(pn.iter())
+            .all(|(d, v)| d.abs() <= STEADY_TOL * v.abs());
         if settled {
             steady = Some((dt.to_bits(), pp.column(0) / s, s, s.ln()));
         }
@@ -243,7 +252,15 @@ pub fn fit_q(t: &impl Fn(usize) -> f64, y: &impl Fn(usize) -> f64, n: usize, r: 
             fd = ll(d);
         }
     }
-    let l = if fc.max(fd) >= best_ll { if fc > fd { c } else { d } } else { best };
+    let l = if fc.max(fd) >= best_ll {
+        if fc > fd {
+            c
+        } else {
+            d
+        }
+    } else {
+        best
+    };
     q_of(l)
 }
 
@@ -436,7 +453,11 @@ pub(crate) fn describe(f: &mut std::fmt::Formatter<'_>, st: &super::pipeline::Fi
             .zip(st.rts_won)
             .map(|(n, k)| format!("{n} {:.1} %", 100.0 * k as f64 / st.rts_rows.max(1) as f64))
             .collect();
-        writeln!(f, "    rows where its error bar was the smaller (used): {}", won.join(", "))?;
+        writeln!(
+            f,
+            "    rows where its error bar was the smaller (used): {}",
+            won.join(", ")
+        )?;
     }
     Ok(())
 }
@@ -468,7 +489,9 @@ mod tests {
         let y = |t: f64| 0.3 + 0.2 * t - 0.7 * t * t + 0.05 * t.powi(3);
         let mut s = FixedLag::default();
         s.reset(1e-3, 1e-12);
-        let times: Vec<f64> = (0..40).map(|k| k as f64 * 0.01 + if k % 3 == 1 { 0.003 } else { 0.0 }).collect();
+        let times: Vec<f64> = (0..40)
+            .map(|k| k as f64 * 0.01 + if k % 3 == 1 { 0.003 } else { 0.0 })
+            .collect();
         for &t in &times {
             assert!(s.push(t, y(t)));
         }
@@ -490,14 +513,22 @@ mod tests {
         let mut noise = || {
             // Box–Muller on a small LCG: deterministic, no dependency.
             let mut u = || {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
             };
             let (a, b) = (u(), u());
             (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
         };
         let w = std::f64::consts::TAU;
-        let truth = |t: f64| [0.02 * (w * t).sin(), 0.02 * w * (w * t).cos(), -0.02 * w * w * (w * t).sin()];
+        let truth = |t: f64| {
+            [
+                0.02 * (w * t).sin(),
+                0.02 * w * (w * t).cos(),
+                -0.02 * w * w * (w * t).sin(),
+            ]
+        };
         let ys: Vec<f64> = (0..n).map(|k| truth(k as f64 * dt)[0] + sigma * noise()).collect();
         let r = variance(sigma, 1.0);
         let q = fit_q(&|k| k as f64 * dt, &|k| ys[k], n, r);
