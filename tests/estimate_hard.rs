@@ -637,14 +637,22 @@ fn oracle_window_floor() {
     println!("{}", table.join("\n"));
 }
 
-/// The run summary counts the rows whose forces were smoothed: some but not all rows
-/// of a noisy log by default, none with `--raw-forces` or without noise, and says so.
+/// The run summary counts the rows whose forces were smoothed by the ladder: some but
+/// not all rows of a noisy log (`--differentiator savgol`), none with `--raw-forces`
+/// or without noise, and says so. With `auto` on this noisy log the RTS smoother's
+/// forces have the smaller error bar on some rows, and the summary says where.
 #[test]
 fn summary_counts_smoothed_force_rows() {
     let log = simulate("reverse_six_bar", Motion::VehicleReversal, 100.0);
-    let (_, noisy) = run("reverse_six_bar", &log, true, &[]);
-    let (_, raw) = run("reverse_six_bar", &log, true, &["--raw-forces"]);
+    let (_, noisy) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol"]);
+    let (_, raw) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol", "--raw-forces"]);
     let (_, clean) = run("reverse_six_bar", &log, false, &[]);
+    let (_, auto) = run("reverse_six_bar", &log, true, &[]);
+    let won = auto.read.filter.rts_won;
+    eprintln!("auto: RTS won {won:?} of {} rows\n{auto}", auto.read.filter.rts_rows);
+    assert_eq!(auto.read.filter.rts_rows, log.rows.len() as u64);
+    assert!(won[3] > 0 && auto.to_string().contains("Rauch–Tung–Striebel smoother"));
+    assert_eq!(clean.read.filter.rts_rows, 0);
     let n = noisy.read.filter.smoothed_forces;
     eprintln!("smoothed force rows: {n} of {}", log.rows.len());
     assert!(n > 0 && n < log.rows.len() as u64, "{n}");
@@ -652,4 +660,133 @@ fn summary_counts_smoothed_force_rows() {
     assert_eq!(raw.read.filter.smoothed_forces, 0);
     assert_eq!(clean.read.filter.smoothed_forces, 0);
     assert!(!clean.to_string().contains("forces smoothed"));
+}
+
+/// `--differentiator rts`: the RTS smoother's σ is calibrated on noisy logs, against
+/// the reference simulator's truth: the default loader's 1 Hz ripple and vehicle
+/// reversal at 100 Hz, 0.1 mm / 0.5 bar (stated), over every row the κ limit leaves
+/// ok (no σ share limit) and over the default's ok rows. Per log, at least 95 % of
+/// ok rows within 2σ for each component, the rms of error/σ at most 1.25, and with
+/// the share limit no ok row off by more than 5 % of peak.
+#[test]
+fn rts_sigma_is_calibrated_on_noisy_logs() {
+    for motion in [Motion::Ripple1Hz, Motion::VehicleReversal] {
+        let log = simulate("reverse_six_bar", motion, 100.0);
+        let rts = ["--differentiator", "rts"];
+        let all_args: Vec<&str> = rts.iter().chain(&NO_SHARE_LIMIT).copied().collect();
+        let (all, sum) = run("reverse_six_bar", &log, true, &all_args);
+        let (def, _) = run("reverse_six_bar", &log, true, &rts);
+        eprintln!("{sum}");
+        eprintln!("{}\n{}", header(), line("reverse_six_bar", motion, 100.0, true, &all));
+        eprintln!("{}", line("reverse_six_bar", motion, 100.0, true, &def));
+        eprintln!("rms z {:?}, inside {:?} of {}", all.z_rms, all.inside, all.ok);
+        assert!(sum.read.filter.rts_rows == log.rows.len() as u64, "every row through the smoother");
+        assert!(all.ok >= log.rows.len() / 2, "{motion:?}: {} ok rows", all.ok);
+        assert!(all.coverage >= 0.95, "{motion:?}: coverage {:.3}", all.coverage);
+        assert!(all.z_rms.iter().all(|z| *z <= 1.25), "{motion:?}: z rms {:?}", all.z_rms);
+        if def.ok >= 100 {
+            assert!(def.coverage >= 0.95, "{motion:?}: coverage {:.3} with the share limit", def.coverage);
+        }
+        assert_eq!(def.over_5pct, 0, "{motion:?}: an ok row off by more than 5 %");
+    }
+}
+
+/// The RTS smoother against the Savitzky–Golay ladder on the hard-motion logs: both
+/// linkages, every motion, 50/100/200 Hz, noise-free and 0.1 mm / 0.5 bar, each with
+/// `--differentiator savgol`, `rts` and `auto`, with the σ share limit (the default)
+/// and without it. Prints the table; asserts only that no ok row of the RTS runs with
+/// the share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps
+/// only the noisy logs, `=100` only 100 Hz, `=no100` 50 and 200 Hz; `LINKGEN_RTS_METHODS=rts,auto` picks the
+/// differentiators.
+#[test]
+#[ignore]
+fn rts_against_the_ladder_table() {
+    let only = std::env::var("LINKGEN_RTS_TABLE").unwrap_or_default();
+    let methods = std::env::var("LINKGEN_RTS_METHODS").unwrap_or_else(|_| "savgol,rts,auto".into());
+    let cols = "| linkage | motion | Hz | noise | differentiator | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage | ok rows > 5 % | no share limit: F_buck max, p95, coverage, ok > 5 % |\n\
+                |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|";
+    let mut table = vec![cols.to_string()];
+    let mut over = 0;
+    for linkage in ["reverse_six_bar", "tp_linkage"] {
+        for motion in MOTIONS {
+            for rate in [50.0, 100.0, 200.0] {
+                let skip = if only.contains("no100") { rate == 100.0 } else { only.contains("100") && rate != 100.0 };
+                if skip {
+                    continue;
+                }
+                let log = simulate(linkage, motion, rate);
+                for noisy in [false, true] {
+                    if only.contains("noisy") && !noisy {
+                        continue;
+                    }
+                    for method in methods.split(',') {
+                        let d = ["--differentiator", method];
+                        let (f, _) = run(linkage, &log, noisy, &d);
+                        let nl: Vec<&str> = d.iter().chain(&NO_SHARE_LIMIT).copied().collect();
+                        let (a, _) = run(linkage, &log, noisy, &nl);
+                        if method != "savgol" {
+                            over += f.over_5pct;
+                        }
+                        let figs = |f: &Figures| {
+                            if f.ok == 0 {
+                                format!("– | – | – | – | {:.1} % | – | 0", 100.0 * f.flagged as f64 / f.rows as f64)
+                            } else {
+                                format!(
+                                    "{:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % | {}",
+                                    f.buck_max,
+                                    f.buck_p95,
+                                    f.veh_max,
+                                    f.veh_p95,
+                                    100.0 * f.flagged as f64 / f.rows as f64,
+                                    100.0 * f.coverage,
+                                    f.over_5pct
+                                )
+                            }
+                        };
+                        table.push(format!(
+                            "| {linkage} | {motion:?} | {rate} | {} | {method} | {} | {:.1e}, {:.1e}, {:.1} %, {} |",
+                            if noisy { "0.1 mm, 0.5 bar" } else { "none" },
+                            figs(&f),
+                            a.buck_max,
+                            a.buck_p95,
+                            100.0 * a.coverage,
+                            a.over_5pct
+                        ));
+                        eprintln!("{}", table.last().unwrap());
+                    }
+                }
+            }
+        }
+    }
+    println!("{}", table.join("\n"));
+    assert_eq!(over, 0, "RTS: ok rows off by more than 5 % of peak");
+}
+
+/// The forces through the RTS smoother or not: the default loader's 1 Hz ripple and
+/// vehicle reversal at 100 Hz, with the pressure noise alone (0.5 bar) and with both
+/// noises, through `savgol` (the ladder's force smoothing), `rts` (forces smoothed by
+/// the RTS smoother), `rts --raw-forces` and `auto`, without the σ share limit.
+/// Prints F_buck max and p95 / peak and the σ coverage; asserts nothing more.
+#[test]
+#[ignore]
+fn rts_forces_table() {
+    println!("| motion | noise | differentiator | F_buck max | F_buck p95 | σ coverage |\n|---|---|---|---:|---:|---:|");
+    for motion in [Motion::Ripple1Hz, Motion::VehicleReversal] {
+        let log = simulate("reverse_six_bar", motion, 100.0);
+        for (noise, label) in [((0.0, 0.5), "0.5 bar only"), (NOISE, "0.1 mm, 0.5 bar")] {
+            for extra in [&["savgol"][..], &["rts"][..], &["rts", "--raw-forces"][..], &["auto"][..]] {
+                let mut a: Vec<&str> = vec!["--differentiator"];
+                a.extend_from_slice(extra);
+                a.extend_from_slice(&NO_SHARE_LIMIT);
+                let (f, _) = run_with("reverse_six_bar", &log, noise, &a);
+                println!(
+                    "| {motion:?} | {label} | {} | {:.1e} | {:.1e} | {:.1} % |",
+                    extra.join(" "),
+                    f.buck_max,
+                    f.buck_p95,
+                    100.0 * f.coverage
+                );
+            }
+        }
+    }
 }
