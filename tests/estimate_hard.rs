@@ -647,7 +647,7 @@ fn summary_counts_smoothed_force_rows() {
     let (_, noisy) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol"]);
     let (_, raw) = run("reverse_six_bar", &log, true, &["--differentiator", "savgol", "--raw-forces"]);
     let (_, clean) = run("reverse_six_bar", &log, false, &[]);
-    let (_, auto) = run("reverse_six_bar", &log, true, &[]);
+    let (_, auto) = run("reverse_six_bar", &log, true, &["--differentiator", "auto"]);
     let won = auto.read.filter.rts_won;
     eprintln!("auto: RTS won {won:?} of {} rows\n{auto}", auto.read.filter.rts_rows);
     assert_eq!(auto.read.filter.rts_rows, log.rows.len() as u64);
