@@ -2,7 +2,7 @@
 //! the same output byte for byte, the same rejects and the same summary, on a log
 //! with a gap, uneven stretches, noise, spikes, a dropout, rows out of stroke and a
 //! bad cell, with and without σ, with the data-chosen and a fixed window, with
-//! the travel logged as a speed, and with `--compare all` (whose cells are empty
+//! the travel logged as a speed, with `--differentiator auto`, and with `--compare all` (whose cells are empty
 //! exactly on the rows without values).
 
 mod common;
@@ -126,4 +126,20 @@ fn compare_all_with_one_and_two_threads() {
         }
     }
     assert!(with > 1000 && without >= 20, "{with} rows with values, {without} without");
+}
+
+/// `--differentiator auto` runs the Rauch–Tung–Striebel smoother beside the ladder on
+/// this noisy log (0.1 mm of length noise): one thread or two, the same bytes.
+#[test]
+fn auto_differentiator_with_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    write_log(&log, false);
+    let flags = ["--differentiator", "auto", "--sigma-length", "1e-4", "--keep-going"];
+    let (one, rej1, s1) = run(dir.path(), &log, "one", &[&flags[..], &["--threads", "1"]].concat());
+    let (two, rej2, s2) = run(dir.path(), &log, "two", &[&flags[..], &["--threads", "2"]].concat());
+    assert!(s1.read.filter.rts_rows > 0, "the smoother did not run");
+    assert!(one == two, "the outputs differ");
+    assert!(rej1 == rej2, "the rejects differ");
+    assert_eq!((s1.rows_written, &s1.status, &s1.read), (s2.rows_written, &s2.status, &s2.read));
 }
