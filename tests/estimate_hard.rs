@@ -697,21 +697,26 @@ fn rts_sigma_is_calibrated_on_noisy_logs() {
 /// and without it. Prints the table; asserts only that no ok row of the RTS runs with
 /// the share limit is off by more than 5 % of peak. `LINKGEN_RTS_TABLE=noisy` keeps
 /// only the noisy logs, `=100` only 100 Hz, `=no100` 50 and 200 Hz; `LINKGEN_RTS_METHODS=rts,auto` picks the
-/// differentiators.
+/// differentiators; `LINKGEN_RTS_MOTION=Ripple2Hz` and `LINKGEN_RTS_LINKAGE=tp_linkage` keep the
+/// motions and linkages whose names contain the given text, `LINKGEN_RTS_RATE=50` one rate
+/// (to iterate on one log).
 #[test]
 #[ignore]
 fn rts_against_the_ladder_table() {
     let only = std::env::var("LINKGEN_RTS_TABLE").unwrap_or_default();
     let methods = std::env::var("LINKGEN_RTS_METHODS").unwrap_or_else(|_| "savgol,rts,auto".into());
+    let motion_filter = std::env::var("LINKGEN_RTS_MOTION").unwrap_or_default();
+    let linkage_filter = std::env::var("LINKGEN_RTS_LINKAGE").unwrap_or_default();
+    let rate_filter = std::env::var("LINKGEN_RTS_RATE").unwrap_or_default();
     let cols = "| linkage | motion | Hz | noise | differentiator | F_buck max | F_buck p95 | F_vehicle max | F_vehicle p95 | flagged | σ coverage | ok rows > 5 % | no share limit: F_buck max, p95, coverage, ok > 5 % |\n\
                 |---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|";
     let mut table = vec![cols.to_string()];
     let mut over = 0;
-    for linkage in ["reverse_six_bar", "tp_linkage"] {
-        for motion in MOTIONS {
+    for linkage in ["reverse_six_bar", "tp_linkage"].into_iter().filter(|l| l.contains(&*linkage_filter)) {
+        for motion in MOTIONS.into_iter().filter(|m| format!("{m:?}").contains(&*motion_filter)) {
             for rate in [50.0, 100.0, 200.0] {
                 let skip = if only.contains("no100") { rate == 100.0 } else { only.contains("100") && rate != 100.0 };
-                if skip {
+                if skip || !(rate_filter.is_empty() || rate_filter == format!("{rate}")) {
                     continue;
                 }
                 let log = simulate(linkage, motion, rate);

@@ -476,6 +476,15 @@ impl<'v> Engine<'v> {
     /// whichever has the smaller error bar (noise and bias bound) on the acceleration
     /// (on the value, for a force). Both bars are computed with or without σ asked
     /// for, so the values do not depend on `--sd`.
+    ///
+    /// The chosen estimate's bias bound then grows by the part of the two estimates'
+    /// disagreement that their bars do not explain ([`unexplained`]), per channel on
+    /// the value, rate and acceleration, and per force on the value: where the two
+    /// differ by more than that, one of the bars is wrong and nothing in the row says
+    /// which, so the row's σ must cover either being the right one. (Measured: on the
+    /// 2 Hz ripple at 50 Hz the ladder's wide window smooths the ripple away, its lift
+    /// rate 0.12 m/s off with a bar of 1.5e-3, and the row was `ok` off by 5.3 % of peak.)
+    /// Only the σ changes, never the value.
     /// Also says whether a force of the ladder's was used.
     fn merge(&mut self, mut r: Prepared, s: Prepared) -> (Prepared, bool) {
         let mut ladder_forces = false;
@@ -486,25 +495,47 @@ impl<'v> Engine<'v> {
             if self.cfg.given[c] {
                 continue;
             }
+            let vel = c == 0 && self.cfg.travel_velocity;
+            let values = |p: &Prepared| [p.motion.q[c], p.motion.qd[c], p.motion.qdd[c]];
+            let (vr, vs) = (values(&r), values(&s));
+            // A travel velocity keeps the smoother's value whichever wins (below), so
+            // only its rate and acceleration are compared.
+            let excess: [f64; 3] = std::array::from_fn(|j| {
+                if vel && j == 0 {
+                    return 0.0;
+                }
+                unexplained(
+                    vr[j] - vs[j],
+                    (r.cov.channel[c][j][j], r.cov.bias[c][j]),
+                    (s.cov.channel[c][j][j], s.cov.bias[c][j]),
+                )
+            });
             let bar_s = s.cov.channel[c][2][2] + s.cov.bias[c][2].powi(2);
             if r.cov.channel[c][2][2] <= bar_s {
                 self.stats.rts_won[c] += 1;
+                for (b, e) in r.cov.bias[c].iter_mut().zip(excess) {
+                    *b += e;
+                }
                 continue;
             }
-            let vel = c == 0 && self.cfg.travel_velocity;
             if !vel {
                 r.motion.q[c] = s.motion.q[c];
             }
             r.motion.qd[c] = s.motion.qd[c];
             r.motion.qdd[c] = s.motion.qdd[c];
             r.cov.channel[c] = s.cov.channel[c];
-            r.cov.bias[c] = s.cov.bias[c];
+            r.cov.bias[c] = std::array::from_fn(|j| s.cov.bias[c][j] + excess[j]);
             r.lead[c] = s.lead[c];
             r.windows[c] = s.windows[c];
             r.lens[c] = s.lens[c];
         }
         if self.cfg.smooths_forces() {
             for i in 0..2 {
+                let excess = unexplained(
+                    r.row.f[i] - s.row.f[i],
+                    (r.cov.force[i], r.cov.force_bias[i]),
+                    (s.cov.force[i], s.cov.force_bias[i]),
+                );
                 if r.cov.force[i] <= s.cov.force[i] + s.cov.force_bias[i].powi(2) {
                     self.stats.rts_won[3 + i] += 1;
                 } else {
@@ -513,6 +544,7 @@ impl<'v> Engine<'v> {
                     r.cov.force[i] = s.cov.force[i];
                     r.cov.force_bias[i] = s.cov.force_bias[i];
                 }
+                r.cov.force_bias[i] += excess;
             }
         }
         (r, ladder_forces)
@@ -912,6 +944,20 @@ impl Fits {
     }
 }
 
+/// How many 1σ of the two estimates' combined noise a disagreement may reach by
+/// chance before it counts as unexplained (the same 2σ the σ column is judged by).
+pub const DISAGREEMENT_SIGMAS: f64 = 2.0;
+
+/// The part of the disagreement `d` between two estimates of one quantity that their
+/// error bars (noise variance, bias bound) do not explain: |d| beyond the sum of
+/// both bias bounds and [`DISAGREEMENT_SIGMAS`] times the root of the summed
+/// variances (0 within that). When it is positive at least one of the two bars is
+/// too small by about that much, so the estimate taken adds it to its bias bound.
+pub(super) fn unexplained(d: f64, (var_a, bias_a): (f64, f64), (var_b, bias_b): (f64, f64)) -> f64 {
+    let explained = bias_a.abs() + bias_b.abs() + DISAGREEMENT_SIGMAS * (var_a.max(0.0) + var_b.max(0.0)).sqrt();
+    (d.abs() - explained).max(0.0)
+}
+
 /// A row's motion and filters, before Phi_d2.
 #[derive(Debug)]
 pub(super) struct Prepared {
@@ -924,4 +970,23 @@ pub(super) struct Prepared {
     /// Per channel: how many coefficients its fit left (0: none, or from moments).
     pub lens: [usize; 3],
     pub fit_ok: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{unexplained, DISAGREEMENT_SIGMAS};
+
+    /// Within both bars nothing is unexplained; beyond them, the excess over the bias
+    /// bounds plus 2σ of the summed noise, whichever sign the disagreement has.
+    #[test]
+    fn unexplained_is_the_disagreement_beyond_both_bars() {
+        assert_eq!(DISAGREEMENT_SIGMAS, 2.0);
+        // 2·sqrt(9 + 16) = 10, plus bias bounds 1 and 2: 13 explained.
+        assert_eq!(unexplained(13.0, (9.0, 1.0), (16.0, 2.0)), 0.0);
+        assert_eq!(unexplained(-5.0, (9.0, 1.0), (16.0, 2.0)), 0.0);
+        assert_eq!(unexplained(20.0, (9.0, 1.0), (16.0, 2.0)), 7.0);
+        assert_eq!(unexplained(-20.0, (9.0, -1.0), (16.0, 2.0)), 7.0);
+        // No bars at all (σ not computed): the whole disagreement.
+        assert_eq!(unexplained(0.5, (0.0, 0.0), (0.0, 0.0)), 0.5);
+    }
 }
