@@ -691,6 +691,51 @@ fn rts_sigma_is_calibrated_on_noisy_logs() {
     }
 }
 
+/// `--differentiator auto` on a noisy log with neither `--sigma-*` nor `--sd` (the
+/// noise estimated, no σ written) gives the values it gives with `--sd`: `merge`
+/// chooses on both estimates' error bars either way (before, the smoother's were not
+/// computed without σ and it won every channel: 588 of 600 rows differed). The two
+/// runs evaluate Phi_d2 on different paths (per row with σ, in lanes without), so the
+/// values agree to rounding, not bit for bit.
+#[test]
+fn auto_values_do_not_depend_on_sd() {
+    let linkage = "reverse_six_bar";
+    let log = simulate(linkage, Motion::Ripple1Hz, 100.0);
+    let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
+    let areas = Areas::from_spec(&spec).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("log.csv");
+    write_log(&input, &log.rows, &areas, NOISE, 2023, |_, _| {});
+    let mut outs = Vec::new();
+    let mut won = Vec::new();
+    for sd in [true, false] {
+        let output = dir.path().join(format!("{sd}.csv"));
+        let mut v: Vec<String> = ["x", "--spec"].map(String::from).to_vec();
+        v.push(spec_path(linkage).display().to_string());
+        v.extend(["--input".into(), input.display().to_string()]);
+        v.extend(["--output".into(), output.display().to_string()]);
+        v.extend(["--bar".into(), "--phi-r".into(), log.phi_r.to_string()]);
+        v.extend(["--differentiator".into(), "auto".into()]);
+        if sd {
+            v.push("--sd".into());
+        }
+        let sum = run_estimate(&EstCli::parse_from(v).a).unwrap();
+        won.push(sum.read.filter.rts_won);
+        let mut r = csv::Reader::from_path(&output).unwrap();
+        let rows: Vec<Vec<String>> = r.records().map(|x| x.unwrap().iter().take(6).map(String::from).collect()).collect();
+        outs.push(rows);
+    }
+    assert_eq!(won[0], won[1], "the smoother wins the same rows");
+    assert_eq!(outs[0].len(), outs[1].len());
+    for (a, b) in outs[0].iter().zip(&outs[1]) {
+        assert_eq!(a[0], b[0]);
+        for i in 1..5 {
+            let (x, y) = (a[i].parse::<f64>().unwrap(), b[i].parse::<f64>().unwrap());
+            assert!((x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0), "t = {}: {x} vs {y}", a[0]);
+        }
+    }
+}
+
 /// The RTS smoother against the Savitzky–Golay ladder on the hard-motion logs: both
 /// linkages, every motion, 50/100/200 Hz, noise-free and 0.1 mm / 0.5 bar, each with
 /// `--differentiator savgol`, `rts` and `auto`, with the σ share limit (the default)

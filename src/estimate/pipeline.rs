@@ -633,7 +633,10 @@ impl<'v> Engine<'v> {
             for c in 0..lanes {
                 if c >= 3 || !cfg.given[c] {
                     // Forces always carry their variance: it sets the smoothed value's σ.
-                    let cov = want_sd || c >= 3;
+                    // Under `auto` every channel does: `merge` chooses on it (and on the
+                    // disagreement beyond it), so without it the smoother would win every
+                    // channel when no σ is asked for and the values would depend on `--sd`.
+                    let cov = want_sd || c >= 3 || cfg.differentiator == Choice::Auto;
                     if !rts.lanes[c].sweep(back, cov, &mut rts.block[c]) {
                         rts.block_len = 0;
                         return None;
