@@ -89,21 +89,24 @@ fn same_with_one_and_two_threads(speed: bool, flags: &[&str]) -> String {
     text
 }
 
+/// The data-chosen ladder alone (`--differentiator savgol`; the default `auto` adds the
+/// smoother on this noisy log and has its own case below, which costs three times the
+/// time in a debug build).
 #[test]
 fn default_window_without_and_with_sigma() {
-    same_with_one_and_two_threads(false, &[]);
-    same_with_one_and_two_threads(false, &["--sigma-length", "1e-4", "--sigma-force", "2000"]);
+    same_with_one_and_two_threads(false, &["--differentiator", "savgol"]);
+    same_with_one_and_two_threads(false, &["--differentiator", "savgol", "--sigma-length", "1e-4", "--sigma-force", "2000"]);
 }
 
 #[test]
 fn fixed_window_with_sigma_and_travel_as_speed() {
     same_with_one_and_two_threads(false, &["--window", "21", "--order", "3", "--sd"]);
-    same_with_one_and_two_threads(true, &["--sd"]);
+    same_with_one_and_two_threads(true, &["--differentiator", "savgol", "--sd"]);
 }
 
 #[test]
 fn compare_all_with_one_and_two_threads() {
-    let text = same_with_one_and_two_threads(false, &["--compare", "all"]);
+    let text = same_with_one_and_two_threads(false, &["--differentiator", "savgol", "--compare", "all"]);
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let (status, cond) = (5, 6);

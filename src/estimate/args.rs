@@ -100,12 +100,13 @@ pub struct LogArgs {
     #[arg(long = "raw-forces")]
     pub raw_forces: bool,
 
-    /// The data-chosen differentiator: `savgol` (the default: the Savitzky–Golay ladder),
-    /// `auto` (the ladder, or the Rauch–Tung–Striebel smoother too, per channel and row
-    /// the smaller error bar, when a length's noise σ, stated or estimated, is ≥ 10 µm or
-    /// a force's ≥ 1 N: more rows ok on noisy logs, smaller errors; docs/estimate.md) or
-    /// `rts`. `estimate` only; --window/--order fix a window instead.
-    #[arg(long, value_name = "METHOD", value_enum, default_value_t = super::kalman::Choice::Savgol)]
+    /// The data-chosen differentiator: `auto` (the Savitzky–Golay ladder, or the
+    /// Rauch–Tung–Striebel smoother too, per channel and row the smaller error bar, when
+    /// a length's noise σ, stated or estimated, is ≥ 10 µm or a force's ≥ 1 N; on noisy
+    /// logs more rows ok and smaller errors, at about a third of the ladder's rows/s;
+    /// docs/estimate.md), `savgol` (the ladder alone) or `rts`. `estimate` only;
+    /// --window/--order fix a window instead.
+    #[arg(long, value_name = "METHOD", value_enum, default_value_t = super::kalman::Choice::Auto)]
     pub differentiator: super::kalman::Choice,
 
     /// Write the 1σ columns even without --sigma-* flags (the noise of every channel

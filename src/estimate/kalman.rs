@@ -61,11 +61,11 @@ pub enum Choice {
     /// The Savitzky–Golay ladder on noise-free logs; on noisy ones (a length's σ at or
     /// above [`AUTO_RTS_SIGMA`], or a smoothed force's at or above
     /// [`AUTO_RTS_FORCE_SIGMA`]) per channel and row the ladder or the RTS smoother,
-    /// whichever has the smaller error bar. Not the default: on one of the 30 noisy
-    /// hard-motion logs it leaves one `ok` row more than 5 % of peak off.
-    Auto,
-    /// Always the Savitzky–Golay ladder (the default).
+    /// whichever has the smaller error bar, its bias bound grown by the two estimates'
+    /// disagreement that neither bar explains. The default.
     #[default]
+    Auto,
+    /// Always the Savitzky–Golay ladder.
     Savgol,
     /// Always the Rauch–Tung–Striebel smoother.
     Rts,
