@@ -5,7 +5,6 @@
 //! cycles, ~120k rows through the Jacobian; 1.3 s in release). Nothing is ignored.
 //! `cargo test --test estimate -- --nocapture` prints the measured numbers.
 
-use std::cell::Cell;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -26,21 +25,9 @@ use common::{EstCli, WeighCli};
 use common::loading::CycleShape;
 use common::{edited_spec_copy, io_argv, read_csv_cells, spec_path};
 
-// ------------------------------------------------------------------ allocation counter
-// Counts allocations per thread, to show that StreamingEstimator::push does not allocate.
-struct Counting;
-thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
-unsafe impl std::alloc::GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        std::alloc::System.alloc(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
-        std::alloc::System.dealloc(p, l)
-    }
-}
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "common/alloc_count.rs"]
+mod alloc_count;
+use alloc_count::allocations;
 
 // ------------------------------------------------------------------ helpers
 
@@ -630,11 +617,11 @@ fn push_all<const N: usize>(
 ) -> Vec<Option<linkgen::estimate::Output>> {
     let samples: Vec<Sample> = truth.iter().map(Truth::sample).collect();
     let mut outs = Vec::with_capacity(samples.len());
-    let before = ALLOCS.with(|c| c.get());
+    let before = allocations();
     for s in &samples {
         outs.push(est.push(s));
     }
-    assert_eq!(ALLOCS.with(|c| c.get()), before, "push allocated");
+    assert_eq!(allocations(), before, "push allocated");
     outs
 }
 

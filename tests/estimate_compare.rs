@@ -8,7 +8,6 @@
 
 mod common;
 
-use std::cell::Cell;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -23,20 +22,9 @@ use nalgebra::{Vector2, Vector3};
 use common::reference_log::{simulate, sine};
 use common::{io_argv, read_csv_cells, EstCli, WeighCli};
 
-// Counts allocations per thread, to show that a comparison allocates nothing per row.
-struct Counting;
-thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
-unsafe impl std::alloc::GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        std::alloc::System.alloc(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
-        std::alloc::System.dealloc(p, l)
-    }
-}
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "common/alloc_count.rs"]
+mod alloc_count;
+use alloc_count::allocations;
 
 const PHI_R: f64 = 4.0 * PI / 3.0;
 const PHI0: f64 = 0.0;
@@ -347,7 +335,7 @@ fn a_pass_that_cannot_assemble_leaves_every_slot_empty_and_nothing_is_allocated(
             qdd: d.qdd.into(),
         });
     }
-    let before = ALLOCS.with(|c| c.get());
+    let before = allocations();
     let mut worst = 0.0f64;
     for m in &motions {
         cmp.evaluate(m, [2e5, 4e4], PHI_R, PHI0, &mut out).unwrap();
@@ -359,7 +347,7 @@ fn a_pass_that_cannot_assemble_leaves_every_slot_empty_and_nothing_is_allocated(
             worst = (0..4).fold(worst, |w, i| w.max((o[i] - want[i]).abs() / scale));
         }
     }
-    assert_eq!(ALLOCS.with(|c| c.get()), before, "a comparison allocated");
+    assert_eq!(allocations(), before, "a comparison allocated");
     assert!(worst <= 1e-12, "shared pass vs single call: {worst:e}");
 }
 
