@@ -274,25 +274,27 @@ fn header() -> String {
         .into()
 }
 
-fn line(linkage: &str, motion: Motion, rate: f64, noisy: bool, f: &Figures) -> String {
+/// A log's figures as table cells: F_buck max and p95, F_vehicle max and p95 (shares
+/// of peak over ok rows), flagged share, σ coverage, ok rows off by more than 5 %.
+fn cells(f: &Figures) -> String {
+    let flagged = 100.0 * f.flagged as f64 / f.rows as f64;
     if f.ok == 0 {
-        return format!(
-            "| {linkage} | {motion:?} | {rate} | {} | – | – | – | – | {:.1} % | – | 0 |",
-            if noisy { "0.1 mm, 0.5 bar" } else { "none" },
-            100.0 * f.flagged as f64 / f.rows as f64
-        );
+        return format!("– | – | – | – | {flagged:.1} % | – | 0");
     }
     format!(
-        "| {linkage} | {motion:?} | {rate} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % | {} |",
-        if noisy { "0.1 mm, 0.5 bar" } else { "none" },
+        "{:.1e} | {:.1e} | {:.1e} | {:.1e} | {flagged:.1} % | {:.1} % | {}",
         f.buck_max,
         f.buck_p95,
         f.veh_max,
         f.veh_p95,
-        100.0 * f.flagged as f64 / f.rows as f64,
         100.0 * f.coverage,
         f.over_5pct
     )
+}
+
+fn line(linkage: &str, motion: Motion, rate: f64, noisy: bool, f: &Figures) -> String {
+    let noise = if noisy { "0.1 mm, 0.5 bar" } else { "none" };
+    format!("| {linkage} | {motion:?} | {rate} | {noise} | {} |", cells(f))
 }
 
 /// One log through the defaults: noise-free, noisy, and noisy without the σ share
@@ -777,26 +779,10 @@ fn rts_against_the_ladder_table() {
                         if method != "savgol" {
                             over += f.over_5pct;
                         }
-                        let figs = |f: &Figures| {
-                            if f.ok == 0 {
-                                format!("– | – | – | – | {:.1} % | – | 0", 100.0 * f.flagged as f64 / f.rows as f64)
-                            } else {
-                                format!(
-                                    "{:.1e} | {:.1e} | {:.1e} | {:.1e} | {:.1} % | {:.1} % | {}",
-                                    f.buck_max,
-                                    f.buck_p95,
-                                    f.veh_max,
-                                    f.veh_p95,
-                                    100.0 * f.flagged as f64 / f.rows as f64,
-                                    100.0 * f.coverage,
-                                    f.over_5pct
-                                )
-                            }
-                        };
                         table.push(format!(
                             "| {linkage} | {motion:?} | {rate} | {} | {method} | {} | {:.1e}, {:.1e}, {:.1} %, {} |",
                             if noisy { "0.1 mm, 0.5 bar" } else { "none" },
-                            figs(&f),
+                            cells(&f),
                             a.buck_max,
                             a.buck_p95,
                             100.0 * a.coverage,
