@@ -19,8 +19,21 @@
 //!   smoother gains in fixed arrays (nalgebra's stack matrices): a sample is smoothed
 //!   by the backward pass from the newest sample, at most [`LAG`] samples later (at a
 //!   segment's end, fewer: there it is the full RTS smoother). Nothing is allocated
-//!   per sample; the memory is `RING` × 57 f64 per channel (44 kB; 0.22 MB for five channels),
-//!   plus the smoothed block (`BLOCK` × 20 f64 per channel).
+//!   per sample; the memory is `RING` × 73 f64 per channel (the slots and the steady
+//!   state's covariance table; 57 kB; 0.28 MB for five channels), plus the smoothed
+//!   block (`BLOCK` × 20 f64 per channel).
+//! - **Steady state.** On uniform sampling the filtered covariance converges, and with
+//!   it the prediction, both gains and, back from the newest sample, the smoothed
+//!   covariances. Once it has stopped changing (to the rounding floor) under a
+//!   repeated step, [`FixedLag`] keeps that step's matrices: a sample then costs a
+//!   state prediction and update (no 4×4 products, no Cholesky), and a backward step
+//!   a gain times a 4-vector, its covariance read from a table made once per run.
+//!   Steps count as repeated within [`STEP_TOL`] relative (decimal timestamps differ
+//!   in their last bits); a longer or shorter step leaves the steady state, and the
+//!   exact per-step matrices are used until it settles again. Against the full
+//!   recursion the smoothed states and covariances agree to ~1e-13 (the step
+//!   tolerance adds ~3e-11 on the covariances; `the_steady_state_shortcut_matches_the_full_recursion`).
+//!   The likelihood in the q fit keeps its own exact-bits shortcut (q unchanged).
 //! - **σ.** The smoothed covariance's (y, y', y'') block is the derivative covariance
 //!   that the Jacobian propagates (the role of σ² C Cᵀ for a Savitzky–Golay window).
 //!   It is a posterior under the fitted model, so it carries the model's own bias
@@ -149,6 +162,63 @@ impl StepCache {
                 f: transition(dt),
                 q: process_noise(dt, q),
             };
+        }
+        (self.f, self.q)
+    }
+}
+
+/// Relative difference of two steps under which [`FixedLag`]'s covariance recursion
+/// counts them as one step (the same F and Q; the states always use the step's own
+/// F). Decimal timestamps make a uniform log's steps differ in their last bits
+/// (0.01 s written with two decimals differs by up to 2.3e-11 relative at 2000 s;
+/// no run of equal bits there is longer than 30 rows), and without this the
+/// covariance would never settle to [`STEADY_TOL`]. A step error δ moves Q by at
+/// most 7δ and the gains by less, so the outputs move by about 1e-10 relative at
+/// most; a jitter above it (uneven sampling) gets the exact per-step matrices.
+const STEP_TOL: f64 = 1e-10;
+
+/// [`FixedLag`]'s transitions: the step's own F for the states (by its bits), and
+/// (F, Q) for the covariance, kept while steps stay within [`STEP_TOL`] of the step
+/// they were made for.
+#[derive(Debug, Clone, Copy)]
+struct LagCache {
+    /// [`STEP_TOL`], or 0 for the exact per-step matrices (tests).
+    tol: f64,
+    exact: (u64, Mat),
+    dt: f64,
+    f: Mat,
+    q: Mat,
+}
+
+impl LagCache {
+    fn new(tol: f64) -> Self {
+        LagCache {
+            tol,
+            exact: (u64::MAX, Mat::zeros()),
+            dt: f64::NAN,
+            f: Mat::zeros(),
+            q: Mat::zeros(),
+        }
+    }
+
+    /// The step's own transition (for the states).
+    fn state(&mut self, dt: f64) -> Mat {
+        if dt.to_bits() != self.exact.0 {
+            self.exact = (dt.to_bits(), transition(dt));
+        }
+        self.exact.1
+    }
+
+    /// Whether `dt` counts as the cached covariance step.
+    fn same_step(&self, dt: f64) -> bool {
+        (dt - self.dt).abs() <= self.tol * self.dt.abs()
+    }
+
+    /// (F, Q) for the covariance recursion.
+    fn cov(&mut self, dt: f64, q: f64) -> (Mat, Mat) {
+        if !self.same_step(dt) {
+            let f = self.state(dt);
+            (self.dt, self.f, self.q) = (dt, f, process_noise(dt, q));
         }
         (self.f, self.q)
     }
@@ -292,6 +362,36 @@ impl Default for Slot {
     }
 }
 
+/// The filter's steady state: on uniform sampling the filtered covariance converges
+/// (the Riccati recursion contracts), and then so do the prediction, the gains and,
+/// back from the newest sample, the smoothed covariances. Once the filtered
+/// covariance changes by no more than [`STEADY_TOL`] relative per entry over a step
+/// (the criterion of [`log_likelihood`]), the step's matrices are kept and reused,
+/// and a step costs two 4-vector products instead of six 4×4 ones and a Cholesky.
+#[derive(Debug, Clone, Copy)]
+struct Steady {
+    /// The step they hold for (others within [`STEP_TOL`] count as it).
+    dt: f64,
+    /// Filtered covariance, prediction, smoother gain, measurement gain p₀/S.
+    p: Mat,
+    pp: Mat,
+    g: Mat,
+    k: State,
+    /// The first sample (count index) with these p and pp, and (if not the newest)
+    /// this g: the samples from it to the newest. Their slots' matrices are stale
+    /// until [`FixedLag::leave_steady`] writes them.
+    from: usize,
+}
+
+/// The relative change per step (largest over the entries) of [`FixedLag`]'s filtered
+/// covariance at which it counts as at its fixed point: a few rounding errors. The
+/// shortcut then gives the full recursion's smoothed states and covariances to about
+/// 1e-13 (measured: `the_steady_state_shortcut_matches_the_full_recursion`).
+const SETTLED_TOL: f64 = 1e-15;
+/// Steps without a smaller change after which a change of at most [`STEADY_TOL`]
+/// counts as the rounding floor too (some 60× less on the way down at 0.984 a step).
+const SETTLED_STEPS: u32 = 256;
+
 /// A forward Kalman filter with the last [`RING`] samples kept for the RTS backward
 /// pass: smoothed estimates at a fixed lag, in fixed arrays.
 #[derive(Debug, Clone)]
@@ -303,7 +403,21 @@ pub struct FixedLag {
     r: f64,
     /// The first four samples, until the filter starts.
     head: [(f64, f64); 4],
-    cache: StepCache,
+    cache: LagCache,
+    /// Whether the steady state may be used (false: the full recursion on every
+    /// step; for tests), and the covariance step tolerance ([`STEP_TOL`]; 0 for the
+    /// exact per-step matrices, for tests).
+    shortcut: bool,
+    step_tol: f64,
+    /// The least largest relative change of the filtered covariance over a step in
+    /// the present run of repeated steps, and the steps since.
+    least_change: (f64, u32),
+    steady: Option<Steady>,
+    /// With `steady`: the smoothed covariance `b` steps back from a newest sample of
+    /// the steady run, while the steps back stay in it (`table[0]` = its p). The
+    /// same expression as [`FixedLag::sweep`]'s recursion on the same matrices, so
+    /// the same bits; computed once per steady run instead of once per sweep step.
+    table: [Mat; RING],
 }
 
 impl Default for FixedLag {
@@ -314,7 +428,12 @@ impl Default for FixedLag {
             q: 0.0,
             r: 1.0,
             head: [(0.0, 0.0); 4],
-            cache: StepCache::new(),
+            cache: LagCache::new(STEP_TOL),
+            shortcut: true,
+            step_tol: STEP_TOL,
+            least_change: (f64::INFINITY, 0),
+            steady: None,
+            table: [Mat::zeros(); RING],
         }
     }
 }
@@ -325,7 +444,9 @@ impl FixedLag {
         self.count = 0;
         self.q = q;
         self.r = r;
-        self.cache = StepCache::new();
+        self.cache = LagCache::new(self.step_tol);
+        self.steady = None;
+        self.least_change = (f64::INFINITY, 0);
     }
 
     /// Samples taken since the reset.
@@ -346,12 +467,24 @@ impl FixedLag {
         &mut self.ring[i % RING]
     }
 
+    /// Ends the steady run: its slots still in the ring get its matrices written
+    /// (at most [`RING`] copies, once per run, not per sample).
+    fn leave_steady(&mut self) {
+        if let Some(st) = self.steady.take() {
+            for i in st.from.max(self.count.saturating_sub(RING))..self.count {
+                let s = self.slot(i);
+                (s.p, s.pp, s.g) = (st.p, st.pp, st.g);
+            }
+        }
+    }
+
     /// Takes sample (t, y), the next in time. False if the filter could not start on
     /// it (four samples at coincident times) or its update is not finite; the
     /// smoother is then reset and starts again at the next sample.
     pub fn push(&mut self, t: f64, y: f64) -> bool {
         let i = self.count;
         if i < 4 {
+            self.steady = None;
             self.head[i] = (t, y);
             *self.slot(i) = Slot { t, ..Slot::default() };
             self.count += 1;
@@ -372,16 +505,40 @@ impl FixedLag {
             (s.x, s.p) = (x, p);
             return true;
         }
-        let prev = self.ring[(i - 1) % RING];
-        let (f, qm) = self.cache.get(t - prev.t, self.q);
-        let xp = f * prev.x;
-        let pp = symmetric(f * prev.p * f.transpose() + qm);
+        let (prev_t, prev_x) = {
+            let prev = &self.ring[(i - 1) % RING];
+            (prev.t, prev.x)
+        };
+        let dt = t - prev_t;
+        let f_state = self.cache.state(dt);
+        let xp = f_state * prev_x;
+        if let Some(st) = self
+            .steady
+            .filter(|st| self.cache.same_step(dt) && st.dt == self.cache.dt)
+        {
+            // Steady: the kept gain; p, pp and g are the run's (see `Steady::from`).
+            let x = xp + st.k * (y - xp[0]);
+            if !x.iter().all(|v| v.is_finite()) {
+                self.count = 0;
+                self.steady = None;
+                return false;
+            }
+            let s = self.slot(i);
+            (s.t, s.x, s.xp) = (t, x, xp);
+            self.count += 1;
+            return true;
+        }
+        self.leave_steady();
+        let prev_p = self.ring[(i - 1) % RING].p;
+        let (f, qm) = self.cache.cov(dt, self.q);
+        let pp = symmetric(f * prev_p * f.transpose() + qm);
         let (x, p, _, s) = update(&xp, &pp, y, self.r);
         if !(s > 0.0) || !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
             self.count = 0;
             return false;
         }
-        self.slot(i - 1).g = gain(&prev.p, &f, &pp);
+        let g = gain(&prev_p, &f, &pp);
+        self.slot(i - 1).g = g;
         *self.slot(i) = Slot {
             t,
             x,
@@ -391,6 +548,44 @@ impl FixedLag {
             g: Mat::zeros(),
         };
         self.count += 1;
+        // Settled when the step repeats the previous one's (F, Q) and p has stopped
+        // changing: from here the run's matrices are this step's. The recursion
+        // contracts slowly (by about 0.98 a step on the noisy logs), so a change of
+        // STEADY_TOL still leaves p some 50× that from its fixed point; the test is a
+        // change at the rounding floor (≤ SETTLED_TOL), or one at most STEADY_TOL that
+        // has not become smaller over SETTLED_STEPS steps (a higher floor).
+        let same = i >= 5
+            && self
+                .cache
+                .same_step(self.ring[(i - 1) % RING].t - self.ring[(i - 2) % RING].t);
+        let change = (p - prev_p)
+            .iter()
+            .zip(p.iter())
+            .map(|(d, v)| d.abs() / v.abs())
+            .fold(0.0, f64::max);
+        if !same || change < self.least_change.0 {
+            self.least_change = (if same { change } else { f64::INFINITY }, 0);
+        } else {
+            self.least_change.1 += 1;
+        }
+        let settled = self.shortcut
+            && same
+            && (change <= SETTLED_TOL || (change <= STEADY_TOL && self.least_change.1 >= SETTLED_STEPS));
+        if settled {
+            let st = Steady {
+                dt: self.cache.dt,
+                p,
+                pp,
+                g,
+                k: pp.column(0) / s,
+                from: i,
+            };
+            self.table[0] = p;
+            for b in 1..RING {
+                self.table[b] = symmetric(p + g * (self.table[b - 1] - pp) * g.transpose());
+            }
+            self.steady = Some(st);
+        }
         true
     }
 
@@ -406,26 +601,52 @@ impl FixedLag {
     /// covariance when `with_cov`, else zero) of the sample `back − j` samples before
     /// the newest, for j < out.len() (and j ≤ back). False before the filter has
     /// started, or past what the ring holds.
+    ///
+    /// Within the steady run (the newest samples, see [`Steady`]) the steps use its
+    /// gain, and the covariances come from its table; before it, the recursion goes
+    /// on from the table's last value with the slots' own matrices.
     pub fn sweep(&self, back: usize, with_cov: bool, out: &mut [(State, Mat)]) -> bool {
         if !self.started() || back >= RING.min(self.count) {
             return false;
         }
         let newest = self.count - 1;
+        let steady = self.steady.as_ref();
+        let from = steady.map_or(usize::MAX, |st| st.from);
         let s = &self.ring[newest % RING];
-        let (mut x, mut p) = (s.x, if with_cov { s.p } else { Mat::zeros() });
-        let put = |out: &mut [(State, Mat)], b: usize, x: State, p: Mat| {
+        let mut x = s.x;
+        let mut p = match (with_cov, steady) {
+            (false, _) => Mat::zeros(),
+            (true, Some(st)) => st.p,
+            (true, None) => s.p,
+        };
+        let put = |out: &mut [(State, Mat)], b: usize, x: State, p: &Mat| {
             if b <= back && back - b < out.len() {
-                out[back - b] = (x, p);
+                out[back - b] = (x, *p);
             }
         };
-        put(out, 0, x, p);
+        put(out, 0, x, &p);
         for i in (newest - back..newest).rev() {
             let (cur, next) = (&self.ring[i % RING], &self.ring[(i + 1) % RING]);
-            x = cur.x + cur.g * (x - next.xp);
-            if with_cov {
-                p = symmetric(cur.p + cur.g * (p - next.pp) * cur.g.transpose());
+            match steady {
+                Some(st) if i >= from => {
+                    x = cur.x + st.g * (x - next.xp);
+                    if with_cov {
+                        p = self.table[newest - i];
+                    }
+                }
+                _ => {
+                    x = cur.x + cur.g * (x - next.xp);
+                    if with_cov {
+                        // The next sample's prediction is the run's when it is its first.
+                        let next_pp = match steady {
+                            Some(st) if i + 1 >= from => &st.pp,
+                            _ => &next.pp,
+                        };
+                        p = symmetric(cur.p + cur.g * (p - next_pp) * cur.g.transpose());
+                    }
+                }
             }
-            put(out, newest - i, x, p);
+            put(out, newest - i, x, &p);
         }
         true
     }
@@ -549,5 +770,101 @@ mod tests {
             }
         }
         assert!(inside as f64 >= 0.9 * total as f64, "{inside} of {total}");
+    }
+
+    /// A noisy sine's samples at times `t`: (t, y) with 1e-4 noise, deterministic.
+    fn noisy(times: &[f64]) -> Vec<f64> {
+        let mut state = 99u64;
+        times
+            .iter()
+            .map(|&t| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64 - 0.5;
+                0.02 * (std::f64::consts::TAU * t).sin() + 3.5e-4 * u
+            })
+            .collect()
+    }
+
+    /// The largest difference of the shortcut's sweeps from the full recursion's
+    /// (exact per-step matrices, no steady state), relative per entry to the
+    /// entry's scale: a state entry's largest magnitude over the run, a covariance
+    /// entry's sqrt(p_aa p_bb). Also whether the steady state was used.
+    fn shortcut_error(times: &[f64], step_tol: f64) -> (f64, f64, bool) {
+        let ys = noisy(times);
+        let r = variance(1e-4, 1.0);
+        let q = fit_q(&|k| times[k], &|k| ys[k], times.len().min(FIT_ROWS), r);
+        let (mut fast, mut full) = (FixedLag::default(), FixedLag::default());
+        (full.shortcut, full.step_tol) = (false, step_tol);
+        fast.reset(q, r);
+        full.reset(q, r);
+        let n = LAG + BLOCK;
+        let (mut a, mut b) = (
+            vec![(State::zeros(), Mat::zeros()); n],
+            vec![(State::zeros(), Mat::zeros()); n],
+        );
+        let mut pairs = Vec::new();
+        let mut used = false;
+        for (&t, &y) in times.iter().zip(&ys) {
+            assert!(fast.push(t, y) && full.push(t, y));
+            used |= fast.steady.is_some();
+            let back = (fast.len() - 1).min(n - 1);
+            if fast.started() {
+                assert!(fast.sweep(back, true, &mut a) && full.sweep(back, true, &mut b));
+                pairs.extend(a.iter().zip(&b).take(back + 1).map(|(u, v)| (*u, *v)));
+            }
+        }
+        let mut scale = State::zeros();
+        for (_, (x, _)) in &pairs {
+            scale = scale.zip_map(x, |s, v| s.max(v.abs()));
+        }
+        let (mut ex, mut ep) = (0f64, 0f64);
+        for ((xa, pa), (xb, pb)) in &pairs {
+            for j in 0..4 {
+                ex = ex.max((xa[j] - xb[j]).abs() / scale[j]);
+                for k in 0..4 {
+                    let sc = (pb[(j, j)] * pb[(k, k)]).sqrt();
+                    ep = ep.max((pa[(j, k)] - pb[(j, k)]).abs() / sc);
+                }
+            }
+        }
+        (ex, ep, used)
+    }
+
+    /// The steady-state shortcut (the kept gains and the smoothed covariance table)
+    /// gives the full recursion's smoothed states and covariances to 1e-12, on uniform
+    /// decimal times (whose steps differ in their last bits), and on times with a
+    /// ±3 ms jittered stretch between uniform ones (the run is left, the exact
+    /// per-step matrices taken, and a new run found).
+    #[test]
+    fn the_steady_state_shortcut_matches_the_full_recursion() {
+        let uniform: Vec<f64> = (0..1500)
+            .map(|k| ((k + 1) as f64 * 0.01 * 100.0).round() / 100.0 + 1000.0)
+            .collect();
+        let mut jitter = uniform.clone();
+        let mut state = 7u64;
+        for t in &mut jitter[500..700] {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            *t += 0.003 * (((state >> 11) as f64) / (1u64 << 53) as f64 * 2.0 - 1.0);
+        }
+        for (name, times) in [("uniform", &uniform), ("jittered", &jitter)] {
+            let (ex, ep, used) = shortcut_error(times, STEP_TOL);
+            eprintln!("{name}: states {ex:.2e}, covariances {ep:.2e}");
+            assert!(used, "{name}: the steady state was never reached");
+            assert!(
+                ex <= 1e-12 && ep <= 1e-12,
+                "{name}: states {ex:.2e}, covariances {ep:.2e}"
+            );
+            // Against the exact per-step matrices the step tolerance adds its own.
+            let (ex, ep, _) = shortcut_error(times, 0.0);
+            eprintln!("{name}, exact steps: states {ex:.2e}, covariances {ep:.2e}");
+            assert!(
+                ex <= 1e-10 && ep <= 1e-10,
+                "{name}, exact steps: states {ex:.2e}, covariances {ep:.2e}"
+            );
+        }
     }
 }
