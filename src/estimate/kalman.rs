@@ -93,13 +93,11 @@ pub const AUTO_RTS_FORCE_SIGMA: f64 = 1.0;
 
 /// Transition of the constant-jerk model over a step dt.
 pub fn transition(dt: f64) -> Mat {
-    Mat::from_fn(|i, j| {
-        if j >= i {
-            dt.powi((j - i) as i32) / FACT[j - i]
-        } else {
-            0.0
-        }
-    })
+    // The powers by products, not `powi` (a libm call per entry, made again at every
+    // new step's bits): dt·dt and dt·(dt·dt) are the bits powi gives.
+    let d2 = dt * dt;
+    let pow = [1.0, dt, d2, dt * d2];
+    Mat::from_fn(|i, j| if j >= i { pow[j - i] / FACT[j - i] } else { 0.0 })
 }
 
 /// Process noise of the constant-jerk model over a step dt, white snap of density q.
