@@ -510,12 +510,15 @@ impl FixedLag {
         let dt = t - prev_t;
         let f_state = self.cache.state(dt);
         let xp = f_state * prev_x;
-        if let Some(st) = self
+        // (Only the gain is copied out: the whole `Steady` is 54 f64.)
+        let steady_k = self
             .steady
-            .filter(|st| self.cache.same_step(dt) && st.dt == self.cache.dt)
-        {
+            .as_ref()
+            .filter(|st| (dt - st.dt).abs() <= self.cache.tol * st.dt)
+            .map(|st| st.k);
+        if let Some(k) = steady_k {
             // Steady: the kept gain; p, pp and g are the run's (see `Steady::from`).
-            let x = xp + st.k * (y - xp[0]);
+            let x = xp + k * (y - xp[0]);
             if !x.iter().all(|v| v.is_finite()) {
                 self.count = 0;
                 self.steady = None;
