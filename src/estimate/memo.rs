@@ -39,59 +39,16 @@ impl<K: Copy + PartialEq + std::hash::Hash, V: Copy> Memo<K, V> {
     }
 }
 
-/// The slot of a key, from a multiplicative hash of its words (the FxHash mix: a
-/// rotate, xor and multiply per word, the slot from the top bits). std's SipHash cost
-/// as much as the figure it looked up on the 200k-row noisy log (7 % of `auto`). The
-/// slot only places a key; a hit still compares the whole key, so the hash's choice
-/// never changes a result.
+/// The slot of a key, from the FxHash of its words (`rustc-hash`, the compiler's own
+/// fast hasher: a few integer operations per word, no random state, no allocation). std's SipHash cost as much as
+/// the figure it looked up on the 200k-row noisy log (7 % of `auto`). The slot only
+/// places a key; a hit still compares the whole key, so the hash's choice never
+/// changes a result.
 fn slot_of<K: std::hash::Hash>(key: &K) -> usize {
     use std::hash::Hasher;
-    let mut h = FxHasher(0);
+    let mut h = rustc_hash::FxHasher::default();
     key.hash(&mut h);
     (h.finish() >> (64 - SLOTS.trailing_zeros())) as usize
-}
-
-/// The FxHash word mix (rustc's hasher): not for untrusted keys, fine for these.
-struct FxHasher(u64);
-
-impl FxHasher {
-    fn add(&mut self, w: u64) {
-        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-}
-
-impl std::hash::Hasher for FxHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for c in bytes.chunks(8) {
-            let mut w = [0u8; 8];
-            w[..c.len()].copy_from_slice(c);
-            self.add(u64::from_le_bytes(w));
-        }
-    }
-
-    fn write_u64(&mut self, i: u64) {
-        self.add(i);
-    }
-
-    fn write_usize(&mut self, i: usize) {
-        self.add(i as u64);
-    }
-
-    fn write_isize(&mut self, i: isize) {
-        self.add(i as u64);
-    }
-
-    fn write_u8(&mut self, i: u8) {
-        self.add(i.into());
-    }
-
-    fn write_u32(&mut self, i: u32) {
-        self.add(i.into());
-    }
 }
 
 #[cfg(test)]
