@@ -103,7 +103,7 @@ pub struct LogArgs {
     /// The data-chosen differentiator: `auto` (the Savitzky–Golay ladder, or the
     /// Rauch–Tung–Striebel smoother too, per channel and row the smaller error bar, when
     /// a length's noise σ, stated or estimated, is ≥ 10 µm or a force's ≥ 1 N; on noisy
-    /// logs more rows ok and smaller errors, at about a third of the ladder's rows/s;
+    /// logs more rows ok and smaller errors, at about half the ladder's rows/s;
     /// docs/estimate.md), `savgol` (the ladder alone) or `rts`. `estimate` only;
     /// --window/--order fix a window instead.
     #[arg(long, value_name = "METHOD", value_enum, default_value_t = super::kalman::Choice::Auto)]
