@@ -297,6 +297,16 @@ pub struct Differentiator {
     /// The same for a smoothed channel's uniformly spaced values (value, noise 1σ),
     /// emptied by [`Self::smooth`].
     values: Vec<((usize, usize), (f64, f64))>,
+    /// Uniformly spaced acceleration sums of the candidates (`Cand::a`) kept across
+    /// rows, per (lane, rung, evaluation row mod [`SUM_ROWS`]), for series whose
+    /// [`Origin`] is known. The pilot of a row reads candidates at the row ± half its
+    /// window, and those half a window back were summed when that row was fitted; on
+    /// the 200k-row noisy log that was most of `auto`'s time. A hit is the sum
+    /// computed for the same key, so the bits are those of summing afresh. Allocated
+    /// on first use (a differentiator fed no origin keeps none).
+    sums: Vec<Option<(SumKey, f64)>>,
+    /// The same for the smoothed values' sums ([`Self::value_candidate`]).
+    value_sums: Vec<Option<(SumKey, f64)>>,
 }
 
 /// Candidates kept per series ([`Differentiator::cands`]).
@@ -324,7 +334,29 @@ struct Series<T, Y> {
     seg: usize,
     dt: Option<f64>,
     sigma: f64,
+    /// Where the series lies in the log: its lane and the log's index of its row 0
+    /// (None: unknown, so nothing is kept across calls; see [`Differentiator::sums`]).
+    origin: Option<Origin>,
 }
+
+/// A series' lane (a channel of the log, below [`LANES`]) and the log-wide index of
+/// its row 0: one lane's samples at one log index never change, so a window's sum
+/// over them is the same whichever row asks for it.
+pub type Origin = (usize, u64);
+
+/// Lanes whose window sums are kept across rows ([`Differentiator::sums`]): the
+/// engine's three positions and two forces.
+pub const LANES: usize = 5;
+
+/// Rows of one lane and rung whose window sums are kept ([`Differentiator::sums`]):
+/// a row's bias bound reads sums evaluated up to half the widest window (25 rows)
+/// before it, so 64 keeps those of every row that can still ask.
+const SUM_ROWS: usize = 64;
+
+/// The key of a kept window sum: the log index of the window's first sample, the
+/// evaluation position in it, and the step's bits (the acceleration sums are scaled
+/// by 1/dt²; the values' are not, and carry 0).
+type SumKey = (u64, usize, u64);
 
 impl<T: Fn(usize) -> f64, Y: Fn(usize) -> f64> Series<T, Y> {
     /// The same channel from segment row `base` on, `len` rows long.
@@ -335,6 +367,7 @@ impl<T: Fn(usize) -> f64, Y: Fn(usize) -> f64> Series<T, Y> {
             seg: len,
             dt: self.dt,
             sigma: self.sigma,
+            origin: self.origin.map(|(lane, row0)| (lane, row0 + base as u64)),
         }
     }
 }
@@ -416,6 +449,8 @@ impl Differentiator {
             gains: Memo::default(),
             cands: Vec::with_capacity(CANDS),
             values: Vec::with_capacity(CANDS),
+            sums: Vec::new(),
+            value_sums: Vec::new(),
         })
     }
 
@@ -526,8 +561,33 @@ impl Differentiator {
         want_bias: bool,
         out: &mut [f64],
     ) -> Option<ChannelFit> {
+        self.fit_at(None, t, y, k, seg, dt, sigma, want_bias, out)
+    }
+
+    /// [`Self::fit`] of a series whose place in the log is known (`origin`), so that
+    /// its window sums are kept across rows ([`Self::sums`]): the same results.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit_at(
+        &mut self,
+        origin: Option<Origin>,
+        t: impl Fn(usize) -> f64,
+        y: impl Fn(usize) -> f64,
+        k: usize,
+        seg: usize,
+        dt: Option<f64>,
+        sigma: f64,
+        want_bias: bool,
+        out: &mut [f64],
+    ) -> Option<ChannelFit> {
         let fixed_n = self.fixed.as_ref().map(|r| r.len());
-        let series = Series { t, y, seg, dt, sigma };
+        let series = Series {
+            t,
+            y,
+            seg,
+            dt,
+            sigma,
+            origin,
+        };
         self.cands.clear();
         let chosen = match fixed_n {
             None => self.choose(&series, k)?,
@@ -576,6 +636,7 @@ impl Differentiator {
             seg: s.seg,
             dt: s.dt,
             sigma: s.sigma.max(ICI_RESOLUTION * (s.y)(k).abs()),
+            origin: s.origin,
         };
         let mut chosen = None;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
@@ -828,7 +889,14 @@ impl Differentiator {
     /// Acceleration estimate of rung `m` (an index into `rungs`) at row `k`, with its
     /// noise σ and β.
     fn candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<Cand> {
-        let Series { t, y, seg, dt, sigma } = s;
+        let Series {
+            t,
+            y,
+            seg,
+            dt,
+            sigma,
+            origin,
+        } = s;
         let (seg, dt, sigma) = (*seg, *dt, *sigma);
         let r = &self.rungs[m];
         let n = r.len();
@@ -841,7 +909,9 @@ impl Differentiator {
                 }
                 let (_, _, u2) = r.table.rows(i);
                 let s2 = 1.0 / (dt * dt);
-                let a: f64 = (0..n).map(|j| u2[j] * y(start + j)).sum::<f64>() * s2;
+                let count = self.rungs.len();
+                let sum = || (0..n).map(|j| u2[j] * y(start + j)).sum::<f64>() * s2;
+                let a = kept_sum(&mut self.sums, count, *origin, m, start, i, dt.to_bits(), sum);
                 let c = Cand {
                     a,
                     s: sigma * r.norm2[i] * s2,
@@ -882,6 +952,41 @@ impl Differentiator {
             }
         }
     }
+}
+
+/// The window sum `sum()` of rung `m` over the window from segment row `start`,
+/// evaluated at its position `i`, kept in `slots` ([`Differentiator::sums`]) when the
+/// series' origin is known: a hit returns the sum made for the same lane, rung, first
+/// sample, position and step, so the bits are those of `sum()`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn kept_sum(
+    slots: &mut Vec<Option<(SumKey, f64)>>,
+    rungs: usize,
+    origin: Option<Origin>,
+    m: usize,
+    start: usize,
+    i: usize,
+    bits: u64,
+    sum: impl FnOnce() -> f64,
+) -> f64 {
+    let Some((lane, row0)) = origin.filter(|o| o.0 < LANES) else {
+        return sum();
+    };
+    if slots.is_empty() {
+        *slots = vec![None; LANES * rungs * SUM_ROWS];
+    }
+    let first = row0 + start as u64;
+    let key = (first, i, bits);
+    let slot = &mut slots[(lane * rungs + m) * SUM_ROWS + ((first + i as u64) as usize % SUM_ROWS)];
+    if let Some((k, v)) = slot {
+        if *k == key {
+            return *v;
+        }
+    }
+    let v = sum();
+    *slot = Some((key, v));
+    v
 }
 
 /// ‖x_a s_a − x_b s_b‖ of two coefficient rows placed at their windows' first
@@ -1053,6 +1158,7 @@ mod tests {
                     seg: 120,
                     dt: step,
                     sigma: 1.0,
+                    origin: None,
                 };
                 // A new series: its candidates are not the last one's (`fit` does this).
                 d.cands.clear();

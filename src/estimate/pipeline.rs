@@ -707,7 +707,13 @@ impl<'v> Engine<'v> {
             fit_ok: true,
             ..Fits::default()
         };
-        let at = Position { rows, kr, seg, dt };
+        let at = Position {
+            rows,
+            first,
+            kr,
+            seg,
+            dt,
+        };
         for c in 0..3 {
             let var = sigma[c] * sigma[c];
             let fitted = if cfg.given[c] {
@@ -731,7 +737,21 @@ impl<'v> Engine<'v> {
         // Forces: raw, or smoothed by the data-chosen window with its noise gain and bias bound.
         let want_sd = cfg.noise.is_some();
         let forces = (cfg.smooths_forces() && acc.fit_ok)
-            .then(|| smooth_forces(&mut self.diff, |j| rows[j].t, |j| rows[j].f, kr, seg, dt, [sigma[3], sigma[4]], want_sd))
+            .then(|| {
+                // Lanes 3 and 4 (after the positions'), row 0 at good row `first`.
+                let origin = Some([(3, first), (4, first)]);
+                smooth_forces(
+                    &mut self.diff,
+                    |j| rows[j].t,
+                    |j| rows[j].f,
+                    kr,
+                    seg,
+                    dt,
+                    [sigma[3], sigma[4]],
+                    want_sd,
+                    origin,
+                )
+            })
             .flatten();
         if forces.is_some_and(|v| v.iter().any(|v| v.rung.is_some())) {
             self.stats.smoothed_forces += 1;
@@ -804,6 +824,8 @@ impl<'v> Engine<'v> {
 /// Where row k's fits look: the segment's rows held, k's position, the uniform step.
 struct Position<'r> {
     rows: &'r [Row],
+    /// The good-row index of `rows[0]` (the differentiator keeps window sums by it).
+    first: u64,
     kr: usize,
     seg: usize,
     dt: Option<f64>,
@@ -854,7 +876,8 @@ impl Fits {
                 return true;
             }
         }
-        let Some(fit) = diff.fit(|j| rows[j].t, |j| rows[j].y[c], kr, seg, at.dt, sigma, want_sd, out) else {
+        let origin = Some((c, at.first));
+        let Some(fit) = diff.fit_at(origin, |j| rows[j].t, |j| rows[j].y[c], kr, seg, at.dt, sigma, want_sd, out) else {
             return false;
         };
         self.fits[c] = fit;

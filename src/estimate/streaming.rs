@@ -349,7 +349,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
                 [x.f_lift, x.f_tilt]
             };
             // None (a window that cannot be fitted): the raw forces, as in the batch.
-            if let Some(v) = smooth_forces(&mut self.diff, t, f, i, N, dt, n.force, true) {
+            if let Some(v) = smooth_forces(&mut self.diff, t, f, i, N, dt, n.force, true, None) {
                 forces = v.map(|v| v.value);
                 gain = v.map(|v| v.gain);
                 force_bias = v.map(|v| v.bias);

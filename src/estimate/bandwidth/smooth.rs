@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
+use super::{place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -177,7 +177,15 @@ impl Differentiator {
                 (c.start, c0, c0.iter().map(|c| c * c).sum::<f64>().sqrt())
             }
         };
-        let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
+        let sum = || (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
+        let v: f64 = match s.dt {
+            // The same table row at the same samples: kept across rows (see `sums`).
+            Some(_) => {
+                let i = place(k, n, s.seg).1;
+                super::kept_sum(&mut self.value_sums, self.rungs.len(), s.origin, m, start, i, 0, sum)
+            }
+            None => sum(),
+        };
         let vs = (v, s.sigma * gain);
         if s.dt.is_some() && self.values.len() < super::CANDS {
             self.values.push(((k, m), vs));
@@ -198,6 +206,7 @@ pub fn smooth_forces(
     dt: Option<f64>,
     sigma: [f64; 2],
     want_bias: bool,
+    origin: Option<[Origin; 2]>,
 ) -> Option<[ValueFit; 2]> {
     let f = &f;
     let channel = |i: usize| Series {
@@ -206,6 +215,7 @@ pub fn smooth_forces(
         seg,
         dt,
         sigma: sigma[i],
+        origin: origin.map(|o| o[i]),
     };
     let lift = diff.smooth(&channel(0), kr, want_bias)?;
     let tilt = diff.smooth(&channel(1), kr, want_bias)?;
@@ -228,6 +238,7 @@ mod tests {
                 seg: 100,
                 dt: Some(0.01),
                 sigma: 0.0,
+                origin: None,
             };
             let v = d.smooth(&s, k, true).unwrap();
             assert_eq!(v, ValueFit::raw(y(k)));
@@ -254,6 +265,7 @@ mod tests {
                 seg: n,
                 dt: (!uneven).then_some(0.01),
                 sigma,
+                origin: None,
             };
             let (mut covered, mut sq) = (0usize, 0.0);
             for k in 0..n {
