@@ -686,14 +686,7 @@ impl Differentiator {
                 c1[j] = u1[j] * s1;
                 c2[j] = u2[j] * s2;
             }
-            let p1 = (order + 1) as i32;
-            let scale = |x: [f64; 3], p: i32| [x[0] * dt.powi(p), x[1] * dt.powi(p - 1), x[2] * dt.powi(p - 2)];
-            return Some(Factors {
-                bound: scale(r.bound[i], p1),
-                bound4: scale(r.bound4[i], 4),
-                lead: scale(r.lead[i], p1),
-                uneven: false,
-            });
+            return Some(table_factors(r, i, order, dt));
         }
         let t0 = t(start + i);
         for j in 0..n {
@@ -987,6 +980,20 @@ fn kept_sum(
     let v = sum();
     *slot = Some((key, v));
     v
+}
+
+/// The bias factors of rung `r`'s window at evaluation position `i`, uniform step
+/// `dt`: its table's, scaled to the step (what [`Differentiator::coefficients`]
+/// returns there, without writing the coefficients).
+fn table_factors(r: &Rung, i: usize, order: usize, dt: f64) -> Factors {
+    let p1 = (order + 1) as i32;
+    let scale = |x: [f64; 3], p: i32| [x[0] * dt.powi(p), x[1] * dt.powi(p - 1), x[2] * dt.powi(p - 2)];
+    Factors {
+        bound: scale(r.bound[i], p1),
+        bound4: scale(r.bound4[i], 4),
+        lead: scale(r.lead[i], p1),
+        uneven: false,
+    }
 }
 
 /// ‖x_a s_a − x_b s_b‖ of two coefficient rows placed at their windows' first

@@ -70,16 +70,24 @@ impl Differentiator {
         let (n, order) = self.ladder[m];
         let (start, i) = place(k, n, seg);
         let mut out = std::mem::take(&mut self.value_out);
-        let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
+        // At uniform spacing nothing reads the coefficients (the value is the ladder's
+        // candidate, the gain the table's ‖c_0‖), so only the table's factors are taken.
+        let fitted = match dt {
+            Some(dt) => Some(super::table_factors(&self.rungs[m], i, order, dt)),
+            None => self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out),
+        };
         let result = fitted.and_then(|factors| {
             let c0 = &out[..n];
             // At uniform spacing c_0 is the table's row, so the ladder's candidate is
-            // this very sum (kept in `values`).
-            let value: f64 = match dt {
-                Some(_) => self.value_candidate(series, k, m)?.0,
-                None => (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+            // this very sum (kept in `values`), and its gain is the rung's `norm0`
+            // (summed as here, so the same bits).
+            let (value, gain): (f64, f64) = match dt {
+                Some(_) => (self.value_candidate(series, k, m)?.0, self.rungs[m].norm0[i]),
+                None => (
+                    (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+                    c0.iter().map(|c| c * c).sum::<f64>().sqrt(),
+                ),
             };
-            let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
             let bias = match self.value_bias(series, k, m)? {
                 Some(b) => b,
                 None => {
