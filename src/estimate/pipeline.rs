@@ -743,7 +743,7 @@ impl<'v> Engine<'v> {
                 smooth_forces(
                     &mut self.diff,
                     |j| rows[j].t,
-                    |j| rows[j].f,
+                    |j, i| rows[j].f[i],
                     kr,
                     seg,
                     dt,

@@ -344,9 +344,9 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
             let dt = uniform_step((0..N).map(|j| self.at(j).t), UNIFORM_TOL);
             let (ring, head) = (&self.ring, self.head);
             let t = |j: usize| ring[(head + j) % N].t;
-            let f = |j: usize| {
+            let f = |j: usize, i: usize| {
                 let x = &ring[(head + j) % N];
-                [x.f_lift, x.f_tilt]
+                [x.f_lift, x.f_tilt][i]
             };
             // None (a window that cannot be fitted): the raw forces, as in the batch.
             if let Some(v) = smooth_forces(&mut self.diff, t, f, i, N, dt, n.force, true, None) {

@@ -202,13 +202,15 @@ impl Differentiator {
     }
 }
 
-/// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j)` gives
-/// row j's forces. None when either cannot be fitted (the raw forces are then used).
+/// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j, i)` gives
+/// row j's force i (one value, not the pair: indexing a returned pair by a run-time `i`
+/// went through a copy on the stack in every term of the window sums). None when either
+/// cannot be fitted (the raw forces are then used).
 #[allow(clippy::too_many_arguments)]
 pub fn smooth_forces(
     diff: &mut Differentiator,
     t: impl Fn(usize) -> f64,
-    f: impl Fn(usize) -> [f64; 2],
+    f: impl Fn(usize, usize) -> f64,
     kr: usize,
     seg: usize,
     dt: Option<f64>,
@@ -219,7 +221,7 @@ pub fn smooth_forces(
     let f = &f;
     let channel = |i: usize| Series {
         t: &t,
-        y: move |j: usize| f(j)[i],
+        y: move |j: usize| f(j, i),
         seg,
         dt,
         sigma: sigma[i],
