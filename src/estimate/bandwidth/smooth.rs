@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
+use super::{place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -70,16 +70,24 @@ impl Differentiator {
         let (n, order) = self.ladder[m];
         let (start, i) = place(k, n, seg);
         let mut out = std::mem::take(&mut self.value_out);
-        let fitted = self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out);
+        // At uniform spacing nothing reads the coefficients (the value is the ladder's
+        // candidate, the gain the table's ‖c_0‖), so only the table's factors are taken.
+        let fitted = match dt {
+            Some(dt) => Some(super::table_factors(&self.rungs[m], i, order, dt)),
+            None => self.coefficients(&series.t, Some(m), n, order, start, i, dt, &mut out),
+        };
         let result = fitted.and_then(|factors| {
             let c0 = &out[..n];
             // At uniform spacing c_0 is the table's row, so the ladder's candidate is
-            // this very sum (kept in `values`).
-            let value: f64 = match dt {
-                Some(_) => self.value_candidate(series, k, m)?.0,
-                None => (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+            // this very sum (kept in `values`), and its gain is the rung's `norm0`
+            // (summed as here, so the same bits).
+            let (value, gain): (f64, f64) = match dt {
+                Some(_) => (self.value_candidate(series, k, m)?.0, self.rungs[m].norm0[i]),
+                None => (
+                    (0..n).map(|j| c0[j] * (series.y)(start + j)).sum(),
+                    c0.iter().map(|c| c * c).sum::<f64>().sqrt(),
+                ),
             };
-            let gain = c0.iter().map(|c| c * c).sum::<f64>().sqrt();
             let bias = match self.value_bias(series, k, m)? {
                 Some(b) => b,
                 None => {
@@ -177,7 +185,15 @@ impl Differentiator {
                 (c.start, c0, c0.iter().map(|c| c * c).sum::<f64>().sqrt())
             }
         };
-        let v: f64 = (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
+        let sum = || (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
+        let v: f64 = match s.dt {
+            // The same table row at the same samples: kept across rows (see `sums`).
+            Some(_) => {
+                let i = place(k, n, s.seg).1;
+                super::kept_sum(&mut self.value_sums, self.rungs.len(), s.origin, m, start, i, 0, sum)
+            }
+            None => sum(),
+        };
         let vs = (v, s.sigma * gain);
         if s.dt.is_some() && self.values.len() < super::CANDS {
             self.values.push(((k, m), vs));
@@ -186,26 +202,30 @@ impl Differentiator {
     }
 }
 
-/// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j)` gives
-/// row j's forces. None when either cannot be fitted (the raw forces are then used).
+/// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j, i)` gives
+/// row j's force i (one value, not the pair: indexing a returned pair by a run-time `i`
+/// went through a copy on the stack in every term of the window sums). None when either
+/// cannot be fitted (the raw forces are then used).
 #[allow(clippy::too_many_arguments)]
 pub fn smooth_forces(
     diff: &mut Differentiator,
     t: impl Fn(usize) -> f64,
-    f: impl Fn(usize) -> [f64; 2],
+    f: impl Fn(usize, usize) -> f64,
     kr: usize,
     seg: usize,
     dt: Option<f64>,
     sigma: [f64; 2],
     want_bias: bool,
+    origin: Option<[Origin; 2]>,
 ) -> Option<[ValueFit; 2]> {
     let f = &f;
     let channel = |i: usize| Series {
         t: &t,
-        y: move |j: usize| f(j)[i],
+        y: move |j: usize| f(j, i),
         seg,
         dt,
         sigma: sigma[i],
+        origin: origin.map(|o| o[i]),
     };
     let lift = diff.smooth(&channel(0), kr, want_bias)?;
     let tilt = diff.smooth(&channel(1), kr, want_bias)?;
@@ -228,6 +248,7 @@ mod tests {
                 seg: 100,
                 dt: Some(0.01),
                 sigma: 0.0,
+                origin: None,
             };
             let v = d.smooth(&s, k, true).unwrap();
             assert_eq!(v, ValueFit::raw(y(k)));
@@ -254,6 +275,7 @@ mod tests {
                 seg: n,
                 dt: (!uneven).then_some(0.01),
                 sigma,
+                origin: None,
             };
             let (mut covered, mut sq) = (0usize, 0.0);
             for k in 0..n {
