@@ -549,25 +549,11 @@ impl Differentiator {
     /// Writes c_0, c_1, c_2 (actual spacing, `fit.len` each) into `out` (3 × max_window).
     /// `sigma`: the channel's white-noise 1σ. `want_bias`: compute the bias bound.
     /// Returns None when no fit is possible (too few rows or clustered times).
+    /// `origin`: where the series sits in the log, when known, so that its window sums
+    /// are kept across rows ([`Self::sums`]): the same results; None for a series of
+    /// its own (the streaming estimator, the tests).
     #[allow(clippy::too_many_arguments)]
     pub fn fit(
-        &mut self,
-        t: impl Fn(usize) -> f64,
-        y: impl Fn(usize) -> f64,
-        k: usize,
-        seg: usize,
-        dt: Option<f64>,
-        sigma: f64,
-        want_bias: bool,
-        out: &mut [f64],
-    ) -> Option<ChannelFit> {
-        self.fit_at(None, t, y, k, seg, dt, sigma, want_bias, out)
-    }
-
-    /// [`Self::fit`] of a series whose place in the log is known (`origin`), so that
-    /// its window sums are kept across rows ([`Self::sums`]): the same results.
-    #[allow(clippy::too_many_arguments)]
-    pub fn fit_at(
         &mut self,
         origin: Option<Origin>,
         t: impl Fn(usize) -> f64,
@@ -1081,7 +1067,7 @@ mod tests {
         let t = |j: usize| j as f64 * dt;
         let mut out = vec![0.0; 3 * MAX_WINDOW];
         for k in [2usize, 40, 97] {
-            let f = d.fit(t, y, k, 100, Some(dt), 0.0, true, &mut out).unwrap();
+            let f = d.fit(None, t, y, k, 100, Some(dt), 0.0, true, &mut out).unwrap();
             assert_eq!((f.len, f.rung), (LADDER[0].0, Some(0)));
             let acc: f64 = (0..f.len).map(|j| out[2 * MAX_WINDOW + j] * y(f.start + j)).sum();
             let truth = -0.02 * w * w * (w * k as f64 * dt).sin();
@@ -1110,7 +1096,7 @@ mod tests {
             for k in [25usize, 60, 174] {
                 let (fast, v) = d.fit_central(y, k, 200, dt, sigma).unwrap();
                 let f = d
-                    .fit(|j| j as f64 * dt, y, k, 200, Some(dt), sigma, false, &mut out)
+                    .fit(None, |j| j as f64 * dt, y, k, 200, Some(dt), sigma, false, &mut out)
                     .unwrap();
                 assert_eq!(
                     (fast.start, fast.len, fast.rung),
@@ -1212,7 +1198,7 @@ mod tests {
         let (mut biased, mut lo, mut centred) = (0, f64::INFINITY, Vec::new());
         for k in 0..n {
             let f = d
-                .fit(|j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
+                .fit(None, |j| j as f64 * dt, y, k, n, Some(dt), sigma, true, &mut out)
                 .unwrap();
             biased += usize::from(f.lead[2] != 0.0);
             let c2 = &out[2 * MAX_WINDOW..2 * MAX_WINDOW + f.len];
@@ -1291,7 +1277,7 @@ mod tests {
                 for (li, ladder) in [Ladder::Quintic, Ladder::Cubic].into_iter().enumerate() {
                     let mut d = Differentiator::with_ladder(None, ladder).unwrap();
                     for k in 0..n {
-                        let f = d.fit(|j| j as f64 * dt, y, k, n, Some(dt), 0.0, true, &mut out).unwrap();
+                        let f = d.fit(None, |j| j as f64 * dt, y, k, n, Some(dt), 0.0, true, &mut out).unwrap();
                         let truth = sig(k as f64 * dt);
                         for dd in 0..3 {
                             let c = &out[dd * MAX_WINDOW..dd * MAX_WINDOW + f.len];
@@ -1350,7 +1336,7 @@ mod tests {
         let y = |j: usize| 1.6 + 0.3 * (0.5 * j as f64 * dt).sin();
         let mut out = vec![0.0; 3 * MAX_WINDOW];
         let f = d
-            .fit(|j| j as f64 * dt, y, 200, 400, Some(dt), 1e-4, true, &mut out)
+            .fit(None, |j| j as f64 * dt, y, 200, 400, Some(dt), 1e-4, true, &mut out)
             .unwrap();
         assert_eq!(f.len, MAX_WINDOW);
     }

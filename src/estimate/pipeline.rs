@@ -877,7 +877,7 @@ impl Fits {
             }
         }
         let origin = Some((c, at.first));
-        let Some(fit) = diff.fit_at(origin, |j| rows[j].t, |j| rows[j].y[c], kr, seg, at.dt, sigma, want_sd, out) else {
+        let Some(fit) = diff.fit(origin, |j| rows[j].t, |j| rows[j].y[c], kr, seg, at.dt, sigma, want_sd, out) else {
             return false;
         };
         self.fits[c] = fit;

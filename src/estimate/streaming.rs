@@ -282,7 +282,7 @@ impl<'v, const N: usize> StreamingEstimator<'v, N> {
                 [x.s_v, x.l_lift, x.l_tilt][c]
             };
             let t = |j: usize| ring[(head + j) % N].t;
-            let Some(fit) = self.diff.fit(t, y, i, N, dt, sigma, noise.is_some(), &mut self.c) else {
+            let Some(fit) = self.diff.fit(None, t, y, i, N, dt, sigma, noise.is_some(), &mut self.c) else {
                 return Err(Status::BadInput("too_few_rows"));
             };
             let (c0, rest) = self.c.split_at(width);
