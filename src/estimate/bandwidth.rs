@@ -207,6 +207,26 @@ fn central_moment_weights(n: usize, order: usize) -> Option<[[f64; 6]; 3]> {
     Some(w)
 }
 
+/// Σ_j c[j] y(start + j) in four interleaved partial sums (j mod 4), added
+/// pairwise at the end: one running sum waits on each add's latency, and a window
+/// sum at the look-ahead's edge (one-sided, so never kept) was most of a smoothed
+/// force's time. Always this order, so the same window gives the same bits.
+#[inline]
+fn dot(c: &[f64], y: impl Fn(usize) -> f64, start: usize) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let quads = c.len() / 4;
+    for q in 0..quads {
+        for (l, a) in acc.iter_mut().enumerate() {
+            let j = 4 * q + l;
+            *a += c[j] * y(start + j);
+        }
+    }
+    for (j, cj) in c.iter().enumerate().skip(4 * quads) {
+        acc[j % 4] += cj * y(start + j);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
 /// S_m = Σ_{j=−h…h} j^m (y_{k+j} − y_k), m = 0…5.
 fn moments(y: &impl Fn(usize) -> f64, k: usize, h: usize) -> [f64; 6] {
     let y0 = y(k);
@@ -889,7 +909,7 @@ impl Differentiator {
                 let (_, _, u2) = r.table.rows(i);
                 let s2 = 1.0 / (dt * dt);
                 let count = self.rungs.len();
-                let sum = || (0..n).map(|j| u2[j] * y(start + j)).sum::<f64>() * s2;
+                let sum = || dot(&u2[..n], y, start) * s2;
                 let a = kept_sum(&mut self.sums, count, *origin, m, start, i, dt.to_bits(), sum);
                 let c = Cand {
                     a,

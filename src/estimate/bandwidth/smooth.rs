@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA};
+use super::{place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA, POWERS};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -95,8 +95,9 @@ impl Differentiator {
                     self.bias_of(series, k, Some(m), &win, &factors, UNTESTED_PILOT)?.0[0]
                 }
             };
-            // Smoothing only where it narrows the error bar: the raw sample's is σ.
-            if !((sigma * gain).hypot(bias) < sigma) {
+            // Smoothing only where it narrows the error bar: the raw sample's is σ
+            // (compared squared: `hypot` was 4 % of the filter thread).
+            if !((sigma * gain).powi(2) + bias * bias < sigma * sigma) {
                 return Some(ValueFit::raw((series.y)(k)));
             }
             Some(ValueFit {
@@ -112,15 +113,36 @@ impl Differentiator {
 
     /// The ICI rule on the value: the raw sample's interval first, then the ladder's
     /// rungs. Some(None): the raw sample; None: a candidate cannot be fitted.
-    fn choose_value(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize) -> Option<Option<usize>> {
+    /// A centred rung's candidate comes from the even window moments grown pair by
+    /// pair as the rungs widen ([`add_even`]), the same sums in the same order as
+    /// [`Self::value_candidate`] makes afresh, so the same bits (and kept as its).
+    fn choose_value(
+        &mut self,
+        s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
+        k: usize,
+    ) -> Option<Option<usize>> {
         let (y, sigma) = ((s.y)(k), s.sigma);
         let (mut lo, mut hi) = (y - ICI_GAMMA * sigma, y + ICI_GAMMA * sigma);
         let mut chosen = None;
+        let (mut even, mut h) = ([0.0f64; 3], 0usize);
         for (m, &(n, _)) in self.ladder.iter().enumerate() {
             if n > s.seg {
                 continue;
             }
-            let (v, sd) = self.value_candidate(s, k, m)?;
+            let hm = n / 2;
+            let grown = s.dt.is_some() && hm >= h && centred(k, n, s.seg);
+            let (v, sd) = if grown {
+                while h < hm {
+                    h += 1;
+                    add_even(&mut even, (s.y)(k + h) - y, (s.y)(k - h) - y, &POWERS[h]);
+                }
+                {
+                    let v = centred_value(&self.rungs[m], y, &even);
+                    keep_value(&mut self.values, &mut self.value_sums, &self.rungs, s, k, m, || v)
+                }
+            } else {
+                self.value_candidate(s, k, m)?
+            };
             lo = lo.max(v - ICI_GAMMA * sd);
             hi = hi.min(v + ICI_GAMMA * sd);
             if lo > hi {
@@ -141,7 +163,12 @@ impl Differentiator {
     /// the parent module (Σ_j |c_0[j]| |τ_j|^(p+1) from the acceleration pilot) is
     /// valid too but wider than the raw sample's σ on most noisy rows, which would
     /// leave smoothing nothing to gain.
-    fn value_bias(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<Option<f64>> {
+    fn value_bias(
+        &mut self,
+        s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
+        k: usize,
+        m: usize,
+    ) -> Option<Option<f64>> {
         let Some(b) = self.partner(m, s.seg).filter(|_| s.dt.is_some()) else {
             return Some(None);
         };
@@ -164,42 +191,87 @@ impl Differentiator {
     }
 
     /// Rung `m`'s fitted value at row `k` and its noise 1σ.
-    fn value_candidate(&mut self, s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>, k: usize, m: usize) -> Option<(f64, f64)> {
+    fn value_candidate(
+        &mut self,
+        s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
+        k: usize,
+        m: usize,
+    ) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
         if s.dt.is_some() {
             if let Some((_, vs)) = self.values.iter().find(|(key, _)| *key == (k, m)) {
                 return Some(*vs);
             }
         }
-        let (start, c0, gain) = match s.dt {
-            Some(_) => {
-                let (start, i) = place(k, n, s.seg);
-                let r = &self.rungs[m];
-                (start, r.table.rows(i).0, r.norm0[i])
-            }
-            None => {
-                // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
-                let c = self.candidate(s, k, m)?;
-                let base = 3 * self.tau.len() * m;
-                let c0 = &self.scratch[base..base + n];
-                (c.start, c0, c0.iter().map(|c| c * c).sum::<f64>().sqrt())
-            }
+        let Some(_) = s.dt else {
+            // The uneven fit leaves c_0, c_1, c_2 of rung m in the scratch.
+            let c = self.candidate(s, k, m)?;
+            let base = 3 * self.tau.len() * m;
+            let c0 = &self.scratch[base..base + n];
+            let v = (0..n).map(|j| c0[j] * (s.y)(c.start + j)).sum::<f64>();
+            return Some((v, s.sigma * c0.iter().map(|c| c * c).sum::<f64>().sqrt()));
         };
-        let sum = || (0..n).map(|j| c0[j] * (s.y)(start + j)).sum();
-        let v: f64 = match s.dt {
-            // The same table row at the same samples: kept across rows (see `sums`).
-            Some(_) => {
-                let i = place(k, n, s.seg).1;
-                super::kept_sum(&mut self.value_sums, self.rungs.len(), s.origin, m, start, i, 0, sum)
-            }
-            None => sum(),
-        };
-        let vs = (v, s.sigma * gain);
-        if s.dt.is_some() && self.values.len() < super::CANDS {
-            self.values.push(((k, m), vs));
-        }
-        Some(vs)
+        let rung = &self.rungs[m];
+        Some(if centred(k, n, s.seg) {
+            // A centred window from its even moments ([`centred_value`]), a one-sided
+            // one by its table row.
+            let value = || {
+                let y0 = (s.y)(k);
+                let mut even = [0.0f64; 3];
+                for h in 1..=n / 2 {
+                    add_even(&mut even, (s.y)(k + h) - y0, (s.y)(k - h) - y0, &POWERS[h]);
+                }
+                centred_value(rung, y0, &even)
+            };
+            keep_value(&mut self.values, &mut self.value_sums, &self.rungs, s, k, m, value)
+        } else {
+            let (start, i) = place(k, n, s.seg);
+            let c0 = rung.table.rows(i).0;
+            let sum = || super::dot(&c0[..n], &s.y, start);
+            keep_value(&mut self.values, &mut self.value_sums, &self.rungs, s, k, m, sum)
+        })
     }
+}
+
+/// Rung `m`'s uniformly spaced value `v()` at row `k` with its noise 1σ, kept for the
+/// row ([`Differentiator::values`]) and across rows ([`super::kept_sum`]: a value
+/// summed before for the same samples is returned instead of calling `v`, the same bits).
+fn keep_value(
+    values: &mut Vec<((usize, usize), (f64, f64))>,
+    sums: &mut Vec<Option<(super::SumKey, f64)>>,
+    rungs: &[super::Rung],
+    s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
+    k: usize,
+    m: usize,
+    v: impl FnOnce() -> f64,
+) -> (f64, f64) {
+    let (start, i) = place(k, rungs[m].len(), s.seg);
+    let v = super::kept_sum(sums, rungs.len(), s.origin, m, start, i, 0, v);
+    let vs = (v, s.sigma * rungs[m].norm0[i]);
+    if !values.iter().any(|(key, _)| *key == (k, m)) && values.len() < super::CANDS {
+        values.push(((k, m), vs));
+    }
+    vs
+}
+
+/// Whether an `n`-sample window at row `k` of a segment of `seg` rows is centred on it.
+fn centred(k: usize, n: usize, seg: usize) -> bool {
+    k >= n / 2 && k + n / 2 < seg
+}
+
+/// The even moments S_0, S_2, S_4 of [`super::add_pair`] (a value reads no odd one).
+fn add_even(s: &mut [f64; 3], a: f64, b: f64, p: &[f64; 6]) {
+    let e = a + b;
+    s[0] += p[0] * e;
+    s[1] += p[2] * e;
+    s[2] += p[4] * e;
+}
+
+/// A centred rung's fitted value at unit spacing from the even moments about the
+/// centre sample `y0` (the rung's moment weights, as the positions' fits use them).
+fn centred_value(r: &super::Rung, y0: f64, even: &[f64; 3]) -> f64 {
+    let w = &r.moments[0];
+    y0 + w[0] * even[0] + w[2] * even[1] + w[4] * even[2]
 }
 
 /// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j, i)` gives
@@ -267,7 +339,8 @@ mod tests {
         let noise = white(n, sigma, 2023);
         for uneven in [false, true] {
             let t = |j: usize| j as f64 * 0.01 + if uneven { 0.003 * (j as f64 * 1.7).sin() } else { 0.0 };
-            let truth = |j: usize| 4e4 + 1e4 * (std::f64::consts::PI * t(j)).sin() + 3e3 * (std::f64::consts::TAU * t(j)).sin();
+            let truth =
+                |j: usize| 4e4 + 1e4 * (std::f64::consts::PI * t(j)).sin() + 3e3 * (std::f64::consts::TAU * t(j)).sin();
             let y = |j: usize| truth(j) + noise[j];
             let s = Series {
                 t: &t,
