@@ -953,6 +953,11 @@ impl Differentiator {
     }
 }
 
+/// Whether a series' window sums are kept across rows ([`kept_sum`]).
+fn kept(origin: Option<Origin>) -> bool {
+    origin.is_some_and(|o| o.0 < LANES)
+}
+
 /// The window sum `sum()` of rung `m` over the window from segment row `start`,
 /// evaluated at its position `i`, kept in `slots` ([`Differentiator::sums`]) when the
 /// series' origin is known: a hit returns the sum made for the same lane, rung, first
@@ -969,7 +974,7 @@ fn kept_sum(
     bits: u64,
     sum: impl FnOnce() -> f64,
 ) -> f64 {
-    let Some((lane, row0)) = origin.filter(|o| o.0 < LANES) else {
+    let Some((lane, row0)) = origin.filter(|_| kept(origin)) else {
         return sum();
     };
     if slots.is_empty() {

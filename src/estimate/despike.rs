@@ -30,7 +30,6 @@ use std::collections::VecDeque;
 
 use super::eval::Status;
 use super::input::Row;
-use super::pipeline::{Engine, Sink};
 use super::EstimateError;
 
 /// A residual above this many times the channel's recent mean |r| (about 8σ for
@@ -89,7 +88,7 @@ impl Default for SpikeTest {
     }
 }
 
-/// The spike stage in front of the [`Engine`]; it allocates nothing per row.
+/// The spike stage in front of the [`Engine`](super::pipeline::Engine); it allocates nothing per row.
 pub struct Despiker {
     held: VecDeque<Held>,
     /// Good rows in `held` not yet tested.
@@ -233,10 +232,17 @@ impl SpikeTest {
     }
 }
 
+/// Where the despike stage hands its rows, in the order the engine is to take them
+/// (the reader's batch of staged lines).
+pub trait Downstream {
+    fn good(&mut self, row: Row) -> Result<(), EstimateError>;
+    fn bad(&mut self, line: u64, t: f64, status: Status) -> Result<(), EstimateError>;
+}
+
 impl Despiker {
-    pub fn push_good(&mut self, row: Row, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+    pub fn push_good(&mut self, row: Row, out: &mut impl Downstream) -> Result<(), EstimateError> {
         if self.test.restarts_at(row.t) {
-            self.flush(engine, sink)?;
+            self.flush(out)?;
         }
         let tested = self.test.push(row.t, channels(&row));
         self.held.push_back(Held::Good(row));
@@ -245,7 +251,7 @@ impl Despiker {
             if let Some(c) = hit {
                 self.mark_candidate(c);
             }
-            self.release(4, engine, sink)?;
+            self.release(4, out)?;
         }
         Ok(())
     }
@@ -255,19 +261,18 @@ impl Despiker {
         line: u64,
         t: f64,
         status: Status,
-        engine: &mut Engine,
-        sink: &mut dyn Sink,
+        out: &mut impl Downstream,
     ) -> Result<(), EstimateError> {
         if self.held.is_empty() {
-            return engine.push_bad(line, t, status, sink);
+            return out.bad(line, t, status);
         }
         self.held.push_back(Held::Bad { line, t, status });
         Ok(())
     }
 
     /// Releases every held row untested (end of input, or a restart).
-    pub fn flush(&mut self, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
-        self.release(0, engine, sink)?;
+    pub fn flush(&mut self, out: &mut impl Downstream) -> Result<(), EstimateError> {
+        self.release(0, out)?;
         self.test.restart();
         Ok(())
     }
@@ -304,19 +309,19 @@ impl Despiker {
 
     /// Hands on held rows, oldest first, until `keep` good rows (and the bad rows
     /// between them) are left.
-    fn release(&mut self, keep: usize, engine: &mut Engine, sink: &mut dyn Sink) -> Result<(), EstimateError> {
+    fn release(&mut self, keep: usize, out: &mut impl Downstream) -> Result<(), EstimateError> {
         while self.pending_goods > keep || (keep == 0 && !self.held.is_empty()) {
             let Some(h) = self.held.pop_front() else { break };
             match h {
                 Held::Good(row) => {
                     self.pending_goods -= 1;
-                    engine.push_good(row, sink)?;
+                    out.good(row)?;
                 }
                 Held::Bad { line, t, status } => {
                     if matches!(status, Status::BadInput(s) if s.starts_with("spike_")) {
                         self.pending_goods -= 1;
                     }
-                    engine.push_bad(line, t, status, sink)?;
+                    out.bad(line, t, status)?;
                 }
             }
         }

@@ -14,7 +14,7 @@ use super::bandwidth::Ladder;
 use super::kalman::Choice;
 use super::eval::{self, Status};
 use super::columns::Table;
-use super::despike::Despiker;
+use super::despike::{Despiker, Downstream};
 use super::input::{self, Areas, CellError, Cells, Layout, Locus, RowDefaults, Travel};
 #[cfg(feature = "parquet")]
 use super::parquet_log::ParquetTable;
@@ -364,8 +364,8 @@ type Batches = std::sync::mpsc::SyncSender<Result<Vec<Parsed>, EstimateError>>;
 
 /// The reader thread (`read`) parses and checks rows into batches; the despike
 /// stage, the filter, Phi_d2 and the sink run on this thread, or (`filter_thread`)
-/// the despike stage and the filter on a thread of their own, handing their rows
-/// on to Phi_d2 and the sink here. Memory: a few batches in flight.
+/// the despike stage, the filter, and Phi_d2 with the sink on three threads, each
+/// handing its batches on to the next. Memory: a few batches in flight.
 /// Returns the rows read, the unit evidence and the rows rejected.
 fn stream(
     ctx: &ReadCtx<'_>,
@@ -383,7 +383,8 @@ fn stream(
         let filtered = if filter_thread {
             filter_apart(ctx.path, rx, engine, sink, rejects.as_deref_mut())
         } else {
-            filter(ctx.path, rx, engine, sink, rejects.as_deref_mut())
+            let mut despike = Despiker::default();
+            filter(ctx.path, staged(rx.iter(), &mut despike), engine, sink, rejects.as_deref_mut())
         };
         let lines = reader
             .join()
@@ -394,28 +395,101 @@ fn stream(
     Ok((lines, evidence, rejects.map_or(0, |r| r.count)))
 }
 
-/// Every checked line through the despike stage and the engine, then the ends of
-/// both: the rows' items into `sink` (or, once the engine has handed its evaluation
-/// off, to the evaluation thread).
+/// A checked line after the despike stage, in the order the engine takes it; a
+/// line without a usable time goes to the rejects file only.
+enum Staged {
+    Good(input::Row),
+    Bad { line: u64, t: f64, status: Status },
+    Reject { line: u64, reason: String },
+}
+
+impl Downstream for Vec<Staged> {
+    fn good(&mut self, row: input::Row) -> Result<(), EstimateError> {
+        self.push(Staged::Good(row));
+        Ok(())
+    }
+
+    fn bad(&mut self, line: u64, t: f64, status: Status) -> Result<(), EstimateError> {
+        self.push(Staged::Bad { line, t, status });
+        Ok(())
+    }
+}
+
+/// The reader's batches through the despike stage, then what it still holds at
+/// the end of the input.
+fn staged<'d>(
+    mut batches: impl Iterator<Item = Result<Vec<Parsed>, EstimateError>> + 'd,
+    despike: &'d mut Despiker,
+) -> impl Iterator<Item = Result<Vec<Staged>, EstimateError>> + 'd {
+    let mut done = false;
+    std::iter::from_fn(move || {
+        if done {
+            return None;
+        }
+        Some(match batches.next() {
+            Some(batch) => stage(batch, despike),
+            None => {
+                done = true;
+                flush(despike)
+            }
+        })
+    })
+}
+
+/// One reader batch through the despike stage (rows it holds back come out in a
+/// later batch, or in [`flush`]'s).
+fn stage(
+    batch: Result<Vec<Parsed>, EstimateError>,
+    despike: &mut Despiker,
+) -> Result<Vec<Staged>, EstimateError> {
+    let batch = batch?;
+    let mut out = Vec::with_capacity(batch.len() + 8);
+    for p in batch {
+        consume(p, despike, &mut out)?;
+    }
+    Ok(out)
+}
+
+/// The rows the despike stage still holds, at the end of the input.
+fn flush(despike: &mut Despiker) -> Result<Vec<Staged>, EstimateError> {
+    let mut out = Vec::new();
+    despike.flush(&mut out)?;
+    Ok(out)
+}
+
+/// Every staged line into the engine (and the rejects file, with --keep-going),
+/// then the engine's end: the rows' items into `sink` (or, once the engine has
+/// handed its evaluation off, to the evaluation thread).
 fn filter(
     path: &Path,
-    rx: Receiver<Result<Vec<Parsed>, EstimateError>>,
+    staged: impl Iterator<Item = Result<Vec<Staged>, EstimateError>>,
     engine: &mut Engine,
     sink: &mut dyn Sink,
     mut rejects: Option<&mut Rejects>,
 ) -> Result<(), EstimateError> {
-    let mut despike = Despiker::default();
-    for batch in rx.iter() {
-        for p in batch? {
-            consume(path, p, engine, &mut despike, sink, rejects.as_deref_mut())?;
+    for batch in staged {
+        for s in batch? {
+            match s {
+                Staged::Good(row) => engine.push_good(row, sink)?,
+                Staged::Bad { line, t, status } => engine.push_bad(line, t, status, sink)?,
+                Staged::Reject { line, reason } => {
+                    if let Some(r) = rejects.as_deref_mut() {
+                        r.push(line, &reason).map_err(|source| EstimateError::Csv {
+                            path: path.into(),
+                            source,
+                        })?;
+                    }
+                }
+            }
         }
     }
-    despike.flush(engine, sink)?;
     engine.finish(sink)
 }
 
-/// [`filter`] on a thread of its own, Phi_d2 and the sink on this one: the same
-/// rows in the same order through the same code, so the same output.
+/// [`filter`] on a thread of its own, fed by the despike stage on another, Phi_d2
+/// and the sink on this one: the same rows in the same order through the same code,
+/// so the same output. (The despike stage was 7 % of the filter thread's time, the
+/// thread that bounds the run on two cores.)
 fn filter_apart(
     path: &Path,
     rx: Receiver<Result<Vec<Parsed>, EstimateError>>,
@@ -430,8 +504,20 @@ fn filter_apart(
         return Err(EstimateError::Args("the evaluation stage was already handed off".into()));
     };
     std::thread::scope(|scope| {
+        let (staged_tx, batches) = std::sync::mpsc::sync_channel(4);
+        let despiker = scope.spawn(move || {
+            let mut despike = Despiker::default();
+            for out in staged(rx.iter(), &mut despike) {
+                let stop = out.is_err();
+                if staged_tx.send(out).is_err() || stop {
+                    return;
+                }
+            }
+        });
         let filterer = scope.spawn(move || {
-            let r = filter(path, rx, engine, &mut Unused, rejects);
+            let r = filter(path, batches.iter(), engine, &mut Unused, rejects);
+            // On an early stop, the despike stage's next hand-over fails and it stops.
+            drop(batches);
             engine.close();
             r
         });
@@ -448,6 +534,9 @@ fn filter_apart(
         let filtered = filterer
             .join()
             .map_err(|_| EstimateError::Args("the filter thread panicked".into()))?;
+        despiker
+            .join()
+            .map_err(|_| EstimateError::Args("the despike thread panicked".into()))?;
         evaluated.and(filtered)
     })
 }
@@ -461,28 +550,18 @@ impl Sink for Unused {
     }
 }
 
-/// One checked line into the engine (and the rejects file, with --keep-going).
-fn consume(
-    path: &Path,
-    p: Parsed,
-    engine: &mut Engine,
-    despike: &mut Despiker,
-    sink: &mut dyn Sink,
-    rejects: Option<&mut Rejects>,
-) -> Result<(), EstimateError> {
-    let reject = |line: u64, reason: &str| match rejects {
-        Some(r) => r.push(line, reason).map_err(|source| EstimateError::Csv {
-            path: path.into(),
-            source,
-        }),
-        None => Ok(()),
-    };
+/// One checked line through the despike stage into `out`.
+fn consume(p: Parsed, despike: &mut Despiker, out: &mut Vec<Staged>) -> Result<(), EstimateError> {
     match p {
-        Parsed::Good(row) => despike.push_good(row, engine, sink),
-        Parsed::Reject { line, reason } => reject(line, &reason),
+        Parsed::Good(row) => despike.push_good(row, out),
+        Parsed::Reject { line, reason } => {
+            out.push(Staged::Reject { line, reason });
+            Ok(())
+        }
         Parsed::BadCell { line, t, column, value } => {
-            reject(line, &format!("column `{column}`: `{value}` is not a finite number"))?;
-            despike.push_bad(line, t, Status::BadInput(column), engine, sink)
+            let reason = format!("column `{column}`: `{value}` is not a finite number");
+            out.push(Staged::Reject { line, reason });
+            despike.push_bad(line, t, Status::BadInput(column), out)
         }
         Parsed::OutOfRange {
             line,
@@ -490,8 +569,11 @@ fn consume(
             column,
             reason,
         } => {
-            reject(line, &format!("column `{column}`: {reason}"))?;
-            despike.push_bad(line, t, Status::BadInput(column), engine, sink)
+            out.push(Staged::Reject {
+                line,
+                reason: format!("column `{column}`: {reason}"),
+            });
+            despike.push_bad(line, t, Status::BadInput(column), out)
         }
     }
 }

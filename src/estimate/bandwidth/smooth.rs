@@ -198,7 +198,8 @@ impl Differentiator {
         m: usize,
     ) -> Option<(f64, f64)> {
         let n = self.rungs[m].len();
-        if s.dt.is_some() {
+        // A series kept across rows finds its values in the kept sums instead.
+        if s.dt.is_some() && !super::kept(s.origin) {
             if let Some((_, vs)) = self.values.iter().find(|(key, _)| *key == (k, m)) {
                 return Some(*vs);
             }
@@ -233,9 +234,10 @@ impl Differentiator {
     }
 }
 
-/// Rung `m`'s uniformly spaced value `v()` at row `k` with its noise 1σ, kept for the
-/// row ([`Differentiator::values`]) and across rows ([`super::kept_sum`]: a value
-/// summed before for the same samples is returned instead of calling `v`, the same bits).
+/// Rung `m`'s uniformly spaced value `v()` at row `k` with its noise 1σ, kept across
+/// rows ([`super::kept_sum`]: a value summed before for the same samples is returned
+/// instead of calling `v`, the same bits), or for the row ([`Differentiator::values`])
+/// when the series has no origin.
 fn keep_value(
     values: &mut Vec<((usize, usize), (f64, f64))>,
     sums: &mut Vec<Option<(super::SumKey, f64)>>,
@@ -248,7 +250,7 @@ fn keep_value(
     let (start, i) = place(k, rungs[m].len(), s.seg);
     let v = super::kept_sum(sums, rungs.len(), s.origin, m, start, i, 0, v);
     let vs = (v, s.sigma * rungs[m].norm0[i]);
-    if !values.iter().any(|(key, _)| *key == (k, m)) && values.len() < super::CANDS {
+    if !super::kept(s.origin) && !values.iter().any(|(key, _)| *key == (k, m)) && values.len() < super::CANDS {
         values.push(((k, m), vs));
     }
     vs
