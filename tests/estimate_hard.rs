@@ -826,3 +826,104 @@ fn rts_forces_table() {
         }
     }
 }
+
+/// The information floor under the noisy-log targets (1 Hz ripple, 100 Hz, default
+/// loader, Model F): what an oracle could reach from the 0.5 bar pressure noise
+/// alone, given what no estimator from a log has: the exact positions, rates and
+/// accelerations, and the load's exact form a + b·sin(πt) along the known φ_R (the
+/// form [`reference_log::load_at_r`] draws), leaving only a and b to fit.
+///
+/// Phi_d2 (Eq. 42) is linear in the cylinder forces, so row t's F_buck error along φ_R
+/// is g_t·δf_t, with g_t the generated Jacobian's force columns and δf the force noise
+/// of the two chambers' pressure noise (σ_F = σ_p √(A_head² + A_rod²), as the log
+/// writer adds it). The best unbiased estimate of (a, b) is then weighted least
+/// squares with weights 1/σ_t² (it attains the Cramér–Rao bound of this Gaussian
+/// linear model), and its error at row t has variance x_tᵀ (Σ_s x_s x_sᵀ / σ_s²)⁻¹ x_t
+/// with x_t = (1, sin πt). Drawn here 200 times (seeded): the pooled 95th percentile
+/// and the median of each draw's max of |error| / peak, beside the targets (p95 ≤ 5e-4,
+/// max ≤ 2e-3). Any estimator that knows less (the form of the load, the exact
+/// motion) does no better on this log, except by luck of the draw.
+#[test]
+fn noisy_ripple_information_floor() {
+    let linkage = "reverse_six_bar";
+    let log = simulate(linkage, Motion::Ripple1Hz, 100.0);
+    let spec = linkgen::spec::Spec::from_path(&spec_path(linkage)).unwrap();
+    let strokes = [spec.drive_cylinders()[0].stroke, spec.drive_cylinders()[1].stroke];
+    let areas = Areas::from_spec(&spec).unwrap();
+    let l = linkgen::generated::linkage(linkage).unwrap();
+    let v = l.variants().iter().find(|v| v.name() == "model_f").unwrap();
+    let dir = Vector2::new(log.phi_r.cos(), log.phi_r.sin());
+    let sigma_f = areas.a.map(|[h, r]| NOISE.1 * 1e5 * h.hypot(r));
+    // Per row: x_t = (1, sin πt) and the F_buck error's gain on each force's noise.
+    let rows: Vec<([f64; 2], [f64; 2])> = log
+        .rows
+        .iter()
+        .map(|x| {
+            let d = drive(Motion::Ripple1Hz, &strokes, x.t);
+            let m = DriveMotion {
+                q: Vector3::from(d.q),
+                qd: Vector3::from(d.qd),
+                qdd: Vector3::from(d.qdd),
+            };
+            let j = v.phi_d2_jacobian(&m, &Vector2::from(x.f_cyl), log.phi_r, 0.0).unwrap();
+            // Columns 9 and 10: ∂/∂f_lift, ∂/∂f_tilt; rows 1 and 2: F_buck,x0 and ,y0.
+            let g = [9, 10].map(|c| dir.x * j.jacobian[(1, c)] + dir.y * j.jacobian[(2, c)]);
+            ([1.0, (PI * x.t).sin()], g)
+        })
+        .collect();
+    let var: Vec<f64> = rows
+        .iter()
+        .map(|(_, g)| (g[0] * sigma_f[0]).powi(2) + (g[1] * sigma_f[1]).powi(2))
+        .collect();
+    // The normal matrix Σ x xᵀ/σ² of the weighted fit.
+    let mut n = nalgebra::Matrix2::<f64>::zeros();
+    for ((x, _), v) in rows.iter().zip(&var) {
+        let x = Vector2::from(*x);
+        n += x * x.transpose() / *v;
+    }
+    let n_inv = n.try_inverse().unwrap();
+    let peak = log.rows.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(2023);
+    let (mut pooled, mut maxima) = (Vec::new(), Vec::new());
+    for _ in 0..200 {
+        // One draw of the noise: each row's F_buck error, then the weighted fit of a, b.
+        let e: Vec<f64> = rows
+            .iter()
+            .map(|(_, g)| {
+                g[0] * sigma_f[0] * reference_log::normal(&mut rng) + g[1] * sigma_f[1] * reference_log::normal(&mut rng)
+            })
+            .collect();
+        let mut rhs = Vector2::zeros();
+        for (((x, _), v), e) in rows.iter().zip(&var).zip(&e) {
+            rhs += Vector2::from(*x) * (*e / *v);
+        }
+        let ab = n_inv * rhs;
+        let errs: Vec<f64> = rows.iter().map(|(x, _)| (ab[0] * x[0] + ab[1] * x[1]).abs() / peak).collect();
+        maxima.push(errs.iter().cloned().fold(0.0, f64::max));
+        pooled.extend(errs);
+    }
+    let p95 = percentile(&mut pooled, 0.95);
+    let max_median = percentile(&mut maxima, 0.5);
+    let row_sd = var.iter().map(|v| v.sqrt()).sum::<f64>() / var.len() as f64 / peak;
+    eprintln!(
+        "noisy 1 Hz ripple, 100 Hz, pressure noise alone: one row's F_buck 1σ {row_sd:.2e} of peak (mean); \
+         oracle (exact motion, load form known, {} rows): p95 {p95:.2e}, max {max_median:.2e} (median of 200 draws)",
+        rows.len()
+    );
+    // The targets lie below what even this oracle reaches.
+    assert!(p95 > 5e-4, "oracle p95 {p95:.2e}");
+    // Cross-check of the draws against the closed form: the pooled rms of the fit's
+    // error is the rms over rows of √(x_tᵀ N⁻¹ x_t).
+    let rms_closed = (rows
+        .iter()
+        .map(|(x, _)| {
+            let x = Vector2::from(*x);
+            (x.transpose() * n_inv * x)[(0, 0)]
+        })
+        .sum::<f64>()
+        / rows.len() as f64)
+        .sqrt()
+        / peak;
+    let rms_drawn = (pooled.iter().map(|e| e * e).sum::<f64>() / pooled.len() as f64).sqrt();
+    assert!((rms_drawn / rms_closed - 1.0).abs() < 0.1, "drawn {rms_drawn:.3e}, closed form {rms_closed:.3e}");
+}

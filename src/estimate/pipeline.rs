@@ -392,28 +392,11 @@ impl<'v> Engine<'v> {
         self.hand_on(sink)
     }
 
-    /// Rows a row's estimate reads on either side of it: half the span, and with a
-    /// filter the widest window less one, so that the bias bound's pilot fits at the
-    /// row ± half a window (`bandwidth`) are centred on their own rows, as they would
-    /// be with the whole log at hand, instead of pushed one-sided against the edges
-    /// of the rows held (then a row's pilot at its window's last sample would depend
-    /// on how far the engine reads ahead). Centred, each such fit is the same window
-    /// as the fit of that row itself and of the row half a window on, and is summed
-    /// once for all three.
-    fn reach(&self) -> u64 {
-        let half = self.span() / 2;
-        if self.cfg.needs_filter() {
-            half.max(self.diff.max_window() as u64 - 1)
-        } else {
-            half
-        }
-    }
-
     /// Row k can be evaluated once every window it may use is final: the segment
-    /// has closed, or it holds [`Self::reach`] rows past k and a whole window.
+    /// has closed, or it holds half the widest window past k and a whole window.
     fn ready(&self, k: u64, seg_closed: bool) -> bool {
         let n = self.span();
-        seg_closed || self.received > (k + self.reach()).max(self.seg_base + n - 1)
+        seg_closed || self.received > (k + n / 2).max(self.seg_base + n - 1)
     }
 
     fn drain(&mut self, seg_closed: bool, sink: &mut dyn Sink) -> Result<(), EstimateError> {
@@ -451,7 +434,7 @@ impl<'v> Engine<'v> {
     fn trim(&mut self, next: u64) {
         let n = self.span();
         let keep_from = next
-            .saturating_sub(self.reach())
+            .saturating_sub(n / 2)
             .min(self.received.saturating_sub(n))
             .max(self.seg_base);
         // Until the noise is known, the first segment's rows are kept for its estimate.
@@ -713,13 +696,10 @@ impl<'v> Engine<'v> {
         let off = (first - self.base) as usize;
         let rows = &self.window.as_slices().0[off..off + seg];
         let nmax = self.diff.max_window();
-        // Uniform sampling over every window the row reads: the widest one's, and the
-        // bias bound's pilots centred up to half of it on either side (`reach`).
+        // Uniform sampling over the widest window: every narrower one lies inside it.
         let dt = if cfg.needs_filter() {
             let (s, _) = place(kr, nmax.min(seg), seg);
-            let reach = self.reach() as usize;
-            let (lo, hi) = (kr.saturating_sub(reach).min(s), (kr + reach + 1).min(seg).max(s + nmax.min(seg)));
-            uniform_step(rows[lo..hi].iter().map(|r| r.t), UNIFORM_TOL)
+            uniform_step(rows[s..s + nmax.min(seg)].iter().map(|r| r.t), UNIFORM_TOL)
         } else {
             None
         };
