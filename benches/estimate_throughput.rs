@@ -4,7 +4,8 @@
 //!
 //! The same log as Parquet (`model_f/parquet`, `model_f/parquet_in_out`) gives
 //! the reader's cost per format; `model_f/auto/threads_1` the default with the
-//! filter and Phi_d2 on one thread, `model_f/auto/with_sigma` with the σ columns.
+//! filter and Phi_d2 on one thread, `model_f/auto/with_sigma` with the σ columns,
+//! `model_f/auto/noisy` the default on the same motion with a machine's noise.
 //!
 //! Run with `cargo bench --bench estimate_throughput`. The log is written once
 //! into a temporary folder in the setup (about 80 MB as CSV).
@@ -25,8 +26,20 @@ struct Cli {
     a: EstimateArgs,
 }
 
-/// A smooth motion inside the strokes at 100 Hz with plausible cylinder forces.
-fn write_log(path: &Path, derivatives: bool) {
+/// A smooth motion inside the strokes at 100 Hz with plausible cylinder forces,
+/// written to 1 µm and 0.1 N (so its estimated noise is that rounding's, below the
+/// level where `auto` turns the RTS smoother on); `noisy`: with seeded white noise
+/// of 0.1 mm on the cylinder lengths and 1 kN on the forces, as a machine logs them
+/// (so `auto` runs the smoother beside the ladder).
+fn write_log(path: &Path, derivatives: bool, noisy: bool) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2023);
+    // A standard normal draw (Box–Muller).
+    let mut normal = move || {
+        let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * rng.gen::<f64>()).cos()
+    };
+    let mut noise = |sd: f64| if noisy { sd * normal() } else { 0.0 };
     let mut w = BufWriter::new(std::fs::File::create(path).unwrap());
     if derivatives {
         writeln!(
@@ -40,8 +53,10 @@ fn write_log(path: &Path, derivatives: bool) {
     let (wv, c, a) = ([0.7, 1.1, 1.7], [0.3, 1.6, 2.0], [0.4, 0.3, 0.18]);
     for k in 0..ROWS {
         let t = k as f64 * 0.01;
-        let q: [f64; 3] = std::array::from_fn(|i| c[i] + a[i] * (wv[i] * t).sin());
-        let f = [2.0e5 + 5e4 * (PI * t).sin(), 4.0e4 + 1e4 * (0.5 * t).cos()];
+        let mut q: [f64; 3] = std::array::from_fn(|i| c[i] + a[i] * (wv[i] * t).sin());
+        q[1] += noise(1e-4);
+        q[2] += noise(1e-4);
+        let f = [2.0e5 + 5e4 * (PI * t).sin() + noise(1e3), 4.0e4 + 1e4 * (0.5 * t).cos() + noise(1e3)];
         if derivatives {
             let qd: [f64; 3] = std::array::from_fn(|i| a[i] * wv[i] * (wv[i] * t).cos());
             let qdd: [f64; 3] = std::array::from_fn(|i| -a[i] * wv[i] * wv[i] * (wv[i] * t).sin());
@@ -116,8 +131,10 @@ fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let plain: PathBuf = dir.path().join("log.csv");
     let with_d: PathBuf = dir.path().join("log_d.csv");
-    write_log(&plain, false);
-    write_log(&with_d, true);
+    let noisy: PathBuf = dir.path().join("log_noisy.csv");
+    write_log(&plain, false, false);
+    write_log(&with_d, true, false);
+    write_log(&noisy, false, true);
     let out = dir.path().join("loads.csv");
     let plain_pq: PathBuf = dir.path().join("log.parquet");
     csv_to_parquet(&plain, &plain_pq);
@@ -134,6 +151,15 @@ fn bench(c: &mut Criterion) {
     // The default: windows chosen per channel and row, the conditioning figure per row.
     g.bench_function("model_f/auto", |b| {
         let a = args(&plain, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    // The default on a log with a machine's noise: the RTS smoother beside the ladder.
+    g.bench_function("model_f/auto/noisy", |b| {
+        let a = args(&noisy, &out, &[]);
+        b.iter(|| run_estimate(&a).unwrap())
+    });
+    g.bench_function("model_f/savgol_21/noisy", |b| {
+        let a = args(&noisy, &out, &["--window", "21", "--order", "3"]);
         b.iter(|| run_estimate(&a).unwrap())
     });
     // The same with the filter and Phi_d2 on one thread (the default gives the filter its own).

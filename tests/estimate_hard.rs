@@ -839,9 +839,9 @@ fn rts_forces_table() {
 /// writer adds it). The best unbiased estimate of (a, b) is then weighted least
 /// squares with weights 1/σ_t² (it attains the Cramér–Rao bound of this Gaussian
 /// linear model), and its error at row t has variance x_tᵀ (Σ_s x_s x_sᵀ / σ_s²)⁻¹ x_t
-/// with x_t = (1, sin πt). Drawn here 200 times (seeded): the pooled 95th percentile
-/// and the median of each draw's max of |error| / peak, beside the targets (p95 ≤ 5e-4,
-/// max ≤ 2e-3). Any estimator that knows less (the form of the load, the exact
+/// with x_t = (1, sin πt). Drawn here 200 times (seeded): the median over the draws
+/// of one log's 95th percentile and max of |error| / peak, beside the targets (p95 ≤
+/// 5e-4, max ≤ 2e-3). Any estimator that knows less (the form of the load, the exact
 /// motion) does no better on this log, except by luck of the draw.
 #[test]
 fn noisy_ripple_information_floor() {
@@ -884,7 +884,7 @@ fn noisy_ripple_information_floor() {
     let n_inv = n.try_inverse().unwrap();
     let peak = log.rows.iter().map(|x| x.loads[1].hypot(x.loads[2])).fold(0.0, f64::max);
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(2023);
-    let (mut pooled, mut maxima) = (Vec::new(), Vec::new());
+    let (mut pooled, mut maxima, mut p95s) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..200 {
         // One draw of the noise: each row's F_buck error, then the weighted fit of a, b.
         let e: Vec<f64> = rows
@@ -898,20 +898,26 @@ fn noisy_ripple_information_floor() {
             rhs += Vector2::from(*x) * (*e / *v);
         }
         let ab = n_inv * rhs;
-        let errs: Vec<f64> = rows.iter().map(|(x, _)| (ab[0] * x[0] + ab[1] * x[1]).abs() / peak).collect();
+        let mut errs: Vec<f64> = rows.iter().map(|(x, _)| (ab[0] * x[0] + ab[1] * x[1]).abs() / peak).collect();
         maxima.push(errs.iter().cloned().fold(0.0, f64::max));
-        pooled.extend(errs);
+        pooled.extend(errs.iter().copied());
+        p95s.push(percentile(&mut errs, 0.95));
     }
-    let p95 = percentile(&mut pooled, 0.95);
+    // One log's p95 (the target's measure), over the draws: its median, and how many
+    // draws reach the target at all.
+    let p95_median = percentile(&mut p95s.clone(), 0.5);
+    let reaching = p95s.iter().filter(|&&p| p <= 5e-4).count();
     let max_median = percentile(&mut maxima, 0.5);
     let row_sd = var.iter().map(|v| v.sqrt()).sum::<f64>() / var.len() as f64 / peak;
+    let p95 = percentile(&mut pooled, 0.95);
     eprintln!(
         "noisy 1 Hz ripple, 100 Hz, pressure noise alone: one row's F_buck 1σ {row_sd:.2e} of peak (mean); \
-         oracle (exact motion, load form known, {} rows): p95 {p95:.2e}, max {max_median:.2e} (median of 200 draws)",
+         oracle (exact motion, load form known, {} rows), 200 draws: a log's p95 {p95_median:.2e} (median), \
+         {reaching} of 200 logs with p95 ≤ 5e-4; pooled p95 {p95:.2e}; a log's max {max_median:.2e} (median)",
         rows.len()
     );
-    // The targets lie below what even this oracle reaches.
-    assert!(p95 > 5e-4, "oracle p95 {p95:.2e}");
+    // The p95 target lies below what even this oracle reaches on a typical log.
+    assert!(p95_median > 5e-4, "oracle p95 {p95_median:.2e}");
     // Cross-check of the draws against the closed form: the pooled rms of the fit's
     // error is the rms over rows of √(x_tᵀ N⁻¹ x_t).
     let rms_closed = (rows
