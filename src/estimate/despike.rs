@@ -118,8 +118,10 @@ fn channels(row: &Row) -> [f64; CHANNELS] {
 /// conditioning; the ratio does not depend on the scale).
 fn residual_weights(t: &[f64]) -> [f64; 7] {
     let span = t[6] - t[0];
-    let u = |j: usize| (t[j] - t[3]) / span;
-    let w: [f64; 7] = std::array::from_fn(|j| 1.0 / (0..7).filter(|&i| i != j).map(|i| u(j) - u(i)).product::<f64>());
+    // Each scaled time once (the same quotients as before, so the same bits): 7
+    // divisions instead of 84 (they were most of the despike stage's time).
+    let u: [f64; 7] = std::array::from_fn(|j| (t[j] - t[3]) / span);
+    let w: [f64; 7] = std::array::from_fn(|j| 1.0 / (0..7).filter(|&i| i != j).map(|i| u[j] - u[i]).product::<f64>());
     w.map(|x| x / w[3])
 }
 
