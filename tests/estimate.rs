@@ -748,6 +748,24 @@ fn good_rows(n: usize) -> String {
         .collect()
 }
 
+/// `--bar` scales pressure columns only: on a log of forces it changes nothing, and
+/// the summary says it was ignored (as for the other flags a logged column overrides).
+#[test]
+fn bar_on_a_log_of_forces_is_noted_as_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = small_log(dir.path(), &(GOOD_HEAD.to_string() + &good_rows(120)));
+    let (plain, bar) = (dir.path().join("plain.csv"), dir.path().join("bar.csv"));
+    let s = run_estimate(&est_args(&input, &plain, &[])).unwrap();
+    assert!(!s.read.notes.iter().any(|n| n.starts_with("--bar")), "{:?}", s.read.notes);
+    let s = run_estimate(&est_args(&input, &bar, &["--bar"])).unwrap();
+    assert!(
+        s.read.notes.iter().any(|n| n.starts_with("--bar ignored")),
+        "{:?}",
+        s.read.notes
+    );
+    assert_eq!(std::fs::read(&plain).unwrap(), std::fs::read(&bar).unwrap());
+}
+
 #[test]
 fn missing_columns_are_listed_with_the_present_ones() {
     let dir = tempfile::tempdir().unwrap();

@@ -149,6 +149,9 @@ fn process_rows(
     if layout.phi0.is_some() && args.phi0.is_some() {
         notes.push("--phi0 ignored: the log has a `phi0` column".into());
     }
+    if args.bar && !pressures {
+        notes.push("--bar ignored: the forces are logged (`f_lift`, `f_tilt`, in N), not pressures".into());
+    }
     let cfg = FilterConfig {
         load_sd: purpose != Purpose::Body,
         ..filter_config(s, args, layout, pressure_scale, weigh_mode)
