@@ -391,33 +391,16 @@ fn the_table_api_and_parquet_carry_the_compared_columns() {
 /// A Parquet output with `--compare` holds the CSV output's doubles (null where the CSV cell is empty).
 #[cfg(feature = "parquet")]
 fn parquet_output_holds_the_csv_doubles(dir: &Path, log: &Path, flags: &[&str]) {
-    use parquet::file::reader::{FileReader, SerializedFileReader};
-    use parquet::record::Field;
     let pq = dir.join("out.parquet");
     run_estimate(&est_args(log, &pq, flags)).unwrap();
     let csv = Table::read(&dir.join("csv.csv"));
-    let r = SerializedFileReader::new(std::fs::File::open(&pq).unwrap()).unwrap();
-    let names: Vec<String> = r
-        .metadata()
-        .file_metadata()
-        .schema_descr()
-        .columns()
-        .iter()
-        .map(|c| c.name().to_string())
-        .collect();
+    let text = common::parquet_csv::parquet_as_csv(&pq);
+    let mut lines = text.lines();
+    let names: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
     assert_eq!(names, csv.head);
-    for (row, want) in r.get_row_iter(None).unwrap().zip(&csv.rows) {
-        let cells: Vec<String> = row
-            .unwrap()
-            .get_column_iter()
-            .map(|(_, f)| match f {
-                Field::Null => String::new(),
-                Field::Double(x) if x.is_infinite() => "inf".into(),
-                Field::Double(x) => ryu::Buffer::new().format_finite(*x).to_string(),
-                Field::Str(s) => s.clone(),
-                other => panic!("unexpected field {other:?}"),
-            })
-            .collect();
+    assert_eq!(text.lines().count() - 1, csv.rows.len());
+    for (line, want) in lines.zip(&csv.rows) {
+        let cells: Vec<String> = line.split(',').map(String::from).collect();
         assert_eq!(&cells, want);
     }
 }

@@ -8,18 +8,12 @@ fn outputs(e: &Estimate) -> [f64; 4] {
     [e.f_vehicle, e.f_buck_x0, e.f_buck_y0, e.m_buck3]
 }
 
-/// Input k of the Jacobian's column order, perturbed by h.
-fn perturb(m: &DriveMotion, f: &Vector2<f64>, phi0: f64, k: usize, h: f64) -> (DriveMotion, Vector2<f64>, f64) {
-    let (mut m, mut f, mut phi0) = (*m, *f, phi0);
-    match k {
-        0..=2 => m.q[k] += h,
-        3..=5 => m.qd[k - 3] += h,
-        6..=8 => m.qdd[k - 6] += h,
-        9 | 10 => f[k - 9] += h,
-        _ => phi0 += h,
-    }
-    (m, f, phi0)
-}
+// Input k of the Jacobian's column order moved by h: the one helper of the shared-pass
+// checks (the rest of that file is theirs).
+#[path = "common/shared_pass_check.rs"]
+#[allow(dead_code)]
+mod shared_pass_check;
+use shared_pass_check::perturb;
 
 #[test]
 fn estimate_jacobian_matches_central_differences() {
@@ -53,10 +47,11 @@ fn estimate_jacobian_matches_central_differences() {
                     9 | 10 => 1.0,
                     _ => 1e-5,
                 };
-                let (mp, fp, pp) = perturb(&m, &f, phi0, k, h);
-                let (mm, fm, pm) = perturb(&m, &f, phi0, k, -h);
-                let ep = outputs(&v.phi_d2(&mp, &fp, phi_r, pp).unwrap());
-                let em = outputs(&v.phi_d2(&mm, &fm, phi_r, pm).unwrap());
+                let st = (m, [f.x, f.y], phi_r, phi0);
+                let (mp, fp, _, pp) = perturb(&st, k, h);
+                let (mm, fm, _, pm) = perturb(&st, k, -h);
+                let ep = outputs(&v.phi_d2(&mp, &Vector2::from(fp), phi_r, pp).unwrap());
+                let em = outputs(&v.phi_d2(&mm, &Vector2::from(fm), phi_r, pm).unwrap());
                 for r in 0..4 {
                     let fd = (ep[r] - em[r]) / (2.0 * h);
                     let an = jac.jacobian[(r, k)];

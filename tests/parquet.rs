@@ -12,14 +12,14 @@ use std::sync::Arc;
 use clap::Parser;
 use linkgen::estimate::{run_estimate, run_weigh, EstimateArgs, EstimateError};
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, FloatType};
-use parquet::file::reader::{FileReader, SerializedFileReader};
+use parquet::file::reader::SerializedFileReader;
 use parquet::file::writer::SerializedFileWriter;
-use parquet::record::Field;
 use parquet::schema::parser::parse_message_type;
 
 mod common;
 use common::{EstCli, WeighCli, IdCli};
 use common::io_argv;
+use common::parquet_csv::parquet_as_csv;
 
 fn est_args(input: &Path, output: &Path, extra: &[&str]) -> EstimateArgs {
     EstCli::parse_from(io_argv("x", input, output, extra)).a
@@ -110,37 +110,6 @@ fn log(n: usize) -> (String, Vec<(&'static str, Col)>) {
         .map(|(n, c)| (n, Col::F64(c.into_iter().map(Some).collect())))
         .collect();
     (csv, cols)
-}
-
-/// A Parquet output rendered as the CSV writer renders it: shortest round-trip
-/// doubles, `inf`, an empty cell for a null.
-fn parquet_as_csv(path: &Path) -> String {
-    let r = SerializedFileReader::new(File::open(path).unwrap()).unwrap();
-    let names: Vec<String> = r
-        .metadata()
-        .file_metadata()
-        .schema_descr()
-        .columns()
-        .iter()
-        .map(|c| c.name().to_string())
-        .collect();
-    let mut out = names.join(",") + "\n";
-    for row in r.get_row_iter(None).unwrap() {
-        let row = row.unwrap();
-        let cells: Vec<String> = row
-            .get_column_iter()
-            .map(|(_, f)| match f {
-                Field::Null => String::new(),
-                Field::Double(x) if x.is_infinite() => "inf".into(),
-                Field::Double(x) => ryu::Buffer::new().format_finite(*x).to_string(),
-                Field::Str(s) => s.clone(),
-                Field::Long(i) => i.to_string(),
-                other => panic!("unexpected field {other:?}"),
-            })
-            .collect();
-        out += &(cells.join(",") + "\n");
-    }
-    out
 }
 
 fn no_temp_files(dir: &Path) -> bool {

@@ -1,12 +1,15 @@
 //! Helpers shared by the test crates: where the specs are, the default spec and its
 //! points, the command lines of the log-reading commands, and ([`loading`]) the
 //! loading cycles and payloads of the weighing and calibration tests, and
-//! ([`reference_log`]) machine logs made by the reference simulator.
+//! ([`reference_log`]) machine logs made by the reference simulator, and
+//! ([`parquet_csv`]) a Parquet output as CSV text.
 //!
 //! Each test crate compiles this module on its own and uses part of it.
 #![allow(dead_code)]
 
 pub mod loading;
+#[cfg(feature = "parquet")]
+pub mod parquet_csv;
 pub mod reference_log;
 pub mod stroke_grid;
 

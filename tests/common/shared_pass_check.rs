@@ -1,7 +1,8 @@
 //! Every variant of a linkage on one shared kinematics pass per state
 //! (`Linkage::with_drive_kinematics`, `Variant::phi_d2_shared`/`phi_d1_shared`)
 //! against its own single calls: shared by tests/drive_kinematics.rs and the
-//! fixtures crate (both include this file by path).
+//! fixtures crate (both include this file by path; tests/jacobian.rs takes its
+//! [`perturb`]).
 
 use linkgen::runtime::{EvalError, Linkage, Variant};
 use nalgebra::Vector2;
@@ -114,7 +115,7 @@ pub fn shared_jacobian_against_single(l: &dyn Linkage, variants: &[&dyn Variant]
 }
 
 /// Input k of the Jacobian's column order (q, qd, qdd, F_lift, F_tilt, phi0) moved by h.
-fn perturb(s: &State, k: usize, h: f64) -> State {
+pub fn perturb(s: &State, k: usize, h: f64) -> State {
     let (mut m, mut f, phi_r, mut phi0) = *s;
     match k {
         0..=2 => m.q[k] += h,
