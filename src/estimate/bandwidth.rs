@@ -903,7 +903,10 @@ impl Differentiator {
         let (start, i) = place(k, n, seg);
         match dt {
             Some(dt) => {
-                if let Some((_, c)) = self.cands.iter().find(|(key, _)| *key == (k, m)) {
+                // A series kept across rows finds its sums in the kept ones instead
+                // (the rest of a candidate is read off the rung's tables).
+                let listed = !kept(*origin);
+                if let Some((_, c)) = self.cands.iter().filter(|_| listed).find(|(key, _)| *key == (k, m)) {
                     return Some(*c);
                 }
                 let (_, _, u2) = r.table.rows(i);
@@ -918,7 +921,7 @@ impl Differentiator {
                     start,
                     pos: i,
                 };
-                if self.cands.len() < CANDS {
+                if listed && self.cands.len() < CANDS {
                     self.cands.push(((k, m), c));
                 }
                 Some(c)
