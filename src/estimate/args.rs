@@ -173,10 +173,10 @@ pub struct LogArgs {
     #[arg(long, value_name = "PARAMS.toml")]
     pub params: Option<PathBuf>,
 
-    /// Threads for the filter and Phi_d2: 1 runs both on one thread, 2 gives the
-    /// filter a thread of its own (the output is the same byte for byte). Default: 2
-    /// on a machine with two or more cores, else 1. (Reading and writing have a
-    /// thread each in any case.)
+    /// Threads for the despike stage, the filter and Phi_d2: 1 runs them on one
+    /// thread, 2 gives the despike stage and the filter a thread each (the output is
+    /// the same byte for byte). Default: 2 on a machine with two or more cores, else
+    /// 1. (Reading and writing have a thread each in any case.)
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(1..=2))]
     pub threads: Option<u8>,
 }
