@@ -96,7 +96,7 @@ impl Differentiator {
                 }
             };
             // Smoothing only where it narrows the error bar: the raw sample's is σ
-            // (compared squared: `hypot` was 4 % of the filter thread).
+            // (compared squared: `hypot` was 6 % of the filter thread's samples).
             if !((sigma * gain).powi(2) + bias * bias < sigma * sigma) {
                 return Some(ValueFit::raw((series.y)(k)));
             }
