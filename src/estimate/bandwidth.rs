@@ -906,8 +906,10 @@ impl Differentiator {
                 // A series kept across rows finds its sums in the kept ones instead
                 // (the rest of a candidate is read off the rung's tables).
                 let listed = !kept(*origin);
-                if let Some((_, c)) = self.cands.iter().filter(|_| listed).find(|(key, _)| *key == (k, m)) {
-                    return Some(*c);
+                if listed {
+                    if let Some((_, c)) = self.cands.iter().find(|(key, _)| *key == (k, m)) {
+                        return Some(*c);
+                    }
                 }
                 let (_, _, u2) = r.table.rows(i);
                 let s2 = 1.0 / (dt * dt);

@@ -678,14 +678,6 @@ impl<'v> Engine<'v> {
     /// Row k through the Savitzky–Golay ladder (or the fixed window); with `bars`, its
     /// noise and bias bounds even when no σ is asked for (for [`Self::merge`]).
     fn prepare_savgol(&mut self, k: u64, bars: bool) -> Prepared {
-        let (acc, dt) = self.savgol_positions(k, bars);
-        self.count_positions(&acc);
-        self.savgol_forces(k, bars, acc, dt)
-    }
-
-    /// The configuration a ladder fit runs with: with `bars`, the noise model even
-    /// when no σ is asked for.
-    fn savgol_config(&self, bars: bool) -> FilterConfig {
         let mut cfg = self.cfg;
         let sigma = self.sigma.unwrap_or_default();
         if bars && cfg.noise.is_none() {
@@ -695,27 +687,13 @@ impl<'v> Engine<'v> {
                 ..NoiseSd::default()
             });
         }
-        cfg
-    }
-
-    /// Row k's rows as its fits see them: the segment's rows held (from `first`, the
-    /// good-row index of the first), k's position among them.
-    fn held(&mut self, k: u64) -> (u64, usize, usize, usize) {
         // Rows before `first` are either in an earlier segment or trimmed (no window
         // of a row still to come reaches them), so positions are counted from it.
         let first = self.base.max(self.seg_base);
         let seg = (self.received - first) as usize;
         let kr = (k - first) as usize;
         self.window.make_contiguous();
-        (first, seg, kr, (first - self.base) as usize)
-    }
-
-    /// Row k's position channels through the ladder (their coefficients into
-    /// `self.coeffs`), and the uniform step of its widest window.
-    fn savgol_positions(&mut self, k: u64, bars: bool) -> (Fits, Option<f64>) {
-        let cfg = self.savgol_config(bars);
-        let sigma = self.sigma.unwrap_or_default();
-        let (first, seg, kr, off) = self.held(k);
+        let off = (first - self.base) as usize;
         let rows = &self.window.as_slices().0[off..off + seg];
         let nmax = self.diff.max_window();
         // Uniform sampling over the widest window: every narrower one lies inside it.
@@ -745,35 +723,18 @@ impl<'v> Engine<'v> {
                 let out = &mut self.coeffs[3 * nmax * c..][..3 * nmax];
                 acc.filtered(&mut self.diff, &mut self.ccts, &cfg, &at, c, sigma[c], out)
             };
+            if let Some(m) = acc.fits[c].rung.filter(|_| fitted && !cfg.given[c]) {
+                self.stats.window_counts[c][m] += 1;
+            }
             if !fitted {
                 acc.fit_ok = false;
                 break;
             }
         }
-        (acc, dt)
-    }
-
-    /// The summary's counts of one row's position fits: the rung per filtered channel
-    /// (a channel that could not be fitted, and those after it, keep none), and
-    /// whether a window was unevenly sampled.
-    fn count_positions(&mut self, acc: &Fits) {
-        for c in 0..3 {
-            if let Some(m) = acc.fits[c].rung.filter(|_| !self.cfg.given[c]) {
-                self.stats.window_counts[c][m] += 1;
-            }
-        }
         if acc.fits.iter().any(|f| f.uneven) {
             self.stats.uneven_windows += 1;
         }
-    }
-
-    /// Row k's forces (raw, or smoothed by the data-chosen window with its noise gain
-    /// and bias bound) beside its position fits `acc`, as a prepared row.
-    fn savgol_forces(&mut self, k: u64, bars: bool, acc: Fits, dt: Option<f64>) -> Prepared {
-        let cfg = self.savgol_config(bars);
-        let sigma = self.sigma.unwrap_or_default();
-        let (first, seg, kr, off) = self.held(k);
-        let rows = &self.window.as_slices().0[off..off + seg];
+        // Forces: raw, or smoothed by the data-chosen window with its noise gain and bias bound.
         let want_sd = cfg.noise.is_some();
         let forces = (cfg.smooths_forces() && acc.fit_ok)
             .then(|| {
@@ -871,7 +832,7 @@ struct Position<'r> {
 }
 
 /// One row's fits per channel, as they are made.
-#[derive(Default, Clone, Copy)]
+#[derive(Default)]
 struct Fits {
     fits: [ChannelFit; 3],
     /// Channels fitted from moments carry no coefficients (only without σ).

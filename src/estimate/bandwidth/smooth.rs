@@ -13,7 +13,7 @@
 //! - A force is linear in the pressures (A_head p_head − A_rod p_rod), so smoothing the
 //!   force smooths each pressure with the same window.
 
-use super::{place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA, POWERS};
+use super::{add_pair, moments, place, Differentiator, Origin, Placed, Series, BIAS_SAFETY, ICI_GAMMA, POWERS};
 
 /// One smoothed sample of a raw channel.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -113,9 +113,10 @@ impl Differentiator {
 
     /// The ICI rule on the value: the raw sample's interval first, then the ladder's
     /// rungs. Some(None): the raw sample; None: a candidate cannot be fitted.
-    /// A centred rung's candidate comes from the even window moments grown pair by
-    /// pair as the rungs widen ([`add_even`]), the same sums in the same order as
-    /// [`Self::value_candidate`] makes afresh, so the same bits (and kept as its).
+    /// A centred rung's candidate comes from the window moments grown pair by pair
+    /// as the rungs widen ([`add_pair`], as the positions' `fit_central` grows
+    /// them), the same sums in the same order as [`moments`] makes afresh in
+    /// [`Self::value_candidate`], so the same bits (and kept as its).
     fn choose_value(
         &mut self,
         s: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
@@ -124,7 +125,7 @@ impl Differentiator {
         let (y, sigma) = ((s.y)(k), s.sigma);
         let (mut lo, mut hi) = (y - ICI_GAMMA * sigma, y + ICI_GAMMA * sigma);
         let mut chosen = None;
-        let (mut even, mut h) = ([0.0f64; 3], 0usize);
+        let (mut sums, mut h) = ([0.0f64; 6], 0usize);
         for (m, &(n, _)) in self.ladder.iter().enumerate() {
             if n > s.seg {
                 continue;
@@ -134,10 +135,10 @@ impl Differentiator {
             let (v, sd) = if grown {
                 while h < hm {
                     h += 1;
-                    add_even(&mut even, (s.y)(k + h) - y, (s.y)(k - h) - y, &POWERS[h]);
+                    add_pair(&mut sums, (s.y)(k + h) - y, (s.y)(k - h) - y, &POWERS[h]);
                 }
                 {
-                    let v = centred_value(&self.rungs[m], y, &even);
+                    let v = centred_value(&self.rungs[m], y, &sums);
                     keep_value(&mut self.values, &mut self.value_sums, &self.rungs, s, k, m, || v)
                 }
             } else {
@@ -216,14 +217,7 @@ impl Differentiator {
         Some(if centred(k, n, s.seg) {
             // A centred window from its even moments ([`centred_value`]), a one-sided
             // one by its table row.
-            let value = || {
-                let y0 = (s.y)(k);
-                let mut even = [0.0f64; 3];
-                for h in 1..=n / 2 {
-                    add_even(&mut even, (s.y)(k + h) - y0, (s.y)(k - h) - y0, &POWERS[h]);
-                }
-                centred_value(rung, y0, &even)
-            };
+            let value = || centred_value(rung, (s.y)(k), &moments(&s.y, k, n / 2));
             keep_value(&mut self.values, &mut self.value_sums, &self.rungs, s, k, m, value)
         } else {
             let (start, i) = place(k, n, s.seg);
@@ -261,19 +255,12 @@ fn centred(k: usize, n: usize, seg: usize) -> bool {
     k >= n / 2 && k + n / 2 < seg
 }
 
-/// The even moments S_0, S_2, S_4 of [`super::add_pair`] (a value reads no odd one).
-fn add_even(s: &mut [f64; 3], a: f64, b: f64, p: &[f64; 6]) {
-    let e = a + b;
-    s[0] += p[0] * e;
-    s[1] += p[2] * e;
-    s[2] += p[4] * e;
-}
-
-/// A centred rung's fitted value at unit spacing from the even moments about the
-/// centre sample `y0` (the rung's moment weights, as the positions' fits use them).
-fn centred_value(r: &super::Rung, y0: f64, even: &[f64; 3]) -> f64 {
+/// A centred rung's fitted value at unit spacing from the window moments about the
+/// centre sample `y0` (the rung's moment weights, as the positions' fits use them;
+/// a value reads only the even moments).
+fn centred_value(r: &super::Rung, y0: f64, s: &[f64; 6]) -> f64 {
     let w = &r.moments[0];
-    y0 + w[0] * even[0] + w[2] * even[1] + w[4] * even[2]
+    y0 + w[0] * s[0] + w[2] * s[2] + w[4] * s[4]
 }
 
 /// Both cylinder forces of row `kr` smoothed by the data-chosen rung (module docs); `f(j, i)` gives
