@@ -316,6 +316,46 @@ mod tests {
         }
     }
 
+    /// A centred rung's value from the window moments is the table row's c_0·y to
+    /// rounding, on every rung, with and without the kept sums, and the ICI walk's
+    /// grown moments give the same bits as the moments made afresh.
+    #[test]
+    fn centred_values_from_moments_are_the_table_fits() {
+        let n = 200usize;
+        let noise = white(n, 300.0, 7);
+        let y = |j: usize| 4e4 + 1e4 * (0.05 * j as f64).sin() + noise[j];
+        for origin in [None, Some((3, 1000u64))] {
+            let mut d = Differentiator::new(None).unwrap();
+            let s = Series {
+                t: |j: usize| j as f64 * 0.01,
+                y,
+                seg: n,
+                dt: Some(0.01),
+                sigma: 300.0,
+                origin,
+            };
+            let k = 100;
+            for m in 0..d.ladder.len() {
+                let r = &d.rungs[m];
+                let (start, i) = place(k, r.len(), n);
+                assert_eq!(i, r.len() / 2);
+                let table: f64 = r.table.rows(i).0.iter().enumerate().map(|(j, c)| c * y(start + j)).sum();
+                let (v, sd) = d.value_candidate(&s, k, m).unwrap();
+                assert!((v - table).abs() <= 1e-12 * table.abs(), "rung {m}: {v} vs {table}");
+                assert_eq!(sd, 300.0 * d.rungs[m].norm0[i]);
+            }
+            // The walk's values (kept, or listed for the row) against afresh ones.
+            let mut fresh = Differentiator::new(None).unwrap();
+            d.values.clear();
+            let _ = d.choose_value(&s, k).unwrap();
+            for m in 0..d.ladder.len() {
+                let walked = d.value_candidate(&s, k, m).unwrap();
+                fresh.values.clear();
+                assert_eq!(walked, fresh.value_candidate(&s, k, m).unwrap(), "rung {m}");
+            }
+        }
+    }
+
     /// A slowly varying force under white noise: the smoothed value's error against
     /// the truth is within 2σ (σ = noise gain and bias bound) in ≥ 95 % of rows, and
     /// its spread is well below the raw noise with uniform times (measured: rms 0.28 of
