@@ -40,6 +40,7 @@ use nalgebra::SMatrix;
 use super::memo::Memo;
 use super::savgol::{fit_coefficients, UniformTable};
 
+mod centred;
 mod smooth;
 pub use smooth::{smooth_forces, ValueFit};
 
@@ -327,6 +328,9 @@ pub struct Differentiator {
     sums: Vec<Option<(SumKey, f64)>>,
     /// The same for the smoothed values' sums ([`Self::value_candidate`]).
     value_sums: Vec<Option<(SumKey, f64)>>,
+    /// The centred rungs' tables and kept candidates of [`Self::fit_central_bars`]
+    /// (None for a fixed window).
+    centred: Option<Box<centred::Centred>>,
 }
 
 /// Candidates kept per series ([`Differentiator::cands`]).
@@ -343,6 +347,26 @@ struct Pilot {
     /// |D| / |β_a − β_b| with no test and the noise left in: its square estimates
     /// y^(p+1)² plus the pilot's own noise variance (E D² = signal² + s_D²).
     raw: f64,
+}
+
+impl Pilot {
+    /// The pilot of D = ŷ''_a − ŷ''_b (noise 1σ `sd`) from rungs of leading bias
+    /// factors β_a, β_b ([`Differentiator::pilot`]).
+    fn of(d: f64, beta_a: f64, beta_b: f64, sd: f64) -> Pilot {
+        let db = (beta_a - beta_b).abs();
+        if !(db > 0.0) {
+            return Pilot::default();
+        }
+        let raw = d.abs() / db;
+        if !(d.abs() > PILOT_GAMMA * sd) {
+            return Pilot { significant: 0.0, raw };
+        }
+        let sign = d.signum() * (beta_a - beta_b).signum();
+        Pilot {
+            significant: sign * (d * d - sd * sd).sqrt() / db,
+            raw,
+        }
+    }
 }
 
 /// One channel of a segment as the fits read it: time and value of segment row j,
@@ -459,7 +483,11 @@ impl Differentiator {
         };
         let nmax = fixed.as_ref().map_or(0, |r| r.len()).max(MAX_WINDOW);
         let count = rungs.len();
-        Some(Differentiator {
+        let centred = match fixed {
+            None => Some(Box::new(centred::Centred::new(rungs)?)),
+            Some(_) => None,
+        };
+        let mut d = Differentiator {
             rungs,
             ladder: ladder.rungs(),
             fixed,
@@ -471,7 +499,15 @@ impl Differentiator {
             values: Vec::with_capacity(CANDS),
             sums: Vec::new(),
             value_sums: Vec::new(),
-        })
+            centred,
+        };
+        // A fast-path segment holds every rung (see `fit_central_bars`).
+        let partner: [Option<usize>; centred::RUNGS] =
+            std::array::from_fn(|m| if m < d.ladder.len() { d.partner(m, MAX_WINDOW) } else { None });
+        if let Some(c) = d.centred.as_mut() {
+            c.partner = partner;
+        }
+        Some(d)
     }
 
     /// The ladder's choice and the derivatives of row `k` from the window moments,
@@ -826,28 +862,15 @@ impl Differentiator {
         let (dt, sigma) = (s.dt, s.sigma);
         let ca = self.candidate(s, j, a)?;
         let cb = self.candidate(s, j, b)?;
-        let db = (ca.beta - cb.beta).abs();
-        if !(db > 0.0) {
+        if !((ca.beta - cb.beta).abs() > 0.0) {
             return Some(Pilot::default());
         }
-        let d = ca.a - cb.a;
         let sd = if sigma > 0.0 {
             sigma * self.difference_gain(a, &ca, b, &cb, dt)
         } else {
             0.0
         };
-        let raw = d.abs() / db;
-        if !(d.abs() > PILOT_GAMMA * sd) {
-            return Some(Pilot {
-                significant: 0.0,
-                raw,
-            });
-        }
-        let sign = d.signum() * (ca.beta - cb.beta).signum();
-        Some(Pilot {
-            significant: sign * (d * d - sd * sd).sqrt() / db,
-            raw,
-        })
+        Some(Pilot::of(ca.a - cb.a, ca.beta, cb.beta, sd))
     }
 
     /// The acceleration coefficients of rung `m` as [`Self::candidate`] evaluated them

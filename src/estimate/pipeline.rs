@@ -76,6 +76,10 @@ pub struct FilterConfig {
     /// Which data-chosen differentiator ([`Bandwidth::Auto`] only): the Savitzky–Golay
     /// ladder, the RTS smoother ([`kalman`]), or by the noise (`auto`).
     pub differentiator: Choice,
+    /// Whether the sink reads the fits' coefficient rows (`weigh`, whose σ sums them
+    /// over a lift); false lets interior rows be fitted from window moments with
+    /// their error bars ([`Differentiator::fit_central_bars`]).
+    pub coefficients: bool,
 }
 
 impl FilterConfig {
@@ -868,12 +872,23 @@ impl Fits {
         let (rows, kr, seg) = (at.rows, at.kr, at.seg);
         let want_sd = cfg.noise.is_some();
         let vel = c == 0 && cfg.travel_velocity;
-        if let (Some(dt), false, Bandwidth::Auto) = (at.dt, want_sd, cfg.bandwidth) {
-            if let Some((fit, v)) = diff.fit_central(|j| rows[j].y[c], kr, seg, dt, sigma) {
-                self.fits[c] = fit;
-                self.moments_only[c] = true;
-                self.place(c, vel, rows[kr].s, v);
-                return true;
+        if let (Some(dt), Bandwidth::Auto) = (at.dt, cfg.bandwidth) {
+            let y = |j: usize| rows[j].y[c];
+            if !want_sd {
+                if let Some((fit, v)) = diff.fit_central(y, kr, seg, dt, sigma) {
+                    self.fits[c] = fit;
+                    self.moments_only[c] = true;
+                    self.place(c, vel, rows[kr].s, v);
+                    return true;
+                }
+            } else if !cfg.coefficients {
+                if let Some((fit, v, cct)) = diff.fit_central_bars((c, at.first), y, kr, seg, dt, sigma) {
+                    self.fits[c] = fit;
+                    self.moments_only[c] = true;
+                    self.place(c, vel, rows[kr].s, v);
+                    self.noise(c, vel, sigma * sigma, &cct, &fit);
+                    return true;
+                }
             }
         }
         let origin = Some((c, at.first));

@@ -347,6 +347,7 @@ fn filter_config(s: &Session, args: &LogArgs, layout: &Layout, pressure_scale: f
         smooth_forces: !weigh_mode && !args.raw_forces,
         // `weigh` and `identify` keep the ladder (their σ sums the windows' coefficients).
         differentiator: if weigh_mode { Choice::Savgol } else { args.differentiator },
+        coefficients: weigh_mode,
     }
 }
 

@@ -28,7 +28,7 @@ pub struct ValueFit {
 }
 
 impl ValueFit {
-    fn raw(value: f64) -> Self {
+    pub(super) fn raw(value: f64) -> Self {
         ValueFit {
             value,
             gain: 1.0,
@@ -52,7 +52,7 @@ impl Differentiator {
     /// the values do not depend on whether σ is asked for). None when a candidate
     /// cannot be fitted (clustered times). A fixed-window differentiator, or σ = 0,
     /// keeps the raw sample.
-    fn smooth(
+    pub(super) fn smooth(
         &mut self,
         series: &Series<impl Fn(usize) -> f64, impl Fn(usize) -> f64>,
         k: usize,
@@ -63,6 +63,11 @@ impl Differentiator {
         self.values.clear();
         if self.fixed.is_some() || !(sigma > 0.0) {
             return Some(ValueFit::raw((series.y)(k)));
+        }
+        if let (Some(_), Some(o)) = (dt, series.origin) {
+            if let Some(v) = self.smooth_centred(o, &series.y, k, seg, sigma, want_bias) {
+                return Some(v);
+            }
         }
         let Some(m) = self.choose_value(series, k)? else {
             return Some(ValueFit::raw((series.y)(k)));
@@ -258,7 +263,7 @@ fn centred(k: usize, n: usize, seg: usize) -> bool {
 /// A centred rung's fitted value at unit spacing from the window moments about the
 /// centre sample `y0` (the rung's moment weights, as the positions' fits use them;
 /// a value reads only the even moments).
-fn centred_value(r: &super::Rung, y0: f64, s: &[f64; 6]) -> f64 {
+pub(super) fn centred_value(r: &super::Rung, y0: f64, s: &[f64; 6]) -> f64 {
     let w = &r.moments[0];
     y0 + w[0] * s[0] + w[2] * s[2] + w[4] * s[4]
 }
