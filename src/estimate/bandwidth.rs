@@ -127,6 +127,10 @@ pub struct Rung {
     /// The centred fit from window moments S_m = Σ_j j^m (y_j − y_centre), m = 0…5:
     /// (value − y_centre, first, second derivative) = Σ_m w[d][m] S_m at unit spacing.
     moments: [[f64; 6]; 3],
+    /// Per evaluation position i: the fitted value at sample i from the moments about
+    /// the window's centre, value − y_centre = Σ_m w[m] S_m (a window shifted inward at
+    /// a segment's end, read from the moments its centre already has).
+    offset_value: Vec<[f64; 6]>,
 }
 
 impl Rung {
@@ -152,6 +156,7 @@ impl Rung {
         }
         Some(Rung {
             moments: central_moment_weights(n, order)?,
+            offset_value: (0..n).map(|i| offset_value_weights(n, order, i)).collect::<Option<_>>()?,
             table,
             norm2,
             norm0,
@@ -185,6 +190,38 @@ fn central_moment_weights(n: usize, order: usize) -> Option<[[f64; 6]; 3]> {
         return Some([[0.0; 6]; 3]);
     }
     let h = (n / 2) as f64;
+    let inv = unit_gram(n, order).try_inverse()?;
+    let mut w = [[0.0; 6]; 3];
+    for (d, row) in w.iter_mut().enumerate() {
+        let f = if d == 2 { 2.0 } else { 1.0 };
+        for (m, x) in row.iter_mut().enumerate().take(order + 1) {
+            *x = f * inv[(d, m)] / h.powi((d + m) as i32);
+        }
+    }
+    Some(w)
+}
+
+/// The fitted value at position `i` of a centred window of `n` samples and order p
+/// from the moments about its centre ([`central_moment_weights`]): with τ = i − h,
+/// value − y_0 = Σ_d a_d τ^d = Σ_m S_m Σ_d (τ/h)^d (G_u⁻¹)_dm / h^m.
+fn offset_value_weights(n: usize, order: usize, i: usize) -> Option<[f64; 6]> {
+    if n % 2 == 0 || n < order + 1 {
+        return Some([0.0; 6]);
+    }
+    let h = (n / 2) as f64;
+    let inv = unit_gram(n, order).try_inverse()?;
+    let u = (i as f64 - h) / h;
+    let mut w = [0.0; 6];
+    for (m, x) in w.iter_mut().enumerate().take(order + 1) {
+        *x = (0..=order).map(|d| u.powi(d as i32) * inv[(d, m)]).sum::<f64>() / h.powi(m as i32);
+    }
+    Some(w)
+}
+
+/// The Gram matrix Σ_j u_j^(a+b), u = j/h, of a centred window (unit diagonal past
+/// the order, so that it inverts).
+fn unit_gram(n: usize, order: usize) -> SMatrix<f64, 6, 6> {
+    let h = (n / 2) as f64;
     let mut g = SMatrix::<f64, 6, 6>::zeros();
     for j in -(n as i64 / 2)..=(n as i64 / 2) {
         let u = j as f64 / h;
@@ -197,15 +234,7 @@ fn central_moment_weights(n: usize, order: usize) -> Option<[[f64; 6]; 3]> {
     for k in order + 1..6 {
         g[(k, k)] = 1.0;
     }
-    let inv = g.try_inverse()?;
-    let mut w = [[0.0; 6]; 3];
-    for (d, row) in w.iter_mut().enumerate() {
-        let f = if d == 2 { 2.0 } else { 1.0 };
-        for (m, x) in row.iter_mut().enumerate().take(order + 1) {
-            *x = f * inv[(d, m)] / h.powi((d + m) as i32);
-        }
-    }
-    Some(w)
+    g
 }
 
 /// Σ_j c[j] y(start + j) in four interleaved partial sums (j mod 4), added

@@ -28,7 +28,9 @@
 //!   keeps the coefficient path.
 
 use super::smooth::{centred_value, ValueFit};
-use super::{add_pair, table_factors, ChannelFit, Differentiator, Origin, Pilot, Rung, ICI_GAMMA, ICI_RESOLUTION};
+use super::{
+    add_pair, place, table_factors, ChannelFit, Differentiator, Origin, Pilot, Rung, ICI_GAMMA, ICI_RESOLUTION,
+};
 use super::{BIAS_SAFETY, LANES, MAX_WINDOW, POWERS};
 
 /// Rungs of a differentiator: the ladder's 8, the 8 order-3 pilot rungs, one extra.
@@ -38,14 +40,16 @@ const WIDTHS: usize = 8;
 /// Rows per lane whose moments are kept: a row reads those up to half the widest
 /// window before and after it.
 const KEPT_ROWS: usize = 64;
-/// Half the widest window: a fast-path row needs this many rows, twice, on each side
-/// (its pilots' windows are centred on its window's ends).
+/// Half the widest window: a fast-path row needs twice this many rows before it (its
+/// pilots' windows are centred on its window's ends) and this many after it.
 const H: usize = MAX_WINDOW / 2;
 
-/// One row's moments about its sample `y0`, at every half-width of the rungs.
+/// One row's moments about its sample `y0`, at every half-width of the rungs up to
+/// `depth` (the pairs summed; the rows held past it may be fewer than [`H`]).
 #[derive(Debug, Clone, Copy)]
 struct Snapshot {
     y0: f64,
+    depth: usize,
     s: [[f64; 6]; WIDTHS],
 }
 
@@ -64,8 +68,9 @@ pub(super) struct Centred {
     gain: [[f64; RUNGS]; RUNGS],
     /// Unit-spacing C Cᵀ of each rung's centred fit (rows c_0, c_1, c_2).
     cct: [[[f64; 3]; 3]; RUNGS],
-    /// Per lane and log index mod [`KEPT_ROWS`]: the log index and its row's moments.
-    kept: Vec<Option<(u64, Snapshot)>>,
+    /// Per lane and log index mod [`KEPT_ROWS`]: the log index (`u64::MAX`: none)
+    /// and its row's moments.
+    kept: Vec<(u64, Snapshot)>,
 }
 
 impl Centred {
@@ -113,39 +118,56 @@ impl Centred {
         })
     }
 
-    /// Row `j`'s moments (log index `row0 + j` of `lane`), kept or made: the index
-    /// of its cell in [`Self::kept`] (rows less than [`KEPT_ROWS`] apart have cells
-    /// of their own).
-    fn snapshot(&mut self, (lane, row0): Origin, y: &impl Fn(usize) -> f64, j: usize) -> usize {
+    /// Row `j`'s moments (log index `row0 + j` of `lane`) to at least `need` pairs,
+    /// kept or made (to as many pairs as the `seg` rows allow, at most [`H`]): the
+    /// index of its cell in [`Self::kept`] (rows less than [`KEPT_ROWS`] apart have
+    /// cells of their own). The pairs are summed in order, so a snapshot's moments
+    /// at a half-width do not depend on how deep it was grown.
+    fn snapshot(
+        &mut self,
+        (lane, row0): Origin,
+        y: &impl Fn(usize) -> f64,
+        j: usize,
+        need: usize,
+        seg: usize,
+    ) -> usize {
         if self.kept.is_empty() {
-            self.kept = vec![None; LANES * KEPT_ROWS];
+            let empty = Snapshot {
+                y0: 0.0,
+                depth: 0,
+                s: [[0.0; 6]; WIDTHS],
+            };
+            self.kept = vec![(u64::MAX, empty); LANES * KEPT_ROWS];
         }
         let idx = row0 + j as u64;
         let at = lane * KEPT_ROWS + idx as usize % KEPT_ROWS;
-        if matches!(self.kept[at], Some((i, _)) if i == idx) {
+        let (key, snap) = &mut self.kept[at];
+        if *key == idx && snap.depth >= need {
             return at;
         }
+        // Filled in place: a snapshot is 50 numbers, and its copies were a tenth of
+        // the filter thread's time.
+        let depth = j.min(seg - 1 - j).min(H);
         let y0 = y(j);
+        (*key, snap.y0, snap.depth) = (idx, y0, depth);
         let mut m = [0.0f64; 6];
-        let mut s = [[0.0f64; 6]; WIDTHS];
         let mut h = 0;
-        for (out, &hm) in s.iter_mut().zip(&self.hs[..self.count]) {
+        for (out, &hm) in snap.s.iter_mut().zip(&self.hs[..self.count]) {
+            if hm > depth {
+                break;
+            }
             while h < hm {
                 h += 1;
                 add_pair(&mut m, y(j + h) - y0, y(j - h) - y0, &POWERS[h]);
             }
             *out = m;
         }
-        self.kept[at] = Some((idx, Snapshot { y0, s }));
         at
     }
 
     /// The snapshot in cell `at` ([`Self::snapshot`]).
     fn kept_at(&self, at: usize) -> &Snapshot {
-        match &self.kept[at] {
-            Some((_, s)) => s,
-            None => unreachable!("a cell is read only after `snapshot` filled it"),
-        }
+        &self.kept[at].1
     }
 
     /// Rung `m`'s moments in a row's snapshot.
@@ -160,10 +182,41 @@ fn acceleration(r: &Rung, s: &[f64; 6]) -> f64 {
     w[0] * s[0] + w[2] * s[2] + w[4] * s[4]
 }
 
-/// Whether row `k` of a segment of `seg` rows is far enough inside it for the
-/// moment path: every pilot window, centred on the widest window's ends, inside.
+/// Rung `q`'s fitted value at row `j` of the `seg` rows held, its window placed as
+/// the coefficient path places it ([`place`]), and the value's leading bias factor
+/// there: a centred window's value by [`centred_value`] (the coefficient path's own
+/// sum), a shifted one from the moments about its centre.
+#[inline]
+fn placed_value(
+    c: &mut Centred,
+    rungs: &[Rung],
+    origin: Origin,
+    y: &impl Fn(usize) -> f64,
+    j: usize,
+    q: usize,
+    seg: usize,
+) -> (f64, f64) {
+    let rung = &rungs[q];
+    let (n, h) = (rung.len(), rung.len() / 2);
+    let (start, i) = place(j, n, seg);
+    let at = c.snapshot(origin, y, start + h, h, seg);
+    let snap = c.kept_at(at);
+    let s = c.moments(snap, q);
+    let value = if i == h {
+        centred_value(rung, snap.y0, s)
+    } else {
+        let w = &rung.offset_value[i];
+        snap.y0 + (w[0] * s[0] + w[1] * s[1] + w[2] * s[2]) + (w[3] * s[3] + w[4] * s[4] + w[5] * s[5])
+    };
+    (value, rung.lead[i][0])
+}
+
+/// Whether row `k` of the `seg` rows held is far enough inside them for the moment
+/// path: its own widest window centred. The pilots' windows are then where the
+/// coefficient path puts them: centred on rows clamped inside the rows held, for a
+/// position's acceleration; shifted inward at the rows' ends, for a force's value.
 fn interior(k: usize, seg: usize, origin: Origin) -> bool {
-    k >= 2 * H && k + 2 * H < seg && origin.0 < LANES
+    k >= H && k + H < seg && origin.0 < LANES
 }
 
 impl Differentiator {
@@ -171,7 +224,7 @@ impl Differentiator {
     /// C Cᵀ scaled to `dt`, from window moments (module docs): what
     /// [`Self::fit`] with `want_bias` gives there, with the derivatives and without
     /// coefficients. None when the row is not far enough inside the segment (every
-    /// pilot window centred: `2·H ≤ k`, `k + 2·H < seg`), for a fixed window, or
+    /// widest window centred: `H ≤ k`, `k + H < seg`), for a fixed window, or
     /// for a series of unknown origin (nothing can be kept).
     pub fn fit_central_bars(
         &mut self,
@@ -187,7 +240,7 @@ impl Differentiator {
         }
         let rungs = self.rungs;
         let c = self.centred.as_mut()?;
-        let here_at = c.snapshot(origin, &y, k);
+        let here_at = c.snapshot(origin, &y, k, H, seg);
         let here = c.kept_at(here_at);
         let s2 = 1.0 / (dt * dt);
         let y0 = here.y0;
@@ -217,12 +270,24 @@ impl Differentiator {
         ];
         // The bias bound of `bias_of` for a data-chosen rung: the pilot pair's
         // untested value at the window's ends and centre, the order-3 pair's too.
-        let cells = [c.snapshot(origin, &y, k - h), here_at, c.snapshot(origin, &y, k + h)];
-        let c = &*c;
-        let ends = cells.map(|at| c.kept_at(at));
         let (bias, lead) = match c.partner[m] {
             None => ([0.0; 3], [0.0; 3]),
             Some(b) => {
+                // The pilot pair's windows centred on the window's ends, clamped
+                // inside the rows held (`bias_of`'s untested reading).
+                let hp = h.max(rungs[b].len() / 2);
+                let centred = |j: usize| j.clamp(hp, seg - 1 - hp);
+                let end = |c: &mut Centred, j: usize| {
+                    let j = centred(j);
+                    if j == k {
+                        here_at
+                    } else {
+                        c.snapshot(origin, &y, j, hp, seg)
+                    }
+                };
+                let (first, last) = (end(c, k - h), end(c, k + h));
+                let c = &*c;
+                let ends = [c.kept_at(first), c.kept_at(here_at), c.kept_at(last)];
                 let f = table_factors(r, h, order, dt);
                 let pilot = |snap: &Snapshot, a: usize, b: usize| {
                     let beta = |m: usize| {
@@ -233,21 +298,31 @@ impl Differentiator {
                     let sd = if sigma > 0.0 { sigma * c.gain[a][b] * s2 } else { 0.0 };
                     Pilot::of(acc(a) - acc(b), beta(a), beta(b), sd)
                 };
-                let p = ends.map(|snap| pilot(snap, m, b));
-                let top = p.iter().fold(0.0f64, |x, p| x.max(p.raw));
+                let (mut top, mut at_row) = (0.0f64, 0.0);
+                for (e, snap) in ends.iter().enumerate() {
+                    let p = pilot(snap, m, b);
+                    top = top.max(p.raw);
+                    if e == 1 {
+                        at_row = p.significant;
+                    }
+                }
                 let mut bias = f.bound.map(|x| x * BIAS_SAFETY * top);
                 if order > 3 {
                     let (a3, b3) = (self.ladder.len(), self.ladder.len() + 1);
-                    let top4 = ends.iter().fold(0.0f64, |x, snap| x.max(pilot(snap, a3, b3).raw));
+                    let mut top4 = 0.0f64;
+                    for snap in ends {
+                        top4 = top4.max(pilot(snap, a3, b3).raw);
+                    }
                     for d in 0..3 {
                         bias[d] = bias[d].min(f.bound4[d] * BIAS_SAFETY * top4);
                     }
                 }
-                (bias, f.lead.map(|x| x * p[1].significant))
+                (bias, f.lead.map(|x| x * at_row))
             }
         };
         let s1 = 1.0 / dt;
         let scale = [1.0, s1, s2];
+        let c = self.centred.as_ref()?;
         let cct = std::array::from_fn(|a| std::array::from_fn(|b| c.cct[m][a][b] * scale[a] * scale[b]));
         let fit = ChannelFit {
             start: k - h,
@@ -282,7 +357,7 @@ impl Differentiator {
         }
         let (rungs, ladder) = (self.rungs, self.ladder.len());
         let c = self.centred.as_mut()?;
-        let here_at = c.snapshot(origin, y, k);
+        let here_at = c.snapshot(origin, y, k, H, seg);
         let here = c.kept_at(here_at);
         let y0 = here.y0;
         let (mut lo, mut hi) = (y0 - ICI_GAMMA * sigma, y0 + ICI_GAMMA * sigma);
@@ -302,18 +377,20 @@ impl Differentiator {
         };
         let b = c.partner[m]?;
         let (r, h) = (&rungs[m], rungs[m].len() / 2);
-        let (lm, lb) = (r.lead[h][0], rungs[b].lead[rungs[b].len() / 2][0]);
-        if !((lm - lb).abs() > 0.0) {
-            return None;
-        }
         let value = centred_value(r, y0, c.moments(here, m));
         let gain = r.norm0[h];
-        let cells = [c.snapshot(origin, y, k - h), here_at, c.snapshot(origin, y, k + h)];
-        let c = &*c;
-        let worst = cells.iter().map(|&at| c.kept_at(at)).fold(0.0f64, |w, snap| {
-            let v = |m: usize| centred_value(&rungs[m], snap.y0, c.moments(snap, m));
-            w.max(((v(m) - v(b)) * lm / (lm - lb)).abs())
-        });
+        // `value_bias`: both rungs' values at the window's centre and ends, each
+        // window placed as the coefficient path places it (shifted inward at the last
+        // row held) and read from the moments about its own centre.
+        let mut worst = 0.0f64;
+        for j in [k - h, k, (k + h).min(seg - 1)] {
+            let (vm, lm) = placed_value(c, rungs, origin, y, j, m, seg);
+            let (vb, lb) = placed_value(c, rungs, origin, y, j, b, seg);
+            if !((lm - lb).abs() > 0.0) {
+                return None;
+            }
+            worst = worst.max(((vm - vb) * lm / (lm - lb)).abs());
+        }
         let bias = BIAS_SAFETY * worst;
         if !((sigma * gain).powi(2) + bias * bias < sigma * sigma) {
             return Some(ValueFit::raw(y0));
@@ -330,7 +407,7 @@ impl Differentiator {
 #[cfg(test)]
 mod tests {
     use super::super::tests::white;
-    use super::super::{Series, MAX_WINDOW};
+    use super::super::{Series, LADDER, MAX_WINDOW};
     use super::*;
     use crate::estimate::savgol::covariance;
 
@@ -354,9 +431,23 @@ mod tests {
         ]
     }
 
+    /// The rows an engine holds for row `k` of `n`: the whole series, or (as without
+    /// and with the RTS smoother's look-ahead) half the widest window, or 96 rows,
+    /// on either side. Returns (first row held, rows held).
+    fn held(k: usize, n: usize, around: Option<usize>) -> (usize, usize) {
+        match around {
+            None => (0, n),
+            Some(a) => {
+                let base = k.saturating_sub(a);
+                (base, (k + a + 1).min(n) - base)
+            }
+        }
+    }
+
     /// The moment path gives the coefficient path's choice, values, covariance and
     /// bias bars (`fit` with `want_bias`, coefficients summed in sample order) to
-    /// rounding, on every interior row of a noise-free and three noisy series.
+    /// rounding, on every row where it applies, of a noise-free and three noisy
+    /// series, with the rows held as the engine holds them.
     #[test]
     fn centred_bars_are_the_coefficient_fits() {
         let dt = 0.01;
@@ -365,84 +456,105 @@ mod tests {
         let mut out = vec![0.0; 3 * MAX_WINDOW];
         let (mut rows, mut biased) = (0, 0);
         for (series, (sigma, y)) in signals().into_iter().enumerate() {
-            let seg = y.len();
-            let yf = |j: usize| y[j];
-            // Each series at log rows of its own (the kept moments are by log row).
-            let origin = (1, 1000 * series as u64);
-            for k in 0..seg {
-                let Some((f, v, cct)) = fast.fit_central_bars(origin, yf, k, seg, dt, sigma) else {
-                    assert!(k < 2 * H || k + 2 * H >= seg, "row {k} not on the moment path");
-                    continue;
-                };
-                let g = slow
-                    .fit(None, |j| j as f64 * dt, yf, k, seg, Some(dt), sigma, true, &mut out)
-                    .unwrap();
-                assert_eq!((f.start, f.len, f.rung), (g.start, g.len, g.rung), "σ {sigma}, row {k}");
-                let c = |d: usize| &out[d * MAX_WINDOW..d * MAX_WINDOW + g.len];
-                for d in 0..3 {
-                    let x: f64 = c(d).iter().enumerate().map(|(j, c)| c * y[g.start + j]).sum();
-                    let tol = 1e-9 * x.abs().max(1e-3);
-                    assert!((x - v[d]).abs() <= tol, "σ {sigma}, row {k}, d {d}: {x} vs {}", v[d]);
-                }
-                let want = covariance(c(0), c(1), c(2));
-                for (a, b) in (0..3).flat_map(|a| (0..3).map(move |b| (a, b))) {
-                    let tol = 1e-12 * (want[a][a] * want[b][b]).abs().sqrt();
-                    assert!(
-                        (cct[a][b] - want[a][b]).abs() <= tol,
-                        "σ {sigma}, row {k}, C Cᵀ ({a},{b})"
-                    );
-                }
-                // The pilots' differences of nearby accelerations lose digits to the
-                // sums' rounding (1e-13 m/s² against differences down to 1e-9 m/s²
-                // without noise).
-                for d in 0..3 {
-                    for (x, w) in [(f.bias[d], g.bias[d]), (f.lead[d], g.lead[d])] {
-                        let tol = 1e-6 * w.abs() + 1e-12 * 10f64.powi(2 * d as i32);
-                        assert!((x - w).abs() <= tol, "σ {sigma}, row {k}, d {d}: {x} vs {w}");
+            for (run, around) in [None, Some(H), Some(96)].into_iter().enumerate() {
+                // Each series and run at log rows of its own (the kept moments are by log row).
+                let row0 = 10_000 * (4 * series + run) as u64;
+                for k in 0..y.len() {
+                    let (base, seg) = held(k, y.len(), around);
+                    let (kr, yf) = (k - base, |j: usize| y[base + j]);
+                    let Some((f, v, cct)) = fast.fit_central_bars((1, row0 + base as u64), yf, kr, seg, dt, sigma)
+                    else {
+                        assert!(kr < H || kr + H >= seg, "row {k} not on the moment path");
+                        continue;
+                    };
+                    let g = slow
+                        .fit(None, |j| j as f64 * dt, yf, kr, seg, Some(dt), sigma, true, &mut out)
+                        .unwrap();
+                    let at = format!("σ {sigma}, rows held {around:?}, row {k}");
+                    assert_eq!((f.start, f.len, f.rung), (g.start, g.len, g.rung), "{at}");
+                    let c = |d: usize| &out[d * MAX_WINDOW..d * MAX_WINDOW + g.len];
+                    for d in 0..3 {
+                        let x: f64 = c(d).iter().enumerate().map(|(j, c)| c * yf(g.start + j)).sum();
+                        let tol = 1e-9 * x.abs().max(1e-3);
+                        assert!((x - v[d]).abs() <= tol, "{at}, d {d}: {x} vs {}", v[d]);
                     }
+                    let want = covariance(c(0), c(1), c(2));
+                    for (a, b) in (0..3).flat_map(|a| (0..3).map(move |b| (a, b))) {
+                        let tol = 1e-12 * (want[a][a] * want[b][b]).abs().sqrt();
+                        assert!((cct[a][b] - want[a][b]).abs() <= tol, "{at}, C Cᵀ ({a},{b})");
+                    }
+                    // The pilots' differences of nearby accelerations lose digits to the
+                    // sums' rounding (1e-13 m/s² against differences down to 1e-9 m/s²
+                    // without noise).
+                    for d in 0..3 {
+                        for (x, w) in [(f.bias[d], g.bias[d]), (f.lead[d], g.lead[d])] {
+                            let tol = 1e-6 * w.abs() + 1e-12 * 10f64.powi(2 * d as i32);
+                            assert!((x - w).abs() <= tol, "{at}, d {d}: {x} vs {w}");
+                        }
+                    }
+                    rows += 1;
+                    biased += usize::from(g.lead[2] != 0.0);
                 }
-                rows += 1;
-                biased += usize::from(g.lead[2] != 0.0);
             }
         }
-        assert_eq!(rows, 4 * (400 - 4 * H), "every interior row checked");
+        assert_eq!(
+            rows,
+            4 * 3 * (400 - 2 * H),
+            "every row past the first and last half-window checked"
+        );
         assert!(biased > 0, "some row had a significant pilot");
     }
 
-    /// The smoothed forces of the moment path are `smooth`'s general path, bit for bit.
+    /// The smoothed forces of the moment path are `smooth`'s general path: the same
+    /// choice and value, bit for bit, and the bias bound to rounding (a window shifted
+    /// inward at the last row held is read from its centre's moments, not summed from
+    /// its coefficient row), with the rows held as the engine holds them.
     #[test]
     fn centred_smoothing_is_the_general_path() {
         let mut fast = Differentiator::new(None).unwrap();
         let mut slow = Differentiator::new(None).unwrap();
         let n = 300usize;
-        let (mut rows, mut smoothed) = (0, 0);
+        let (mut rows, mut smoothed, mut shifted) = (0, 0, 0);
         for (sigma, seed) in [(300.0, 1u64), (1000.0, 2), (1.0, 3)] {
-            let row0 = 1000 * seed;
             let noise = white(n, sigma, seed);
             let y: Vec<f64> = (0..n)
                 .map(|j| 2e5 + 5e4 * (std::f64::consts::PI * j as f64 * 0.01).sin() + noise[j])
                 .collect();
-            for k in 0..n {
-                let series = |origin| Series {
-                    t: |j: usize| j as f64 * 0.01,
-                    y: |j: usize| y[j],
-                    seg: n,
-                    dt: Some(0.01),
-                    sigma,
-                    origin,
-                };
-                let a = fast.smooth(&series(Some((3, row0))), k, true).unwrap();
-                let b = slow.smooth(&series(None), k, true).unwrap();
-                assert_eq!(a, b, "σ {sigma}, row {k}");
-                if interior(k, n, (3, row0)) {
-                    rows += 1;
-                    smoothed += usize::from(a.rung.is_some());
+            for (run, around) in [None, Some(H), Some(96)].into_iter().enumerate() {
+                let row0 = 10_000 * (4 * seed + run as u64);
+                for k in 0..n {
+                    let (base, seg) = held(k, n, around);
+                    let kr = k - base;
+                    let series = |origin| Series {
+                        t: |j: usize| j as f64 * 0.01,
+                        y: |j: usize| y[base + j],
+                        seg,
+                        dt: Some(0.01),
+                        sigma,
+                        origin,
+                    };
+                    let a = fast.smooth(&series(Some((3, row0 + base as u64))), kr, true).unwrap();
+                    let b = slow.smooth(&series(None), kr, true).unwrap();
+                    let at = format!("σ {sigma}, rows held {around:?}, row {k}");
+                    assert_eq!((a.value, a.gain, a.rung), (b.value, b.gain, b.rung), "{at}");
+                    // The rounding of a shifted window's value read from its centre's
+                    // moments: the polynomial extrapolated to the window's end weighs
+                    // the high moments up (measured: up to 1.05e-10 of the sample here,
+                    // where the bias itself is 0.1–100 N).
+                    let tol = 1e-9 * y[k].abs();
+                    assert!((a.bias - b.bias).abs() <= tol, "{at}: {} vs {}", a.bias, b.bias);
+                    if interior(kr, seg, (3, 0)) {
+                        rows += 1;
+                        smoothed += usize::from(a.rung.is_some());
+                        shifted += usize::from(a.rung.is_some_and(|m| kr + LADDER[m].0 > seg));
+                    }
                 }
             }
         }
         assert!(
             rows > 0 && smoothed > rows / 2,
-            "{smoothed} of {rows} interior rows smoothed"
+            "{smoothed} of {rows} rows on the moment path smoothed"
         );
+        assert!(shifted > 0, "no row read a window shifted inward");
     }
 }
