@@ -289,10 +289,18 @@ impl Differentiator {
                 let c = &*c;
                 let ends = [c.kept_at(first), c.kept_at(here_at), c.kept_at(last)];
                 let f = table_factors(r, h, order, dt);
+                // dt^(p−1) for p = 3 and 5 by the products `powi` makes (the same
+                // bits), once per row instead of twice per pilot.
+                let d2 = dt * dt;
+                let power = |p: usize| match p {
+                    3 => d2,
+                    5 => d2 * d2,
+                    p => dt.powi(p as i32 - 1),
+                };
                 let pilot = |snap: &Snapshot, a: usize, b: usize| {
                     let beta = |m: usize| {
                         let r = &rungs[m];
-                        r.beta[r.len() / 2] * dt.powi(r.order() as i32 - 1)
+                        r.beta[r.len() / 2] * power(r.order())
                     };
                     let acc = |m: usize| acceleration(&rungs[m], c.moments(snap, m)) * s2;
                     let sd = if sigma > 0.0 { sigma * c.gain[a][b] * s2 } else { 0.0 };
