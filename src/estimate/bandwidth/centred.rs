@@ -170,8 +170,10 @@ impl Centred {
         &self.kept[at].1
     }
 
-    /// Rung `m`'s moments in a row's snapshot.
+    /// Rung `m`'s moments in a row's snapshot (grown at least to its half-width: the
+    /// slots past a snapshot's depth hold another row's moments).
     fn moments<'a>(&self, snap: &'a Snapshot, m: usize) -> &'a [f64; 6] {
+        debug_assert!(self.hs[self.slot[m]] <= snap.depth, "rung {m} read past the snapshot's depth");
         &snap.s[self.slot[m]]
     }
 }
