@@ -29,7 +29,10 @@
 //!   state prediction and update (no 4×4 products, no Cholesky), and a backward step
 //!   a gain times a 4-vector, its covariance read from a table made once per run.
 //!   Steps count as repeated within [`STEP_TOL`] relative (decimal timestamps differ
-//!   in their last bits); a longer or shorter step leaves the steady state, and the
+//!   in their last bits), or within the timestamps' own resolution (2 ε |t|: late in
+//!   a long log the steps' last bits differ by more than `STEP_TOL`;
+//!   `steps_within_the_timestamps_resolution_keep_the_steady_state`); a longer or
+//!   shorter step leaves the steady state, and the
 //!   exact per-step matrices are used until it settles again. Against the full
 //!   recursion the smoothed states and covariances agree to ~1e-13 (the step
 //!   tolerance adds ~3e-11 on the covariances; `the_steady_state_shortcut_matches_the_full_recursion`).
@@ -207,14 +210,26 @@ impl LagCache {
         self.exact.1
     }
 
-    /// Whether `dt` counts as the cached covariance step.
-    fn same_step(&self, dt: f64) -> bool {
-        (dt - self.dt).abs() <= self.tol * self.dt.abs()
+    /// Whether `dt`, a step ending at time `t`, counts as the step `of`: within
+    /// [`STEP_TOL`] relative, or within the timestamps' own resolution. A difference
+    /// of two times near t is only known to about one ulp of t (2 ε |t| bounds it), so
+    /// steps that differ by less are the same step as far as the log can tell: at
+    /// t = 10 000 s, 0.01 s steps written with two decimals differ by up to 1.8e-10
+    /// relative, and past about 5 000 s most steps left the steady state (18 % of a
+    /// 1M-row log's steps took the exact recursion, with its Cholesky).
+    fn same(&self, dt: f64, of: f64, t: f64) -> bool {
+        let resolution = if self.tol > 0.0 { 2.0 * f64::EPSILON * t.abs() } else { 0.0 };
+        (dt - of).abs() <= self.tol * of.abs() + resolution
+    }
+
+    /// Whether `dt` (ending at `t`) counts as the cached covariance step.
+    fn same_step(&self, dt: f64, t: f64) -> bool {
+        self.same(dt, self.dt, t)
     }
 
     /// (F, Q) for the covariance recursion.
-    fn cov(&mut self, dt: f64, q: f64) -> (Mat, Mat) {
-        if !self.same_step(dt) {
+    fn cov(&mut self, dt: f64, t: f64, q: f64) -> (Mat, Mat) {
+        if !self.same_step(dt, t) {
             let f = self.state(dt);
             (self.dt, self.f, self.q) = (dt, f, process_noise(dt, q));
         }
@@ -514,7 +529,7 @@ impl FixedLag {
         let steady_k = self
             .steady
             .as_ref()
-            .filter(|st| (dt - st.dt).abs() <= self.cache.tol * st.dt)
+            .filter(|st| self.cache.same(dt, st.dt, t))
             .map(|st| st.k);
         if let Some(k) = steady_k {
             // Steady: the kept gain; p, pp and g are the run's (see `Steady::from`).
@@ -531,7 +546,7 @@ impl FixedLag {
         }
         self.leave_steady();
         let prev_p = self.ring[(i - 1) % RING].p;
-        let (f, qm) = self.cache.cov(dt, self.q);
+        let (f, qm) = self.cache.cov(dt, t, self.q);
         let pp = symmetric(f * prev_p * f.transpose() + qm);
         let (x, p, _, s) = update(&xp, &pp, y, self.r);
         if !(s > 0.0) || !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
@@ -555,10 +570,8 @@ impl FixedLag {
         // STEADY_TOL still leaves p some 50× that from its fixed point; the test is a
         // change at the rounding floor (≤ SETTLED_TOL), or one at most STEADY_TOL that
         // has not become smaller over SETTLED_STEPS steps (a higher floor).
-        let same = i >= 5
-            && self
-                .cache
-                .same_step(self.ring[(i - 1) % RING].t - self.ring[(i - 2) % RING].t);
+        let (t1, t2) = (self.ring[(i - 1) % RING].t, self.ring[(i - 2) % RING].t);
+        let same = i >= 5 && self.cache.same_step(t1 - t2, t1);
         let change = (p - prev_p)
             .iter()
             .zip(p.iter())
@@ -831,6 +844,38 @@ mod tests {
             }
         }
         (ex, ep, used)
+    }
+
+    /// Late in a long log the steps of decimal timestamps differ by more than
+    /// [`STEP_TOL`] (at t ≈ 9 000 s, 0.01 s written with two decimals: up to 1.8e-10
+    /// relative), but by less than the timestamps' own resolution: they count as one
+    /// step, so the steady state holds (before, most of such steps took the exact
+    /// recursion), and the smoothed states and covariances stay those of the exact
+    /// per-step matrices to the timestamps' resolution.
+    #[test]
+    fn steps_within_the_timestamps_resolution_keep_the_steady_state() {
+        let times: Vec<f64> = (0..1500)
+            .map(|k| ((k as f64 * 0.01 + 9000.0) * 100.0).round() / 100.0)
+            .collect();
+        let worst = times
+            .windows(3)
+            .map(|w| ((w[2] - w[1]) - (w[1] - w[0])).abs() / 0.01)
+            .fold(0.0f64, f64::max);
+        assert!(worst > STEP_TOL, "the steps differ by {worst:.1e} only: not the case this checks");
+        let ys = noisy(&times);
+        let r = variance(1e-4, 1.0);
+        let q = fit_q(&|k| times[k], &|k| ys[k], times.len(), r);
+        let mut f = FixedLag::default();
+        f.reset(q, r);
+        let mut steady = 0usize;
+        for (&t, &y) in times.iter().zip(&ys) {
+            assert!(f.push(t, y));
+            steady += usize::from(f.steady.is_some());
+        }
+        assert!(steady > times.len() * 3 / 4, "steady on {steady} of {} steps", times.len());
+        let (ex, ep, used) = shortcut_error(&times, 0.0);
+        assert!(used);
+        assert!(ex <= 1e-8 && ep <= 1e-8, "states {ex:.2e}, covariances {ep:.2e}");
     }
 
     /// The steady-state shortcut (the kept gains and the smoothed covariance table)
