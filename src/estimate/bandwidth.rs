@@ -386,7 +386,7 @@ impl Pilot {
         if !(db > 0.0) {
             return Pilot::default();
         }
-        let raw = d.abs() / db;
+        let raw = Pilot::raw_of(d, beta_a, beta_b);
         if !(d.abs() > PILOT_GAMMA * sd) {
             return Pilot { significant: 0.0, raw };
         }
@@ -394,6 +394,16 @@ impl Pilot {
         Pilot {
             significant: sign * (d * d - sd * sd).sqrt() / db,
             raw,
+        }
+    }
+
+    /// [`Pilot::of`]'s untested value alone, |D| / |β_a − β_b| (0 for equal β).
+    fn raw_of(d: f64, beta_a: f64, beta_b: f64) -> f64 {
+        let db = (beta_a - beta_b).abs();
+        if db > 0.0 {
+            d.abs() / db
+        } else {
+            0.0
         }
     }
 }

@@ -173,7 +173,10 @@ impl Centred {
     /// Rung `m`'s moments in a row's snapshot (grown at least to its half-width: the
     /// slots past a snapshot's depth hold another row's moments).
     fn moments<'a>(&self, snap: &'a Snapshot, m: usize) -> &'a [f64; 6] {
-        debug_assert!(self.hs[self.slot[m]] <= snap.depth, "rung {m} read past the snapshot's depth");
+        debug_assert!(
+            self.hs[self.slot[m]] <= snap.depth,
+            "rung {m} read past the snapshot's depth"
+        );
         &snap.s[self.slot[m]]
     }
 }
@@ -299,29 +302,33 @@ impl Differentiator {
                     5 => d2 * d2,
                     p => dt.powi(p as i32 - 1),
                 };
-                let pilot = |snap: &Snapshot, a: usize, b: usize| {
-                    let beta = |m: usize| {
-                        let r = &rungs[m];
-                        r.beta[r.len() / 2] * power(r.order())
-                    };
-                    let acc = |m: usize| acceleration(&rungs[m], c.moments(snap, m)) * s2;
-                    let sd = if sigma > 0.0 { sigma * c.gain[a][b] * s2 } else { 0.0 };
-                    Pilot::of(acc(a) - acc(b), beta(a), beta(b), sd)
+                let beta = |m: usize| {
+                    let r = &rungs[m];
+                    r.beta[r.len() / 2] * power(r.order())
                 };
-                let (mut top, mut at_row) = (0.0f64, 0.0);
-                for (e, snap) in ends.iter().enumerate() {
-                    let p = pilot(snap, m, b);
-                    top = top.max(p.raw);
-                    if e == 1 {
-                        at_row = p.significant;
-                    }
-                }
+                let acc = |snap: &Snapshot, m: usize| acceleration(&rungs[m], c.moments(snap, m)) * s2;
+                let d = |snap: &Snapshot, a: usize, b: usize| acc(snap, a) - acc(snap, b);
+                // Only the row's own pilot needs its significant part (the signed
+                // bias); the bound reads the untested value at all three, which
+                // needs neither the noise nor the test (`Pilot::raw_of`).
+                let (beta_m, beta_b) = (beta(m), beta(b));
+                let centre = Pilot::of(
+                    d(ends[1], m, b),
+                    beta_m,
+                    beta_b,
+                    if sigma > 0.0 { sigma * c.gain[m][b] * s2 } else { 0.0 },
+                );
+                let top = [ends[0], ends[2]].iter().fold(centre.raw, |x, snap| {
+                    x.max(Pilot::raw_of(d(snap, m, b), beta_m, beta_b))
+                });
+                let at_row = centre.significant;
                 let mut bias = f.bound.map(|x| x * BIAS_SAFETY * top);
                 if order > 3 {
                     let (a3, b3) = (self.ladder.len(), self.ladder.len() + 1);
+                    let (beta_a3, beta_b3) = (beta(a3), beta(b3));
                     let mut top4 = 0.0f64;
                     for snap in ends {
-                        top4 = top4.max(pilot(snap, a3, b3).raw);
+                        top4 = top4.max(Pilot::raw_of(d(snap, a3, b3), beta_a3, beta_b3));
                     }
                     for d in 0..3 {
                         bias[d] = bias[d].min(f.bound4[d] * BIAS_SAFETY * top4);
