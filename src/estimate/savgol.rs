@@ -173,7 +173,7 @@ pub fn scale_cct(cct: &[[f64; 3]; 3], dt: f64) -> [[f64; 3]; 3] {
 }
 
 /// Whether times `t` (n ≥ 2) are uniformly spaced to within `rel_tol` of their
-/// mean step, and that step.
+/// mean step (and the times' own resolution), and that step.
 pub fn uniform_step<I: ExactSizeIterator<Item = f64> + Clone>(t: I, rel_tol: f64) -> Option<f64> {
     let n = t.len();
     if n < 2 {
@@ -186,7 +186,14 @@ pub fn uniform_step<I: ExactSizeIterator<Item = f64> + Clone>(t: I, rel_tol: f64
     if !(dt > 0.0) {
         return None;
     }
-    let tol = rel_tol * dt;
+    // Plus the timestamps' own resolution: a time near t is a double within half an
+    // ulp of its decimal, and the line first + j·dt adds about two more, so times
+    // that are uniform as written may lie up to 3 ε |t| off it (ulp(t) ≤ ε |t|).
+    // Without it a log stamped in epoch seconds (1.7e9 s: 2.4e-7 s, 2.4e-5 of a
+    // 0.01 s step) counted as uneven on every row, and each candidate was fitted in
+    // its own times: 80× slower, and no more exact (the times' rounding is not the
+    // machine's jitter).
+    let tol = rel_tol * dt + 4.0 * f64::EPSILON * first.abs().max(last.abs());
     for (j, tj) in t.enumerate() {
         if (tj - (first + j as f64 * dt)).abs() > tol {
             return None;
@@ -198,6 +205,26 @@ pub fn uniform_step<I: ExactSizeIterator<Item = f64> + Clone>(t: I, rel_tol: f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Times uniform as written stay uniform at any magnitude: a 100 Hz log stamped
+    /// in epoch seconds (two decimals, 1.7e9 s) is uniform to its resolution, while
+    /// a real jitter of 1 ms, at either magnitude, is not.
+    #[test]
+    fn uniform_times_at_epoch_magnitude_count_as_uniform() {
+        let written = |t0: f64, jitter: f64| -> Vec<f64> {
+            (0..51)
+                .map(|k| {
+                    let t = t0 + k as f64 * 0.01 + if k == 20 { jitter } else { 0.0 };
+                    format!("{t:.3}").parse::<f64>().unwrap()
+                })
+                .collect()
+        };
+        for t0 in [0.0, 9_000.0, 1.7e9, 1.7e9 + 3.21, 1.7e9 + 777.77] {
+            let dt = uniform_step(written(t0, 0.0).into_iter(), 1e-6);
+            assert!(dt.is_some_and(|d| (d - 0.01).abs() < 1e-9), "t0 {t0}: {dt:?}");
+            assert_eq!(uniform_step(written(t0, 0.001).into_iter(), 1e-6), None, "t0 {t0}");
+        }
+    }
 
     #[test]
     fn central_five_point_quadratic_matches_the_textbook() {
