@@ -526,7 +526,7 @@ impl Differentiator {
             None => Some(Box::new(centred::Centred::new(rungs)?)),
             Some(_) => None,
         };
-        let mut d = Differentiator {
+        Some(Differentiator {
             rungs,
             ladder: ladder.rungs(),
             fixed,
@@ -539,14 +539,7 @@ impl Differentiator {
             sums: Vec::new(),
             value_sums: Vec::new(),
             centred,
-        };
-        // A fast-path segment holds every rung (see `fit_central_bars`).
-        let partner: [Option<usize>; centred::RUNGS] =
-            std::array::from_fn(|m| if m < d.ladder.len() { d.partner(m, MAX_WINDOW) } else { None });
-        if let Some(c) = d.centred.as_mut() {
-            c.partner = partner;
-        }
-        Some(d)
+        })
     }
 
     /// The ladder's choice and the derivatives of row `k` from the window moments,
@@ -630,13 +623,7 @@ impl Differentiator {
     /// `len` rows, the next smoother one in the ladder if there is one, else the
     /// previous one, else a pilot-only rung ([`PILOT_EXTRA`]).
     fn partner(&self, a: usize, len: usize) -> Option<usize> {
-        let p = self.rungs[a].order();
-        let same = |i: &usize| *i != a && self.rungs[*i].order() == p && self.rungs[*i].len() <= len;
-        let extra = self.rungs.len() - PILOT_EXTRA.len();
-        (a + 1..self.ladder.len())
-            .find(same)
-            .or_else(|| (0..a).rev().find(same))
-            .or_else(|| (extra..self.rungs.len()).find(same))
+        partner_in(self.rungs, self.ladder.len(), a, len)
     }
 
     /// Differentiates row `k` of a segment of `seg` rows with times `t(j)` and values
@@ -1018,6 +1005,17 @@ impl Differentiator {
             }
         }
     }
+}
+
+/// [`Differentiator::partner`] among `rungs`, whose first `ladder` are the ladder's.
+fn partner_in(rungs: &[Rung], ladder: usize, a: usize, len: usize) -> Option<usize> {
+    let p = rungs[a].order();
+    let same = |i: &usize| *i != a && rungs[*i].order() == p && rungs[*i].len() <= len;
+    let extra = rungs.len() - PILOT_EXTRA.len();
+    (a + 1..ladder)
+        .find(same)
+        .or_else(|| (0..a).rev().find(same))
+        .or_else(|| (extra..rungs.len()).find(same))
 }
 
 /// Whether a series' window sums are kept across rows ([`kept_sum`]).

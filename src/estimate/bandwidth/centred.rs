@@ -16,20 +16,23 @@
 //!   the ones a fresh pass gives, bit for bit, and each row's pass is made once.
 //! - **Forces too.** A smoothed force ([`Differentiator::smooth`]) reads rung values
 //!   at the row and at its window's ends the same way ([`Differentiator::smooth_centred`]):
-//!   the same pairs summed in the same order as its own moments, so the same bits.
+//!   a centred window's value is the same pairs summed in the same order as its own
+//!   moments, so the same bits; a window shifted inward at the last row held is read
+//!   from the moments about its own centre.
 //! - **The same rule.** The ICI choice, the pilot pairs, the significance test, the
 //!   untested bound and the order-3 remainder's minimum are [`Differentiator::fit`]'s
 //!   with `want_bias` for a data-chosen rung, term for term; only the sums' rounding
-//!   differs (`centred_bars_are_the_coefficient_fits` checks both to 1e-9). Rows within
-//!   two half-widths of a segment's ends, where a pilot window would be shifted
-//!   inward, keep the coefficient path.
+//!   differs (`centred_bars_are_the_coefficient_fits` checks both to 1e-9). Rows
+//!   within half the widest window of the rows held's ends (a segment's ends), whose
+//!   own window is not centred, keep the coefficient path.
 //! - **No coefficients.** The covariance σ² C Cᵀ of a centred rung is its table's,
 //!   scaled by the step; a sink that sums coefficient rows over a lift (`weigh`)
 //!   keeps the coefficient path.
 
 use super::smooth::{centred_value, ValueFit};
 use super::{
-    add_pair, place, table_factors, ChannelFit, Differentiator, Origin, Pilot, Rung, ICI_GAMMA, ICI_RESOLUTION,
+    add_pair, partner_in, place, table_factors, ChannelFit, Differentiator, Origin, Pilot, Rung, ICI_GAMMA,
+    ICI_RESOLUTION,
 };
 use super::{BIAS_SAFETY, LANES, MAX_WINDOW, POWERS};
 
@@ -40,8 +43,8 @@ const WIDTHS: usize = 8;
 /// Rows per lane whose moments are kept: a row reads those up to half the widest
 /// window before and after it.
 const KEPT_ROWS: usize = 64;
-/// Half the widest window: a fast-path row needs twice this many rows before it (its
-/// pilots' windows are centred on its window's ends) and this many after it.
+/// Half the widest window: a fast-path row needs this many rows on either side (its
+/// own widest window centred).
 const H: usize = MAX_WINDOW / 2;
 
 /// One row's moments about its sample `y0`, at every half-width of the rungs up to
@@ -61,9 +64,6 @@ pub(super) struct Centred {
     hs: [usize; WIDTHS],
     count: usize,
     slot: [usize; RUNGS],
-    /// Each ladder rung's pilot partner in a segment that holds every rung
-    /// ([`Differentiator::partner`]; set by the differentiator).
-    pub(super) partner: [Option<usize>; RUNGS],
     /// Unit-spacing ‖c_2,a − c_2,b‖ of two centred rungs, aligned at the centre.
     gain: [[f64; RUNGS]; RUNGS],
     /// Unit-spacing C Cᵀ of each rung's centred fit (rows c_0, c_1, c_2).
@@ -111,7 +111,6 @@ impl Centred {
             hs,
             count: distinct.len(),
             slot,
-            partner: [None; RUNGS],
             gain,
             cct,
             kept: Vec::new(),
@@ -275,7 +274,7 @@ impl Differentiator {
         ];
         // The bias bound of `bias_of` for a data-chosen rung: the pilot pair's
         // untested value at the window's ends and centre, the order-3 pair's too.
-        let (bias, lead) = match c.partner[m] {
+        let (bias, lead) = match partner_in(rungs, self.ladder.len(), m, seg) {
             None => ([0.0; 3], [0.0; 3]),
             Some(b) => {
                 // The pilot pair's windows centred on the window's ends, clamped
@@ -392,7 +391,7 @@ impl Differentiator {
         let Some(m) = chosen else {
             return Some(ValueFit::raw(y0));
         };
-        let b = c.partner[m]?;
+        let b = partner_in(rungs, ladder, m, seg)?;
         let (r, h) = (&rungs[m], rungs[m].len() / 2);
         let value = centred_value(r, y0, c.moments(here, m));
         let gain = r.norm0[h];
